@@ -1,0 +1,29 @@
+# The README's two commands: `make demo` (main job) and `make test` (test suite).
+# Each sets up .venv on first use (pip with constraints.txt pinning the CPU torch build);
+# reruns skip the install while pyproject.toml and constraints.txt are unchanged.
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: demo test bench setup clean
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml constraints.txt
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -c constraints.txt -e '.[dev]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/uav-harness demo
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+bench: $(STAMP)
+	$(VENV)/bin/uav-harness bench env --json
+
+clean:
+	rm -rf $(VENV) .pytest_cache

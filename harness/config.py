@@ -1,0 +1,263 @@
+"""Typed, validated configuration loaded from TOML data files.
+
+Every config is a frozen dataclass. :func:`from_mapping` builds one from a mapping,
+rejecting unknown keys and wrong types with an error that names the key, the value,
+what is allowed and the fix. Configs convert back to plain dicts (:func:`to_dict`) so a
+run can save its resolved config.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, TypeVar
+
+T = TypeVar("T")
+
+#: Repository root when running from a checkout; data folders live beside ``harness/``.
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+
+class ConfigError(ValueError):
+    """A config value is missing, unknown or out of range; the message says how to fix it."""
+
+
+def data_dir(kind: str) -> Path:
+    """Folder holding ``aircraft`` or ``curriculum`` data files.
+
+    Looks first in ``$UAV_HARNESS_DATA/<kind>``, then in the checkout next to the
+    package, then in the copy shipped inside the package (``harness/data/<kind>``).
+    """
+    env = os.environ.get("UAV_HARNESS_DATA")
+    candidates = [Path(env) / kind] if env else []
+    candidates += [REPO_ROOT / kind, Path(__file__).resolve().parent / "data" / kind]
+    for c in candidates:
+        if c.is_dir():
+            return c
+    raise ConfigError(f"no {kind!r} data folder found; looked in {[str(c) for c in candidates]}")
+
+
+def load_toml(path: str | os.PathLike) -> dict[str, Any]:
+    """Read a TOML file, turning syntax errors into a :class:`ConfigError` naming the file."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"config file {str(p)!r} does not exist; check the path")
+    try:
+        with p.open("rb") as f:
+            return tomllib.load(f)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"config file {str(p)!r} is not valid TOML: {e}") from e
+
+
+def _check_type(where: str, value: Any, tp: Any) -> Any:
+    origin = typing.get_origin(tp)
+    if tp is Any:
+        return value
+    if origin in (typing.Union, types.UnionType):
+        errors = []
+        for arg in typing.get_args(tp):
+            if arg is type(None) and value is None:
+                return None
+            try:
+                return _check_type(where, value, arg)
+            except ConfigError as e:
+                errors.append(str(e))
+        raise ConfigError(f"{where}={value!r} matches none of {tp}")
+    if origin is typing.Literal:
+        allowed = typing.get_args(tp)
+        if value not in allowed:
+            raise ConfigError(f"{where}={value!r} is not allowed; use one of {list(allowed)}")
+        return value
+    if origin in (tuple, list):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where}={value!r} must be a list")
+        args = typing.get_args(tp)
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            if len(args) != len(value):
+                raise ConfigError(f"{where}={value!r} must have {len(args)} items")
+            return tuple(_check_type(f"{where}[{i}]", v, a) for i, (v, a) in enumerate(zip(value, args)))
+        inner = args[0] if args else Any
+        out = [_check_type(f"{where}[{i}]", v, inner) for i, v in enumerate(value)]
+        return tuple(out) if origin is tuple else out
+    if origin is dict:
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{where}={value!r} must be a table")
+        return dict(value)
+    if dataclasses.is_dataclass(tp):
+        if isinstance(value, tp):
+            return value
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{where}={value!r} must be a table of {tp.__name__} fields")
+        return from_mapping(tp, value, where=where)
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}={value!r} must be a number")
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}={value!r} must be finite")
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}={value!r} must be an integer")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}={value!r} must be true or false")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}={value!r} must be a string")
+        return value
+    return value
+
+
+def from_mapping(cls: type[T], data: Mapping[str, Any], where: str = "") -> T:
+    """Build dataclass ``cls`` from ``data``, validating keys and types.
+
+    Unknown keys are errors (they are usually typos); missing keys take the dataclass
+    default or are errors when there is none. After construction the dataclass's own
+    ``validate()`` (if any) checks ranges.
+    """
+    prefix = f"{where}." if where else ""
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls) if f.init}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ConfigError(
+            f"unknown key(s) {[prefix + k for k in unknown]} in {cls.__name__}; "
+            f"allowed keys: {sorted(names)}"
+        )
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        if not f.init:
+            continue
+        if f.name in data:
+            kwargs[f.name] = _check_type(prefix + f.name, data[f.name], hints[f.name])
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            raise ConfigError(f"missing required key {prefix + f.name!r} in {cls.__name__}")
+    obj = cls(**kwargs)
+    validate = getattr(obj, "validate", None)
+    if callable(validate):
+        validate()
+    return obj
+
+
+def to_dict(obj: Any) -> Any:
+    """Plain, TOML/JSON-friendly representation of a config dataclass (keys sorted)."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in sorted(dataclasses.fields(obj), key=lambda f: f.name)}
+    if isinstance(obj, (list, tuple)):
+        return [to_dict(v) for v in obj]
+    if isinstance(obj, dict):
+        return {k: to_dict(obj[k]) for k in sorted(obj)}
+    return obj
+
+
+def require(cond: bool, message: str) -> None:
+    """Raise :class:`ConfigError` with ``message`` unless ``cond``."""
+    if not cond:
+        raise ConfigError(message)
+
+
+# --------------------------------------------------------------------------------------
+# Aircraft files (aircraft/<name>.toml)
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PointMassParams:
+    """Parameters of the paper's 3-DoF point-mass model (see ``aircraft/f16.toml``)."""
+
+    mass_empty_kg: float
+    fuel_capacity_kg: float
+    wing_area_m2: float
+    cd0: float
+    induced_drag_k: float
+    thrust_max_sl_n: float
+    thrust_lapse_exponent: float
+    thrust_speed_coeff_per_mach: float
+    tsfc_kg_per_n_s: float
+    fuel_flow_idle_kgps: float
+    airspeed_min_mps: float
+    airspeed_max_mps: float
+    flight_path_max_rad: float
+    substep_s: float
+    integrator: typing.Literal["rk4", "euler"] = "rk4"
+    calibration: dict[str, Any] = field(default_factory=dict)
+
+    def validate(self) -> None:
+        for name in ("mass_empty_kg", "wing_area_m2", "thrust_max_sl_n", "substep_s", "airspeed_min_mps"):
+            require(getattr(self, name) > 0, f"pointmass.{name}={getattr(self, name)!r} must be > 0")
+        for name in ("fuel_capacity_kg", "cd0", "induced_drag_k", "tsfc_kg_per_n_s", "fuel_flow_idle_kgps"):
+            require(getattr(self, name) >= 0, f"pointmass.{name}={getattr(self, name)!r} must be >= 0")
+        require(
+            self.airspeed_max_mps > self.airspeed_min_mps,
+            f"pointmass.airspeed_max_mps={self.airspeed_max_mps} must exceed airspeed_min_mps={self.airspeed_min_mps}",
+        )
+        require(
+            0 < self.flight_path_max_rad < math.pi / 2,
+            f"pointmass.flight_path_max_rad={self.flight_path_max_rad} must lie in (0, pi/2)",
+        )
+
+
+@dataclass(frozen=True)
+class CommandConfig:
+    """Held-command limits and the per-step increments of the 27 discrete actions."""
+
+    thrust_min_n: float
+    thrust_max_n: float
+    thrust_step_n: float
+    bank_max_deg: float
+    bank_step_deg: float
+    load_factor_min: float
+    load_factor_max: float
+    load_factor_step: float
+
+    def validate(self) -> None:
+        require(self.thrust_max_n > self.thrust_min_n >= 0, "commands: need 0 <= thrust_min_n < thrust_max_n")
+        require(0 < self.bank_max_deg < 90, f"commands.bank_max_deg={self.bank_max_deg} must lie in (0, 90)")
+        require(
+            self.load_factor_max > self.load_factor_min,
+            "commands: need load_factor_min < load_factor_max",
+        )
+        for name in ("thrust_step_n", "bank_step_deg", "load_factor_step"):
+            require(getattr(self, name) > 0, f"commands.{name}={getattr(self, name)!r} must be > 0")
+
+
+@dataclass(frozen=True)
+class AircraftConfig:
+    """One airframe as data: point-mass parameters, command limits, JSBSim section."""
+
+    name: str
+    description: str
+    pointmass: PointMassParams
+    commands: CommandConfig
+    jsbsim: dict[str, Any] = field(default_factory=dict)
+    autopilot: dict[str, Any] = field(default_factory=dict)
+
+
+def available_aircraft() -> list[str]:
+    """Names of the aircraft files in the aircraft data folder."""
+    return sorted(p.stem for p in data_dir("aircraft").glob("*.toml"))
+
+
+def load_aircraft(name_or_path: str | os.PathLike) -> AircraftConfig:
+    """Load ``aircraft/<name>.toml`` (or an explicit path) into an :class:`AircraftConfig`."""
+    p = Path(name_or_path)
+    if p.suffix != ".toml":
+        p = data_dir("aircraft") / f"{name_or_path}.toml"
+        if not p.is_file():
+            raise ConfigError(
+                f"unknown aircraft {str(name_or_path)!r}; available: {available_aircraft()}; "
+                f"pass one of those names or a path to an aircraft .toml file"
+            )
+    data = load_toml(p)
+    try:
+        return from_mapping(AircraftConfig, data, where=p.stem)
+    except ConfigError as e:
+        raise ConfigError(f"malformed aircraft file {str(p)!r}: {e}") from None

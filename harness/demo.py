@@ -1,0 +1,50 @@
+"""``uav-harness demo`` (``make demo``): the README's main job.
+
+Flies the paper's test missions (``curriculum/scenarios.toml``) with the shipped policy
+(when the package has one) and the scripted guidance pilot, on the point-mass backend and,
+when it is available, on JSBSim, then writes the comparison report under ``reports/demo/``
+(``report.pdf``, one PNG and one CSV per figure, the tidy tables under ``results/``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import sys
+import time
+from pathlib import Path
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", default="reports/demo", help="report folder")
+    p.add_argument("--trials", type=int, default=30, help="trials per case on the point-mass backend")
+    p.add_argument("--jsbsim-trials", type=int, default=4, help="trials per case on JSBSim (0 to skip)")
+    p.add_argument("--seed", type=int, default=0)
+
+
+def run(args: argparse.Namespace) -> int:
+    from harness.compare import evaluate_to, jsbsim_options
+    from harness.policies import shipped_policy_path
+    from harness.reporting import build_report
+
+    t0 = time.perf_counter()
+    out = Path(args.out)
+    policies = ["scripted"]
+    if shipped_policy_path().is_file():
+        policies.insert(0, "shipped")
+    else:
+        print("no shipped policy in this checkout: flying the scripted pilot only", file=sys.stderr)
+    backends = [("pointmass", args.trials)]
+    if args.jsbsim_trials > 0 and importlib.util.find_spec("harness.dynamics.jsbsim_backend") is not None:
+        backends.append(("jsbsim", args.jsbsim_trials))
+    folders = []
+    for backend, n in backends:
+        for spec in policies:
+            print(f"[demo] {spec} on {backend}: {n} trials x 7 missions", file=sys.stderr)
+            folders.append(evaluate_to(out / "results" / f"{backend}-{spec}", spec, backend, n, args.seed, None,
+                                       backend_options=jsbsim_options(n) if backend == "jsbsim" else None))
+    summary = build_report(folders, out, title="uav-harness demo: test missions on "
+                           + " and ".join(b for b, _ in backends))
+    print(summary.describe())
+    print(f"[demo] done in {time.perf_counter() - t0:.0f} s; open {summary.pdf}")
+    return 0

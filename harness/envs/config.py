@@ -1,0 +1,57 @@
+"""The env's typed config: world, start state, rewards (paper 3.5), episode rules."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from harness.config import require
+from harness.envs.missions import StartState, WorldBox
+from harness.envs.observation import OBS_MODES
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Paper 3.5 rewards; ``diverged`` is this project's addition (paper has no such event)."""
+
+    goal: float = 20.0  #: reaching the active goal, subgoal or final
+    out_of_bounds: float = -10.0  #: leaving the world box (ground included)
+    fuel_empty: float = -5.0  #: running out of fuel before the final goal
+    step: float = -0.01  #: every agent step
+    diverged: float = -10.0  #: leaving the flight envelope (treated like leaving the environment)
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Everything the goal-conditioned env needs besides the mission.
+
+    Defaults are the project's paper-faithful choices (``docs/assumptions.md``).
+    """
+
+    dynamics: str = "pointmass"  #: backend name (``harness.dynamics.BACKENDS``)
+    aircraft: str = "f16"  #: aircraft file name in ``aircraft/``
+    obs_mode: Literal["paper", "full"] = "full"  #: observation encoding (harness.envs.observation)
+    action_mode: Literal["discrete", "multidiscrete"] = "discrete"  #: Discrete(27) or MultiDiscrete([3,3,3])
+    agent_dt_s: float = 1.0  #: agent step (s): commands change once per step
+    goal_radius_m: float = 2000.0  #: a goal is reached within this distance (paper 6.2)
+    skip_missed_subgoals: bool = True  #: a subgoal flown past is given up and the next one activated
+    miss_radius_m: float = 6000.0  #: ... once the aircraft came this close to it
+    miss_margin_m: float = 2000.0  #: ... and then moved this much farther than its closest approach
+    max_episode_steps: int = 1000  #: time limit (truncation, never termination)
+    initial_fuel_kg: float = 1000.0  #: fuel at the start of every episode
+    world: WorldBox = field(default_factory=WorldBox)
+    start: StartState = field(default_factory=StartState)
+    rewards: RewardConfig = field(default_factory=RewardConfig)
+    backend_options: dict = field(default_factory=dict)  #: extra keyword arguments for the backend
+
+    def validate(self) -> None:
+        require(self.obs_mode in OBS_MODES, f"obs_mode={self.obs_mode!r} unknown; use one of {list(OBS_MODES)}")
+        require(self.agent_dt_s > 0, f"agent_dt_s={self.agent_dt_s} must be > 0")
+        require(self.goal_radius_m > 0, f"goal_radius_m={self.goal_radius_m} must be > 0")
+        require(self.max_episode_steps >= 1, f"max_episode_steps={self.max_episode_steps} must be >= 1")
+        require(self.initial_fuel_kg > 0, f"initial_fuel_kg={self.initial_fuel_kg} must be > 0")
+        require(self.miss_radius_m >= self.goal_radius_m,
+                f"miss_radius_m={self.miss_radius_m} must be >= goal_radius_m={self.goal_radius_m}")
+        self.world.validate()
+        start = (self.start.north_m, self.start.east_m, self.start.altitude_m)
+        require(self.world.contains(start), f"start point {start} lies outside the world box; move it inside")

@@ -1,0 +1,133 @@
+"""A batched SB3 ``VecEnv``: N aircraft stepped by one backend call and one numba kernel.
+
+Semantics are those of N copies of :class:`~harness.envs.goal_env.UAVGoalEnv` inside
+SB3's ``DummyVecEnv`` (tested in ``tests/test_env.py``):
+
+* autoreset: when env i ends, ``infos[i]["terminal_observation"]`` holds its last
+  observation, ``infos[i]["TimeLimit.truncated"]`` is True for a time limit, and the
+  returned observation is the first of its next episode (SB3's autoreset mode);
+* env i draws its missions from its own generator seeded ``seed + i`` (SB3's convention),
+  so it replays exactly what a single env seeded ``seed + i`` would fly.
+
+Speed: building N info dicts every step would cost more than the physics, so
+``infos[i]`` is a full dict (the single env's info keys plus the two above) only on the
+step env i's episode ends; otherwise it is a shared, read-only empty mapping. Per-step
+diagnostics of all envs are available as arrays on ``core`` (``active``, ``steps``,
+``reason``, ...).
+"""
+
+from __future__ import annotations
+
+import types
+from typing import Any, Sequence
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.utils import seeding
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepReturn
+
+from harness.envs.config import EnvConfig
+from harness.envs.core import N_ACTIONS, GoalCore
+from harness.envs.goal_env import make_env_config
+from harness.envs.missions import Mission, MissionSampler, UniformGoalSampler, as_sampler
+from harness.envs.observation import observation_bounds
+
+_EMPTY_INFO = types.MappingProxyType({})
+
+
+class UAVGoalVecEnv(VecEnv):
+    """N goal-conditioned UAV envs in one batch (see module docstring for the contract)."""
+
+    def __init__(self, num_envs: int, mission: Mission | MissionSampler | list | None = None,
+                 config: EnvConfig | dict | None = None, *, seed: int | None = None, backend=None,
+                 **overrides: Any) -> None:
+        self.config = make_env_config(config, **overrides)
+        self.sampler = as_sampler(mission) if mission is not None else UniformGoalSampler()
+        self.core = GoalCore(self.config, n=num_envs, backend=backend)
+        low, high = observation_bounds(self.config.obs_mode)
+        obs_space = gym.spaces.Box(low, high, dtype=np.float32)
+        act_space = (gym.spaces.Discrete(N_ACTIONS) if self.config.action_mode == "discrete"
+                     else gym.spaces.MultiDiscrete([3, 3, 3]))
+        self.render_mode = None
+        super().__init__(num_envs, obs_space, act_space)
+        self._seed = seed
+        self._rngs: list[np.random.Generator] = []
+        self._actions: np.ndarray | None = None
+        self._act3 = np.zeros((num_envs, 3), np.int64)
+        self._divisors = np.array([9, 3, 1], np.int64)
+
+    # -- SB3 VecEnv API ------------------------------------------------------------------
+    def seed(self, seed: int | None = None) -> Sequence[None | int]:
+        self._seed = seed
+        return [None if seed is None else seed + i for i in range(self.num_envs)]
+
+    def set_sampler(self, sampler: MissionSampler) -> None:
+        """Draw the missions of all *future* episodes from ``sampler`` (curriculum stages)."""
+        self.sampler = sampler
+
+    def reset(self) -> np.ndarray:
+        seed = self._seed
+        self._rngs = [seeding.np_random(None if seed is None else seed + i)[0] for i in range(self.num_envs)]
+        self._seed = None  # like SB3: a seed applies to the next reset only
+        idx = np.arange(self.num_envs)
+        self.core.reset_indices(idx, [self.sampler.sample(r) for r in self._rngs])
+        return self.core.obs.copy()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        a = self._actions
+        n = self.num_envs
+        if self.config.action_mode == "discrete":
+            a = a.reshape(n)
+            if a.min() < 0 or a.max() >= N_ACTIONS:
+                bad = a[(a < 0) | (a >= N_ACTIONS)][0]
+                raise ValueError(f"action {bad!r} is not in Discrete({N_ACTIONS}); pass integers 0..{N_ACTIONS - 1}")
+            np.floor_divide(a[:, None], self._divisors, out=self._act3)
+            np.remainder(self._act3, 3, out=self._act3)
+        else:
+            a = a.reshape(n, 3)
+            if a.min() < 0 or a.max() > 2:
+                raise ValueError(f"actions {a.tolist()!r} are not in MultiDiscrete([3, 3, 3]); use 0, 1 or 2")
+            self._act3[:] = a
+        core = self.core
+        core.step(self._act3)
+        obs = core.obs.copy()
+        rewards = core.reward.astype(np.float32)
+        dones = core.terminated | core.truncated
+        infos: list[Any] = [_EMPTY_INFO] * n
+        done_idx = np.flatnonzero(dones)
+        if len(done_idx):
+            for i in done_idx:
+                info = core.episode_info(int(i))
+                info["terminal_observation"] = obs[i].copy()
+                info["TimeLimit.truncated"] = bool(core.truncated[i] and not core.terminated[i])
+                infos[i] = info
+            if not self._rngs:
+                self._rngs = [seeding.np_random(None)[0] for _ in range(n)]
+            core.reset_indices(done_idx, [self.sampler.sample(self._rngs[i]) for i in done_idx])
+            obs[done_idx] = core.obs[done_idx]
+        return obs, rewards, dones, infos
+
+    def close(self) -> None:
+        self.core.backend.close()
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(self, attr_name)] * len(self._get_indices(indices))
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+        return [getattr(self, method_name)(*method_args, **method_kwargs)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False] * len(self._get_indices(indices))
+
+    def _get_indices(self, indices) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        if isinstance(indices, int):
+            return [indices]
+        return list(indices)

@@ -1,0 +1,108 @@
+"""Policies the evaluation runner can fly: the scripted pilot and trained SB3 policies.
+
+A policy here has ``name`` and ``act(obs, core, rngs) -> actions``: ``obs`` is the (n, d)
+observation batch, ``core`` the :class:`~harness.envs.core.GoalCore` (the scripted pilot
+reads the flight state from it; learned policies only use ``obs``), ``rngs`` one
+``np.random.Generator`` per aircraft. Learned policies sample their action for aircraft i
+from ``rngs[i]`` (inverse CDF of the policy's categorical distribution), so a trial's
+result depends only on its own seed, whether it is evaluated alone or in a batch.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Protocol, Sequence
+
+import numpy as np
+
+from harness.config import ConfigError
+from harness.envs.core import GoalCore
+from harness.pilots import ScriptedPilot
+
+
+class Policy(Protocol):
+    name: str
+
+    def act(self, obs: np.ndarray, core: GoalCore, rngs: Sequence[np.random.Generator]) -> np.ndarray: ...
+
+
+class ScriptedPolicy:
+    """The scripted guidance pilot as an evaluation policy (deterministic)."""
+
+    def __init__(self, pilot: ScriptedPilot | None = None) -> None:
+        self.pilot = pilot or ScriptedPilot()
+        self.name = "scripted"
+        self.card: dict | None = {"policy": "scripted", "description": "rule-based guidance pilot (harness.pilots)"}
+
+    def act(self, obs, core, rngs):
+        return self.pilot.act(core)
+
+
+class SB3Policy:
+    """A trained policy file (``harness.algos.export_policy`` output or an SB3 model zip)."""
+
+    def __init__(self, path: str | Path, name: str | None = None, deterministic: bool = False) -> None:
+        p = Path(path)
+        if not p.is_file():
+            raise ConfigError(f"policy file {str(p)!r} does not exist; pass --policy PATH to a trained policy "
+                              f"(e.g. runs/NAME/final_policy.zip or the shipped policy: --policy shipped)")
+        from harness.algos import load_policy  # torch import only when a learned policy is used
+
+        try:
+            self.policy = load_policy(p)
+        except Exception as e:  # noqa: BLE001 - report any unpickling/shape problem with the path
+            raise ConfigError(f"policy file {str(p)!r} could not be loaded as an SB3 policy: {e}") from e
+        self.path = p
+        self.name = name or p.stem
+        self.deterministic = deterministic
+        self.card = _read_card(p)
+
+    def check_spaces(self, observation_space, action_space) -> None:
+        ps = self.policy.observation_space
+        if ps.shape != observation_space.shape:
+            raise ConfigError(
+                f"policy {str(self.path)!r} expects observations of shape {ps.shape} but the env gives "
+                f"{observation_space.shape}; evaluate with the obs_mode it was trained with"
+            )
+        if getattr(self.policy.action_space, "n", None) != getattr(action_space, "n", None):
+            raise ConfigError(f"policy {str(self.path)!r} action space {self.policy.action_space} != {action_space}")
+
+    def probabilities(self, obs: np.ndarray) -> np.ndarray:
+        import torch
+
+        with torch.no_grad():
+            t = torch.as_tensor(obs, dtype=torch.float32)
+            dist = self.policy.get_distribution(t)
+            return dist.distribution.probs.cpu().numpy().astype(np.float64)
+
+    def act(self, obs, core, rngs):
+        probs = self.probabilities(obs)
+        if self.deterministic:
+            return probs.argmax(axis=1)
+        u = np.array([r.random() for r in rngs])
+        cdf = np.cumsum(probs, axis=1)
+        cdf[:, -1] = 1.0
+        return (cdf < u[:, None]).sum(axis=1)
+
+
+def _read_card(path: Path) -> dict | None:
+    import json
+
+    card = path.with_suffix(".card.json")
+    if card.is_file():
+        return json.loads(card.read_text())
+    return None
+
+
+def shipped_policy_path() -> Path:
+    """The policy shipped inside the package (``harness/data/policies/curriculum.zip``)."""
+    return Path(__file__).resolve().parent / "data" / "policies" / "curriculum.zip"
+
+
+def make_policy(spec: str, deterministic: bool = False) -> Policy:
+    """``scripted``, ``shipped`` or a path to a policy file."""
+    if spec == "scripted":
+        return ScriptedPolicy()
+    if spec == "shipped":
+        return SB3Policy(shipped_policy_path(), name="curriculum", deterministic=deterministic)
+    return SB3Policy(spec, deterministic=deterministic)

@@ -1,0 +1,5 @@
+"""Shared pytest setup: headless matplotlib, quiet numba."""
+
+import os
+
+os.environ.setdefault("MPLBACKEND", "Agg")

@@ -1,0 +1,249 @@
+"""The goal-conditioned env contract: gymnasium checker, seeding, paper 3.5 rewards, VecEnv semantics."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+import harness  # noqa: F401  (registers harness/UAVGoal-v0)
+from harness.config import ConfigError
+from harness.envs import Mission, StartState, UAVGoalEnv, UAVGoalVecEnv, UniformGoalSampler, encode_action
+from harness.envs.observation import OBS_DIM
+from harness.pilots import ScriptedPilot
+
+HOLD = encode_action(1, 1, 1)
+AHEAD = [(40_000.0, 0.0, 5_000.0)]  # 20 km straight ahead of the start at the start altitude
+
+
+@pytest.mark.parametrize("obs_mode", ["paper", "full"])
+def test_check_env_passes(obs_mode):
+    env = gym.make("harness/UAVGoal-v0", obs_mode=obs_mode)
+    check_env(env.unwrapped, skip_render_check=True)
+    assert env.observation_space.shape == (OBS_DIM[obs_mode],)
+
+
+def test_multidiscrete_action_mode():
+    env = UAVGoalEnv(action_mode="multidiscrete")
+    check_env(env, skip_render_check=True)
+    env.reset(seed=0)
+    env.step(np.array([1, 1, 1]))
+
+
+def _rollout(env, seed, n=200):
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(123)
+    out = [obs]
+    for _ in range(n):
+        obs, r, te, tr, info = env.step(int(rng.integers(27)))
+        out.append(obs)
+        if te or tr:
+            obs, _ = env.reset()
+    return np.array(out)
+
+
+def test_same_seed_same_episode():
+    a = _rollout(UAVGoalEnv(), seed=7)
+    b = _rollout(UAVGoalEnv(), seed=7)
+    c = _rollout(UAVGoalEnv(), seed=8)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c), "a different seed must draw a different goal"
+
+
+def test_goal_reward_and_termination():
+    env = UAVGoalEnv(mission=AHEAD)
+    env.reset(seed=0)
+    total, steps = 0.0, 0
+    while True:
+        obs, r, te, tr, info = env.step(HOLD)
+        total += r
+        steps += 1
+        if te or tr:
+            break
+    assert te and not tr
+    assert info["termination_reason"] == "goal_reached" and info["is_success"]
+    # 18 km to the 2 km sphere at ~250 m/s: about 72 steps; reward = 20 - 0.01 * steps
+    assert r == pytest.approx(20.0 - 0.01)
+    assert total == pytest.approx(20.0 - 0.01 * steps)
+    assert 60 <= steps <= 80, f"expected ~72 steps to reach the goal, got {steps}"
+
+
+def test_out_of_bounds_reward():
+    # start 3 km from the northern edge heading north: leaves the box
+    env = UAVGoalEnv(mission=[(20_000.0, 0.0, 5_000.0)],
+                     config={"start": {"north_m": 197_000.0, "altitude_m": 5_000.0}})
+    env.reset(seed=0)
+    for _ in range(100):
+        obs, r, te, tr, info = env.step(HOLD)
+        if te or tr:
+            break
+    assert te and info["termination_reason"] == "out_of_bounds"
+    assert r == pytest.approx(-10.0 - 0.01)
+
+
+def test_fuel_empty_reward():
+    env = UAVGoalEnv(mission=[(150_000.0, 0.0, 5_000.0)], config={"initial_fuel_kg": 3.0})
+    env.reset(seed=0)
+    for _ in range(100):
+        obs, r, te, tr, info = env.step(HOLD)
+        if te or tr:
+            break
+    assert te and info["termination_reason"] == "fuel_empty"
+    assert r == pytest.approx(-5.0 - 0.01)
+
+
+def test_time_limit_is_truncation_not_termination():
+    env = UAVGoalEnv(mission=[(150_000.0, 0.0, 5_000.0)], max_episode_steps=10)
+    env.reset(seed=0)
+    for k in range(10):
+        obs, r, te, tr, info = env.step(HOLD)
+    assert tr and not te and info["termination_reason"] == "time_limit"
+    assert r == pytest.approx(-0.01)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(HOLD)
+
+
+def test_divergence_ends_episode_with_reason():
+    # idle thrust, full pull: the point mass loops, slows below the envelope and diverges
+    env = UAVGoalEnv(mission=[(150_000.0, 0.0, 5_000.0)])
+    env.reset(seed=0)
+    up = encode_action(0, 1, 2)
+    for _ in range(400):
+        obs, r, te, tr, info = env.step(up)
+        assert np.all(np.isfinite(obs))
+        if te or tr:
+            break
+    assert te and info["termination_reason"].startswith("diverged_"), info["termination_reason"]
+    assert r == pytest.approx(-10.0 - 0.01)
+
+
+def test_subgoals_revealed_one_at_a_time_and_reward_each():
+    mission = [(35_000.0, 0.0, 5_000.0), (55_000.0, 0.0, 5_000.0)]
+    env = UAVGoalEnv(mission=mission)
+    obs0, info = env.reset(seed=0)
+    assert info["active_goal"] == 0
+    rewards = []
+    while True:
+        obs, r, te, tr, info = env.step(HOLD)
+        rewards.append(r)
+        if info["active_goal"] == 1 and len([x for x in rewards if x > 1]) == 1:
+            # right after the subgoal: the observed distance is now to the second goal
+            assert info["distance_to_goal_m"] == pytest.approx(55_000.0 - env.flight_state()["north_m"], rel=0.01)
+        if te or tr:
+            break
+    assert [round(x) for x in rewards if x > 1] == [20, 20]
+    assert info["is_success"] and info["subgoals_reached"].tolist() == [True]
+
+
+def test_missed_subgoal_is_skipped_and_mission_fails():
+    # subgoal 5 km to the side: flying straight passes it at 5 km (< 6 km miss radius)
+    mission = [(40_000.0, 5_000.0, 5_000.0), (70_000.0, 0.0, 5_000.0)]
+    env = UAVGoalEnv(mission=mission)
+    env.reset(seed=0)
+    skipped_at = None
+    while True:
+        obs, r, te, tr, info = env.step(HOLD)
+        if info["active_goal"] == 1 and skipped_at is None:
+            skipped_at = env.flight_state()["north_m"]
+            assert r == pytest.approx(-0.01), "skipping a subgoal gives no reward"
+        if te or tr:
+            break
+    # distance grows from the 5 km closest approach to 7 km about 4.9 km past the subgoal
+    assert skipped_at is not None and 44_000 < skipped_at < 46_000
+    assert info["termination_reason"] == "goal_reached"
+    assert info["final_reached"] and not info["is_success"]
+    assert info["subgoals_reached"].tolist() == [False]
+
+
+@pytest.mark.parametrize("bad, match", [
+    (dict(aircraft="b52"), "unknown aircraft 'b52'.*available"),
+    (dict(dynamics="xplane"), "unknown dynamics backend 'xplane'"),
+    (dict(obs_mode="pixels"), "obs_mode='pixels'"),
+    (dict(mission=[(250_000.0, 0.0, 5_000.0)]), r"goal 0 = \(250000.0, 0.0, 5000.0\) lies outside the world box"),
+    (dict(config={"goal_radius": 3}), r"unknown key\(s\) \['goal_radius'\]"),
+])
+def test_bad_input_errors_name_value_and_fix(bad, match):
+    with pytest.raises(ConfigError, match=match):
+        env = UAVGoalEnv(**bad)
+        env.reset(seed=0)
+
+
+def test_malformed_aircraft_file(tmp_path):
+    p = tmp_path / "broken.toml"
+    p.write_text('name = "broken"\ndescription = "x"\n[pointmass]\nmass_empty_kg = "heavy"\n')
+    with pytest.raises(ConfigError, match=r"malformed aircraft file .*broken.toml.*mass_empty_kg='heavy' must be a number"):
+        from harness.config import load_aircraft
+
+        load_aircraft(p)
+
+
+@pytest.mark.parametrize("action", [27, -1, 3.5, "left"])
+def test_action_out_of_range(action):
+    env = UAVGoalEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action .* is not in Discrete\(27\); pass an integer 0..26"):
+        env.step(action)
+
+
+def test_vecenv_action_out_of_range():
+    v = UAVGoalVecEnv(2, seed=0)
+    v.reset()
+    with pytest.raises(ValueError, match="not in Discrete"):
+        v.step(np.array([0, 30]))
+
+
+def test_batched_vecenv_equals_dummy_vecenv_of_single_envs():
+    """Same seeds and actions: identical obs, rewards, dones and episode-end infos."""
+    n, steps = 4, 400
+    sampler = UniformGoalSampler(north_range_m=(28_000.0, 40_000.0))
+    batched = UAVGoalVecEnv(n, mission=sampler, max_episode_steps=120)
+    dummy = DummyVecEnv([lambda: UAVGoalEnv(mission=sampler, max_episode_steps=120) for _ in range(n)])
+    batched.seed(11)
+    dummy.seed(11)
+    ob, od = batched.reset(), dummy.reset()
+    np.testing.assert_array_equal(ob, od)
+    rng = np.random.default_rng(0)
+    pilot = ScriptedPilot()
+    ends = 0
+    for _ in range(steps):
+        # half the envs follow the pilot (they reach goals), half act randomly (they crash)
+        a = pilot.act(batched.core)
+        a[n // 2:] = rng.integers(0, 27, size=n - n // 2)
+        ob, rb, db, ib = batched.step(a)
+        od, rd, dd, id_ = dummy.step(a)
+        np.testing.assert_array_equal(ob, od)
+        np.testing.assert_array_equal(rb, rd)
+        np.testing.assert_array_equal(db, dd)
+        for i in np.flatnonzero(db):
+            ends += 1
+            for key in ("termination_reason", "is_success", "episode_length", "TimeLimit.truncated"):
+                assert ib[i][key] == id_[i][key], key
+            np.testing.assert_array_equal(ib[i]["terminal_observation"], id_[i]["terminal_observation"])
+    assert ends >= 8, "the comparison must cover several auto-resets"
+
+
+def test_paper_observation_has_no_absolute_position():
+    """Shifting aircraft and goal together leaves the paper observation unchanged."""
+    m1 = Mission(((40_000.0, 0.0, 5_000.0),))
+    m2 = Mission(((70_000.0, 10_000.0, 5_000.0),), start=StartState(north_m=50_000.0, east_m=10_000.0))
+    e1, e2 = UAVGoalEnv(mission=m1, obs_mode="paper"), UAVGoalEnv(mission=m2, obs_mode="paper")
+    o1, _ = e1.reset(seed=0)
+    o2, _ = e2.reset(seed=0)
+    np.testing.assert_allclose(o1, o2, atol=1e-6)
+
+
+def test_observation_encoding_values():
+    """ECV: goal dead ahead -> azimuth at the top of the half circle; distance two-hot sums to 1."""
+    env = UAVGoalEnv(mission=[(36_000.0, 0.0, 5_000.0)], obs_mode="full")
+    obs, _ = env.reset(seed=0)
+    np.testing.assert_allclose(obs[22:24], [0.0, 1.0], atol=1e-6)  # azimuth 0 -> theta = pi/2
+    np.testing.assert_allclose(obs[24:26], [0.0, 1.0], atol=1e-6)  # elevation 0
+    dist = obs[6:22]
+    assert dist.sum() == pytest.approx(1.0)
+    # 16 km = 1 km * 2^(8/2): exactly bin 8
+    assert dist[8] == pytest.approx(1.0, abs=1e-6)
+    np.testing.assert_allclose(obs[0:2], [0.0, 1.0], atol=1e-6)  # wings level
+    assert obs[29] == pytest.approx(1.0)  # full tank of the episode
+    assert math.isclose(obs[27], 0.25)  # load factor 1 in [0, 4]
