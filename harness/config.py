@@ -261,3 +261,49 @@ def load_aircraft(name_or_path: str | os.PathLike) -> AircraftConfig:
         return from_mapping(AircraftConfig, data, where=p.stem)
     except ConfigError as e:
         raise ConfigError(f"malformed aircraft file {str(p)!r}: {e}") from None
+
+
+# --------------------------------------------------------------------------------------
+# Writing resolved configs
+# --------------------------------------------------------------------------------------
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, Mapping):
+        return "{" + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in sorted(v.items())) + "}"
+    raise TypeError(f"cannot write {v!r} as TOML")
+
+
+def _toml_key(k: str) -> str:
+    return k if k.replace("_", "").replace("-", "").isalnum() else _toml_value(k)
+
+
+def dump_toml(data: Mapping[str, Any], _prefix: str = "") -> str:
+    """Serialise nested dicts (keys sorted) to TOML: tables, arrays of tables, scalars and lists."""
+    scalars, tables, arrays = [], [], []
+    for k in sorted(data):
+        v = data[k]
+        if isinstance(v, Mapping):
+            tables.append((k, v))
+        elif isinstance(v, (list, tuple)) and v and all(isinstance(x, Mapping) for x in v):
+            arrays.append((k, v))
+        else:
+            scalars.append(f"{_toml_key(k)} = {_toml_value(v)}")
+    out = "\n".join(scalars) + ("\n" if scalars else "")
+    for k, v in tables:
+        name = f"{_prefix}{_toml_key(k)}"
+        body = dump_toml(v, name + ".")
+        out += f"\n[{name}]\n{body}"
+    for k, items in arrays:
+        name = f"{_prefix}{_toml_key(k)}"
+        for item in items:
+            out += f"\n[[{name}]]\n{dump_toml(item, name + '.')}"
+    return out

@@ -154,9 +154,11 @@ def test_fuel_burn_and_thrust_limits():
     b = _backend()
     b.reset([0], _init(h=10_000.0, fuel=5.0))
     b.step(np.array([1e9]), np.zeros(1), np.ones(1))
-    rho = isa(10_000.0)["density_kgpm3"][0]
+    atm = isa(10_000.0)
+    rho, mach = atm["density_kgpm3"][0], 250.0 / atm["speed_of_sound_mps"][0]
     pm = AC.pointmass
-    t_avail = pm.thrust_max_sl_n * (rho / 1.225) ** pm.thrust_lapse_exponent
+    # T_max = T_sl (rho/rho0)^lapse (1 + k_M M), at the start-of-step speed (thrust of the first RK stage)
+    t_avail = pm.thrust_max_sl_n * (rho / 1.225) ** pm.thrust_lapse_exponent * (1 + pm.thrust_speed_coeff_per_mach * mach)
     check("thrust clipped to available (N)", t_avail, b.get("thrust_n")[0], rel=0.02)
     burned = 5.0 - b.get("fuel_kg")[0]
     check("fuel burned in 1 s (kg)", pm.fuel_flow_idle_kgps + pm.tsfc_kg_per_n_s * t_avail, burned, rel=0.02)

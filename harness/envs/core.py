@@ -270,6 +270,14 @@ class GoalCore:
         return (g("north_m"), g("east_m"), g("altitude_m"), g("airspeed_mps"), g("heading_rad"),
                 g("flight_path_rad"), g("bank_rad"), g("fuel_kg"))
 
+    def set_max_episode_steps(self, steps: int) -> None:
+        """Change the time limit of every aircraft (running episodes included)."""
+        if int(steps) < 1:
+            raise ValueError(f"max_episode_steps={steps!r} must be >= 1")
+        prm = list(self._prm)
+        prm[3] = int(steps)
+        self._prm = tuple(prm)
+
     # -- stepping -------------------------------------------------------------------------
     def step(self, act3: np.ndarray) -> None:
         """Apply (n, 3) action choices, step the backend, update goals/rewards/obs in place."""

@@ -65,9 +65,32 @@ class UAVGoalVecEnv(VecEnv):
         """Draw the missions of all *future* episodes from ``sampler`` (curriculum stages)."""
         self.sampler = sampler
 
+    def set_max_episode_steps(self, steps: int) -> None:
+        """Change the time limit (applies to running episodes too)."""
+        self.core.set_max_episode_steps(steps)
+
+    def rng_states(self) -> list[dict]:
+        """Bit-generator states of the per-env mission generators (for checkpoints)."""
+        return [r.bit_generator.state for r in self._rngs]
+
+    def set_rng_states(self, states: list[dict]) -> None:
+        """Restore :meth:`rng_states`; the next :meth:`reset` continues these streams."""
+        if len(states) != self.num_envs:
+            raise ValueError(f"{len(states)} generator states for {self.num_envs} envs")
+        self._rngs = [seeding.np_random(0)[0] for _ in states]
+        for r, st in zip(self._rngs, states):
+            r.bit_generator.state = st
+        self._seed = None
+
     def reset(self) -> np.ndarray:
+        """Start new episodes in all envs.
+
+        After :meth:`seed` the generators restart from ``seed + i``; otherwise they continue
+        their streams (or start unseeded on the first reset), as SB3's VecEnvs do.
+        """
         seed = self._seed
-        self._rngs = [seeding.np_random(None if seed is None else seed + i)[0] for i in range(self.num_envs)]
+        if seed is not None or not self._rngs:
+            self._rngs = [seeding.np_random(None if seed is None else seed + i)[0] for i in range(self.num_envs)]
         self._seed = None  # like SB3: a seed applies to the next reset only
         idx = np.arange(self.num_envs)
         self.core.reset_indices(idx, [self.sampler.sample(r) for r in self._rngs])

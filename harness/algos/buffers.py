@@ -1,0 +1,117 @@
+"""SB3 rollout buffer with the extra arrays RND and SIL need.
+
+Beyond SB3's arrays (whose meaning is unchanged: ``rewards`` holds the *scaled* extrinsic
+reward plus ``gamma * V(terminal obs)`` at time-outs, ``advantages`` the advantage PPO
+optimises), it stores per step and env:
+
+- ``dones``: step t ended its episode; ``positive``: the env reward of step t was > 0
+  (both for SIL's episode bookkeeping);
+- with RND: ``next_observations`` (terminal observation where the episode ended),
+  ``values_int``, ``rewards_int`` (normalised bonus), ``returns_int``, and ``rnd_obs``
+  (normalised next observations the predictor trains on).
+
+:meth:`compute_intrinsic_returns_and_advantage` runs a non-episodic GAE on the intrinsic
+stream and replaces ``advantages`` by ``ext_coef * A_ext + int_coef * A_int``.
+"""
+
+from __future__ import annotations
+
+from typing import Generator, NamedTuple
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.vec_env import VecNormalize
+
+
+class RNDRolloutBufferSamples(NamedTuple):
+    """SB3's ``RolloutBufferSamples`` fields plus the intrinsic-value and RND inputs."""
+
+    observations: th.Tensor
+    actions: th.Tensor
+    old_values: th.Tensor
+    old_log_prob: th.Tensor
+    advantages: th.Tensor
+    returns: th.Tensor
+    old_values_int: th.Tensor
+    returns_int: th.Tensor
+    rnd_obs: th.Tensor
+
+
+class HarnessRolloutBuffer(RolloutBuffer):
+    """RolloutBuffer plus SIL bookkeeping arrays and, with ``with_rnd``, the intrinsic stream."""
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        device: th.device | str = "auto",
+        gae_lambda: float = 1,
+        gamma: float = 0.99,
+        n_envs: int = 1,
+        with_rnd: bool = False,
+        rnd_obs_dim: int = 0,
+    ):
+        self.with_rnd = with_rnd
+        self.rnd_obs_dim = rnd_obs_dim
+        super().__init__(buffer_size, observation_space, action_space, device, gae_lambda, gamma, n_envs)
+
+    def reset(self) -> None:
+        super().reset()
+        shape = (self.buffer_size, self.n_envs)
+        self.dones = np.zeros(shape, dtype=bool)
+        self.positive = np.zeros(shape, dtype=bool)
+        if self.with_rnd:
+            self.next_observations = np.zeros((*shape, *self.obs_shape), dtype=self.observation_space.dtype)
+            self.values_int = np.zeros(shape, dtype=np.float32)
+            self.rewards_int = np.zeros(shape, dtype=np.float32)
+            self.returns_int = np.zeros(shape, dtype=np.float32)
+            self.rnd_obs = np.zeros((*shape, self.rnd_obs_dim), dtype=np.float32)
+
+    def add_extras(
+        self,
+        dones: np.ndarray,
+        positive: np.ndarray,
+        next_observations: np.ndarray | None = None,
+        values_int: th.Tensor | None = None,
+    ) -> None:
+        """Store this step's extra arrays; call right *before* :meth:`add` (same ``pos``)."""
+        self.dones[self.pos] = dones
+        self.positive[self.pos] = positive
+        if self.with_rnd:
+            self.next_observations[self.pos] = next_observations
+            self.values_int[self.pos] = values_int.cpu().numpy().reshape(-1)
+
+    def compute_intrinsic_returns_and_advantage(
+        self, last_values_int: th.Tensor, gamma_int: float, ext_coef: float, int_coef: float
+    ) -> None:
+        """Non-episodic GAE(lambda) of ``rewards_int``; then ``advantages = ext_coef*A_ext + int_coef*A_int``.
+
+        Call after SB3's :meth:`compute_returns_and_advantage` (which leaves A_ext in
+        ``advantages`` and the extrinsic value targets in ``returns``).
+        """
+        next_values = last_values_int.cpu().numpy().reshape(-1)
+        adv_int = np.zeros_like(self.rewards_int)
+        last = np.zeros(self.n_envs, dtype=np.float32)
+        for step in reversed(range(self.buffer_size)):
+            delta = self.rewards_int[step] + gamma_int * next_values - self.values_int[step]
+            last = delta + gamma_int * self.gae_lambda * last
+            adv_int[step] = last
+            next_values = self.values_int[step]
+        self.returns_int = adv_int + self.values_int
+        self.advantages = (ext_coef * self.advantages + int_coef * adv_int).astype(np.float32)
+
+    def get(self, batch_size: int | None = None) -> Generator:
+        if self.with_rnd and not self.generator_ready:
+            for name in ("values_int", "returns_int", "rnd_obs"):
+                self.__dict__[name] = self.swap_and_flatten(self.__dict__[name])
+        yield from super().get(batch_size)
+
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None):  # type: ignore[override]
+        base = super()._get_samples(batch_inds, env)
+        if not self.with_rnd:
+            return base
+        extra = (self.values_int[batch_inds].flatten(), self.returns_int[batch_inds].flatten(), self.rnd_obs[batch_inds])
+        return RNDRolloutBufferSamples(*base, *map(self.to_torch, extra))

@@ -1,0 +1,124 @@
+"""Actor-critic policy with an optional intrinsic value head and RND networks.
+
+:class:`ActorCriticRNDPolicy` is SB3's ``ActorCriticPolicy`` plus, when ``rnd_net_arch`` is
+given,
+
+- ``value_net_int``: a second linear value head on the critic's latent (intrinsic value);
+- ``rnd``: the :class:`~harness.algos.rnd.RND` target/predictor pair and normalisers;
+- a second optimiser parameter group (``name="rnd"``) holding the predictor, with its own
+  learning rate; the frozen target is in no group.
+
+Everything therefore lives in ``policy.state_dict()`` and ``policy.optimizer``, the two
+objects SB3 saves, so ``stable_baselines3.PPO.load`` can read a :class:`PPORNDSIL` file.
+Without ``rnd_net_arch`` it builds exactly what ``ActorCriticPolicy`` builds (same
+parameters, same random draws).
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import Any
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+from stable_baselines3.common.preprocessing import get_flattened_obs_dim
+from stable_baselines3.common.type_aliases import Schedule
+from torch import nn
+
+from harness.algos.rnd import RND
+
+
+class ActorCriticRNDPolicy(ActorCriticPolicy):
+    """ActorCriticPolicy with an optional intrinsic value head and RND module.
+
+    :param rnd_net_arch: hidden widths of RND target/predictor; ``None`` disables RND.
+    :param rnd_output_dim: RND embedding size.
+    :param rnd_learning_rate: Adam step size of the predictor (fixed, not scheduled).
+    :param rnd_obs_clip: clip of the normalised RND inputs.
+    Other arguments: see ``ActorCriticPolicy``.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        lr_schedule: Schedule,
+        *args: Any,
+        rnd_net_arch: tuple[int, ...] | None = None,
+        rnd_output_dim: int = 64,
+        rnd_learning_rate: float = 1e-4,
+        rnd_obs_clip: float = 5.0,
+        **kwargs: Any,
+    ):
+        self.rnd_net_arch = tuple(rnd_net_arch) if rnd_net_arch is not None else None
+        self.rnd_output_dim = rnd_output_dim
+        self.rnd_learning_rate = rnd_learning_rate
+        self.rnd_obs_clip = rnd_obs_clip
+        super().__init__(observation_space, action_space, lr_schedule, *args, **kwargs)
+
+    def _build(self, lr_schedule: Schedule) -> None:
+        super()._build(lr_schedule)
+        self.rnd: RND | None = None
+        self.value_net_int: nn.Linear | None = None
+        if self.rnd_net_arch is None:
+            return
+        if not isinstance(self.observation_space, spaces.Box):
+            raise TypeError(f"RND needs a Box observation space, got {self.observation_space}; set rnd = false")
+        self.value_net_int = nn.Linear(self.mlp_extractor.latent_dim_vf, 1)
+        if self.ortho_init:
+            self.value_net_int.apply(partial(self.init_weights, gain=1))
+        self.rnd = RND(get_flattened_obs_dim(self.observation_space), self.rnd_net_arch, self.rnd_output_dim, self.rnd_obs_clip)
+        groups = [
+            {"params": self.actor_critic_parameters()},
+            {"params": list(self.rnd.predictor.parameters()), "lr": self.rnd_learning_rate, "name": "rnd"},
+        ]
+        self.optimizer = self.optimizer_class(groups, lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
+
+    def actor_critic_parameters(self) -> list[nn.Parameter]:
+        """Parameters of the actor, the critics and the features extractor (not RND's)."""
+        return [p for name, p in self.named_parameters() if not name.startswith("rnd.")]
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(rnd_net_arch=self.rnd_net_arch, rnd_output_dim=self.rnd_output_dim,
+                    rnd_learning_rate=self.rnd_learning_rate, rnd_obs_clip=self.rnd_obs_clip)
+        return data
+
+    def _latents(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        features = self.extract_features(obs)
+        if self.share_features_extractor:
+            return self.mlp_extractor(features)
+        pi_features, vf_features = features
+        return self.mlp_extractor.forward_actor(pi_features), self.mlp_extractor.forward_critic(vf_features)
+
+    def forward_rollout(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor | None, th.Tensor]:
+        """Sampled actions, extrinsic values, intrinsic values (None without RND), log-probs.
+
+        Without RND this is exactly ``forward`` (same random draws).
+        """
+        if self.value_net_int is None:
+            actions, values, log_prob = self.forward(obs)
+            return actions, values, None, log_prob
+        latent_pi, latent_vf = self._latents(obs)
+        distribution = self._get_action_dist_from_latent(latent_pi)
+        actions = distribution.get_actions()
+        log_prob = distribution.log_prob(actions)
+        actions = actions.reshape((-1, *self.action_space.shape))  # type: ignore[misc]
+        return actions, self.value_net(latent_vf), self.value_net_int(latent_vf), log_prob
+
+    def evaluate_actions_int(
+        self, obs: th.Tensor, actions: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor | None]:
+        """Like ``evaluate_actions`` but also returns the intrinsic values: (v_ext, v_int, log_prob, entropy)."""
+        assert self.value_net_int is not None, "evaluate_actions_int needs rnd_net_arch"
+        latent_pi, latent_vf = self._latents(obs)
+        distribution = self._get_action_dist_from_latent(latent_pi)
+        return (self.value_net(latent_vf), self.value_net_int(latent_vf),
+                distribution.log_prob(actions), distribution.entropy())
+
+    def predict_values_int(self, obs: th.Tensor) -> th.Tensor:
+        """Intrinsic value estimates, shape (N, 1)."""
+        assert self.value_net_int is not None, "predict_values_int needs rnd_net_arch"
+        features = BasePolicy.extract_features(self, obs, self.vf_features_extractor)
+        return self.value_net_int(self.mlp_extractor.forward_critic(features))

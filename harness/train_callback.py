@@ -1,0 +1,133 @@
+"""The SB3 callback that drives the curriculum, logs episodes, checkpoints and shows progress."""
+
+from __future__ import annotations
+
+import csv
+import sys
+import time
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+
+class CurriculumCallback(BaseCallback):
+    """Counts finished episodes per stage, promotes stages, writes ``episodes.csv`` and checkpoints.
+
+    Each env's running episode is tagged with the stage it was drawn from; an episode only
+    counts towards the budget of its own stage (episodes in flight when a stage ends are
+    logged with their true stage but not counted again).
+    """
+
+    def __init__(self, trainer) -> None:
+        super().__init__(verbose=0)
+        self.t = trainer
+        self._rows: list[list] = []
+        self._episode_stage = np.full(trainer.config.n_envs, trainer.state.stage_index, dtype=np.int64)
+        self._pending_tag = ""
+        self._last_ckpt = time.monotonic()
+        self._t_start = time.monotonic()
+        self._wall0 = trainer.wall_s
+        self._steps0 = trainer.timesteps
+        self._first_rollout = True
+        self._bar = None
+        self._stop = False
+
+    # -- SB3 hooks -----------------------------------------------------------------------
+    def _on_training_start(self) -> None:
+        if self.t.progress:
+            from tqdm import tqdm
+
+            total = sum(s.episodes for s in self.t.config.curriculum.stages)
+            self._bar = tqdm(total=total, initial=self._counted_total(), unit="ep", file=sys.stderr,
+                             dynamic_ncols=True, smoothing=0.05)
+
+    def _counted_total(self) -> int:
+        st = self.t.state
+        return sum(s.episodes for s in st.config.stages[: st.stage_index]) + st.episodes_in_stage
+
+    def _on_rollout_start(self) -> None:
+        # The previous rollout has been trained on: a consistent point for a checkpoint.
+        self._flush_rows()
+        if self._first_rollout:
+            self._first_rollout = False
+            return
+        due = time.monotonic() - self._last_ckpt >= self.t.config.checkpoint_interval_s
+        if self._pending_tag or due:
+            for tag in self._pending_tag.split(","):
+                if tag:
+                    self.t.export_stage_policy(tag)
+            self.t.save_checkpoint(f"end_{self._pending_tag.split(',')[-1]}" if self._pending_tag else "")
+            self._pending_tag = ""
+            self._last_ckpt = time.monotonic()
+
+    def _on_step(self) -> bool:
+        t = self.t
+        n = self.training_env.num_envs
+        t.timesteps += n
+        t.wall_s = self._wall0 + (time.monotonic() - self._t_start)
+        dones = self.locals["dones"]
+        if not dones.any():
+            return True
+        infos = self.locals["infos"]
+        st = t.state
+        stages = st.config.stages
+        for i in np.flatnonzero(dones):
+            info = infos[i]
+            k = int(self._episode_stage[i])
+            success = bool(info["is_success"])
+            reached = int(np.sum(info["subgoals_reached"])) + int(info["final_reached"])
+            self._rows.append([t.episodes_logged, t.timesteps, round(t.wall_s, 2), stages[k].name, k, success, reached,
+                               len(info["subgoals_reached"]) + 1, round(info["episode_return"], 4),
+                               info["episode_length"], info["termination_reason"]])
+            t.episodes_logged += 1
+            if k == st.stage_index and not st.finished:
+                if self._bar is not None:
+                    self._bar.update(1)
+                if st.record(success):
+                    self._pending_tag = ",".join(x for x in (self._pending_tag, st.stage.name) if x)
+                    st.advance()
+                    if st.finished:
+                        self._stop = True
+                    else:
+                        venv = self.training_env
+                        venv.set_sampler(t._sampler())
+                        venv.set_max_episode_steps(st.stage.max_episode_steps)
+            self._episode_stage[i] = min(st.stage_index, len(stages) - 1)
+        if self._bar is not None and st.total_episodes % 50 == 0:
+            self._update_bar()
+        self.logger.record("curriculum/stage_index", st.stage_index)
+        self.logger.record("curriculum/recent_success_rate", st.recent_success_rate())
+        return not self._stop
+
+    def _on_rollout_end(self) -> None:
+        self._update_bar()
+
+    def _update_bar(self) -> None:
+        if self._bar is None:
+            return
+        st, t = self.t.state, self.t
+        elapsed = time.monotonic() - self._t_start
+        sps = (t.timesteps - self._steps0) / max(elapsed, 1e-9)
+        name = st.stage.name if not st.finished else "done"
+        budget = st.stage.episodes if not st.finished else 0
+        self._bar.set_postfix_str(f"{name} {st.episodes_in_stage}/{budget} ep, success {st.recent_success_rate():.0%}, "
+                                  f"{sps:,.0f} steps/s", refresh=False)
+
+    def _flush_rows(self) -> None:
+        if not self._rows:
+            return
+        with open(self.t.run_dir / "episodes.csv", "a", newline="") as f:
+            csv.writer(f).writerows(self._rows)
+        self._rows = []
+
+    def close(self) -> None:
+        """Flush logged rows, export policies of stages that just ended, close the bar."""
+        self._flush_rows()
+        for tag in self._pending_tag.split(","):
+            if tag:
+                self.t.export_stage_policy(tag)
+        self._pending_tag = ""
+        if self._bar is not None:
+            self._update_bar()
+            self._bar.close()
+            self._bar = None

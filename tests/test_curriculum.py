@@ -1,0 +1,123 @@
+"""The paper curriculum as data: stage-1 candidates with noise, stage-2 sequences bending home."""
+
+import math
+
+import numpy as np
+import pytest
+
+from harness.config import ConfigError
+from harness.curriculum import CurriculumState, StageSampler
+from harness.envs import StartState
+from harness.train import load_train_config
+
+PAPER = "curriculum/paper.toml"
+
+
+def _cfg():
+    return load_train_config(PAPER, budget="paper")
+
+
+def test_paper_schedule_matches_the_paper():
+    cur = _cfg().curriculum
+    assert [s.name for s in cur.stages] == ["stage1", "stage2_step1", "stage2_step2", "stage2_step3"]
+    assert [s.episodes for s in cur.stages] == [100_000, 50_000, 30_000, 20_000]  # paper 5.2
+    assert [s.n_goals for s in cur.stages] == [1, 2, 3, 4]  # paper 4.2: 2, then 3, then 4 goals
+    offs = np.array(cur.candidates.offsets_m)
+    assert len(offs) == 6 and (offs[:, 1] < 0).sum() == 3 and (offs[:, 1] > 0).sum() == 3  # 3 left, 3 right
+    assert (offs[:, 2] > 0).any() and (offs[:, 2] < 0).any()  # spread up and down
+
+
+def test_quick_budget_and_baseline_config():
+    quick = load_train_config(PAPER, budget="quick").curriculum
+    assert [s.episodes for s in quick.stages] == [10_000, 5_000, 3_000, 2_000]
+    base = load_train_config("curriculum/baseline.toml", budget="paper")
+    assert [s.name for s in base.curriculum.stages] == ["stage1"]
+    assert base.algo == _cfg().algo and base.env == _cfg().env, "baseline = same algorithm, stage 1 only"
+    with pytest.raises(ConfigError, match="--budget 'huge' is not one of"):
+        load_train_config(PAPER, budget="huge")
+
+
+def test_stage1_goals_fall_in_their_candidate_regions():
+    cur = _cfg().curriculum
+    start = StartState()
+    s = StageSampler(cur.stages[0], cur.candidates, start=start)
+    centres = cur.candidates.centres(start)
+    rng = np.random.default_rng(0)
+    hits = np.zeros(len(centres), int)
+    c = cur.candidates
+    for _ in range(3000):
+        m = s.sample(rng)
+        assert m.n_goals == 1
+        g = np.array(m.goals_m[0])
+        d = np.abs(centres - g)
+        inside = (d[:, 0] <= c.noise_north_m) & (d[:, 1] <= c.noise_east_m) & (d[:, 2] <= c.noise_altitude_m)
+        assert inside.sum() == 1, f"goal {g} must lie in exactly one candidate's noise box"
+        hits[np.argmax(inside)] += 1
+    # every candidate is used, roughly uniformly (1/6 each)
+    assert hits.min() > 400, hits
+    # the noise really spreads goals: the spread within a region approaches the uniform std w/sqrt(3)
+    m = [np.array(s.sample(rng).goals_m[0]) for _ in range(3000)]
+    box = np.array([c.noise_north_m, c.noise_east_m, c.noise_altitude_m])
+    near0 = np.array([g for g in m if np.all(np.abs(g - centres[0]) <= box)])
+    assert near0[:, 0].std() == pytest.approx(c.noise_north_m / math.sqrt(3), rel=0.15)
+
+
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_stage2_sequences_have_the_length_and_turn_back(k):
+    cur = _cfg().curriculum
+    stage = cur.stages[k]
+    start = StartState()
+    s = StageSampler(stage, cur.candidates, start=start)
+    rng = np.random.default_rng(k)
+    p0 = np.array([start.north_m, start.east_m])
+    total_turns, returns = [], []
+    for _ in range(300):
+        m = s.sample(rng)
+        assert m.n_goals == stage.n_goals
+        pts = np.vstack([p0, np.array(m.goals_m)[:, :2]])
+        legs = np.diff(pts, axis=0)
+        lengths = np.hypot(legs[1:, 0], legs[1:, 1])
+        assert np.all(lengths >= stage.leg_length_m[0] - 1) and np.all(lengths <= stage.leg_length_m[1] + 1)
+        heads = np.arctan2(legs[:, 1], legs[:, 0])
+        turns = np.angle(np.exp(1j * np.diff(heads)))
+        # every later leg turns towards the start: its heading moves closer to the bearing home
+        for j in range(1, len(legs)):
+            home = np.arctan2(*(p0 - pts[j])[::-1])
+            before = abs(np.angle(np.exp(1j * (home - heads[j - 1]))))
+            after = abs(np.angle(np.exp(1j * (home - heads[j]))))
+            assert after <= before + 1e-9
+        total_turns.append(np.abs(turns).sum())
+        dist = np.hypot(*(pts[1:] - p0).T)
+        returns.append(dist[-1] < dist[:-1].max())
+    if k == 3:  # the last step (4 goals) ends on the way back: nearer the start than the farthest goal
+        assert np.mean(returns) > 0.9, np.mean(returns)
+    if k >= 2:
+        assert np.mean(np.array(total_turns) > math.radians(90)) > 0.95, "turns of more than 90 deg are learned"
+
+
+def test_budget_promotion_and_success_promotion():
+    cfg = load_train_config(PAPER, budget="0.0001").curriculum  # 10, 5, 3, 2 episodes
+    st = CurriculumState(cfg)
+    done = [st.record(True) for _ in range(10)]
+    assert done == [False] * 9 + [True]
+    st.advance()
+    assert st.stage.name == "stage2_step1" and st.episodes_in_stage == 0
+    from dataclasses import replace
+
+    fast = CurriculumState(replace(cfg.scaled(10_000), promotion="success", success_window=20, success_threshold=0.9))
+    out = [fast.record(i % 10 != 0) for i in range(40)]  # 90 % success
+    assert out.index(True) == 19, "promoted as soon as the 20-episode window reaches 90 %"
+
+
+def test_curriculum_state_roundtrip_and_mismatch():
+    cfg = _cfg().curriculum
+    st = CurriculumState(cfg)
+    for _ in range(5):
+        st.record(True)
+    d = st.state_dict()
+    st2 = CurriculumState(cfg)
+    st2.load_state_dict(d)
+    assert st2.state_dict() == d
+    other = load_train_config("curriculum/baseline.toml", budget="paper").curriculum
+    with pytest.raises(ConfigError, match="differ from the config"):
+        CurriculumState(other).load_state_dict(d)

@@ -1,0 +1,321 @@
+"""The report builds from the committed fixture tables and its CSVs hold the plotted numbers.
+
+Every expected number is recomputed here from the fixture trials with plain pandas, not
+with harness.reporting.tables, so a wrong aggregation in the report cannot hide.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import matplotlib.image
+import numpy as np
+import pandas as pd
+import pytest
+
+from harness.report import SchemaError, add_report_arguments, build_report, run_report
+from harness.stats import newcombe_interval, wilson_interval
+
+FIX = Path(__file__).parent / "fixtures"
+PM, JSB, RUN = FIX / "results_pointmass", FIX / "results_jsbsim", FIX / "run_curriculum"
+DPI = 100
+
+
+def page_px(dpi: int) -> tuple[int, int]:
+    """Pixel size (rows, columns) of an A4-landscape page rendered at ``dpi``."""
+    return int(8.27 * dpi), int(11.69 * dpi)
+
+
+
+def pdf_page_count(path: Path) -> int:
+    """Count page objects (``/Type /Page``, not ``/Pages``) in an uncompressed-object PDF."""
+    return len(re.findall(rb"/Type\s*/Page(?![a-zA-Z])", path.read_bytes()))
+
+
+@pytest.fixture(scope="module")
+def full(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report_full")
+    summary = build_report([PM, JSB], out, runs=[RUN], title="fixture report", dpi=DPI)
+    return summary, out
+
+
+@pytest.fixture(scope="module")
+def trials() -> pd.DataFrame:
+    t = pd.concat([pd.read_parquet(PM / "trials.parquet"), pd.read_parquet(JSB / "trials.parquet")])
+    return t.reset_index(drop=True)
+
+
+@pytest.fixture(scope="module")
+def final(trials) -> pd.DataFrame:
+    return trials[trials["policy_stage"] == "final"]
+
+
+def read(out: Path, name: str) -> pd.DataFrame:
+    return pd.read_csv(out / f"{name}.csv", keep_default_na=False, na_values=[""])
+
+
+def rates(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
+    g = df.groupby(by)["success"]
+    r = pd.DataFrame({"successes": g.sum(), "trials": g.size()}).reset_index()
+    r["success_rate"] = r["successes"] / r["trials"]
+    r["ci_low"], r["ci_high"] = wilson_interval(r["successes"].to_numpy(), r["trials"].to_numpy())
+    return r
+
+
+def assert_same(got: pd.DataFrame, want: pd.DataFrame, keys: list[str], values: list[str]) -> None:
+    got = got.sort_values(keys).reset_index(drop=True)
+    want = want.sort_values(keys).reset_index(drop=True)
+    assert len(got) == len(want), (len(got), len(want))
+    for k in keys:
+        assert list(got[k].astype(str)) == list(want[k].astype(str)), k
+    for v in values:
+        np.testing.assert_allclose(got[v].astype(float), want[v].astype(float), atol=1e-12, err_msg=v)
+
+
+# ----------------------------------------------------------------------------- full report
+def test_pdf_has_one_page_per_figure(full):
+    summary, out = full
+    # title, Table 1, success by case, transfer gap, subgoal reach, subgoal count,
+    # curriculum steps, 1 learning curve, 7 trajectory cases (scenario1 a-c, scenario2 a-d),
+    # failure reasons
+    assert summary.pages == 16 == len(summary.figures)
+    assert pdf_page_count(out / "report.pdf") == 16
+    assert summary.missing == []
+    assert not [f for f in out.iterdir() if f.name.startswith(".") or f.suffix == ".tmp"]
+
+
+def test_every_png_is_a_nonempty_page_image(full):
+    summary, out = full
+    manifest = pd.read_csv(out / "figures.csv", keep_default_na=False)
+    assert list(manifest["name"]) == [r.name for r in summary.figures]
+    for name in manifest["png"]:
+        data = (out / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n", name
+        img = matplotlib.image.imread(out / name)
+        assert img.shape[:2] == page_px(DPI), (name, img.shape)
+        assert img[..., :3].std() > 0.02, f"{name} looks blank"
+    assert all(manifest["csv"] != "") and all(manifest["missing"] == "")
+
+
+def test_table1_csv(full, final):
+    _, out = full
+    got = read(out, "01_table1")
+    paper = got[got["source"] == "paper"]
+    assert list(paper["success_rate"]) == [0.80, 0.0, 0.0, 0.95, 0.92, 0.77]
+    groups = {"Simple tasks": ("scenario1", ["a", "b", "c"]),
+              "Complex tasks (Case 1 & 2)": ("scenario2", ["a", "b"]),
+              "Round trip (Case 3 & 4)": ("scenario2", ["c", "d"])}
+    rows = []
+    for col, (scen, cases) in groups.items():
+        sel = final[(final["scenario"] == scen) & final["case"].isin(cases)]
+        r = rates(sel, ["policy", "backend"])
+        rows.append(r.assign(column=col))
+    want = pd.concat(rows)
+    proj = got[got["source"] == "project"]
+    assert_same(proj, want, ["policy", "backend", "column"], ["successes", "trials", "success_rate", "ci_low", "ci_high"])
+    cur = proj[proj["policy"] == "curriculum"]
+    assert set(cur["method"]) == {"Our Method"} and list(cur["paper_success_rate"][:3]) == [0.95, 0.92, 0.77]
+    assert set(proj.loc[proj["policy"] == "baseline", "method"]) == {"Goal-Conditioned Only"}
+
+
+def test_success_by_case_csv(full, final):
+    _, out = full
+    want = rates(final, ["policy", "policy_stage", "scenario", "case", "backend"])
+    assert_same(read(out, "02_success_by_case"), want, ["policy", "policy_stage", "scenario", "case", "backend"],
+                ["successes", "trials", "success_rate", "ci_low", "ci_high"])
+
+
+def test_transfer_gap_csv(full, final):
+    _, out = full
+    r = rates(final, ["policy", "scenario", "case", "backend"]).set_index(["policy", "scenario", "case", "backend"])
+    got = read(out, "03_transfer_gap")
+    assert len(got) == len(r) // 2
+    for _, row in got.iterrows():
+        js = r.loc[(row["policy"], row["scenario"], row["case"], "jsbsim")]
+        pm = r.loc[(row["policy"], row["scenario"], row["case"], "pointmass")]
+        d, lo, hi = newcombe_interval(js["successes"], js["trials"], pm["successes"], pm["trials"])
+        assert row["gap"] == pytest.approx(js["success_rate"] - pm["success_rate"])
+        assert (row["gap_low"], row["gap_high"]) == pytest.approx((lo, hi))
+
+
+def test_subgoal_reach_csv(full, final):
+    _, out = full
+    got = read(out, "04_subgoal_reach")
+    s2 = final[final["scenario"] == "scenario2"]
+    rows = []
+    for (p, b, c), g in s2.groupby(["policy", "backend", "case"]):
+        n = g["reached_mask"].str.len().iloc[0]
+        for k in range(n):
+            rows.append(dict(policy=p, backend=b, case=c, goal_index=k,
+                             goal="final goal" if k == n - 1 else f"subgoal {k + 1}",
+                             successes=int((g["reached_mask"].str[k] == "1").sum()), trials=len(g)))
+    want = pd.DataFrame(rows)
+    want["success_rate"] = want["successes"] / want["trials"]
+    assert_same(got, want, ["policy", "backend", "case", "goal_index", "goal"], ["successes", "trials", "success_rate"])
+
+
+def test_subgoal_count_csv(full, final):
+    _, out = full
+    want = rates(final, ["policy", "backend", "n_subgoals"])
+    got = read(out, "05_subgoal_count")
+    assert_same(got, want, ["policy", "backend", "n_subgoals"], ["successes", "trials", "success_rate", "ci_low"])
+    bound = got.groupby("n_subgoals")["paper_min_success_rate"].first()
+    assert list(bound[[1, 2, 3]]) == [0.95, 0.90, 0.75] and np.isnan(bound[4])
+
+
+def test_curriculum_steps_csv(full, trials):
+    _, out = full
+    s2 = trials[(trials["scenario"] == "scenario2") & (trials["policy"] == "curriculum")]
+    want = rates(s2, ["policy", "policy_stage", "case", "backend"])
+    got = read(out, "06_curriculum_steps")
+    assert set(got["policy_stage"]) == {"stage1", "stage2_step1", "stage2_step2", "final"}
+    assert_same(got, want, ["policy", "policy_stage", "case", "backend"], ["successes", "trials", "success_rate"])
+
+
+def test_learning_curve_csv(full):
+    _, out = full
+    ep = pd.read_csv(RUN / "episodes.csv")
+    got = read(out, "07_learning_curve_run_curriculum")
+    assert len(got) == len(ep) and (got["window_episodes"] == 10).all()  # 400 episodes // 50 -> 10
+    want_success = ep.groupby("stage_index")["success"].transform(
+        lambda s: s.astype(float).rolling(10, min_periods=1).mean())
+    want_return = ep.groupby("stage_index")["return"].transform(lambda s: s.rolling(10, min_periods=1).mean())
+    np.testing.assert_allclose(got["success_rate_rolling"], want_success)
+    np.testing.assert_allclose(got["return_rolling"], want_return)
+    np.testing.assert_allclose(got["goals_fraction_rolling"], ep.groupby("stage_index").apply(
+        lambda g: (g["subgoals_reached"] / g["n_goals"]).rolling(10, min_periods=1).mean(),
+        include_groups=False).to_numpy())
+
+
+def test_trajectory_csvs_are_fixture_points(full, final):
+    _, out = full
+    traj = pd.concat([pd.read_parquet(PM / "trajectories.parquet"), pd.read_parquet(JSB / "trajectories.parquet")])
+    key = ["scenario", "case", "backend", "policy", "policy_stage", "seed", "trial", "t_s"]
+    for scen, cases in (("scenario1", "abc"), ("scenario2", "abcd")):
+        for case in cases:
+            got = read(out, f"08_trajectories_{scen}_{case}")
+            m = got.merge(traj, on=key, suffixes=("", "_fix"), how="left")
+            for c in ("north_m", "east_m", "altitude_m"):
+                np.testing.assert_allclose(m[c], m[f"{c}_fix"])
+            # The success outcome per trial and backend is the fixture's.
+            o = got.drop_duplicates(key[:-1]).merge(final, on=key[:-1], suffixes=("", "_t"))
+            assert (o["success"] == o["success_t"]).all()
+            cell = final[(final["scenario"] == scen) & (final["case"] == case)]
+            assert "success" in set(got["role"])
+            assert ("failure" in set(got["role"])) == (~cell["success"]).any()
+            for role, g in got.groupby("role"):
+                assert g["backend"].nunique() == 2, "the same mission is drawn on both backends"
+                assert g[["policy", "seed", "trial"]].drop_duplicates().shape[0] == 1
+
+
+def test_failure_reasons_csv(full, final):
+    _, out = full
+    fail = final[~final["success"]].copy()
+    fail["reason"] = fail["termination_reason"].replace({"goal_reached": "goal_reached (subgoal missed)"})
+    want = fail.groupby(["policy", "backend", "reason"]).size().rename("count").reset_index()
+    totals = final.groupby(["policy", "backend"]).size()
+    want["fraction"] = [c / totals[(p, b)] for p, b, c in zip(want["policy"], want["backend"], want["count"])]
+    assert_same(read(out, "09_failure_reasons"), want, ["policy", "backend", "reason"], ["count", "fraction"])
+
+
+# ----------------------------------------------------------------------------- missing inputs
+def test_missing_inputs_are_reported_not_fatal(tmp_path):
+    """One point-mass folder with only trials.csv at the final stage: no JSBSim, no runs,
+    no trajectories, missions or meta, a single policy_stage."""
+    src = pd.read_csv(PM / "trials.csv", dtype={"reached_mask": str, "case": str})
+    folder = tmp_path / "pm_final_only"
+    folder.mkdir()
+    src[src["policy_stage"] == "final"].to_csv(folder / "trials.csv", index=False)
+    out = tmp_path / "report"
+    out.mkdir()
+    (out / "08_trajectories_scenario9_z.png").write_bytes(b"stale")  # left by an earlier report
+    summary = build_report([folder], out, dpi=40)
+    text = "\n".join(summary.missing)
+    for phrase in ("no JSBSim results", "no training logs", "no trajectories.parquet", "no missions.csv",
+                   "no meta.json", "only one policy_stage"):
+        assert phrase in text, phrase
+    placeholders = {r.name: r for r in summary.figures if r.missing}
+    assert set(placeholders) == {"03_transfer_gap", "06_curriculum_steps", "07_learning_curve", "08_trajectories"}
+    for r in placeholders.values():
+        assert r.csv is None and r.png.is_file() and not (out / f"{r.name}.csv").exists()
+        assert matplotlib.image.imread(r.png).shape[:2] == page_px(40)
+    # title, table 1, success, gap*, reach, count, steps*, curve*, trajectories*, failures
+    assert summary.pages == 10 == pdf_page_count(out / "report.pdf")
+    assert not (out / "08_trajectories_scenario9_z.png").exists()
+    assert set(read(out, "02_success_by_case")["backend"]) == {"pointmass"}
+    # reached_mask strings (e.g. "0111") survive the CSV round trip
+    reach = read(out, "04_subgoal_reach")
+    want = src[(src["policy_stage"] == "final") & (src["scenario"] == "scenario2")]
+    assert reach["successes"].sum() == want["reached_mask"].str.count("1").sum()
+
+
+# ----------------------------------------------------------------------------- malformed tables
+def test_missing_columns_give_a_clear_error(tmp_path):
+    folder = tmp_path / "bad"
+    shutil.copytree(PM, folder, ignore=shutil.ignore_patterns("trials.parquet"))
+    t = pd.read_csv(folder / "trials.csv").drop(columns=["success", "reached_mask"])
+    t.to_csv(folder / "trials.csv", index=False)
+    with pytest.raises(SchemaError) as e:
+        build_report([folder], tmp_path / "r")
+    msg = str(e.value)
+    assert str(folder / "trials.csv") in msg
+    assert "missing columns: ['success', 'reached_mask']" in msg
+    assert "expected schema" in msg and "success: bool" in msg and "reached_mask: str" in msg
+    assert not (tmp_path / "r" / "report.pdf").exists()
+
+
+def test_wrong_types_give_a_clear_error(tmp_path):
+    folder = tmp_path / "bad"
+    shutil.copytree(PM, folder)
+    t = pd.read_parquet(folder / "trials.parquet")
+    t["success"] = "maybe"
+    t["seed"] = t["seed"] + 0.5
+    t.to_parquet(folder / "trials.parquet", index=False)
+    with pytest.raises(SchemaError, match=r"trials\.parquet: malformed trials table") as e:
+        build_report([folder], tmp_path / "r")
+    assert "success (expected bool, got" in str(e.value) and "with 'maybe'" in str(e.value)
+    assert "seed (expected int, got float64 with 1000.5)" in str(e.value)
+
+
+def test_malformed_episodes_and_missions(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    ep = pd.read_csv(RUN / "episodes.csv")
+    ep["return"] = "high"
+    ep.drop(columns=["stage"]).to_csv(run / "episodes.csv", index=False)
+    with pytest.raises(SchemaError) as e:
+        build_report([PM], tmp_path / "r", runs=[run])
+    assert "episodes.csv: malformed episodes table" in str(e.value)
+    assert "missing columns: ['stage']" in str(e.value) and "return (expected float" in str(e.value)
+    folder = tmp_path / "m"
+    shutil.copytree(PM, folder)
+    pd.read_csv(folder / "missions.csv").drop(columns=["radius_m"]).to_csv(folder / "missions.csv", index=False)
+    with pytest.raises(SchemaError, match=r"missions\.csv: malformed missions table\n  missing columns: \['radius_m'\]"):
+        build_report([folder], tmp_path / "r2")
+    with pytest.raises(SchemaError, match="results folder does not exist"):
+        build_report([tmp_path / "nope"], tmp_path / "r3")
+
+
+# ----------------------------------------------------------------------------- CLI and isolation
+def test_cli_glue(tmp_path, capsys):
+    parser = add_report_arguments(argparse.ArgumentParser())
+    bad = tmp_path / "empty"
+    bad.mkdir()
+    assert run_report(parser.parse_args([str(bad), "--out", str(tmp_path / "r")])) == 2
+    assert "no trials.parquet or trials.csv" in capsys.readouterr().err
+    args = parser.parse_args([str(PM), "--out", str(tmp_path / "r"), "--run", str(RUN), "--run", str(RUN),
+                              "--dpi", "30"])
+    assert args.runs == [RUN, RUN]
+
+
+def test_report_modules_import_no_simulation_code():
+    code = ("import sys, harness.report, harness.acmi, harness.stats; "
+            "bad = [m for m in sys.modules if m.split('.')[:2] in "
+            "(['harness','dynamics'], ['harness','envs'], ['harness','algos'], ['harness','evaluate'])]; "
+            "assert not bad, bad")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(__file__).parent.parent)
