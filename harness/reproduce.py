@@ -39,7 +39,7 @@ def _train(config: Path, run_dir: Path, seed: int, budget: str) -> Path:
 
 
 def _eval(out: Path, policy_path: Path, label: str, stage: str, scenarios, trials: int, seed: int,
-          random_subgoals=(1, 2, 3)) -> Path:
+          train_seed: int, random_subgoals=(1, 2, 3)) -> Path:
     from harness.envs.goal_env import make_env_config
     from harness.evaluate import cases_from_args, evaluate, make_meta, write_results
     from harness.policies import make_policy
@@ -49,7 +49,8 @@ def _eval(out: Path, policy_path: Path, label: str, stage: str, scenarios, trial
     cfg = make_env_config(obs_mode=(policy.card or {}).get("obs_mode", "full"), max_episode_steps=2000)
     cases = cases_from_args(scenarios, None, random_subgoals, seed)
     t, tr, m = evaluate(policy, cases, trials, cfg, seed=seed, policy_stage=stage, progress=True)
-    return write_results(out, t, tr, m, make_meta(policy, cfg, trials, seed, "curriculum/scenarios.toml"))
+    meta = make_meta(policy, cfg, trials, seed, "curriculum/scenarios.toml", {"train_seed": train_seed})
+    return write_results(out, t, tr, m, meta)
 
 
 def _pct(x: float) -> str:
@@ -79,6 +80,23 @@ def print_tables(folders: list[Path]) -> str:
             else:
                 cells.append(f"{_pct(r.success_rate)} [{_pct(r.ci_low)},{_pct(r.ci_high)}] n={int(r.trials):<4}".rjust(30))
         lines.append(f"{label:<38}" + "".join(cells))
+    per_seed = []
+    for f in folders:
+        res = load_results(f)
+        seed = (res.meta or {}).get("train_seed")
+        fin = res.trials[(res.trials["policy_stage"] == "final") & res.trials["scenario"].isin(["scenario1", "scenario2"])]
+        if seed is None or fin.empty:
+            continue
+        t = T.table1(fin, paper)
+        for _, r in t[t["source"] == "project"].iterrows():
+            per_seed.append(dict(policy=r.policy, seed=seed, column=r.column, rate=r.success_rate))
+    if per_seed and len({r["seed"] for r in per_seed}) > 1:
+        ps = pd.DataFrame(per_seed)
+        lines.append("\nSpread over training seeds: mean (min-max) success %")
+        for policy, g in ps.groupby("policy", sort=False):
+            cells = [f"{100 * x.rate.mean():5.1f} ({100 * x.rate.min():.1f}-{100 * x.rate.max():.1f})".rjust(30)
+                     for c in cols for x in [g[g["column"] == c]]]
+            lines.append(f"{policy + f' ({g.seed.nunique()} seeds)':<38}" + "".join(cells))
     steps = T.curriculum_steps(trials[trials["policy"] == "curriculum"])
     if len(steps):
         lines.append("\nFigure 14: scenario-2 success (%) after each curriculum step (paper: 0 % for stage 1, >70 % final)")
@@ -88,8 +106,10 @@ def print_tables(folders: list[Path]) -> str:
     reach = T.subgoal_reach(final[final["policy"] == "curriculum"])
     if len(reach):
         lines.append("\nFigure 15: curriculum agent, scenario 2, reach rate (%) per goal (paper case a: 93.3 % all subgoals)")
-        lines.append(reach.assign(rate=(100 * reach["success_rate"]).round(1))
-                     [[c for c in ("case", "goal", "rate", "trials") if c in reach.columns]].to_string(index=False))
+        reach = reach.assign(rate=(100 * reach["success_rate"]).round(1))
+        piv = reach.pivot_table(index="case", columns="goal", values="rate", sort=False)
+        order = sorted(piv.columns, key=lambda g: (g == "final goal", g))
+        lines.append(piv[order].to_string())
     rnd = trials[(trials["scenario"] == "random") & (trials["policy_stage"] == "final")]
     if len(rnd):
         sc = T.subgoal_count(rnd, paper)
@@ -122,12 +142,12 @@ def run(args: argparse.Namespace) -> int:
         run_dirs += [runs / f"baseline_s{s}", runs / f"curriculum_s{s}"]
         res = out / "results"
         folders.append(_eval(res / f"baseline_s{s}", base, "baseline", "final", ["scenario1", "scenario2"],
-                             args.trials, 1000 * s))
+                             args.trials, 1000 * s, s))
         folders.append(_eval(res / f"curriculum_s{s}", cur, "curriculum", "final",
-                             ["scenario1", "scenario2", "random"], args.trials, 1000 * s))
+                             ["scenario1", "scenario2", "random"], args.trials, 1000 * s, s))
         for stage in ("stage1", "stage2_step1", "stage2_step2"):
             folders.append(_eval(res / f"curriculum_s{s}_{stage}", cur.parent / "policies" / f"{stage}.zip",
-                                 "curriculum", stage, ["scenario2"], args.trials, 1000 * s))
+                                 "curriculum", stage, ["scenario2"], args.trials, 1000 * s, s))
     from harness.compare import evaluate_to
 
     folders.append(evaluate_to(out / "results" / "scripted", "scripted", "pointmass", args.trials, 0,
