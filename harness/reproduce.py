@@ -65,6 +65,7 @@ def print_tables(folders: list[Path]) -> str:
     trials = pd.concat([load_results(f).trials for f in folders], ignore_index=True)
     paper = T.load_paper_results()
     lines = []
+    trials = trials[trials["backend"] == "pointmass"]
     final = trials[(trials["policy_stage"] == "final") & trials["scenario"].isin(["scenario1", "scenario2"])]
     t1 = T.table1(final, paper)
     cols = paper["table1"]["columns"]

@@ -7,10 +7,9 @@ with harness.reporting.tables, so a wrong aggregation in the report cannot hide.
 from __future__ import annotations
 
 import argparse
+import ast
 import re
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import matplotlib.image
@@ -23,7 +22,7 @@ from harness.stats import newcombe_interval, wilson_interval
 
 FIX = Path(__file__).parent / "fixtures"
 PM, JSB, RUN = FIX / "results_pointmass", FIX / "results_jsbsim", FIX / "run_curriculum"
-DPI = 100
+DPI = 60  # small PNGs keep the suite fast; the report's default is 150
 
 
 def page_px(dpi: int) -> tuple[int, int]:
@@ -234,16 +233,16 @@ def test_missing_inputs_are_reported_not_fatal(tmp_path):
     out = tmp_path / "report"
     out.mkdir()
     (out / "08_trajectories_scenario9_z.png").write_bytes(b"stale")  # left by an earlier report
-    summary = build_report([folder], out, dpi=40)
+    summary = build_report([folder, folder], out, dpi=30)  # the same folder twice is read once
     text = "\n".join(summary.missing)
-    for phrase in ("no JSBSim results", "no training logs", "no trajectories.parquet", "no missions.csv",
+    for phrase in ("given more than once were read once", "no JSBSim results", "no training logs", "no trajectories.parquet", "no missions.csv",
                    "no meta.json", "only one policy_stage"):
         assert phrase in text, phrase
     placeholders = {r.name: r for r in summary.figures if r.missing}
     assert set(placeholders) == {"03_transfer_gap", "06_curriculum_steps", "07_learning_curve", "08_trajectories"}
     for r in placeholders.values():
         assert r.csv is None and r.png.is_file() and not (out / f"{r.name}.csv").exists()
-        assert matplotlib.image.imread(r.png).shape[:2] == page_px(40)
+        assert matplotlib.image.imread(r.png).shape[:2] == page_px(30)
     # title, table 1, success, gap*, reach, count, steps*, curve*, trajectories*, failures
     assert summary.pages == 10 == pdf_page_count(out / "report.pdf")
     assert not (out / "08_trajectories_scenario9_z.png").exists()
@@ -252,6 +251,23 @@ def test_missing_inputs_are_reported_not_fatal(tmp_path):
     reach = read(out, "04_subgoal_reach")
     want = src[(src["policy_stage"] == "final") & (src["scenario"] == "scenario2")]
     assert reach["successes"].sum() == want["reached_mask"].str.count("1").sum()
+
+
+def test_folders_sharing_trial_keys_are_pooled(tmp_path):
+    """Two training seeds of one policy evaluated with the same seeds: both count."""
+    from harness.reporting import build, tables
+    from harness.reporting.io import load_results
+
+    twin = tmp_path / "seed1"
+    shutil.copytree(PM, twin)
+    folders = [load_results(PM), load_results(twin)]
+    pages, missing, trials = build._collect(folders, [], tables.load_paper_results())
+    assert len(trials) == 2 * len(folders[0].trials)
+    assert any("are pooled in every rate" in m for m in missing)
+    by_case = next(p for p in pages if p.name == "02_success_by_case").data
+    assert (by_case["trials"] == 8).all()  # 2 folders x 4 trials per cell
+    traj = next(p for p in pages if p.name == "08_trajectories_scenario2_a").data
+    assert not traj.duplicated(["role", "backend", "t_s"]).any()
 
 
 # ----------------------------------------------------------------------------- malformed tables
@@ -314,8 +330,13 @@ def test_cli_glue(tmp_path, capsys):
 
 
 def test_report_modules_import_no_simulation_code():
-    code = ("import sys, harness.report, harness.acmi, harness.stats; "
-            "bad = [m for m in sys.modules if m.split('.')[:2] in "
-            "(['harness','dynamics'], ['harness','envs'], ['harness','algos'], ['harness','evaluate'])]; "
-            "assert not bad, bad")
-    subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(__file__).parent.parent)
+    """Static check of every import (including ones inside functions) of the plotting code."""
+    root = Path(__file__).parent.parent / "harness"
+    files = [root / "report.py", root / "acmi.py", root / "stats.py", *sorted((root / "reporting").glob("*.py"))]
+    forbidden = ("harness.dynamics", "harness.envs", "harness.algos", "harness.evaluate")
+    for f in files:
+        for node in ast.walk(ast.parse(f.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            for n in names:
+                assert not n.startswith(forbidden), f"{f.name} imports {n}"

@@ -124,7 +124,10 @@ def _thin(d: pd.DataFrame, n: int = MAX_POINTS_PER_LINE) -> pd.DataFrame:
 def _outcome(r: pd.Series) -> str:
     goals = int(r["subgoals_reached"]) + int(bool(r["final_reached"]))
     text = f"{'success' if r['success'] else 'FAILED'} {goals}/{int(r['n_subgoals']) + 1} goals"
-    return text if r["success"] else f"{text}, {r['termination_reason']}"
+    if r["success"]:
+        return text
+    reason = r["termination_reason"]
+    return f"{text}, " + ("final goal reached, subgoal missed" if reason == "goal_reached" else reason)
 
 
 def _trajectory_pages(folders, final: pd.DataFrame, missing: list[str]) -> list[_Page]:
@@ -134,8 +137,12 @@ def _trajectory_pages(folders, final: pd.DataFrame, missing: list[str]) -> list[
         return [_Page("08_trajectories", title, None, None,
                       "no trajectories.parquet in any results folder; run `uav-harness evaluate` with "
                       "trajectory recording enabled")]
-    traj = pd.concat([load_trajectories(p) for p in files], ignore_index=True)
-    traj = traj.drop_duplicates(TRIAL_KEY + ["t_s"])
+    traj = pd.concat([load_trajectories(f.trajectories_file).assign(source=i) for i, f in enumerate(folders)
+                      if f.trajectories_file is not None], ignore_index=True)
+    first = final.groupby(TRIAL_KEY)["source"].min().rename("first_source").reset_index()
+    traj = traj.merge(first, on=TRIAL_KEY, how="left")
+    traj = traj[traj["source"] == traj["first_source"]].drop(columns=["source", "first_source"])
+    final = final.sort_values("source", kind="stable").drop_duplicates(TRIAL_KEY)
     missions = [f.missions for f in folders if f.missions is not None]
     goals_all = (pd.concat(missions).drop_duplicates(["scenario", "case", "goal_index"])
                  if missions else None)
@@ -161,7 +168,11 @@ def _trajectory_pages(folders, final: pd.DataFrame, missing: list[str]) -> list[
                        & (traj["trial"] == row["trial"])]
             row["outcomes"] = {}
             for b, d in sorted(sel.groupby("backend"), key=lambda kv: T.backend_key(kv[0])):
-                r = outcomes.loc[(scen, case, b, row["policy"], row["policy_stage"], row["seed"], row["trial"])]
+                key = (scen, case, b, row["policy"], row["policy_stage"], row["seed"], row["trial"])
+                if key not in outcomes.index:  # trajectory without a trials row: say so, do not guess
+                    missing.append(f"trajectory of {key} has no row in the trials table; not drawn")
+                    continue
+                r = outcomes.loc[key]
                 row["outcomes"][b] = _outcome(r)
                 pts.append(_thin(d).assign(role=row["role"], success=bool(r["success"])))
         points = pd.concat(pts, ignore_index=True)[
@@ -207,12 +218,15 @@ def _run_pages(runs: Sequence[Path], missing: list[str]) -> list[_Page]:
 
 def _collect(folders, runs: Sequence[Path], paper: dict[str, Any]) -> tuple[list[_Page], list[str], pd.DataFrame]:
     missing: list[str] = [p for f in folders for p in f.problems]
-    trials = pd.concat([f.trials for f in folders], ignore_index=True)
-    dup = trials.duplicated(TRIAL_KEY)
-    if dup.any():
-        missing.append(f"{int(dup.sum())} duplicate trials (same {', '.join(TRIAL_KEY)}) across folders "
-                       "were counted once")
-        trials = trials[~dup].reset_index(drop=True)
+    # Column ``source``: index of the folder a row came from (trials of several training
+    # seeds of one policy share trial keys and are pooled; each drawn trajectory comes
+    # from the first folder holding its key).
+    trials = pd.concat([f.trials.assign(source=i) for i, f in enumerate(folders)], ignore_index=True)
+    shared = trials.duplicated(TRIAL_KEY, keep=False)
+    if shared.any():
+        missing.append(f"{int(shared.sum())} trials from different folders share the same "
+                       f"({', '.join(TRIAL_KEY)}), e.g. several training seeds of one policy: they are pooled "
+                       "in every rate; trajectories are drawn from the first folder")
     final = T.final_stage_trials(trials)
     present = set(trials["backend"])
     for b, label in (("pointmass", "point-mass"), ("jsbsim", "JSBSim")):
@@ -286,9 +300,12 @@ def build_report(
         raise SchemaError("no evaluation results folder given; pass at least one --out folder of "
                           "`uav-harness evaluate`")
     out = Path(out_dir)
-    folders = [load_results(p) for p in results]
+    unique = list(dict.fromkeys(Path(p).resolve() for p in results))
+    folders = [load_results(p) for p in unique]
     paper = T.load_paper_results(paper_results)
     pages, missing, trials = _collect(folders, [Path(r) for r in runs], paper)
+    if len(unique) < len(results):
+        missing.insert(0, f"{len(results) - len(unique)} results folder(s) given more than once were read once")
     missing = list(dict.fromkeys(missing))
     created = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
     inputs = _inputs_table(folders)

@@ -430,9 +430,36 @@ def draw_learning_curve(curve: pd.DataFrame, bounds: pd.DataFrame, run_name: str
     return fig
 
 
-def _ring(ax, e: float, n: float, z: float, r: float, color: str) -> None:
-    a = np.linspace(0, 2 * np.pi, 49)
-    ax.plot(e + r * np.sin(a), n + r * np.cos(a), np.full_like(a, z), color=color, lw=0.8)
+def _draw_goals(ax3, axt, axs, goals: pd.DataFrame) -> None:
+    """Goals of one mission on the 3D, top and side axes, batched into few artists.
+
+    3D: a horizontal ring of the goal radius at the goal altitude (one NaN-separated line
+    per goal kind); top view: a shaded circle of the radius; side view: a marker with a
+    horizontal bar of +-radius. Subgoals are numbered in order, the final goal is "F".
+    """
+    a = np.r_[np.linspace(0, 2 * np.pi, 37), np.nan]
+    for kind, col, mk in (("subgoal", "0.45", "o"), ("final", "#222222", "s")):
+        g = goals[goals["kind"] == kind]
+        if g.empty:
+            continue
+        e, n, h, r = (g[c].to_numpy(dtype=float) for c in ("east_m", "north_m", "altitude_m", "radius_m"))
+        e, n, r = e / 1000, n / 1000, r / 1000
+        ax3.plot((e[:, None] + r[:, None] * np.sin(a)).ravel(), (n[:, None] + r[:, None] * np.cos(a)).ravel(),
+                 np.repeat(h, len(a)), color=col, lw=0.8)
+        axs.hlines(h, n - r, n + r, color=col, lw=0.8)
+        axs.plot(n, h, marker=mk, color=col, ms=4, ls="none")
+        tags = ["F"] * len(g) if kind == "final" else [str(int(i) + 1) for i in g["goal_index"]]
+        for ee, nn, hh, rr, tag in zip(e, n, h, r, tags):
+            axt.add_patch(Circle((ee, nn), rr, fc=col, alpha=0.12, ec=col, lw=0.8))
+            axt.text(ee, nn, tag, ha="center", va="center", fontsize=8, weight="bold", color=col)
+            axs.annotate(tag, (nn, hh), xytext=(0, 5), textcoords="offset points", ha="center", fontsize=7,
+                         color=col)
+            ax3.text(ee, nn, hh, tag, fontsize=7, color=col)
+    for _, g in goals[goals["kind"] == "start"].iterrows():
+        ge, gn, gh = g["east_m"] / 1000, g["north_m"] / 1000, g["altitude_m"]
+        axt.plot(ge, gn, marker="^", color="black", ms=7, ls="none")
+        axs.plot(gn, gh, marker="^", color="black", ms=7, ls="none")
+        ax3.plot([ge], [gn], [gh], marker="^", color="black", ms=6, ls="none")
 
 
 def draw_trajectories(points: pd.DataFrame, goals: pd.DataFrame | None, rows: list[dict[str, Any]],
@@ -448,8 +475,10 @@ def draw_trajectories(points: pd.DataFrame, goals: pd.DataFrame | None, rows: li
     handles = []
     for sub, row in zip(subs, rows):
         outcome = "; ".join(f"{backend_label(b)}: {o}" for b, o in row["outcomes"].items())
-        sub.suptitle(f"{row['role']} example: {row['policy']} ({row['policy_stage']}), seed {row['seed']}, "
-                     f"trial {row['trial']}. {outcome}", fontsize=9, color=policy_color(row["policy"]))
+        ref = backend_label(next(iter(row["outcomes"]), ""))
+        role = f"Succeeded on {ref}" if row["role"] == "success" else "Failed on a backend"
+        sub.suptitle(f"{role}: {row['policy']} ({row['policy_stage']}), seed {row['seed']}, trial {row['trial']}. "
+                     f"{outcome}", fontsize=9, color=policy_color(row["policy"]))
         gs = sub.add_gridspec(1, 3, width_ratios=[1.15, 1, 1])
         ax3 = sub.add_subplot(gs[0], projection="3d")
         axt = sub.add_subplot(gs[1])
@@ -469,23 +498,7 @@ def draw_trajectories(points: pd.DataFrame, goals: pd.DataFrame | None, rows: li
             if not any(hd.get_label() == backend_label(b) for hd in handles):
                 handles.append(Line2D([], [], color=c, lw=1.5, label=backend_label(b)))
         if goals is not None and len(goals):
-            for _, g in goals.iterrows():
-                ge, gn, gh, r = g["east_m"] / 1000, g["north_m"] / 1000, g["altitude_m"], g["radius_m"] / 1000
-                if g["kind"] == "start":
-                    for ax, xy in ((axt, (ge, gn)), (axs, (gn, gh))):
-                        ax.plot(*xy, marker="^", color="black", ms=7, ls="none")
-                    ax3.plot([ge], [gn], [gh], marker="^", color="black", ms=6, ls="none")
-                    continue
-                col = "#222222" if g["kind"] == "final" else "0.45"
-                tag = "F" if g["kind"] == "final" else str(int(g["goal_index"]) + 1)
-                axt.add_patch(Circle((ge, gn), r, fc=col, alpha=0.12, ec=col, lw=0.8))
-                axt.text(ge, gn, tag, ha="center", va="center", fontsize=8, weight="bold", color=col)
-                axs.errorbar(gn, gh, xerr=r, fmt="s" if g["kind"] == "final" else "o", color=col, ms=4,
-                             capsize=2, lw=0.8)
-                axs.annotate(tag, (gn, gh), xytext=(0, 5), textcoords="offset points", ha="center",
-                             fontsize=7, color=col)
-                _ring(ax3, ge, gn, gh, r, col)
-                ax3.text(ge, gn, gh, tag, fontsize=7, color=col)
+            _draw_goals(ax3, axt, axs, goals)
         axt.set_aspect("equal", adjustable="datalim")
         axt.set_xlabel("east (km)")
         axt.set_ylabel("north (km)")

@@ -236,7 +236,10 @@ def learning_curve(episodes: pd.DataFrame, window: int | None = None) -> pd.Data
                    "n_goals", "return"]].copy()
     df["goals_fraction"] = df["subgoals_reached"] / df["n_goals"].clip(lower=1)
     grp = df.groupby("stage_index", sort=False)
-    roll = lambda col: grp[col].transform(lambda s: s.astype(float).rolling(w, min_periods=1).mean())
+
+    def roll(col: str) -> pd.Series:
+        return grp[col].transform(lambda s: s.astype(float).rolling(w, min_periods=1).mean())
+
     out = df[["episode", "timesteps", "stage", "stage_index"]].copy()
     out["success_rate_rolling"] = roll("success")
     out["goals_fraction_rolling"] = roll("goals_fraction")
