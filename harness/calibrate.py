@@ -1,0 +1,446 @@
+"""Calibrate the 3-DoF point-mass twin against the JSBSim ``f16`` (``uav-harness calibrate``).
+
+Flights (all in the JSBSim backend, autopilot engaged, no afterburner):
+
+1. **Level trims** on a grid of altitudes and speeds (JSBSim's own trim): the thrust that
+   holds steady level flight is the point-mass drag at n = 1 (the point mass puts all
+   thrust along the velocity, so its drag absorbs JSBSim's ``T (1 - cos alpha)``).
+2. **Steady level turns** at 30-70 deg bank (n = 1/cos(phi), 1.15-3 g), speed held by a
+   PI loop on thrust; drag from the energy balance ``D = T - m (dV/dt + g dh/dt / V)``
+   over the last 20 s; n is the measured load factor over the level-flight value.
+3. **Full-throttle (military) bursts** of 2 s from every level trim and long level
+   accelerations at three altitudes: the thrust samples give T_max(h, M); the long
+   accelerations' energy balance checks the drag fit.
+
+Fits (numpy least squares):
+
+* drag polar ``D = q S (cd0 + k CL^2)``, ``CL = n m g / (q S)``, linear in (cd0, k), on
+  points up to Mach 0.80 (the f16 drag rise starts at Mach 0.81);
+* available thrust ``T_max = T_sl sigma^a (1 + k_M M)``: linear in (ln T_sl, a) for each
+  k_M of a grid, best k_M kept (least squares on ln T);
+* fuel flow ``ff = ff_idle + tsfc T``, linear, on all trimmed and full-throttle points.
+
+``calibrate()`` returns the fitted parameters, residuals and a twin check (the same 60 s
+command sequence flown by both backends); ``--write`` puts the numbers into the aircraft
+file (regex line replacement, comments kept) with a ``[pointmass.calibration]`` record.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime as _dt
+import json
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from harness.atmosphere import G0_MPS2, RHO0_KGPM3, isa
+from harness.config import AircraftConfig, data_dir, load_aircraft
+from harness.units import FT_TO_M, LB_TO_KG
+
+#: Level-trim grid: altitudes (m) and speeds (m/s); infeasible points (trim fails) are skipped.
+LEVEL_ALTITUDES_M = (500.0, 2_000.0, 4_000.0, 6_000.0, 8_000.0, 10_000.0, 12_000.0)
+LEVEL_SPEEDS_MPS = tuple(float(v) for v in range(100, 301, 20))
+#: Steady-turn points: (altitude_m, airspeed_mps, bank_deg).
+TURNS = ((2_000.0, 200.0, 30.0), (2_000.0, 200.0, 60.0), (5_000.0, 250.0, 30.0), (5_000.0, 250.0, 45.0),
+         (5_000.0, 250.0, 60.0), (5_000.0, 250.0, 70.5), (8_000.0, 230.0, 45.0), (8_000.0, 230.0, 60.0))
+#: Full-throttle accelerations: (altitude_m, start airspeed_mps).
+ACCELERATIONS = ((1_000.0, 150.0), (5_000.0, 160.0), (9_000.0, 190.0))
+MACH_DRAG_FIT_MAX = 0.80  #: the f16 drag rise (aero/coefficient/CDmach) starts at Mach 0.81
+MACH_THRUST_FIT_MAX = 0.90
+FUEL_KG = 1_600.0  #: fuel for every calibration flight (about half the internal tanks)
+
+
+def _init(altitude_m: float, airspeed_mps: float) -> dict[str, np.ndarray]:
+    vals = dict(north_m=0.0, east_m=0.0, altitude_m=altitude_m, airspeed_mps=airspeed_mps, heading_rad=0.0,
+                flight_path_rad=0.0, fuel_kg=FUEL_KG)
+    return {k: np.array([v]) for k, v in vals.items()}
+
+
+def _point(be, fdm, drag_n: float, n_pm: float, thrust_n: float) -> dict[str, float]:
+    h = float(be.get("altitude_m")[0])
+    v = float(be.get("airspeed_mps")[0])
+    return dict(altitude_m=h, airspeed_mps=v, mach=fdm["velocities/mach"], mass_kg=float(be.get("mass_kg")[0]),
+                qbar_pa=0.5 * float(isa(h)["density_kgpm3"][0]) * v * v, n=n_pm, drag_n=drag_n, thrust_n=thrust_n,
+                fuel_flow_kgps=fdm["propulsion/engine/fuel-flow-rate-pps"] * LB_TO_KG)
+
+
+def fly_level_points(ac: AircraftConfig) -> tuple[list[dict[str, float]], list[dict[str, float]]]:
+    """Trimmed level flight on the grid (drag = trimmed thrust at n = 1), each followed by a
+    2 s full-throttle burst (military thrust at that Mach and altitude).
+
+    Returns (level points, full-throttle points).
+    """
+    from harness.dynamics.jsbsim_backend import JSBSimBackend
+    be = JSBSimBackend(ac, n=1, agent_dt_s=0.5)
+    level, burst = [], []
+    try:
+        for h in LEVEL_ALTITUDES_M:
+            for v in LEVEL_SPEEDS_MPS:
+                try:
+                    be.reset(np.array([0]), _init(h, v))
+                except ValueError:
+                    continue  # outside the trimmable envelope
+                fdm = be.fdm(0)
+                if fdm["fcs/throttle-cmd-norm"] > 0.5 + 1e-9 or abs(fdm["flight-path/gamma-rad"]) > 1e-3:
+                    continue  # needs afterburner (excluded) or trim did not converge to level flight
+                t = float(be.get("thrust_n")[0])
+                p = _point(be, fdm, t, 1.0, t)
+                for _ in range(30):  # 15 s: the F100 model's fuel flow ramps at 1000 lb/h per s after a reset
+                    be.step(np.array([t]), np.zeros(1), np.ones(1))
+                p["fuel_flow_kgps"] = fdm["propulsion/engine/fuel-flow-rate-pps"] * LB_TO_KG
+                level.append(p)
+                for _ in range(4):
+                    code = be.step(np.array([1e6]), np.zeros(1), np.ones(1))  # above military: full dry thrust
+                if code[0] == 0:
+                    p = _point(be, fdm, float("nan"), 1.0, float(be.get("thrust_n")[0]))
+                    p["fuel_flow_kgps"] = float("nan")  # not settled after 2 s
+                    p["sigma"] = float(isa(p["altitude_m"])["density_kgpm3"][0]) / RHO0_KGPM3
+                    burst.append(p)
+    finally:
+        be.close()
+    return level, burst
+
+
+def _level_turn(be, v_target: float, bank_rad: float, seconds: float, t0_n: float) -> list[tuple[float, ...]]:
+    """Level turn at ``bank_rad`` for ``seconds`` (0.25 s steps): PI speed hold on thrust and a
+    PD altitude hold on the load factor around 1/cos(bank). Returns rows (t, V, h, T, n, n_level)."""
+    m = float(be.get("mass_kg")[0])
+    kp, ki = 0.8 * m, 0.08 * m  # N per (m/s), N per (m/s s)
+    k_h, k_vs = 2e-3, 2e-2  # g per m of altitude error, g per m/s of climb rate
+    h0 = float(be.get("altitude_m")[0])
+    integ, rows, dt = 0.0, [], be.agent_dt_s
+    fdm = be.fdm(0)
+    for k in range(int(round(seconds / dt))):
+        v = float(be.get("airspeed_mps")[0])
+        err = v_target - v
+        integ += err * dt
+        t_cmd = max(t0_n + kp * err + ki * integ, 0.0)
+        vs = v * math.sin(float(be.get("flight_path_rad")[0]))
+        n_cmd = (1.0 + k_h * (h0 - float(be.get("altitude_m")[0])) - k_vs * vs) / math.cos(bank_rad)
+        code = be.step(np.array([t_cmd]), np.array([bank_rad]), np.array([n_cmd]))
+        if code[0]:
+            raise RuntimeError(f"calibration flight diverged (code {int(code[0])}) at V={v_target} bank={bank_rad}")
+        rows.append(((k + 1) * dt, float(be.get("airspeed_mps")[0]), float(be.get("altitude_m")[0]),
+                     float(be.get("thrust_n")[0]), float(be.get("load_factor")[0]), fdm["ap/n-level"]))
+    return rows
+
+
+def _energy_drag(rows: np.ndarray, m: float) -> tuple[float, float, float]:
+    """(drag_n, mean thrust_n, mean n/n_level) over ``rows`` from the energy balance (linear fits of V, h)."""
+    t, v, h, thr, n, nl = rows.T
+    dvdt = np.polyfit(t, v, 1)[0]
+    dhdt = np.polyfit(t, h, 1)[0]
+    thrust = float(thr.mean())
+    return thrust - m * (dvdt + G0_MPS2 * dhdt / float(v.mean())), thrust, float((n / nl).mean())
+
+
+def fly_turns(ac: AircraftConfig) -> list[dict[str, float]]:
+    """Steady level turns with speed hold; drag from the energy balance over the last 20 s."""
+    from harness.dynamics.jsbsim_backend import JSBSimBackend
+    be = JSBSimBackend(ac, n=1, agent_dt_s=0.25)
+    out = []
+    try:
+        for h, v, bank_deg in TURNS:
+            be.reset(np.array([0]), _init(h, v))
+            phi = math.radians(bank_deg)
+            rows = np.array(_level_turn(be, v, phi, 60.0, float(be.get("thrust_n")[0])))
+            tail = rows[rows[:, 0] > 40.0]
+            d, thrust, n_pm = _energy_drag(tail, float(be.get("mass_kg")[0]))
+            p = _point(be, be.fdm(0), d, n_pm, thrust)
+            p["bank_deg"] = bank_deg
+            out.append(p)
+    finally:
+        be.close()
+    return out
+
+
+def fly_accelerations(ac: AircraftConfig) -> list[dict[str, float]]:
+    """Military-power level accelerations; one sample per second (thrust, and energy-balance drag)."""
+    from harness.dynamics.jsbsim_backend import JSBSimBackend
+    be = JSBSimBackend(ac, n=1, agent_dt_s=1.0)
+    out = []
+    try:
+        for h, v0 in ACCELERATIONS:
+            be.reset(np.array([0]), _init(h, v0))
+            fdm = be.fdm(0)
+            prev = None
+            for k in range(240):
+                code = be.step(np.array([1e6]), np.zeros(1), np.ones(1))  # thrust command above military: full dry
+                if code[0] or fdm["velocities/mach"] > MACH_THRUST_FIT_MAX + 0.02:
+                    break
+                cur = (float(be.get("airspeed_mps")[0]), float(be.get("altitude_m")[0]))
+                if prev is not None and k >= 15:  # thrust and fuel flow settled
+                    m = float(be.get("mass_kg")[0])
+                    thrust = float(be.get("thrust_n")[0])
+                    vm = 0.5 * (cur[0] + prev[0])
+                    d = thrust - m * ((cur[0] - prev[0]) + G0_MPS2 * (cur[1] - prev[1]) / vm)
+                    p = _point(be, fdm, d, float(be.get("load_factor")[0]) / fdm["ap/n-level"], thrust)
+                    p["sigma"] = float(isa(p["altitude_m"])["density_kgpm3"][0]) / RHO0_KGPM3
+                    out.append(p)
+                prev = cur
+    finally:
+        be.close()
+    return out
+
+
+def _drag_model(p: dict, s_m2: float, cd0: float, k: float) -> float:
+    qs = p["qbar_pa"] * s_m2
+    lift = p["n"] * p["mass_kg"] * G0_MPS2
+    return qs * cd0 + k * lift * lift / qs
+
+
+def fit_drag(points: list[dict], s_m2: float) -> tuple[float, float]:
+    """Least-squares (cd0, k) of ``D/(qS) = cd0 + k CL^2`` on points up to MACH_DRAG_FIT_MAX (relative residuals)."""
+    pts = [p for p in points if p["mach"] <= MACH_DRAG_FIT_MAX]
+    qs = np.array([p["qbar_pa"] * s_m2 for p in pts])
+    cl = np.array([p["n"] * p["mass_kg"] * G0_MPS2 for p in pts]) / qs
+    d = np.array([p["drag_n"] for p in pts])
+    a = np.stack([qs, qs * cl * cl], axis=1) / d[:, None]  # rows scaled so residuals are relative
+    (cd0, k), *_ = np.linalg.lstsq(a, np.ones(len(pts)), rcond=None)
+    return float(cd0), float(k)
+
+
+def fit_thrust(points: list[dict]) -> tuple[float, float, float]:
+    """(T_sl_n, lapse, k_mach) of ``T = T_sl sigma^lapse (1 + k_mach M)`` (least squares on ln T)."""
+    pts = [p for p in points if p["mach"] <= MACH_THRUST_FIT_MAX]
+    lt = np.log([p["thrust_n"] for p in pts])
+    ls = np.log([p["sigma"] for p in pts])
+    mach = np.array([p["mach"] for p in pts])
+    best = None
+    for k_m in np.arange(-0.5, 2.0, 0.001):
+        y = lt - np.log1p(k_m * mach)
+        a = np.stack([np.ones_like(ls), ls], axis=1)
+        coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+        sse = float(np.sum((a @ coef - y) ** 2))
+        if best is None or sse < best[0]:
+            best = (sse, math.exp(coef[0]), float(coef[1]), float(k_m))
+    return best[1], best[2], best[3]
+
+
+def fit_fuel(points: list[dict]) -> tuple[float, float]:
+    """(tsfc_kg_per_n_s, fuel_flow_idle_kgps) of ``ff = ff_idle + tsfc T`` on points with T > 0."""
+    pts = [p for p in points if p["thrust_n"] > 0 and math.isfinite(p["fuel_flow_kgps"])]
+    a = np.stack([np.array([p["thrust_n"] for p in pts]), np.ones(len(pts))], axis=1)
+    (tsfc, ff0), *_ = np.linalg.lstsq(a, np.array([p["fuel_flow_kgps"] for p in pts]), rcond=None)
+    return float(tsfc), float(max(ff0, 0.0))
+
+
+def _rel_stats(pred: np.ndarray, meas: np.ndarray) -> dict[str, float]:
+    rel = (pred - meas) / np.abs(meas)
+    return {"rms_pct": float(100 * np.sqrt(np.mean(rel ** 2))), "max_abs_pct": float(100 * np.max(np.abs(rel))),
+            "n_points": int(len(meas))}
+
+
+def twin_sequence(k: int, thrust0_n: float) -> tuple[float, float, float]:
+    """Commands (thrust_n, bank_rad, load_factor) of second ``k`` of the twin-check sequence.
+
+    From trimmed level flight: hold 5 s, roll right to 45 deg in 10-deg steps with
+    n = 1/cos(phi) (a level turn), hold to 35 s, roll out the same way, thrust +20 % from 45 s.
+    """
+    bank_deg = min(10.0 * max(k - 4, 0), 45.0) if k < 35 else max(45.0 - 10.0 * (k - 34), 0.0)
+    phi = math.radians(bank_deg)
+    return thrust0_n * (1.2 if k >= 45 else 1.0), phi, 1.0 / math.cos(phi)
+
+
+def twin_check(ac: AircraftConfig, seconds: int = 60, altitude_m: float = 5_000.0,
+               airspeed_mps: float = 250.0) -> dict[str, float]:
+    """Fly :func:`twin_sequence` in both backends with identical commands (thrust from the
+    JSBSim trim); differences (JSBSim - point mass) after ``seconds``."""
+    from harness.dynamics import make_backend
+    traj, thrust0 = {}, None
+    for name in ("jsbsim", "pointmass"):
+        be = make_backend(name, ac, n=1)
+        try:
+            be.reset(np.array([0]), _init(altitude_m, airspeed_mps))
+            thrust0 = float(be.get("thrust_n")[0]) if thrust0 is None else thrust0
+            rows = []
+            for k in range(seconds):
+                t, phi, n = twin_sequence(k, thrust0)
+                be.step(np.array([t]), np.array([phi]), np.array([n]))
+                rows.append([float(be.get(f)[0]) for f in ("airspeed_mps", "altitude_m", "heading_rad", "north_m", "east_m")])
+            traj[name] = np.array(rows)
+        finally:
+            be.close()
+    d = traj["jsbsim"] - traj["pointmass"]
+    return dict(seconds=seconds, airspeed_diff_mps=float(d[-1, 0]), altitude_diff_m=float(d[-1, 1]),
+                heading_diff_rad=float((d[-1, 2] + math.pi) % (2 * math.pi) - math.pi),
+                position_diff_m=float(math.hypot(d[-1, 3], d[-1, 4])))
+
+
+def calibrate(aircraft_name: str = "f16") -> dict[str, Any]:
+    """Fly the calibration points in JSBSim and fit the point-mass parameters; nothing is written."""
+    import jsbsim
+
+    from harness.dynamics.jsbsim_backend import JSBSimBackend
+    ac = load_aircraft(aircraft_name)
+    probe = JSBSimBackend(ac, n=1)
+    try:
+        fdm = probe.fdm(0)
+        s_m2 = fdm["metrics/Sw-sqft"] * FT_TO_M ** 2
+        probe.reset(np.array([0]), _init(5_000.0, 250.0))
+        for t in range(4):
+            fdm[f"propulsion/tank[{t}]/contents-lbs"] = 0.0
+        fdm.run()
+        mass_empty_kg = fdm["inertia/weight-lbs"] * LB_TO_KG
+        fuel_capacity_kg = probe._md.tank_capacity_lb[0] * LB_TO_KG + probe._md.tank_capacity_lb[1] * LB_TO_KG
+    finally:
+        probe.close()
+    level, burst = fly_level_points(ac)
+    turns = fly_turns(ac)
+    accel = fly_accelerations(ac)
+    full = burst + accel
+    cd0, k = fit_drag(level + turns, s_m2)
+    t_sl, lapse, k_m = fit_thrust(full)
+    tsfc, ff0 = fit_fuel(level + full)
+
+    def drag_stats(pts, lo=0.0, hi=MACH_DRAG_FIT_MAX):
+        pts = [p for p in pts if lo < p["mach"] <= hi]
+        return _rel_stats(np.array([_drag_model(p, s_m2, cd0, k) for p in pts]), np.array([p["drag_n"] for p in pts]))
+
+    thr_fit = [p for p in full if p["mach"] <= MACH_THRUST_FIT_MAX]
+    thrust_pred = np.array([t_sl * p["sigma"] ** lapse * (1 + k_m * p["mach"]) for p in thr_fit])
+    fuel_pts = [p for p in level + full if p["thrust_n"] > 0 and math.isfinite(p["fuel_flow_kgps"])]
+    fuel_pred = np.array([ff0 + tsfc * p["thrust_n"] for p in fuel_pts])
+    fitted = dict(mass_empty_kg=mass_empty_kg, fuel_capacity_kg=fuel_capacity_kg, wing_area_m2=s_m2, cd0=cd0,
+                  induced_drag_k=k, thrust_max_sl_n=t_sl, thrust_lapse_exponent=lapse, thrust_speed_coeff_per_mach=k_m,
+                  tsfc_kg_per_n_s=tsfc, fuel_flow_idle_kgps=ff0)
+    calibration = {
+        "date": _dt.date.today().isoformat(),
+        "jsbsim_version": jsbsim.__version__,
+        "jsbsim_model": ac.jsbsim.get("model", "f16"),
+        "afterburner": False,
+        "mach_drag_fit_max": MACH_DRAG_FIT_MAX,
+        "mach_thrust_fit_max": MACH_THRUST_FIT_MAX,
+        "drag_level_residual": drag_stats(level),
+        "drag_turn_residual": drag_stats(turns),
+        "drag_acceleration_check_residual": drag_stats(accel),
+        "drag_transonic_residual": drag_stats(level, MACH_DRAG_FIT_MAX, 0.9),
+        "thrust_residual": _rel_stats(thrust_pred, np.array([p["thrust_n"] for p in thr_fit])),
+        "fuel_flow_residual": _rel_stats(fuel_pred, np.array([p["fuel_flow_kgps"] for p in fuel_pts])),
+    }
+    cal_ac = dataclasses.replace(ac, pointmass=dataclasses.replace(ac.pointmass, **fitted))
+    calibration["twin_check"] = twin_check(cal_ac)
+    step = round(t_sl / 10.0, 0)
+    return {"aircraft": aircraft_name, "pointmass": fitted, "commands": {"thrust_max_n": round(t_sl, 0), "thrust_step_n": step},
+            "calibration": calibration,
+            "points": {"level": level, "full_throttle": burst, "turns": turns, "accelerations": accel}}
+
+
+# --------------------------------------------------------------------------------------
+# Writing the aircraft file
+# --------------------------------------------------------------------------------------
+
+_SIG = {"mass_empty_kg": 1, "fuel_capacity_kg": 1, "wing_area_m2": 4, "cd0": 5, "induced_drag_k": 4,
+        "thrust_max_sl_n": 0, "thrust_lapse_exponent": 4, "thrust_speed_coeff_per_mach": 4,
+        "tsfc_kg_per_n_s": None, "fuel_flow_idle_kgps": 4}
+
+
+def _fmt(key: str, value: float) -> str:
+    nd = _SIG.get(key, 4)
+    if nd is None:
+        return f"{value:.4e}"
+    if nd == 0:
+        return f"{value:_.1f}"
+    return f"{value:.{nd}f}"
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(round(v, 4)) if isinstance(v, float) else str(v)
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
+    return json.dumps(str(v))
+
+
+def _replace_key(text: str, section: str, key: str, value: str, comment: str) -> str:
+    """Replace ``key = ...`` inside ``[section]`` (before the next table header), keeping alignment."""
+    start = re.search(rf"^\[{re.escape(section)}\]\s*$", text, re.M)
+    if start is None:
+        raise ValueError(f"aircraft file has no [{section}] table")
+    nxt = re.search(r"^\[", text[start.end():], re.M)
+    end = start.end() + (nxt.start() if nxt else len(text) - start.end())
+    body = text[start.end():end]
+    pat = re.compile(rf"^({re.escape(key)}\s*=\s*)([^#\n]*?)(\s*)(#.*)?$", re.M)
+    if not pat.search(body):
+        raise ValueError(f"[{section}] has no key {key!r}")
+
+    def sub(m):
+        lhs = m.group(1)
+        pad = max(1, len(m.group(1)) + len(m.group(2)) + len(m.group(3)) - len(lhs) - len(value))
+        return f"{lhs}{value}{' ' * pad}# {comment}"
+
+    return text[:start.end()] + pat.sub(sub, body, count=1) + text[end:]
+
+
+def write_calibration(result: dict[str, Any], path: str | Path | None = None) -> Path:
+    """Write fitted [pointmass] numbers, [commands] thrust range and [pointmass.calibration] into the file."""
+    p = Path(path) if path else data_dir("aircraft") / f"{result['aircraft']}.toml"
+    text = p.read_text()
+    cal = result["calibration"]
+    notes = {
+        "mass_empty_kg": "JSBSim f16 empty weight 17,400 lb + 230 lb pilot point mass",
+        "fuel_capacity_kg": "JSBSim f16 internal tanks 2 x 3,486 lb (external tanks empty)",
+        "wing_area_m2": "JSBSim f16 metrics/Sw-sqft = 300 ft^2",
+        "cd0": f"drag fit, M <= {MACH_DRAG_FIT_MAX}",
+        "induced_drag_k": "drag fit, level trims + 1.15-3 g turns",
+        "thrust_max_sl_n": "military (dry) thrust fit, T = T_sl sigma^a (1 + k M)",
+        "thrust_lapse_exponent": "military thrust fit",
+        "thrust_speed_coeff_per_mach": "military thrust fit",
+        "tsfc_kg_per_n_s": "fuel-flow fit ff = ff_idle + tsfc T",
+        "fuel_flow_idle_kgps": "fuel-flow fit intercept",
+    }
+    for key, val in result["pointmass"].items():
+        text = _replace_key(text, "pointmass", key, _fmt(key, val), f"{notes[key]} [calibrated]")
+    cmd = result["commands"]
+    text = _replace_key(text, "commands", "thrust_max_n", f"{cmd['thrust_max_n']:_.1f}",
+                        "= fitted thrust_max_sl_n (military power; afterburner excluded)")
+    text = _replace_key(text, "commands", "thrust_step_n", f"{cmd['thrust_step_n']:_.1f}",
+                        "10 % of the range per 1 s step: idle to full in 10 s (spool-up time scale)")
+    lines = ["[pointmass.calibration]",
+             "# Written by `uav-harness calibrate --aircraft <name> --write` (harness/calibrate.py). Keys marked [calibrated]",
+             "# in [pointmass] come from this fit; residuals are (model - JSBSim)/JSBSim in percent; twin_check is",
+             "# JSBSim minus point mass after the same 60 s command sequence (harness.calibrate.twin_sequence)."]
+    for k, v in cal.items():
+        lines.append(f"{k} = {_toml_value(v)}")
+    block = "\n".join(lines) + "\n\n"
+    old = re.search(r"^\[pointmass\.calibration\]\s*$.*?(?=^\[)", text, re.M | re.S)
+    if old:
+        text = text[:old.start()] + block + text[old.end():]
+    else:
+        at = re.search(r"^\[commands\]\s*$", text, re.M)
+        text = text[:at.start()] + block + text[at.start():]
+    p.write_text(text)
+    load_aircraft(p)  # the written file must still validate
+    return p
+
+
+# --------------------------------------------------------------------------------------
+# CLI glue (wired into harness/cli.py as `uav-harness calibrate`)
+# --------------------------------------------------------------------------------------
+
+
+def add_calibrate_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``uav-harness calibrate``."""
+    parser.add_argument("--aircraft", default="f16", help="aircraft file name (aircraft/<name>.toml)")
+    parser.add_argument("--write", action="store_true", help="write the fitted values into the aircraft file")
+    parser.add_argument("--json", dest="json_out", default=None, help="also save the full result (with points) here")
+
+
+def run_calibrate(args: argparse.Namespace) -> int:
+    """Run the calibration, print the fit, optionally write it; returns the exit code."""
+    result = calibrate(args.aircraft)
+    summary = {k: result[k] for k in ("pointmass", "commands", "calibration")}
+    print(json.dumps(summary, indent=2))
+    if args.json_out:
+        Path(args.json_out).write_text(json.dumps(result, indent=2))
+    if args.write:
+        path = write_calibration(result)
+        print(f"wrote {path}")
+    return 0
