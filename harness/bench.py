@@ -73,5 +73,6 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(res, sort_keys=True))
     else:
         for k, v in res.items():
-            print(f"{k:>32}: {v:,.0f}" if isinstance(v, float) else f"{k:>32}: {v}")
+            print(f"{k:>40}: {v:,.0f}" if isinstance(v, float) and abs(v) >= 100 else
+                  f"{k:>40}: {v:.3g}" if isinstance(v, float) else f"{k:>40}: {v}")
     return 0

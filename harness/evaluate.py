@@ -228,6 +228,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of trial 0; trial t uses seed + t")
     p.add_argument("--dynamics", default="pointmass", help="backend: pointmass or jsbsim")
     p.add_argument("--aircraft", default="f16")
+    p.add_argument("--workers", type=int, default=2, help="JSBSim worker processes for a batch of trials")
     p.add_argument("--obs-mode", default=None, help="observation mode (default: the policy card's, else full)")
     p.add_argument("--deterministic", action="store_true", help="greedy actions instead of sampling")
     p.add_argument("--max-episode-steps", type=int, default=2000)
@@ -261,8 +262,9 @@ def run(args: argparse.Namespace) -> int:
     if args.label:
         policy.name = args.label
     obs_mode = args.obs_mode or ((getattr(policy, "card", None) or {}).get("obs_mode")) or "full"
+    options = {"n_workers": max(1, min(args.workers, args.trials))} if args.dynamics == "jsbsim" else {}
     cfg = make_env_config(dynamics=args.dynamics, aircraft=args.aircraft, obs_mode=obs_mode,
-                          max_episode_steps=args.max_episode_steps)
+                          max_episode_steps=args.max_episode_steps, backend_options=options)
     cases = cases_from_args(args.scenarios, args.scenarios_file, args.random_subgoals, args.seed)
     t0 = time.perf_counter()
     trials_df, traj_df, missions_df = evaluate(policy, cases, args.trials, cfg, seed=args.seed,

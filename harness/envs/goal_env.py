@@ -62,8 +62,8 @@ class UAVGoalEnv(gym.Env):
     ``action_mode="multidiscrete"``. Each of thrust, bank angle and load factor is
     decreased (0), held (1) or increased (2) by one increment per step (paper 3.4); the
     Discrete index is ``9*thrust + 3*bank + load_factor``. Increments and limits come from
-    the aircraft file (``[commands]``; f16: 7,630 N, 10 deg, 0.25 g per 1 s step; thrust
-    0-76.3 kN, bank +-60 deg, load factor 0-4 g).
+    the aircraft file (``[commands]``; f16: 6,313 N, 10 deg, 0.25 g per 1 s step; thrust
+    0-63.1 kN, bank +-60 deg, load factor 0-4 g).
 
     ## Observation Space
     ``Box`` float32 of 26 (``obs_mode="paper"``) or 30 (``"full"``, default) values; the
