@@ -203,8 +203,9 @@ class Trainer:
         self.episodes_logged = int(tstate["episodes_logged"])
         self._truncate_episodes(self.episodes_logged)
         self.venv = self._build_env(None)
-        self.venv.set_rng_states(tstate["env_rng_states"])
         self.model = PPORNDSIL.load(ckpt / "model.zip", env=self.venv, device=self.config.algo.device)
+        # after load: SB3's load re-seeds the env for its next reset; the checkpoint's streams win
+        self.venv.set_rng_states(tstate["env_rng_states"])
         self.model.tensorboard_log = str(self.run_dir / "tb")
         np.random.set_state(_np_state_from_json(tstate["numpy_rng"]))
         torch.set_rng_state(torch.load(ckpt / "torch_rng.pt"))

@@ -6,7 +6,6 @@ few hundred env steps per run.
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import zipfile
 
@@ -401,3 +400,16 @@ def test_plain_sb3_load_export_and_load_policy(tmp_path):
     for source in (exported, tmp_path / "model.zip"):
         np.testing.assert_array_equal(load_policy(source).predict(obs, deterministic=True)[0], expected)
     assert th.equal(th.get_rng_state(), rng_before[0]) and np.array_equal(np.random.get_state()[1], rng_before[1])
+
+
+def test_losses_reach_tensorboard(tmp_path):
+    event_accumulator = pytest.importorskip("tensorboard.backend.event_processing.event_accumulator")
+    model = build_model(GoalLineVecEnv(8), tiny(), seed=0, tensorboard_log=str(tmp_path))
+    model.learn(STEPS)
+    (run,) = [p for p in tmp_path.iterdir() if p.is_dir()]
+    acc = event_accumulator.EventAccumulator(str(run))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    wanted = {"train/policy_gradient_loss", "train/value_loss", "train/value_loss_int", "rnd/predictor_loss",
+              "rnd/intrinsic_reward_mean", "sil/policy_loss", "sil/value_loss", "sil/valid_samples", "sil/buffer_size"}
+    assert wanted <= tags, wanted - tags

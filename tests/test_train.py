@@ -138,6 +138,8 @@ def test_resume_after_kill_continues(tmp_path):
     assert trainer.state.stage_index == 0
     assert trainer.state.episodes_in_stage == state["curriculum"]["episodes_in_stage"]
     assert trainer.timesteps == state["timesteps"]
+    # the env's mission generators continue the checkpoint's streams (not re-seeded by SB3's load)
+    assert trainer.venv.rng_states() == state["env_rng_states"] and trainer.venv._seed is None
     n_before = trainer.episodes_logged
     trainer.run()
     eps = pd.read_csv(run / "episodes.csv")

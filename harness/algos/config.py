@@ -26,6 +26,11 @@ episodes of 100-1000 steps ending with +20 goal / -10 out of box / -5 fuel, -0.0
   0.1, 10 updates per iteration, grad-norm clip shared with PPO at 0.5); buffer 1e5
   transitions (~100-1000 successful episodes), batch 512, ``max_nlogp = 5`` as in the
   discrete-action (A2C) reference.
+- ``torch_threads = 1``: on the shared 2-core machine two intra-op threads were up to
+  10x *slower* than one as soon as another process held a core (OpenMP threads wait
+  for each other); one thread reached ~22-30k env-steps per CPU-second for the full
+  algorithm with 256-1024 envs, leaving the second core to the env or other work.
+  Try 2 on a dedicated machine.
 """
 
 from __future__ import annotations
@@ -83,7 +88,7 @@ class AlgoConfig:
     sil_min_buffer_size: int = 256  #: SIL updates start once the replay holds this many transitions
 
     # ---- Runtime ----
-    torch_threads: int = 2  #: torch intra-op threads (torch.set_num_threads), set by build_model
+    torch_threads: int = 1  #: torch intra-op threads (torch.set_num_threads, process-wide), set by build_model
     device: str = "cpu"  #: torch device: "cpu", "cuda", "cuda:N" or "auto"
 
     def validate(self) -> None:

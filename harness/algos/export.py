@@ -21,7 +21,6 @@ import contextlib
 import os
 import pathlib
 import random
-import tempfile
 import zipfile
 from typing import Iterator
 
@@ -30,6 +29,8 @@ import torch as th
 from stable_baselines3 import PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+
+from harness.algos.ppo import temporary_sibling
 
 #: Constructor arguments only ActorCriticRNDPolicy knows; dropped when exporting.
 _RND_KWARGS = ("rnd_net_arch", "rnd_output_dim", "rnd_learning_rate", "rnd_obs_clip")
@@ -55,13 +56,12 @@ def export_policy(model: BaseAlgorithm | ActorCriticPolicy, path: str | os.PathL
     plain.load_state_dict(state)  # strict: every actor-critic weight must be there
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    tmp = temporary_sibling(path, ".tmp")
     try:
-        plain.save(tmp_name)
-        os.replace(tmp_name, path)
+        plain.save(str(tmp))
+        os.replace(tmp, path)
     finally:
-        pathlib.Path(tmp_name).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
     return path
 
 

@@ -39,7 +39,7 @@ from __future__ import annotations
 import io
 import os
 import pathlib
-import tempfile
+import uuid
 import warnings
 import zipfile
 from collections import defaultdict
@@ -64,7 +64,14 @@ from harness.config import ConfigError
 #: Name of the extra member that :meth:`PPORNDSIL.save` adds to SB3's zip.
 HARNESS_STATE_MEMBER = "harness_state.npz"
 
+_RND_CHUNK = 8192  # rows per RND forward pass over a rollout
+
 ACTIVATION_FNS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
+
+
+def temporary_sibling(path: pathlib.Path, suffix: str) -> pathlib.Path:
+    """Unused hidden name next to ``path`` (same filesystem, so ``os.replace`` is atomic)."""
+    return path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}{suffix}")
 
 
 def policy_kwargs_from_config(cfg: AlgoConfig) -> dict[str, Any]:
@@ -80,7 +87,8 @@ def policy_kwargs_from_config(cfg: AlgoConfig) -> dict[str, Any]:
 class PPORNDSIL(PPO):
     """PPO with optional RND exploration bonus and self-imitation learning (see module docstring).
 
-    :param policy: policy class; must be :class:`ActorCriticRNDPolicy` or a subclass.
+    :param policy: :class:`ActorCriticRNDPolicy` or a subclass; a string (e.g. ``"MlpPolicy"``) means
+        ``ActorCriticRNDPolicy``. Its architecture comes from ``algo_config``.
     :param env: a VecEnv (or gym env) with Discrete or MultiDiscrete actions.
     :param algo_config: all hyper-parameters; ``None`` means ``AlgoConfig()``.
     :param seed: seed of torch, numpy, the action space and the env's next reset.
@@ -107,8 +115,10 @@ class PPORNDSIL(PPO):
         self.sil_buffer: SILReplay | None = None
         self.last_losses: dict[str, float] = {}
         self._rnd_return_filter: np.ndarray | None = None
-        if isinstance(policy, str):
+        if isinstance(policy, str):  # "MlpPolicy" and friends: the one policy this algorithm has
             policy = ActorCriticRNDPolicy
+        if not (isinstance(policy, type) and issubclass(policy, ActorCriticRNDPolicy)):
+            raise TypeError(f"PPORNDSIL needs ActorCriticRNDPolicy or a subclass as policy, got {policy!r}")
         with warnings.catch_warnings():
             if not _init_setup_model:  # SB3's load path: settings come from the file, not from cfg
                 warnings.simplefilter("ignore")
@@ -154,6 +164,17 @@ class PPORNDSIL(PPO):
             for group in optimizer.param_groups:
                 if group.get("name") != "rnd":
                     group["lr"] = lr
+
+    def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:
+        """SB3's episode/success bookkeeping, looking only at the envs that finished this step.
+
+        SB3 reads ``info["episode"]`` (written by ``Monitor`` at episode ends) and
+        ``info["is_success"]`` at episode ends only, so the other envs' infos are skipped.
+        """
+        if dones is None:
+            return super()._update_info_buffer(infos, dones)
+        finished = np.flatnonzero(dones)
+        super()._update_info_buffer([infos[i] for i in finished], np.ones(finished.size, dtype=bool))
 
     def _log(self, key: str, value: float) -> None:
         self.logger.record(key, value)
@@ -270,7 +291,9 @@ class PPORNDSIL(PPO):
         rnd.update_obs_stats(flat)
         with th.no_grad():
             norm_obs = rnd.normalize_obs(th.as_tensor(flat, device=self.device))
-            raw = rnd.prediction_error(norm_obs).cpu().numpy().reshape(n_steps, n_envs)
+            # chunks keep the activations in cache: ~2.5x faster than one 100k-row pass on CPU
+            raw = th.cat([rnd.prediction_error(chunk) for chunk in th.split(norm_obs, _RND_CHUNK)])
+            raw = raw.cpu().numpy().reshape(n_steps, n_envs)
         filtered = np.empty(raw.shape, dtype=np.float64)  # non-episodic discounted forward filter per env
         running = self._rnd_return_filter
         for t in range(n_steps):
@@ -406,9 +429,7 @@ class PPORNDSIL(PPO):
         if path.suffix == "":
             path = path.with_name(path.name + ".zip")
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp.zip", dir=path.parent)
-        os.close(fd)
-        tmp = pathlib.Path(tmp_name)
+        tmp = temporary_sibling(path, ".tmp.zip")  # ends in .zip so SB3 appends nothing
         try:
             super().save(tmp, exclude=exclude, include=include)
             blob = io.BytesIO()
