@@ -479,7 +479,7 @@ def draw_trajectories(points: pd.DataFrame, goals: pd.DataFrame | None, rows: li
         role = f"Succeeded on {ref}" if row["role"] == "success" else "Failed on a backend"
         sub.suptitle(f"{role}: {row['policy']} ({row['policy_stage']}), seed {row['seed']}, trial {row['trial']}. "
                      f"{outcome}", fontsize=9, color=policy_color(row["policy"]))
-        gs = sub.add_gridspec(1, 3, width_ratios=[1.15, 1, 1])
+        gs = sub.add_gridspec(1, 3, width_ratios=[1.15, 1, 1], wspace=0.32)  # room for the 3D z label
         ax3 = sub.add_subplot(gs[0], projection="3d")
         axt = sub.add_subplot(gs[1])
         axs = sub.add_subplot(gs[2])
