@@ -318,7 +318,13 @@ def _np_state_from_json(d: dict):
 
 
 def bench_train(seconds: float = 20.0, n_envs: int = 256, plain_envs: int = 16) -> dict:
-    """Env-steps/s of plain SB3 PPO over DummyVecEnv vs this project's trainer (PPO+RND+SIL, batched)."""
+    """Env-steps/s of plain SB3 PPO over DummyVecEnv vs this project's trainer (PPO+RND+SIL, batched).
+
+    The baseline is what a user writes first: ``PPO("MlpPolicy", DummyVecEnv([UAVGoalEnv] * 16))``
+    with torch's default thread count and the same network and rollout sizes; ours is
+    ``build_model`` on the batched ``UAVGoalVecEnv`` with the paper config (``curriculum/paper.toml``).
+    Both learn on stage-1 missions; the first ``learn`` call (compilation, warm-up) is not timed.
+    """
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -327,7 +333,6 @@ def bench_train(seconds: float = 20.0, n_envs: int = 256, plain_envs: int = 16) 
     from harness.envs import UAVGoalEnv
     from harness.envs.vec_env import UAVGoalVecEnv
 
-    torch.set_num_threads(2)
     cfg = load_train_config(Path(__file__).resolve().parent.parent / "curriculum" / "paper.toml")
     sampler = StageSampler(cfg.curriculum.stages[0], cfg.curriculum.candidates)
 
@@ -343,14 +348,16 @@ def bench_train(seconds: float = 20.0, n_envs: int = 256, plain_envs: int = 16) 
     plain = DummyVecEnv([lambda: UAVGoalEnv(mission=sampler, config=env_cfg) for _ in range(plain_envs)])
     plain_model = PPO("MlpPolicy", plain, n_steps=128, batch_size=512, n_epochs=4, seed=0, device="cpu",
                       policy_kwargs={"net_arch": list(cfg.algo.net_arch)})
+    plain_threads = torch.get_num_threads()  # torch's default: what a first script gets
     plain_sps = timed(plain_model, 128 * plain_envs)
     venv = UAVGoalVecEnv(n_envs, mission=sampler, config=env_cfg, seed=0)
     ours = build_model(venv, cfg.algo, seed=0)
     ours_sps = timed(ours, cfg.algo.n_steps * n_envs)
     return {"plain_sb3_ppo_dummyvecenv_steps_per_s": plain_sps, "plain_n_envs": plain_envs,
             "harness_ppo_rnd_sil_steps_per_s": ours_sps, "harness_n_envs": n_envs,
-            "speedup": ours_sps / plain_sps, "cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads(),
-            "rnd": cfg.algo.rnd, "sil": cfg.algo.sil}
+            "speedup": ours_sps / plain_sps, "cpu_count": os.cpu_count(), "plain_torch_threads": plain_threads,
+            "harness_torch_threads": torch.get_num_threads(), "rnd": cfg.algo.rnd, "sil": cfg.algo.sil,
+            "seconds_per_measurement": seconds}
 
 
 # -- CLI -----------------------------------------------------------------------------------
