@@ -51,7 +51,9 @@ def _numba_threads() -> int:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("what", choices=["env", "train"], help="env: env steps/s; train: trainer env-steps/s")
+    p.add_argument("what", choices=["env", "train", "learn"],
+                   help="env: env steps/s; train: trainer env-steps/s vs plain SB3; "
+                        "learn: wall-clock until stage 1 reaches 95%% success")
     p.add_argument("--dynamics", default="pointmass", choices=["pointmass", "jsbsim"])
     p.add_argument("--sizes", type=int, nargs="+", default=[1, 256, 4096], help="numbers of aircraft (env bench)")
     p.add_argument("--seconds", type=float, default=3.0, help="measuring time per size")
@@ -65,6 +67,10 @@ def run(args: argparse.Namespace) -> int:
         from harness.bench_jsbsim import bench_jsbsim
 
         res = bench_jsbsim()
+    elif args.what == "learn":
+        from harness.train import bench_learn
+
+        res = bench_learn()
     else:
         from harness.train import bench_train
 

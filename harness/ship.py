@@ -1,0 +1,73 @@
+"""Ship a trained policy inside the package, with a card of its config, provenance and measured results.
+
+``python -m harness.ship POLICY.zip RESULTS_DIR [RESULTS_DIR ...]`` copies the policy to
+``harness/data/policies/curriculum.zip`` and writes ``curriculum.card.json`` beside it: the
+training card written by the trainer (config, seed, budget, commit, training wall-clock)
+plus the success rates measured in the given evaluation folders (per case with Wilson 95%
+intervals, and per Table-1 column), and the commands that produced them. Nothing in the
+card is typed by hand.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+from harness.policies import shipped_policy_path
+
+
+def measured_results(folders: list[Path]) -> dict:
+    """Per-case and Table-1 success rates from evaluation folders (``summary.csv`` + ``trials``)."""
+    from harness.reporting import load_results
+    from harness.reporting import tables as T
+
+    trials = pd.concat([load_results(f).trials for f in folders], ignore_index=True)
+    per_case = T.rate_table(trials, ["backend", "scenario", "case"])
+    t1 = T.table1(trials[trials["scenario"].isin(["scenario1", "scenario2"])], T.load_paper_results())
+    t1 = t1[t1["source"] == "project"]
+    commands = []
+    for f in folders:
+        meta = json.loads((Path(f) / "meta.json").read_text())
+        commands.append({"folder": str(f), "command": meta.get("command"), "commit": meta.get("commit"),
+                         "created_utc": meta.get("created_utc")})
+    return {
+        "per_case": [{k: (round(v, 4) if isinstance(v, float) else v) for k, v in r.items()}
+                     for r in per_case[["backend", "scenario", "case", "successes", "trials", "success_rate", "ci_low",
+                                        "ci_high"]].to_dict("records")],
+        "table1": [{"backend": r.backend, "column": r.column, "successes": int(r.successes), "trials": int(r.trials),
+                    "success_rate": round(float(r.success_rate), 4), "ci_low": round(float(r.ci_low), 4),
+                    "ci_high": round(float(r.ci_high), 4), "paper": r.paper_success_rate}
+                   for r in t1.itertuples()],
+        "evaluations": commands,
+    }
+
+
+def ship(policy: Path, results: list[Path], dest: Path | None = None) -> Path:
+    dest = dest or shipped_policy_path()
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    train_card = policy.with_suffix(".card.json")
+    card = json.loads(train_card.read_text()) if train_card.is_file() else {}
+    card["source_policy"] = str(policy)
+    card["measured"] = measured_results(results)
+    shutil.copyfile(policy, dest)
+    dest.with_suffix(".card.json").write_text(json.dumps(card, indent=2, sort_keys=True) + "\n")
+    return dest
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m harness.ship", description=__doc__.splitlines()[0])
+    p.add_argument("policy", type=Path)
+    p.add_argument("results", type=Path, nargs="+", help="evaluation folders of this policy")
+    args = p.parse_args(argv)
+    out = ship(args.policy, args.results)
+    print(f"shipped {args.policy} -> {out} (+ {out.with_suffix('.card.json').name})", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
