@@ -218,8 +218,9 @@ def test_batched_vecenv_equals_dummy_vecenv_of_single_envs():
         np.testing.assert_array_equal(db, dd)
         for i in np.flatnonzero(db):
             ends += 1
-            for key in ("termination_reason", "is_success", "episode_length", "TimeLimit.truncated"):
-                assert ib[i][key] == id_[i][key], key
+            assert ib[i].keys() == id_[i].keys()
+            for key in ib[i]:
+                np.testing.assert_array_equal(ib[i][key], id_[i][key], err_msg=key)
             np.testing.assert_array_equal(ib[i]["terminal_observation"], id_[i]["terminal_observation"])
     assert ends >= 8, "the comparison must cover several auto-resets"
 

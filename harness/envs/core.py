@@ -23,6 +23,7 @@ Episode rules (paper 3.5 and 6.2; see the env docstring for the full statement):
 from __future__ import annotations
 
 import math
+import types
 from typing import Sequence
 
 import numba
@@ -63,92 +64,85 @@ def _apply_actions(act3, cmd_t, cmd_b, cmd_n, inc, lim):
         cmd_n[i] = min(max(cmd_n[i] + (act3[i, 2] - 1) * inc[2], lim[3]), lim[4])
 
 
-@numba.njit(cache=True)
-def _post_one(i, north, east, alt, vel, psi, gam, bank, fuel, code, prev, goals, n_goals, active, reached,
-              min_dist, steps, ep_ret, path, fuel0, cmd_t, cmd_n, box, prm, rew, skip, full, obs,
-              out_rew, out_term, out_trunc, out_reason):
+def _post_loop(north, east, alt, vel, psi, gam, bank, fuel, code, prev, goals, n_goals, active, reached,
+               min_dist, steps, ep_ret, path, fuel0, cmd_t, cmd_n, box, prm, rew, skip, full, obs,
+               out_rew, out_term, out_trunc, out_reason):
+    """Goals, rewards, terminations and observations of every aircraft after a backend step."""
     radius, miss_r, miss_m, max_steps, t_max, n_lo, n_hi, v_lo, v_hi = prm
-    n0, e0, h0 = prev[i, 0], prev[i, 1], prev[i, 2]
-    n1, e1, h1 = north[i], east[i], alt[i]
-    sn, se, sh = n1 - n0, e1 - e0, h1 - h0
-    seg2 = sn * sn + se * se + sh * sh
-    path[i] += math.sqrt(seg2)
-    steps[i] += 1
-    r = rew[3]
-    term = False
-    reason = 0
-    if code[i] != 0:
-        term = True
-        reason = 10 + code[i]
-        r += rew[4]
-    else:
-        k = active[i]
-        gn, ge, gh = goals[i, k, 0], goals[i, k, 1], goals[i, k, 2]
-        # closest approach of the step's straight segment to the goal
-        t = 0.0
-        if seg2 > 0.0:
-            t = min(max(((gn - n0) * sn + (ge - e0) * se + (gh - h0) * sh) / seg2, 0.0), 1.0)
-        cn, ce, ch = n0 + t * sn - gn, e0 + t * se - ge, h0 + t * sh - gh
-        if cn * cn + ce * ce + ch * ch <= radius * radius:
-            reached[i, k] = True
-            r += rew[0]
-            active[i] = k + 1
-            min_dist[i] = np.inf
-            if k + 1 >= n_goals[i]:
-                term = True
-                reason = 1
+    for i in numba.prange(north.shape[0]):
+        n0, e0, h0 = prev[i, 0], prev[i, 1], prev[i, 2]
+        n1, e1, h1 = north[i], east[i], alt[i]
+        sn, se, sh = n1 - n0, e1 - e0, h1 - h0
+        seg2 = sn * sn + se * se + sh * sh
+        path[i] += math.sqrt(seg2)
+        steps[i] += 1
+        r = rew[3]
+        term = False
+        reason = 0
+        if code[i] != 0:
+            term = True
+            reason = 10 + code[i]
+            r += rew[4]
         else:
-            dn, de, dh = n1 - gn, e1 - ge, h1 - gh
-            d = math.sqrt(dn * dn + de * de + dh * dh)
-            if d < min_dist[i]:
-                min_dist[i] = d
-            elif skip and k < n_goals[i] - 1 and min_dist[i] <= miss_r and d > min_dist[i] + miss_m:
+            k = active[i]
+            gn, ge, gh = goals[i, k, 0], goals[i, k, 1], goals[i, k, 2]
+            # closest approach of the step's straight segment to the goal
+            t = 0.0
+            if seg2 > 0.0:
+                t = min(max(((gn - n0) * sn + (ge - e0) * se + (gh - h0) * sh) / seg2, 0.0), 1.0)
+            cn, ce, ch = n0 + t * sn - gn, e0 + t * se - ge, h0 + t * sh - gh
+            if cn * cn + ce * ce + ch * ch <= radius * radius:
+                reached[i, k] = True
+                r += rew[0]
                 active[i] = k + 1
                 min_dist[i] = np.inf
-        if not term:
-            if not (box[0] <= n1 <= box[1] and box[2] <= e1 <= box[3] and box[4] <= h1 <= box[5]):
-                term = True
-                reason = 2
-                r += rew[1]
-            elif fuel[i] <= 0.0:
-                term = True
-                reason = 3
-                r += rew[2]
-    trunc = False
-    if not term and steps[i] >= max_steps:
-        trunc = True
-        reason = 4
-    ep_ret[i] += r
-    out_rew[i] = r
-    out_term[i] = term
-    out_trunc[i] = trunc
-    out_reason[i] = reason
-    prev[i, 0], prev[i, 1], prev[i, 2] = n1, e1, h1
-    _encode(i, north, east, alt, vel, psi, gam, bank, fuel, goals, n_goals, active, fuel0, cmd_t, cmd_n,
-            prm, full, obs)
+                if k + 1 >= n_goals[i]:
+                    term = True
+                    reason = 1
+            else:
+                dn, de, dh = n1 - gn, e1 - ge, h1 - gh
+                d = math.sqrt(dn * dn + de * de + dh * dh)
+                if d < min_dist[i]:
+                    min_dist[i] = d
+                elif skip and k < n_goals[i] - 1 and min_dist[i] <= miss_r and d > min_dist[i] + miss_m:
+                    active[i] = k + 1
+                    min_dist[i] = np.inf
+            if not term:
+                if not (box[0] <= n1 <= box[1] and box[2] <= e1 <= box[3] and box[4] <= h1 <= box[5]):
+                    term = True
+                    reason = 2
+                    r += rew[1]
+                elif fuel[i] <= 0.0:
+                    term = True
+                    reason = 3
+                    r += rew[2]
+        trunc = False
+        if not term and steps[i] >= max_steps:
+            trunc = True
+            reason = 4
+        ep_ret[i] += r
+        out_rew[i] = r
+        out_term[i] = term
+        out_trunc[i] = trunc
+        out_reason[i] = reason
+        prev[i, 0], prev[i, 1], prev[i, 2] = n1, e1, h1
+        _encode(i, north, east, alt, vel, psi, gam, bank, fuel, goals, n_goals, active, fuel0, cmd_t, cmd_n,
+                prm, full, obs)
 
 
-@numba.njit(cache=True)
-def _post_serial(north, east, alt, vel, psi, gam, bank, fuel, code, prev, goals, n_goals, active, reached,
-                 min_dist, steps, ep_ret, path, fuel0, cmd_t, cmd_n, box, prm, rew, skip, full, obs,
-                 out_rew, out_term, out_trunc, out_reason):
-    for i in range(north.shape[0]):
-        _post_one(i, north, east, alt, vel, psi, gam, bank, fuel, code, prev, goals, n_goals, active, reached,
-                  min_dist, steps, ep_ret, path, fuel0, cmd_t, cmd_n, box, prm, rew, skip, full, obs,
-                  out_rew, out_term, out_trunc, out_reason)
+def _compiled_variant(fn, name: str, **options):
+    """Compile ``fn`` under its own name (numba caches by qualified name, so variants never collide)."""
+    clone = types.FunctionType(fn.__code__, fn.__globals__, name, fn.__defaults__, fn.__closure__)
+    clone.__qualname__ = name
+    return numba.njit(cache=True, **options)(clone)
 
 
-@numba.njit(cache=True, parallel=True)
-def _post_parallel(north, east, alt, vel, psi, gam, bank, fuel, code, prev, goals, n_goals, active, reached,
-                   min_dist, steps, ep_ret, path, fuel0, cmd_t, cmd_n, box, prm, rew, skip, full, obs,
-                   out_rew, out_term, out_trunc, out_reason):
-    for i in numba.prange(north.shape[0]):
-        _post_one(i, north, east, alt, vel, psi, gam, bank, fuel, code, prev, goals, n_goals, active, reached,
-                  min_dist, steps, ep_ret, path, fuel0, cmd_t, cmd_n, box, prm, rew, skip, full, obs,
-                  out_rew, out_term, out_trunc, out_reason)
+# One source, two builds: prange is a plain range in the serial build (n = 1 stays fast).
+_post_serial = _compiled_variant(_post_loop, "_post_serial")
+_post_parallel = _compiled_variant(_post_loop, "_post_parallel", parallel=True)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _encode(i, north, east, alt, vel, psi, gam, bank, fuel, goals, n_goals, active, fuel0, cmd_t, cmd_n, prm,
             full, obs):
     radius, miss_r, miss_m, max_steps, t_max, n_lo, n_hi, v_lo, v_hi = prm
@@ -227,26 +221,46 @@ class GoalCore:
         if len(idx) == 0:
             return
         cfg = self.config
-        self._ensure_capacity(max(m.n_goals for m in missions))
-        starts = []
-        for i, m in zip(idx, missions):
-            m.check_inside(cfg.world)
-            self.goals[i, : m.n_goals] = m.as_array()
-            self.n_goals[i] = m.n_goals
+        counts = np.fromiter((m.n_goals for m in missions), np.int64, len(missions))
+        self._ensure_capacity(int(counts.max()))
+        if (counts == counts[0]).all():  # the usual case: one array for the whole batch
+            goals = np.array([m.goals_m for m in missions], dtype=np.float64).reshape(len(missions), -1, 3)
+            self.goals[idx, : counts[0]] = goals
+            flat = goals.reshape(-1, 3)
+        else:
+            for i, m in zip(idx, missions):
+                self.goals[i, : m.n_goals] = m.as_array()
+            flat = np.concatenate([m.as_array() for m in missions])
+        box = self._box
+        if not ((flat[:, 0] >= box[0]) & (flat[:, 0] <= box[1]) & (flat[:, 1] >= box[2]) & (flat[:, 1] <= box[3])
+                & (flat[:, 2] >= box[4]) & (flat[:, 2] <= box[5])).all():
+            for m in missions:
+                m.check_inside(cfg.world)  # raises with the offending mission, goal and the fix
+        self.n_goals[idx] = counts
+        for i, m in zip(idx.tolist(), missions):
             self.missions[i] = m
-            starts.append(m.start or cfg.start)
-        init = {
-            "north_m": np.array([s.north_m for s in starts]),
-            "east_m": np.array([s.east_m for s in starts]),
-            "altitude_m": np.array([s.altitude_m for s in starts]),
-            "airspeed_mps": np.array([s.airspeed_mps for s in starts]),
-            "heading_rad": np.radians([s.heading_deg for s in starts]),
-            "flight_path_rad": np.radians([s.flight_path_deg for s in starts]),
-            "fuel_kg": np.full(len(idx), cfg.initial_fuel_kg),
-        }
-        for s in starts:
-            if not cfg.world.contains((s.north_m, s.east_m, s.altitude_m)):
-                raise ConfigError(f"start point {(s.north_m, s.east_m, s.altitude_m)} lies outside the world box")
+        if all(m.start is None for m in missions):
+            st = cfg.start
+            k = len(idx)
+            init = {"north_m": np.full(k, st.north_m), "east_m": np.full(k, st.east_m),
+                    "altitude_m": np.full(k, st.altitude_m), "airspeed_mps": np.full(k, st.airspeed_mps),
+                    "heading_rad": np.full(k, math.radians(st.heading_deg)),
+                    "flight_path_rad": np.full(k, math.radians(st.flight_path_deg))}
+        else:
+            starts = [m.start or cfg.start for m in missions]
+            for s in starts:
+                if not cfg.world.contains((s.north_m, s.east_m, s.altitude_m)):
+                    raise ConfigError(f"start point {(s.north_m, s.east_m, s.altitude_m)} lies outside the world box; "
+                                      f"move it inside")
+            init = {
+                "north_m": np.array([s.north_m for s in starts]),
+                "east_m": np.array([s.east_m for s in starts]),
+                "altitude_m": np.array([s.altitude_m for s in starts]),
+                "airspeed_mps": np.array([s.airspeed_mps for s in starts]),
+                "heading_rad": np.radians([s.heading_deg for s in starts]),
+                "flight_path_rad": np.radians([s.flight_path_deg for s in starts]),
+            }
+        init["fuel_kg"] = np.full(len(idx), cfg.initial_fuel_kg)
         b = self.backend
         b.reset(idx, init)
         self.active[idx] = 0
@@ -291,18 +305,22 @@ class GoalCore:
     # -- reporting ------------------------------------------------------------------------
     def distance_to_active_m(self, i: int) -> float:
         k = min(int(self.active[i]), int(self.n_goals[i]) - 1)
-        g = self.goals[i, k]
-        return float(math.dist(g, self.prev[i]))
+        g, p = self.goals[i, k], self.prev[i]
+        return math.sqrt((g[0] - p[0]) ** 2 + (g[1] - p[1]) ** 2 + (g[2] - p[2]) ** 2)
 
     def episode_info(self, i: int) -> dict:
-        """Diagnostics of aircraft i (the env's ``info``)."""
+        """Diagnostics of aircraft i (the env's ``info``; scalar path, the single env calls it every step).
+
+        :meth:`episode_infos` builds the same dicts for a batch; ``tests/test_env.py`` checks they agree.
+        """
         ng = int(self.n_goals[i])
         reached = self.reached[i, :ng]
+        final = bool(reached[-1])
         return {
             "termination_reason": REASONS[int(self.reason[i])],
             "subgoals_reached": reached[:-1].copy(),
-            "final_reached": bool(reached[-1]),
-            "is_success": bool(reached.all()),
+            "final_reached": final,
+            "is_success": final and bool(reached.all()),
             "active_goal": int(self.active[i]),
             "distance_to_goal_m": self.distance_to_active_m(i),
             "episode_return": float(self.ep_return[i]),
@@ -310,3 +328,23 @@ class GoalCore:
             "path_length_m": float(self.path_m[i]),
             "fuel_used_kg": float(self.fuel0[i] - self.backend.get("fuel_kg")[i]),
         }
+
+    def episode_infos(self, idx: np.ndarray) -> list[dict]:
+        """:meth:`episode_info` for several aircraft at once (vectorised; the VecEnv's episode ends)."""
+        ng = self.n_goals[idx]
+        k = np.minimum(self.active[idx], ng - 1)
+        dist = np.linalg.norm(self.goals[idx, k] - self.prev[idx], axis=1).tolist()
+        reached = self.reached[idx]
+        fuel_used = (self.fuel0[idx] - self.backend.get("fuel_kg")[idx]).tolist()
+        cols = zip(ng.tolist(), self.reason[idx].tolist(), self.active[idx].tolist(), self.ep_return[idx].tolist(),
+                   self.steps[idx].tolist(), self.path_m[idx].tolist(), dist, fuel_used)
+        out = []
+        for j, (n, reason, active, ret, length, path, d, fuel) in enumerate(cols):
+            r = reached[j, :n]
+            final = bool(r[-1])
+            out.append({
+                "termination_reason": REASONS[reason], "subgoals_reached": r[:-1].copy(), "final_reached": final,
+                "is_success": final and bool(r.all()), "active_goal": active, "distance_to_goal_m": d,
+                "episode_return": ret, "episode_length": length, "path_length_m": path, "fuel_used_kg": fuel,
+            })
+        return out

@@ -137,5 +137,7 @@ class UniformGoalSampler:
     name: str = "uniform"
 
     def sample(self, rng: np.random.Generator) -> Mission:
-        g = (rng.uniform(*self.north_range_m), rng.uniform(*self.east_range_m), rng.uniform(*self.altitude_range_m))
+        u = rng.random(3).tolist()
+        g = tuple(lo + x * (hi - lo) for x, (lo, hi) in zip(u, (self.north_range_m, self.east_range_m,
+                                                               self.altitude_range_m)))
         return Mission((g,), name=self.name)

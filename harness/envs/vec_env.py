@@ -122,10 +122,10 @@ class UAVGoalVecEnv(VecEnv):
         infos: list[Any] = [_EMPTY_INFO] * n
         done_idx = np.flatnonzero(dones)
         if len(done_idx):
-            for i in done_idx:
-                info = core.episode_info(int(i))
+            timeouts = (core.truncated[done_idx] & ~core.terminated[done_idx]).tolist()
+            for i, info, timeout in zip(done_idx.tolist(), core.episode_infos(done_idx), timeouts):
                 info["terminal_observation"] = obs[i].copy()
-                info["TimeLimit.truncated"] = bool(core.truncated[i] and not core.terminated[i])
+                info["TimeLimit.truncated"] = timeout
                 infos[i] = info
             if not self._rngs:
                 self._rngs = [seeding.np_random(None)[0] for _ in range(n)]
