@@ -317,7 +317,7 @@ def _np_state_from_json(d: dict):
 # -- benchmark -----------------------------------------------------------------------------
 
 
-def bench_train(seconds: float = 20.0, n_envs: int = 256, plain_envs: int = 16) -> dict:
+def bench_train(seconds: float = 20.0, plain_envs: int = 16) -> dict:
     """Env-steps/s of plain SB3 PPO over DummyVecEnv vs this project's trainer (PPO+RND+SIL, batched).
 
     The baseline is what a user writes first: ``PPO("MlpPolicy", DummyVecEnv([UAVGoalEnv] * 16))``
@@ -350,6 +350,7 @@ def bench_train(seconds: float = 20.0, n_envs: int = 256, plain_envs: int = 16) 
                       policy_kwargs={"net_arch": list(cfg.algo.net_arch)})
     plain_threads = torch.get_num_threads()  # torch's default: what a first script gets
     plain_sps = timed(plain_model, 128 * plain_envs)
+    n_envs = cfg.n_envs
     venv = UAVGoalVecEnv(n_envs, mission=sampler, config=env_cfg, seed=0)
     ours = build_model(venv, cfg.algo, seed=0)
     ours_sps = timed(ours, cfg.algo.n_steps * n_envs)
