@@ -160,9 +160,14 @@ def draw_title(title: str, created_utc: str, inputs: pd.DataFrame, cards: list[t
     for where, card in cards:
         line(where, 8.5, family="monospace")
         items = card.items() if isinstance(card, dict) else [("card", card)]
-        for k, v in list(items)[:12]:
+        # scalars and short lists first; nested tables (e.g. the card's measured results) by name only
+        flat = [(k, v) for k, v in items if not isinstance(v, dict)]
+        nested = [k for k, v in items if isinstance(v, dict)]
+        for k, v in flat[:16]:
             for w in textwrap.wrap(f"{k}: {v}", 150)[:2]:
                 line(w, 8.5, indent=0.08)
+        if nested:
+            line(f"also in the card file: {', '.join(nested)}", 8.5, indent=0.08)
     y -= 0.01
     line("Missing or incomplete inputs", 11, weight="bold", color="#B00000" if missing else "black")
     if not missing:
