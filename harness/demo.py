@@ -3,7 +3,8 @@
 Flies the paper's test missions (``curriculum/scenarios.toml``) with the shipped policy
 (when the package has one) and the scripted guidance pilot, on the point-mass backend and,
 when it is available, on JSBSim, then writes the comparison report under ``reports/demo/``
-(``report.pdf``, one PNG and one CSV per figure, the tidy tables under ``results/``).
+(``report.pdf``, one PNG and one CSV per figure, the tidy tables under ``results/``) and the
+scripted pilot's own report (its trajectories on both backends) under ``reports/demo/scripted/``.
 """
 
 from __future__ import annotations
@@ -46,5 +47,10 @@ def run(args: argparse.Namespace) -> int:
     summary = build_report(folders, out, title="uav-harness demo: test missions on "
                            + " and ".join(b for b, _ in backends))
     print(summary.describe())
+    # the non-learning reference on its own: its trajectories on both backends (reports/demo/scripted/)
+    scripted = [f for f in folders if f.name.endswith("-scripted")]
+    if len(scripted) < len(folders):
+        extra = build_report(scripted, out / "scripted", title="uav-harness demo: the scripted guidance pilot")
+        print(f"[demo] scripted pilot alone: {extra.pdf}")
     print(f"[demo] done in {time.perf_counter() - t0:.0f} s; open {summary.pdf}")
     return 0

@@ -25,6 +25,7 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
+from harness.atomic import atomic_path
 from harness.config import REPO_ROOT, ConfigError
 from harness.envs.config import EnvConfig
 from harness.envs.core import REASONS, GoalCore
@@ -181,9 +182,8 @@ def git_commit() -> str:
 
 
 def _atomic_write(path: Path, writer) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    writer(tmp)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        writer(tmp)
 
 
 def write_results(out_dir: str | Path, trials_df: pd.DataFrame, traj_df: pd.DataFrame | None,

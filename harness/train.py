@@ -44,6 +44,7 @@ import numpy as np
 
 from harness import __version__
 from harness.algos.config import AlgoConfig
+from harness.atomic import atomic_path, atomic_write_text
 from harness.config import ConfigError, dump_toml, from_mapping, load_toml, require, to_dict
 from harness.curriculum import CurriculumConfig, CurriculumState, StageSampler
 from harness.envs.goal_env import make_env_config
@@ -120,12 +121,6 @@ def load_train_config(path: str | Path, seed: int | None = None, budget: str | N
     return replace(cfg, curriculum=cur, only_stages=())
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 class Trainer:
     """Owns one run folder; :meth:`run` trains until the curriculum is finished."""
 
@@ -148,7 +143,7 @@ class Trainer:
             raise ConfigError(f"run folder {str(run)!r} already holds a run; continue it with "
                               f"`uav-harness train --resume {run}` or choose a new --run-dir")
         run.mkdir(parents=True, exist_ok=True)
-        _atomic_write_text(run / "config.resolved.toml", dump_toml(to_dict(config)))
+        atomic_write_text(run / "config.resolved.toml", dump_toml(to_dict(config)))
         with open(run / "episodes.csv", "w", newline="") as f:
             csv.writer(f).writerow(EPISODE_COLUMNS)
         return cls(config, run, progress)
@@ -215,10 +210,8 @@ class Trainer:
         with open(path, newline="") as f:
             rows = list(csv.reader(f))
         if len(rows) - 1 != n_rows:
-            tmp = path.with_name(".episodes.csv.tmp")
-            with open(tmp, "w", newline="") as f:
+            with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
                 csv.writer(f).writerows(rows[: n_rows + 1])
-            os.replace(tmp, path)
 
     # -- checkpoints ---------------------------------------------------------------------
     def save_checkpoint(self, tag: str = "") -> Path:
@@ -243,7 +236,7 @@ class Trainer:
         if final.exists():
             shutil.rmtree(final)
         os.rename(tmp, final)
-        _atomic_write_text(ck_root / "latest.json", json.dumps({"checkpoint": name, "timesteps": self.timesteps}))
+        atomic_write_text(ck_root / "latest.json", json.dumps({"checkpoint": name, "timesteps": self.timesteps}))
         self._prune(ck_root, keep=name)
         return final
 
@@ -275,7 +268,7 @@ class Trainer:
             "aircraft": make_env_config(self.config.env).aircraft, "dynamics": make_env_config(self.config.env).dynamics,
             "algo": {"rnd": self.config.algo.rnd, "sil": self.config.algo.sil, "net_arch": list(self.config.algo.net_arch)},
         }
-        _atomic_write_text(policy_path.with_suffix(".card.json"), json.dumps(card, indent=2, sort_keys=True))
+        atomic_write_text(policy_path.with_suffix(".card.json"), json.dumps(card, indent=2, sort_keys=True))
 
     # -- the loop ------------------------------------------------------------------------
     def run(self) -> Path:

@@ -12,16 +12,16 @@ Nothing here imports simulation code (``harness.dynamics``, ``envs``, ``algos``,
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 import pandas as pd
+
+from harness.atomic import atomic_path  # re-exported: the project's one atomic-write helper
 
 __all__ = [
     "SchemaError",
@@ -252,28 +252,3 @@ def load_episodes(run_dir: str | os.PathLike) -> pd.DataFrame:
     return df.sort_values("episode", kind="stable").reset_index(drop=True)
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-@contextlib.contextmanager
-def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; on success move it over ``path`` atomically.
-
-    Readers never see a half-written file: the rename is atomic on POSIX. On error the
-    temporary file is removed and ``path`` is left as it was.
-    """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual permissions
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
