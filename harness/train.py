@@ -260,12 +260,13 @@ class Trainer:
     def _write_card(self, policy_path: Path, stage_name: str) -> None:
         from harness.evaluate import git_commit
 
+        env_cfg = make_env_config(self.config.env)
         card = {
             "policy": self.config.name, "stage": stage_name, "config": self.config.name, "seed": self.config.seed,
             "budget": self.config.budget, "budget_scale": self.config.budget_scale, "commit": git_commit(),
             "harness_version": __version__, "timesteps": self.timesteps, "episodes": self.state.total_episodes,
-            "train_wall_s": round(self.wall_s, 1), "obs_mode": make_env_config(self.config.env).obs_mode,
-            "aircraft": make_env_config(self.config.env).aircraft, "dynamics": make_env_config(self.config.env).dynamics,
+            "train_wall_s": round(self.wall_s, 1), "obs_mode": env_cfg.obs_mode, "aircraft": env_cfg.aircraft,
+            "dynamics": env_cfg.dynamics,
             "algo": {"rnd": self.config.algo.rnd, "sil": self.config.algo.sil, "net_arch": list(self.config.algo.net_arch)},
         }
         atomic_write_text(policy_path.with_suffix(".card.json"), json.dumps(card, indent=2, sort_keys=True))

@@ -228,9 +228,10 @@ class GoalCore:
             self.goals[idx, : counts[0]] = goals
             flat = goals.reshape(-1, 3)
         else:
-            for i, m in zip(idx, missions):
-                self.goals[i, : m.n_goals] = m.as_array()
-            flat = np.concatenate([m.as_array() for m in missions])
+            arrays = [m.as_array() for m in missions]
+            for i, a in zip(idx, arrays):
+                self.goals[i, : len(a)] = a
+            flat = np.concatenate(arrays)
         box = self._box
         if not ((flat[:, 0] >= box[0]) & (flat[:, 0] <= box[1]) & (flat[:, 1] >= box[2]) & (flat[:, 1] <= box[3])
                 & (flat[:, 2] >= box[4]) & (flat[:, 2] <= box[5])).all():
