@@ -20,7 +20,7 @@ import sys
 import time
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 import pandas as pd
@@ -58,8 +58,15 @@ def success_from_mask(reached: np.ndarray) -> bool:
 
 
 def run_case(policy, mission: Mission, seeds: Sequence[int], env_config: EnvConfig, *, scenario: str, case: str,
-             policy_stage: str = "final", record_trajectories: bool = True, backend=None) -> tuple[list[dict], pd.DataFrame | None]:
-    """Fly ``len(seeds)`` trials of one mission together; return trial rows and trajectories."""
+             policy_stage: str = "final", record_trajectories: bool = True, backend=None,
+             on_step: Callable[[GoalCore, np.ndarray], None] | None = None) -> tuple[list[dict], pd.DataFrame | None]:
+    """Fly ``len(seeds)`` trials of one mission together; return trial rows and trajectories.
+
+    ``on_step(core, done)``, when given, is called after the reset and after every step with
+    the core and the mask of trials whose episode has ended (this step's included); it may
+    read the flight or change the goals of running trials (``uav-harness fly``'s timed events
+    and live progress).
+    """
     n = len(seeds)
     core = GoalCore(env_config, n=n, backend=backend)
     low, high = observation_bounds(env_config.obs_mode)
@@ -86,6 +93,8 @@ def run_case(policy, mission: Mission, seeds: Sequence[int], env_config: EnvConf
 
     if record_trajectories:
         snapshot(~done)
+    if on_step is not None:
+        on_step(core, done)
     fuel0 = core.fuel0.copy()
     for _ in range(env_config.max_episode_steps):
         actions = np.asarray(policy.act(core.obs, core, rngs)).reshape(n)
@@ -107,6 +116,8 @@ def run_case(policy, mission: Mission, seeds: Sequence[int], env_config: EnvConf
                 "return": float(core.ep_return[i]), "termination_reason": REASONS[int(core.reason[i])],
             }
         done |= ended
+        if on_step is not None:
+            on_step(core, done)
         if done.all():
             break
     b.close()
