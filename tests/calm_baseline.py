@@ -1,0 +1,58 @@
+"""A fixed, seeded calm-air trajectory of the point-mass backend and the env's command path.
+
+``tests/test_disturbance.py::test_calm_air_default_is_bit_identical`` compares a fresh run with
+``tests/fixtures/pointmass_calm_baseline.npz``, recorded before wind, turbulence and the lagged
+twin were added (``python -m tests.calm_baseline`` rewrites it; only do that on purpose).
+
+The actions are seeded random Discrete(27) choices, independent of the observation, so the
+recorded states depend only on the dynamics and the held-command logic. Two batch sizes cover
+the serial (n = 6) and the parallel (n = 600) numba kernels.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+
+from harness.envs.config import EnvConfig
+from harness.envs.core import GoalCore
+from harness.envs.missions import Mission
+
+FIXTURE = Path(__file__).resolve().parent / "fixtures" / "pointmass_calm_baseline.npz"
+FIELDS = ("north_m", "east_m", "altitude_m", "airspeed_mps", "heading_rad", "flight_path_rad", "bank_rad",
+          "load_factor", "thrust_n", "fuel_kg", "mass_kg")
+
+
+def calm_trajectory(n: int, steps: int, seed: int = 1234, config: EnvConfig | None = None) -> np.ndarray:
+    """(steps, len(FIELDS), n) backend states of ``n`` aircraft flown by seeded random actions."""
+    core = GoalCore(config or EnvConfig(), n=n)
+    rng = np.random.default_rng(seed)
+    missions = [Mission(((150_000.0, 10_000.0 * (i % 5 - 2), 6_000.0),)) for i in range(n)]
+    core.reset_indices(np.arange(n), missions)
+    out = np.zeros((steps, len(FIELDS), n))
+    for k in range(steps):
+        a = rng.integers(0, 27, n)
+        core.step(np.stack([a // 9, (a // 3) % 3, a % 3], axis=1).astype(np.int64))
+        for j, f in enumerate(FIELDS):
+            out[k, j] = core.backend.get(f)
+    core.backend.close()
+    return out
+
+
+def digest(arr: np.ndarray) -> str:
+    """SHA-256 of the array's float64 bytes (bitwise identity)."""
+    return hashlib.sha256(np.ascontiguousarray(arr, dtype=np.float64).tobytes()).hexdigest()
+
+
+def main() -> None:
+    small = calm_trajectory(6, 300)
+    big = calm_trajectory(600, 60)
+    np.savez_compressed(FIXTURE, small=small, small_sha256=digest(small), big_sha256=digest(big),
+                        big_last=big[-1])
+    print(f"wrote {FIXTURE}: small {digest(small)[:12]}, big {digest(big)[:12]}")
+
+
+if __name__ == "__main__":
+    main()
