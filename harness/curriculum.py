@@ -5,10 +5,23 @@
   on its north, east and altitude.
 * **Stage 2** (three steps, ``n_goals`` = 2, 3, 4): the first goal as in stage 1; every
   further goal is placed ``leg_length_m`` from the previous one, in a direction turned from
-  the previous leg *towards the start* by an angle drawn from ``turn_deg`` (never past the
-  bearing to the start), so the sequence bends back and the agent must learn turns of more
-  than 90 degrees and the return (paper 4.2, Figure 6). Earlier goals are subgoals; the
-  reward structure is the same for all (paper 3.5).
+  the previous leg by an angle drawn from ``turn_deg`` (paper 4.2, Figure 6: the agent must
+  learn turns of more than 90 degrees and the return). The turn direction is unbiased: the
+  first turn goes left or right with probability 1/2 and later turns keep that direction
+  (so the legs bend back like a loop), except that a fraction ``reversal_fraction`` of the
+  missions with two or more turns changes direction once, at a turn drawn uniformly (the
+  paper's round trips c/d need such reversals). Earlier goals are subgoals; the reward
+  structure is the same for all (paper 3.5).
+
+  Until 2026-12-16 the direction was "towards the start" (``copysign(turn, to_home)``),
+  which made ~92 % of first turns go left and <1 % of missions reverse (issue 9);
+  ``turn_direction = "toward_start"`` keeps that legacy sampler for old runs.
+
+  Options beyond the paper (``curriculum/full.toml``): ``n_goals_max`` (goals per mission
+  drawn uniformly from ``n_goals..n_goals_max``), ``altitude_band_m`` (every new goal's
+  altitude drawn from a band instead of a jitter around the previous one) and
+  ``first_goal = "random"`` (first goal at a bearing within ``first_bearing_deg`` of the
+  start heading, ``leg_length_m`` away, instead of a stage-1 candidate).
 
 Promotion: by fixed episode budgets (paper-faithful, ``promotion = "budget"``) or, as an
 option, when the success rate over a sliding window of episodes reaches a threshold
@@ -62,16 +75,43 @@ class StageConfig:
     episodes: int  #: episode budget (paper 5.2: 100,000 / 50,000 / 30,000 / 20,000)
     n_goals: int = 1  #: goals per episode (subgoals + final)
     max_episode_steps: int = 400  #: time limit of an episode in this stage (truncation)
+    n_goals_max: int = 0  #: > n_goals: goals per mission drawn uniformly from n_goals..n_goals_max
     leg_length_m: tuple[float, float] = (15_000.0, 22_000.0)  #: distance between successive goals
-    turn_deg: tuple[float, float] = (60.0, 120.0)  #: turn of each new leg towards the start
+    turn_deg: tuple[float, float] = (60.0, 120.0)  #: magnitude of each new leg's turn from the previous leg
+    turn_direction: Literal["random", "toward_start"] = "random"  #: unbiased, or the legacy (biased) rule
+    reversal_fraction: float = 0.0  #: share of missions with >= 2 turns whose turn direction changes once
     altitude_jitter_m: float = 1000.0  #: uniform half-width of a new goal's altitude change
+    altitude_band_m: tuple[float, ...] = ()  #: (lo, hi): new goals' altitude uniform in it (replaces the jitter)
+    first_goal: Literal["candidates", "random"] = "candidates"  #: stage-1 candidate, or a random first leg
+    first_bearing_deg: float = 90.0  #: first_goal = "random": bearing within +- this of the start heading
 
     def validate(self) -> None:
-        require(self.episodes >= 1, f"stage {self.name!r}: episodes={self.episodes} must be >= 1")
-        require(self.n_goals >= 1, f"stage {self.name!r}: n_goals={self.n_goals} must be >= 1")
-        require(self.max_episode_steps >= 1, f"stage {self.name!r}: max_episode_steps must be >= 1")
-        require(0 < self.leg_length_m[0] <= self.leg_length_m[1], f"stage {self.name!r}: bad leg_length_m")
-        require(0 <= self.turn_deg[0] <= self.turn_deg[1] <= 180, f"stage {self.name!r}: turn_deg within [0, 180]")
+        where = f"stage {self.name!r}"
+        require(self.episodes >= 1, f"{where}: episodes={self.episodes} must be >= 1")
+        require(self.n_goals >= 1, f"{where}: n_goals={self.n_goals} must be >= 1")
+        require(self.n_goals_max == 0 or self.n_goals_max >= self.n_goals,
+                f"{where}: n_goals_max={self.n_goals_max} must be 0 (fixed n_goals) or >= n_goals={self.n_goals}")
+        require(self.max_episode_steps >= 1, f"{where}: max_episode_steps must be >= 1")
+        require(len(self.leg_length_m) == 2 and 0 < self.leg_length_m[0] <= self.leg_length_m[1],
+                f"{where}: leg_length_m={list(self.leg_length_m)} must be [lo, hi] with 0 < lo <= hi")
+        require(len(self.turn_deg) == 2 and 0 <= self.turn_deg[0] <= self.turn_deg[1] <= 180,
+                f"{where}: turn_deg={list(self.turn_deg)} must be [lo, hi] within [0, 180]")
+        require(self.turn_direction in ("random", "toward_start"),
+                f"{where}: turn_direction={self.turn_direction!r} must be 'random' or 'toward_start'")
+        require(0.0 <= self.reversal_fraction <= 1.0,
+                f"{where}: reversal_fraction={self.reversal_fraction} must be in [0, 1]")
+        require(self.altitude_jitter_m >= 0, f"{where}: altitude_jitter_m must be >= 0")
+        require(len(self.altitude_band_m) in (0, 2) and (not self.altitude_band_m
+                                                         or 0 < self.altitude_band_m[0] <= self.altitude_band_m[1]),
+                f"{where}: altitude_band_m={list(self.altitude_band_m)} must be [] or [lo, hi] with 0 < lo <= hi")
+        require(self.first_goal in ("candidates", "random"),
+                f"{where}: first_goal={self.first_goal!r} must be 'candidates' or 'random'")
+        require(0 <= self.first_bearing_deg <= 180, f"{where}: first_bearing_deg must be in [0, 180]")
+
+    @property
+    def goal_counts(self) -> tuple[int, int]:
+        """(fewest, most) goals of a mission of this stage."""
+        return self.n_goals, max(self.n_goals, self.n_goals_max)
 
 
 @dataclass(frozen=True)
@@ -102,7 +142,12 @@ class CurriculumConfig:
 
 @dataclass
 class StageSampler:
-    """Missions of one stage: a noisy candidate first goal, then legs bending back to the start."""
+    """Missions of one stage: a first goal (noisy candidate or random leg), then turned legs.
+
+    ``sample`` redraws a whole mission (up to 200 times) when a leg would leave the world
+    box shrunk by ``margin_m``; the box is symmetric about the start track, so redrawing
+    does not bias the turn direction.
+    """
 
     stage: StageConfig
     candidates: GoalCandidates
@@ -114,36 +159,65 @@ class StageSampler:
         self._centres = self.candidates.centres(self.start)
 
     def first_goal(self, rng: np.random.Generator) -> np.ndarray:
+        s = self.stage
+        if s.first_goal == "random":
+            bearing = math.radians(self.start.heading_deg + rng.uniform(-s.first_bearing_deg, s.first_bearing_deg))
+            length = rng.uniform(*s.leg_length_m)
+            return np.array([self.start.north_m + length * math.cos(bearing),
+                             self.start.east_m + length * math.sin(bearing), self._altitude(rng, self.start.altitude_m)])
         c = self._centres[rng.integers(len(self._centres))]
         cand = self.candidates
         noise = rng.uniform(-1.0, 1.0, 3) * (cand.noise_north_m, cand.noise_east_m, cand.noise_altitude_m)
         return c + noise
 
+    def _altitude(self, rng: np.random.Generator, previous_m: float) -> float:
+        s = self.stage
+        if s.altitude_band_m:
+            return float(rng.uniform(s.altitude_band_m[0], s.altitude_band_m[1]))
+        return float(np.clip(previous_m + rng.uniform(-s.altitude_jitter_m, s.altitude_jitter_m), 1000.0, 12_000.0))
+
+    def turn_signs(self, rng: np.random.Generator, n_turns: int) -> np.ndarray:
+        """+1 (right) / -1 (left) per turn: a fair first direction, kept, reversed once in a
+        ``reversal_fraction`` of the missions with two or more turns."""
+        signs = np.full(n_turns, 1.0 if rng.random() < 0.5 else -1.0)
+        if n_turns >= 2 and rng.random() < self.stage.reversal_fraction:
+            signs[int(rng.integers(1, n_turns)):] *= -1.0
+        return signs
+
+    def _inside(self, p: np.ndarray) -> bool:
+        w, m = self.world, self.margin_m
+        return (w.north_min_m + m <= p[0] <= w.north_max_m - m) and (w.east_min_m + m <= p[1] <= w.east_max_m - m)
+
     def sample(self, rng: np.random.Generator) -> Mission:
         s = self.stage
+        lo, hi = s.goal_counts
+        n_goals = int(rng.integers(lo, hi + 1)) if hi > lo else lo
         start = np.array([self.start.north_m, self.start.east_m, self.start.altitude_m])
-        goals = [self.first_goal(rng)]
-        prev = start
-        w, margin = self.world, self.margin_m
-        for _ in range(s.n_goals - 1):
-            g = goals[-1]
-            leg = math.atan2(g[1] - prev[1], g[0] - prev[0])
-            home = math.atan2(start[1] - g[1], start[0] - g[0])
-            to_home = (home - leg + math.pi) % (2 * math.pi) - math.pi  # signed turn that faces the start
-            for _attempt in range(100):  # redraw legs that would leave the world box
-                turn = min(math.radians(rng.uniform(*s.turn_deg)), abs(to_home))
-                heading = leg + math.copysign(turn, to_home)
+        for _attempt in range(200):
+            goals = [self.first_goal(rng)]
+            signs = self.turn_signs(rng, n_goals - 1)
+            prev = start
+            for k in range(n_goals - 1):
+                g = goals[-1]
+                leg = math.atan2(g[1] - prev[1], g[0] - prev[0])
+                turn = math.radians(rng.uniform(*s.turn_deg))
+                if s.turn_direction == "toward_start":  # legacy rule (biased), kept for old runs
+                    home = math.atan2(start[1] - g[1], start[0] - g[0])
+                    to_home = (home - leg + math.pi) % (2 * math.pi) - math.pi
+                    heading = leg + math.copysign(min(turn, abs(to_home)), to_home)
+                else:
+                    heading = leg + signs[k] * turn
                 length = rng.uniform(*s.leg_length_m)
-                alt = np.clip(g[2] + rng.uniform(-s.altitude_jitter_m, s.altitude_jitter_m), 1000.0, 12_000.0)
-                new = np.array([g[0] + length * math.cos(heading), g[1] + length * math.sin(heading), alt])
-                if (w.north_min_m + margin <= new[0] <= w.north_max_m - margin
-                        and w.east_min_m + margin <= new[1] <= w.east_max_m - margin):
+                new = np.array([g[0] + length * math.cos(heading), g[1] + length * math.sin(heading),
+                                self._altitude(rng, g[2])])
+                if not self._inside(new):
                     break
-            else:
-                raise ConfigError(f"stage {s.name!r}: cannot place goal legs inside the world box; shorten leg_length_m")
-            prev = g
-            goals.append(new)
-        return Mission(tuple(tuple(map(float, g)) for g in goals), name=s.name)
+                prev = g
+                goals.append(new)
+            if len(goals) == n_goals and self._inside(goals[0]):
+                return Mission(tuple(tuple(map(float, g)) for g in goals), name=s.name)
+        raise ConfigError(f"stage {s.name!r}: cannot place {n_goals} goals inside the world box in 200 draws; "
+                          f"shorten leg_length_m or lower n_goals")
 
 
 class CurriculumState:

@@ -62,37 +62,97 @@ def test_stage1_goals_fall_in_their_candidate_regions():
     assert near0[:, 0].std() == pytest.approx(c.noise_north_m / math.sqrt(3), rel=0.15)
 
 
+def _turns(start: StartState, m) -> np.ndarray:
+    """Signed turns (rad, + = right) at each subgoal between the incoming and outgoing legs."""
+    pts = np.vstack([[start.north_m, start.east_m], np.array(m.goals_m)[:, :2]])
+    legs = np.diff(pts, axis=0)
+    return np.angle(np.exp(1j * np.diff(np.arctan2(legs[:, 1], legs[:, 0]))))
+
+
 @pytest.mark.parametrize("k", [1, 2, 3])
-def test_stage2_sequences_have_the_length_and_turn_back(k):
+def test_stage2_sequences_have_the_length_and_the_turns(k):
     cur = _cfg().curriculum
     stage = cur.stages[k]
     start = StartState()
     s = StageSampler(stage, cur.candidates, start=start)
     rng = np.random.default_rng(k)
     p0 = np.array([start.north_m, start.east_m])
-    total_turns, returns = [], []
+    returns = []
     for _ in range(300):
         m = s.sample(rng)
         assert m.n_goals == stage.n_goals
         pts = np.vstack([p0, np.array(m.goals_m)[:, :2]])
-        legs = np.diff(pts, axis=0)
-        lengths = np.hypot(legs[1:, 0], legs[1:, 1])
+        lengths = np.hypot(*np.diff(pts, axis=0)[1:].T)
         assert np.all(lengths >= stage.leg_length_m[0] - 1) and np.all(lengths <= stage.leg_length_m[1] + 1)
-        heads = np.arctan2(legs[:, 1], legs[:, 0])
-        turns = np.angle(np.exp(1j * np.diff(heads)))
-        # every later leg turns towards the start: its heading moves closer to the bearing home
-        for j in range(1, len(legs)):
-            home = np.arctan2(*(p0 - pts[j])[::-1])
-            before = abs(np.angle(np.exp(1j * (home - heads[j - 1]))))
-            after = abs(np.angle(np.exp(1j * (home - heads[j]))))
-            assert after <= before + 1e-9
-        total_turns.append(np.abs(turns).sum())
-        dist = np.hypot(*(pts[1:] - p0).T)
-        returns.append(dist[-1] < dist[:-1].max())
-    if k == 3:  # the last step (4 goals) ends on the way back: nearer the start than the farthest goal
+        turns = _turns(start, m)
+        lo, hi = np.radians(stage.turn_deg)
+        assert np.all(np.abs(turns) >= lo - 1e-9) and np.all(np.abs(turns) <= hi + 1e-9)
+        changes = int((np.diff(np.sign(turns)) != 0).sum())
+        assert changes <= 1, "the turn direction changes at most once"
+        if changes == 0:
+            dist = np.hypot(*(pts[1:] - p0).T)
+            returns.append(dist[-1] < dist[:-1].max())
+    if k == 3:  # 4-goal loops (no reversal) end on the way back: nearer the start than the farthest goal
         assert np.mean(returns) > 0.9, np.mean(returns)
-    if k >= 2:
-        assert np.mean(np.array(total_turns) > math.radians(90)) > 0.95, "turns of more than 90 deg are learned"
+
+
+@pytest.mark.parametrize("config", [PAPER, "curriculum/full.toml"])
+def test_stage2_turn_direction_is_unbiased_and_reversals_match_the_config(config):
+    """Issue 9: over 10,000 missions, left first turns 45-55 %, reversal fraction within 5 points."""
+    cur = load_train_config(config, budget="paper").curriculum
+    start = StartState()
+    for stage in cur.stages[-1:]:  # the last stage: the most turns (the earlier ones share the code path)
+        s = StageSampler(stage, cur.candidates, start=start)
+        rng = np.random.default_rng(7)
+        left = rev = multi = 0
+        n = 10_000
+        for _ in range(n):
+            turns = _turns(start, s.sample(rng))
+            left += turns[0] < 0
+            if len(turns) >= 2:
+                multi += 1
+                rev += bool((np.sign(turns) != np.sign(turns[0])).any())
+        assert 0.45 <= left / n <= 0.55, (stage.name, left / n)
+        assert abs(rev / multi - stage.reversal_fraction) <= 0.05, (stage.name, rev / multi)
+
+
+def test_legacy_toward_start_rule_is_the_biased_one():
+    """The pre-fix rule (kept for old runs) turns left on ~92 % of first turns: what issue 9 found."""
+    from dataclasses import replace
+
+    cur = _cfg().curriculum
+    stage = replace(cur.stages[2], turn_direction="toward_start")
+    s = StageSampler(stage, cur.candidates)
+    rng = np.random.default_rng(0)
+    left = np.mean([_turns(StartState(), s.sample(rng))[0] < 0 for _ in range(2000)])
+    assert left > 0.8
+
+
+def test_full_curriculum_stages_cover_the_test_distribution():
+    cur = load_train_config("curriculum/full.toml", budget="paper").curriculum
+    last = cur.stages[-1]
+    s = StageSampler(last, cur.candidates)
+    rng = np.random.default_rng(3)
+    ms = [s.sample(rng) for _ in range(3000)]
+    counts = {m.n_goals for m in ms}
+    assert counts == set(range(last.n_goals, last.n_goals_max + 1)), counts
+    alts = np.concatenate([np.array(m.goals_m)[1:, 2] for m in ms if m.n_goals > 1])
+    assert alts.min() >= last.altitude_band_m[0] and alts.max() <= last.altitude_band_m[1]
+    assert alts.min() < 3000 and alts.max() > 9000, "goals span the whole altitude band"
+    big = np.concatenate([np.abs(_turns(StartState(), m)) for m in ms if m.n_goals > 1])
+    assert (big > np.radians(150)).mean() > 0.1, "turns up to 180 deg are trained"
+
+
+def test_bad_stage_values_are_one_line_errors():
+    from dataclasses import replace
+
+    stage = _cfg().curriculum.stages[1]
+    for kw, phrase in [({"reversal_fraction": 1.5}, "reversal_fraction=1.5 must be in"),
+                       ({"n_goals_max": 1}, "n_goals_max=1 must be 0"),
+                       ({"turn_direction": "up"}, "turn_direction='up'"),
+                       ({"altitude_band_m": (9000.0, 3000.0)}, "altitude_band_m=")]:
+        with pytest.raises(ConfigError, match=phrase):
+            replace(stage, **kw).validate()
 
 
 def test_budget_promotion_and_success_promotion():

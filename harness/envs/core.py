@@ -22,6 +22,7 @@ Episode rules (paper 3.5 and 6.2; see the env docstring for the full statement):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import types
 from typing import Sequence
@@ -33,7 +34,7 @@ from harness.config import ConfigError, load_aircraft
 from harness.dynamics import Divergence, make_backend
 from harness.envs.config import EnvConfig
 from harness.envs.missions import Mission
-from harness.envs.observation import OBS_DIM, encode_one
+from harness.envs.observation import MODE_CODE, OBS_DIM, encode_one
 
 # Termination reason codes (int8) and their strings.
 NONE, GOAL_REACHED, OUT_OF_BOUNDS, FUEL_EMPTY, TIME_LIMIT = 0, 1, 2, 3, 4
@@ -65,7 +66,7 @@ def _apply_actions(act3, cmd_t, cmd_b, cmd_n, inc, lim):
 
 
 def _post_loop(north, east, alt, vel, psi, gam, bank, fuel, code, prev, goals, n_goals, active, reached,
-               min_dist, steps, ep_ret, path, fuel0, cmd_t, cmd_n, box, prm, rew, skip, full, obs,
+               min_dist, steps, ep_ret, path, fuel0, cmd_t, cmd_n, box, prm, rew, skip, mode, obs,
                out_rew, out_term, out_trunc, out_reason):
     """Goals, rewards, terminations and observations of every aircraft after a backend step."""
     radius, miss_r, miss_m, max_steps, t_max, n_lo, n_hi, v_lo, v_hi = prm
@@ -127,7 +128,7 @@ def _post_loop(north, east, alt, vel, psi, gam, bank, fuel, code, prev, goals, n
         out_reason[i] = reason
         prev[i, 0], prev[i, 1], prev[i, 2] = n1, e1, h1
         _encode(i, north, east, alt, vel, psi, gam, bank, fuel, goals, n_goals, active, fuel0, cmd_t, cmd_n,
-                prm, full, obs)
+                prm, mode, obs)
 
 
 def _compiled_variant(fn, name: str, **options):
@@ -144,20 +145,20 @@ _post_parallel = _compiled_variant(_post_loop, "_post_parallel", parallel=True)
 
 @numba.njit(cache=True, inline="always")
 def _encode(i, north, east, alt, vel, psi, gam, bank, fuel, goals, n_goals, active, fuel0, cmd_t, cmd_n, prm,
-            full, obs):
+            mode, obs):
     radius, miss_r, miss_m, max_steps, t_max, n_lo, n_hi, v_lo, v_hi = prm
     k = min(active[i], n_goals[i] - 1)
     encode_one(obs[i], bank[i], psi[i], gam[i], goals[i, k, 0] - north[i], goals[i, k, 1] - east[i],
-               goals[i, k, 2] - alt[i], full, cmd_t[i] / t_max, (cmd_n[i] - n_lo) / (n_hi - n_lo),
-               (vel[i] - v_lo) / (v_hi - v_lo), fuel[i] / fuel0[i])
+               goals[i, k, 2] - alt[i], mode, cmd_t[i] / t_max, (cmd_n[i] - n_lo) / (n_hi - n_lo),
+               (vel[i] - v_lo) / (v_hi - v_lo), fuel[i] / fuel0[i], alt[i])
 
 
 @numba.njit(cache=True)
 def _encode_indices(idx, north, east, alt, vel, psi, gam, bank, fuel, goals, n_goals, active, fuel0, cmd_t,
-                    cmd_n, prm, full, obs):
+                    cmd_n, prm, mode, obs):
     for j in range(idx.shape[0]):
         _encode(idx[j], north, east, alt, vel, psi, gam, bank, fuel, goals, n_goals, active, fuel0, cmd_t,
-                cmd_n, prm, full, obs)
+                cmd_n, prm, mode, obs)
 
 
 class GoalCore:
@@ -175,7 +176,7 @@ class GoalCore:
         c = self.aircraft.commands
         pm = self.aircraft.pointmass
         self.obs_dim = OBS_DIM[config.obs_mode]
-        self._full = config.obs_mode == "full"
+        self._mode = MODE_CODE[config.obs_mode]  #: observation mode code for the numba encoder
         self.increments = np.array([c.thrust_step_n, math.radians(c.bank_step_deg), c.load_factor_step])
         self.limits = np.array([c.thrust_min_n, c.thrust_max_n, math.radians(c.bank_max_deg), c.load_factor_min,
                               c.load_factor_max])
@@ -277,8 +278,12 @@ class GoalCore:
         self.cmd_t[idx] = np.clip(b.get("thrust_n")[idx], self.limits[0], self.limits[1])
         self.cmd_b[idx] = 0.0
         self.cmd_n[idx] = 1.0
+        self._encode_obs(idx)
+
+    def _encode_obs(self, idx: np.ndarray) -> None:
+        """Re-encode the observations of aircraft ``idx`` from their current state and active goal."""
         _encode_indices(idx, *self._state_arrays(), self.goals, self.n_goals, self.active, self.fuel0, self.cmd_t,
-                        self.cmd_n, self._prm, self._full, self.obs)
+                        self.cmd_n, self._prm, self._mode, self.obs)
 
     def _state_arrays(self):
         g = self.backend.get
@@ -293,6 +298,90 @@ class GoalCore:
         prm[3] = int(steps)
         self._prm = tuple(prm)
 
+    # -- goals changed in flight ------------------------------------------------------------
+    def set_goals(self, i: int, goals: Sequence[Sequence[float]], keep_reached: bool = True) -> None:
+        """Give aircraft ``i`` new goals in the middle of its episode (the operator's real-time retasking).
+
+        ``keep_reached=True``: the goals before the active one (reached or given up) stay in the
+        mission with their flags, and ``goals`` replace the active goal and all later ones.
+        ``keep_reached=False``: ``goals`` become the whole mission, every reached flag is cleared
+        and the first of them is active. The episode goes on (step count, fuel, return kept);
+        the last goal is the new final goal. ``obs[i]`` is re-encoded at once.
+
+        Raises :class:`ConfigError` (nothing changed) when a value is not a finite number or a
+        goal lies outside the world box (below the ground limit included).
+        """
+        i = self._check_aircraft(i)
+        k = int(min(self.active[i], self.n_goals[i])) if keep_reached else 0
+        new = self._checked_goals(i, goals, keep=k)
+        if len(new) == k:
+            raise ConfigError(f"set_goals({i}, {goals!r}): no goals given; pass at least one "
+                              f"(north_m, east_m, altitude_m) triple")
+        self._write_goals(i, new, active=k)
+
+    def append_goal(self, i: int, goal: Sequence[float]) -> None:
+        """Add ``goal`` after the final goal of aircraft ``i``; it becomes the new final goal.
+
+        The active goal is unchanged (unless every goal was already done, then ``goal`` is
+        active). Validated like :meth:`set_goals`.
+        """
+        i = self._check_aircraft(i)
+        n = int(self.n_goals[i])
+        new = self._checked_goals(i, [goal], keep=n)
+        self._write_goals(i, new, active=int(self.active[i]))
+
+    def replace_next(self, i: int, goal: Sequence[float]) -> None:
+        """Replace the active goal of aircraft ``i`` (the one it is flying to) by ``goal``.
+
+        Later goals are kept. Raises :class:`ConfigError` when aircraft ``i`` has no goal left
+        to replace (use :meth:`append_goal`). Validated like :meth:`set_goals`.
+        """
+        i = self._check_aircraft(i)
+        k, n = int(self.active[i]), int(self.n_goals[i])
+        if k >= n:
+            raise ConfigError(f"replace_next({i}, {goal!r}): aircraft {i} has reached all {n} goals, so there is "
+                              f"no next goal to replace; use append_goal to add one")
+        new = self._checked_goals(i, [goal], keep=k)
+        self._write_goals(i, new + [tuple(g) for g in self.goals[i, k + 1: n].tolist()], active=k)
+
+    def _check_aircraft(self, i: int) -> int:
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= int(i) < self.n:
+            raise ConfigError(f"aircraft index {i!r} is not an integer in 0..{self.n - 1}")
+        if self.missions[int(i)] is None:
+            raise ConfigError(f"aircraft {int(i)} has no mission yet; reset it before changing its goals")
+        return int(i)
+
+    def _checked_goals(self, i: int, goals: Sequence[Sequence[float]], keep: int) -> list[tuple[float, ...]]:
+        """The first ``keep`` goals of aircraft ``i`` followed by ``goals``, validated (ConfigError)."""
+        try:
+            arr = np.asarray(goals, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ConfigError(f"goals {goals!r} are not numbers; give (north_m, east_m, altitude_m) "
+                              f"triples in metres") from None
+        if arr.ndim != 2 or arr.shape[1] != 3:
+            raise ConfigError(f"goals {goals!r} have shape {arr.shape}; give (north_m, east_m, altitude_m) "
+                              f"triples in metres")
+        out = [tuple(g) for g in self.goals[i, :keep].tolist()] + [tuple(g) for g in arr.tolist()]
+        mission = self.missions[i]
+        Mission(tuple(out), name=mission.name if mission else "mission").check_inside(self.config.world)
+        return out
+
+    def _write_goals(self, i: int, goals: list[tuple[float, ...]], active: int) -> None:
+        """Store a validated goal list for aircraft ``i`` with goal ``active`` active."""
+        n = len(goals)
+        old_active = int(self.active[i])
+        old_goal = self.goals[i, min(old_active, int(self.n_goals[i]) - 1)].copy()
+        self._ensure_capacity(n)
+        self.goals[i, :n] = goals
+        self.goals[i, n:] = 0.0
+        self.reached[i, active:] = False
+        self.n_goals[i] = n
+        self.active[i] = active
+        if active != old_active or not np.array_equal(self.goals[i, min(active, n - 1)], old_goal):
+            self.min_dist[i] = np.inf  # a new active goal: its closest approach starts afresh
+        self.missions[i] = dataclasses.replace(self.missions[i], goals_m=tuple(goals))
+        self._encode_obs(np.array([i], np.int64))
+
     # -- stepping -------------------------------------------------------------------------
     def step(self, act3: np.ndarray) -> None:
         """Apply (n, 3) action choices, step the backend, update goals/rewards/obs in place."""
@@ -300,7 +389,7 @@ class GoalCore:
         code = self.backend.step(self.cmd_t, self.cmd_b, self.cmd_n)
         self._post(*self._state_arrays(), code, self.prev, self.goals, self.n_goals, self.active, self.reached,
                    self.min_dist, self.steps, self.ep_return, self.path_m, self.fuel0, self.cmd_t, self.cmd_n,
-                   self._box, self._prm, self._rew, self.config.skip_missed_subgoals, self._full, self.obs,
+                   self._box, self._prm, self._rew, self.config.skip_missed_subgoals, self._mode, self.obs,
                    self.reward, self.terminated, self.truncated, self.reason)
 
     # -- reporting ------------------------------------------------------------------------

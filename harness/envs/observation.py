@@ -39,6 +39,22 @@ index  meaning                                unit   range
 28     airspeed (V - V_min) / (V_max - V_min) of the aircraft file   -      [0, 1]
 29     fuel / initial fuel of the episode                            -      [0, 1]
 =====  ===========================================================  =====  ======
+
+Two modes without the jump at 180 degrees (``docs/assumptions.md``, "ECV without a jump"):
+on the upper half circle, a goal just behind-left (``rel_az = -179 deg``) and just
+behind-right (``+179 deg``) land at opposite ends, ``(1, 0)`` and ``(-1, 0)``, exactly where
+round trips put the next goal. For the two angles whose natural range is the whole circle
+(heading and goal azimuth) these modes use the point ``(cos a, sin a)`` on the full unit
+circle instead (continuous everywhere); the three half-range angles (bank, flight-path
+angle, goal elevation) keep the upper half circle, where ``theta = a + pi/2`` is continuous.
+
+* ``ecv_circle`` (26 values): the ``paper`` layout with that change (indices 2-3 and
+  22-23 become ``(cos psi, sin psi)`` and ``(cos rel_az, sin rel_az)``; rel_az = 0 is
+  ``(1, 0)``, a goal to the right has ``sin > 0``). ECV only, like the paper.
+* ``extended`` (31 values): ``ecv_circle`` + the four ``full`` extras (26-29) + index 30,
+  altitude above the ground / ``ALT_SCALE_M`` (15 km), clipped to [0, 1]: without it the
+  agent cannot tell a goal 3 km above the ground from one 9 km up, and flies into the
+  ground chasing low goals. Used by ``curriculum/full.toml``.
 """
 
 from __future__ import annotations
@@ -51,8 +67,11 @@ import numpy as np
 N_DIST_BINS = 16
 DIST_BIN0_M = 1000.0  #: centre of the first distance bin
 DIST_BIN_LOG2_STEP = 0.5  #: bins are this many octaves apart
-OBS_DIM = {"paper": 26, "full": 30}
+ALT_SCALE_M = 15_000.0  #: altitude normaliser of the ``extended`` mode (index 30)
+OBS_DIM = {"paper": 26, "full": 30, "ecv_circle": 26, "extended": 31}
 OBS_MODES = tuple(OBS_DIM)
+#: Integer code of each mode inside the numba encoder.
+MODE_CODE = {"paper": 0, "full": 1, "ecv_circle": 2, "extended": 3}
 
 
 def observation_bounds(mode: str) -> tuple[np.ndarray, np.ndarray]:
@@ -61,6 +80,8 @@ def observation_bounds(mode: str) -> tuple[np.ndarray, np.ndarray]:
     low, high = np.zeros(dim, np.float32), np.ones(dim, np.float32)
     for start in (0, 2, 4, 22, 24):  # cosine components of the half-circle encodings
         low[start] = -1.0
+    if MODE_CODE[mode] >= 2:  # full-circle heading and goal azimuth: sines in [-1, 1] too
+        low[3] = low[23] = -1.0
     return low, high
 
 
@@ -88,22 +109,36 @@ def _two_hot(out, j, d):
 
 
 @numba.njit(cache=True)
-def encode_one(out, bank, psi, gam, dn, de, dh, full, thrust_frac, nz_frac, v_frac, fuel_frac):
-    """Write one aircraft's observation into ``out`` (float32 row). d* = goal - aircraft, metres."""
+def encode_one(out, bank, psi, gam, dn, de, dh, mode, thrust_frac, nz_frac, v_frac, fuel_frac, alt_m):
+    """Write one aircraft's observation into ``out`` (float32 row). d* = goal - aircraft, metres.
+
+    ``mode`` is :data:`MODE_CODE` of the observation mode; ``alt_m`` is only read by ``extended``.
+    """
     half_pi = 0.5 * math.pi
+    circle = mode >= 2
     _half_circle(out, 0, bank, -half_pi, half_pi)
-    _half_circle(out, 2, psi, -math.pi, math.pi)
+    if circle:
+        out[2] = math.cos(psi)
+        out[3] = math.sin(psi)
+    else:
+        _half_circle(out, 2, psi, -math.pi, math.pi)
     _half_circle(out, 4, gam, -half_pi, half_pi)
     horiz = math.sqrt(dn * dn + de * de)
     dist = math.sqrt(horiz * horiz + dh * dh)
     _two_hot(out, 6, dist)
     rel_az = math.atan2(de, dn) - psi
     rel_az = (rel_az + math.pi) % (2.0 * math.pi) - math.pi
-    # goal dead ahead (rel_az = 0) at the top of the half circle: map [-pi, pi] -> [0, pi]
-    _half_circle(out, 22, rel_az, -math.pi, math.pi)
+    if circle:
+        out[22] = math.cos(rel_az)
+        out[23] = math.sin(rel_az)
+    else:
+        # goal dead ahead (rel_az = 0) at the top of the half circle: map [-pi, pi] -> [0, pi]
+        _half_circle(out, 22, rel_az, -math.pi, math.pi)
     _half_circle(out, 24, math.atan2(dh, horiz), -half_pi, half_pi)
-    if full:
+    if mode == 1 or mode == 3:
         out[26] = min(max(thrust_frac, 0.0), 1.0)
         out[27] = min(max(nz_frac, 0.0), 1.0)
         out[28] = min(max(v_frac, 0.0), 1.0)
         out[29] = min(max(fuel_frac, 0.0), 1.0)
+    if mode == 3:
+        out[30] = min(max(alt_m / ALT_SCALE_M, 0.0), 1.0)
