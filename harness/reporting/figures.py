@@ -28,7 +28,7 @@ BACKEND_COLORS = {"pointmass": "#0072B2", "jsbsim": "#D55E00"}
 BACKEND_LABELS = {"pointmass": "point-mass (3-DoF)", "jsbsim": "JSBSim"}
 POLICY_COLORS = {"curriculum": "#009E73", "baseline": "#CC79A7", "scripted": "#7F7F7F"}
 _EXTRA_COLORS = ["#56B4E9", "#E69F00", "#000000", "#F0E442"]
-SCENARIO_SHORT = {"scenario1": "S1", "scenario2": "S2", "random": "rand"}
+SCENARIO_SHORT = {"scenario1": "S1", "scenario2": "S2", "scenario2_gentle": "S2g", "random": "rand"}
 FONT = {"font.size": 9, "axes.titlesize": 10, "axes.labelsize": 9, "legend.fontsize": 8,
         "xtick.labelsize": 8, "ytick.labelsize": 8, "figure.titlesize": 12}
 

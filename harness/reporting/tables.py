@@ -19,7 +19,7 @@ from harness.stats import newcombe_interval, wilson_interval
 
 #: Curriculum steps in training order (paper Figure 14); unknown stages sort after these.
 STAGE_ORDER = ["stage1", "stage2_step1", "stage2_step2", "stage2_step3", "final"]
-SCENARIO_ORDER = ["scenario1", "scenario2", "random"]
+SCENARIO_ORDER = ["scenario1", "scenario2", "scenario2_gentle", "random"]
 #: Preference when one policy must be chosen to illustrate a case (paper's method first).
 POLICY_ORDER = ["curriculum", "baseline", "scripted"]
 BACKEND_ORDER = ["pointmass", "jsbsim"]
