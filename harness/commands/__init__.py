@@ -1,0 +1,1 @@
+"""Command-line subcommands of ``uav-harness`` (one module each: ``add_arguments(parser)`` and ``run(args)``)."""
