@@ -4,9 +4,11 @@
 ``tests/fixtures/pointmass_calm_baseline.npz``, recorded before wind, turbulence and the lagged
 twin were added (``python -m tests.calm_baseline`` rewrites it; only do that on purpose).
 
-The actions are seeded random Discrete(27) choices, independent of the observation, so the
-recorded states depend only on the dynamics and the held-command logic. Two batch sizes cover
-the serial (n = 6) and the parallel (n = 600) numba kernels.
+The actions are seeded random choices per channel, nudged to keep the flight inside the
+envelope (flight path within +-6 deg, bank within +-45 deg), independent of the observation, so
+the recorded states depend only on the dynamics and the held-command logic, and no aircraft
+meets a ground/envelope/fuel limit (whose handling other changes may legitimately refine).
+Two batch sizes cover the serial (n = 6) and the parallel (n = 600) numba kernels.
 """
 
 from __future__ import annotations
@@ -32,9 +34,15 @@ def calm_trajectory(n: int, steps: int, seed: int = 1234, config: EnvConfig | No
     missions = [Mission(((150_000.0, 10_000.0 * (i % 5 - 2), 6_000.0),)) for i in range(n)]
     core.reset_indices(np.arange(n), missions)
     out = np.zeros((steps, len(FIELDS), n))
+    b = core.backend
     for k in range(steps):
-        a = rng.integers(0, 27, n)
-        core.step(np.stack([a // 9, (a // 3) % 3, a % 3], axis=1).astype(np.int64))
+        act3 = rng.choice(3, size=(n, 3), p=(0.25, 0.5, 0.25)).astype(np.int64)
+        gam, bank = b.get("flight_path_rad"), core.cmd_b
+        act3[gam < -0.1, 2] = 2
+        act3[gam > 0.1, 2] = 0
+        act3[bank > 0.8, 1] = 0
+        act3[bank < -0.8, 1] = 2
+        core.step(act3)
         for j, f in enumerate(FIELDS):
             out[k, j] = core.backend.get(f)
     core.backend.close()
