@@ -10,8 +10,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from typing import NoReturn
 
-from harness.config import ConfigError
+from harness.config import ConfigError, RunInterrupted
 
 #: subcommand -> (module, add-arguments function, run function, help)
 COMMANDS: dict[str, tuple[str, str, str, str]] = {
@@ -30,8 +31,17 @@ COMMANDS: dict[str, tuple[str, str, str, str]] = {
 }
 
 
+class OneLineErrorParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose usage errors are one line (``uav-harness CMD: error: ...``) and exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="uav-harness", description=__doc__.splitlines()[0])
+    parser = OneLineErrorParser(prog="uav-harness", description=__doc__.splitlines()[0])
+    parser.add_argument("--debug", action="store_true",
+                        help="show the Python traceback of an error instead of the one-line message")
     sub = parser.add_subparsers(dest="command", required=True)
     for name, (mod_name, add_fn, run_fn, help_) in COMMANDS.items():
         try:
@@ -46,16 +56,44 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(e: BaseException) -> str:
+    return " ".join(str(e).split()) or type(e).__name__
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    """Run one subcommand; every failure is one line on stderr and a non-zero exit code.
+
+    Exit codes: 2 for bad input (usage errors and :class:`ConfigError`, which name the
+    value, what is allowed and the fix), 1 for any other error (type and message),
+    128 + N when stopped by signal N (130 for Ctrl-C). ``--debug`` re-raises instead,
+    so Python prints the traceback.
+    """
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as e:  # usage error (printed by the parser) or --help
+        return e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
+    prog = f"uav-harness {args.command}"
     try:
         return int(args._run(args) or 0)
-    except (ConfigError, FileNotFoundError) as e:
-        print(f"uav-harness {args.command}: error: {e}", file=sys.stderr)
-        return 2
+    except RunInterrupted as e:
+        print(f"{prog}: {_one_line(e)}", file=sys.stderr)
+        return e.exit_code
     except KeyboardInterrupt:
-        print(f"uav-harness {args.command}: interrupted", file=sys.stderr)
+        if args.debug:
+            raise
+        print(f"{prog}: interrupted", file=sys.stderr)
         return 130
+    except (ConfigError, FileNotFoundError, NotADirectoryError, IsADirectoryError, FileExistsError) as e:
+        if args.debug:
+            raise
+        print(f"{prog}: error: {_one_line(e)}", file=sys.stderr)
+        return 2
+    except Exception as e:  # noqa: BLE001 - the last resort: one line, the traceback only with --debug
+        if args.debug:
+            raise
+        print(f"{prog}: error: {type(e).__name__}: {_one_line(e)} (rerun with --debug for the traceback)",
+              file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -239,6 +239,13 @@ class AircraftConfig:
     commands: CommandConfig
     jsbsim: dict[str, Any] = field(default_factory=dict)
     autopilot: dict[str, Any] = field(default_factory=dict)
+    #: how the reference missions (scenario files, random presets, curriculum, start, world box; all drawn
+    #: for the f16) map onto this airframe: ``harness.missionscale.MissionScale`` fields; empty = unchanged
+    missions: dict[str, Any] = field(default_factory=dict)
+    #: scripted-pilot settings for this airframe (``harness.pilots.ScriptedPilot`` fields)
+    pilot: dict[str, Any] = field(default_factory=dict)
+    #: calibration flight plan (``harness.calibrate.CalibrationPlan`` fields); empty = the f16's plan
+    calibration_flights: dict[str, Any] = field(default_factory=dict)
 
 
 def available_aircraft() -> list[str]:

@@ -51,7 +51,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Literal, Mapping
 
 from harness.atmosphere import G0_MPS2
 from harness.config import from_mapping, require
@@ -93,6 +93,17 @@ class AutopilotParams:
     control_execrate: int = 2  #: bank, load-factor and yaw loops run every this many JSBSim frames (60 Hz)
     thrust_execrate: int = 4  #: throttle mapping runs every this many frames (30 Hz; the engine spools in ~0.3 s)
     slow_execrate: int = 12  #: earth-compensation term runs every this many frames (10 Hz; it drifts slowly)
+    #: which flight-control system the loops drive: ``"f16"`` (the f16 FCS: roll-rate aileron command,
+    #: alpha/q stick, turbine throttle inverted exactly) or ``"direct"`` (surface commands of a plain
+    #: mechanical FCS such as the c172p's and a piston engine: roll-rate loop on the ailerons, pitch-rate
+    #: damping on the elevator, PI thrust loop on the throttle, mixture leaned with air density)
+    fcs: Literal["f16", "direct"] = "f16"
+    roll_rate_kp_per_radps: float = 0.0  #: direct: aileron (norm) per rad/s of roll-rate error
+    pitch_rate_damping_per_radps: float = 0.0  #: direct: elevator (norm) per rad/s of pitch rate (nose-down for q > 0)
+    thrust_kp_per_lbf: float = 0.0  #: direct: throttle (norm) per lbf of thrust error
+    thrust_ki_per_lbf_s: float = 0.0  #: direct: integral throttle per lbf s of thrust error
+    throttle_min_norm: float = 0.0  #: direct: lowest throttle command (idle)
+    mixture_per_density_ratio: float = 0.0  #: direct: mixture = min(1, this x rho/rho_sl); 0 leaves the mixture alone
 
     def validate(self) -> None:
         for name in ("control_execrate", "thrust_execrate", "slow_execrate"):
@@ -102,6 +113,12 @@ class AutopilotParams:
             require(getattr(self, name) > 0, f"autopilot.{name}={getattr(self, name)!r} must be > 0")
         for name in ("bank_ki_per_s2", "bank_integrate_within_rad", "flap_lift_ff_gain", "nz_kp", "nz_ki_per_s", "beta_kp", "beta_ki_per_s"):
             require(getattr(self, name) >= 0, f"autopilot.{name}={getattr(self, name)!r} must be >= 0")
+        if self.fcs == "direct":
+            for name in ("roll_rate_kp_per_radps", "thrust_kp_per_lbf"):
+                require(getattr(self, name) > 0, f"autopilot.{name}={getattr(self, name)!r} must be > 0 with fcs = \"direct\"")
+            for name in ("pitch_rate_damping_per_radps", "thrust_ki_per_lbf_s", "mixture_per_density_ratio"):
+                require(getattr(self, name) >= 0, f"autopilot.{name}={getattr(self, name)!r} must be >= 0")
+            require(0 <= self.throttle_min_norm < 1, f"autopilot.throttle_min_norm={self.throttle_min_norm!r} must lie in [0, 1)")
 
 
 def autopilot_params(section: Mapping[str, Any]) -> AutopilotParams:
@@ -128,14 +145,35 @@ def _v(x: float) -> str:
     return f"<value>{x!r}</value>"
 
 
-def system_xml(ap: AutopilotParams, limits: MonitorLimits, thrust_mil_lbf: float, dt_s: float) -> str:
+def _pi_hold(name: str, error: str, kp: float, ki: float, holds: tuple[tuple[str, str, str, str], ...]) -> str:
+    """A JSBSim PI (``<name>-pid``) on ``error`` whose integrator holds (``<name>-windup``) while any of
+    ``holds`` = (output property, "le"/"ge", limit, "gt"/"lt") says the output sits at a limit and the
+    error pushes further (conditional anti-windup)."""
+    tests = "".join(f"""   <test logic="AND" value="1">
+    {prop} {cmp} {lim}
+    {error} {ecmp} 0
+   </test>
+""" for prop, cmp, lim, ecmp in holds)
+    return f"""  <switch name="{name}-windup">
+   <default value="0"/>
+{tests}  </switch>
+  <pid name="{name}-pid">
+   <input>{error}</input>
+   <kp>{kp!r}</kp> <ki>{ki!r}</ki> <kd>0</kd>
+   <trigger>{name}-windup</trigger>
+  </pid>
+"""
+
+
+def system_xml(ap: AutopilotParams, limits: MonitorLimits, thrust_mil_lbf: float | None, dt_s: float) -> str:
     """The autopilot and divergence monitor as a JSBSim ``<system>`` document.
 
-    ``thrust_mil_lbf`` is the engine's ``<milthrust>`` (the scale of its thrust tables);
-    ``dt_s`` the JSBSim step (the f16 rudder kinematic moves 5/s, i.e. ``5 dt_s`` a frame).
-    Interface properties (written by the adapter): ``ap/engaged`` (0 during trim),
-    ``ap/bank-cmd-rad``, ``ap/nz-cmd``, ``ap/thrust-cmd-lbs``. Outputs read back:
-    ``ap/n-measured``, ``ap/divergence-code``.
+    ``thrust_mil_lbf`` is the engine's ``<milthrust>`` (the scale of its thrust tables; None for a
+    piston engine, which needs ``ap.fcs = "direct"``); ``dt_s`` the JSBSim step (the f16 rudder
+    kinematic moves 5/s, i.e. ``5 dt_s`` a frame). Interface properties (written by the adapter):
+    ``ap/engaged`` (0 during trim), ``ap/bank-cmd-rad``, ``ap/nz-cmd``, ``ap/thrust-cmd-lbs``, and for
+    ``fcs = "direct"`` ``ap/throttle-trim-norm`` (the trimmed throttle, the thrust loop's starting
+    point). Outputs read back: ``ap/n-measured``, ``ap/divergence-code``.
     """
     ft = FT_TO_M
     w = EARTH_RATE_RADPS
@@ -158,8 +196,7 @@ def system_xml(ap: AutopilotParams, limits: MonitorLimits, thrust_mil_lbf: float
     psf = PA_PER_PSF
     qbar_gain = (f"<product>{_v(ap.nz_gain_g_per_pa * psf)}<max>{_v(ap.qbar_min_pa / psf)}"
                  f"{_p('aero/qbar-psf')}</max></product>")  # G * qbar: g per unit stick
-    t_idle = f"<product>{_v(thrust_mil_lbf)}{_p('propulsion/engine/IdleThrust')}</product>"
-    return f"""<?xml version="1.0"?>
+    head = f"""<?xml version="1.0"?>
 <!-- Generated by harness/dynamics/autopilot.py: uav-harness inner-loop autopilot. Do not edit. -->
 <system name="uav-harness-autopilot">
  <property value="0">ap/engaged</property>
@@ -248,13 +285,8 @@ def system_xml(ap: AutopilotParams, limits: MonitorLimits, thrust_mil_lbf: float
    <input>ap/bank-pid</input> <gain>1</gain>
    <clipto><min>{-ap.roll_rate_max_radps!r}</min><max>{ap.roll_rate_max_radps!r}</max></clipto>
   </pure_gain>
-  <pure_gain name="ap/aileron-cmd">
-   <input>ap/roll-rate-cmd-smooth-radps</input> <gain>{1.0 / F16_ROLL_RATE_PER_CMD_RADPS!r}</gain>
-   <output>fcs/aileron-cmd-norm</output>
-  </pure_gain>
- </channel>
-
- <channel name="AP load factor" execute="ap/engaged" execrate="{ap.control_execrate}">
+"""
+    nz_error = f""" <channel name="AP load factor" execute="ap/engaged" execrate="{ap.control_execrate}">
   <fcs_function name="ap/nz-target">
    <function><product>{_p('ap/nz-cmd')}{_p('ap/n-level')}</product></function>
   </fcs_function>
@@ -264,36 +296,8 @@ def system_xml(ap: AutopilotParams, limits: MonitorLimits, thrust_mil_lbf: float
     {qbar_gain}
    </quotient></function>
   </fcs_function>
-  <switch name="ap/nz-windup">
-   <default value="0"/>
-   <test logic="AND" value="1">
-    fcs/elevator-cmd-limiter le -0.999
-    ap/nz-error-scaled gt 0
-   </test>
-   <test logic="AND" value="1">
-    fcs/elevator-cmd-limiter ge 0.439
-    ap/nz-error-scaled lt 0
-   </test>
-  </switch>
-  <pid name="ap/nz-pid">
-   <input>ap/nz-error-scaled</input>
-   <kp>{ap.nz_kp!r}</kp> <ki>{ap.nz_ki_per_s!r}</ki> <kd>0</kd>
-   <trigger>ap/nz-windup</trigger>
-  </pid>
-  <fcs_function name="ap/flap-lift-ff">
-   <function><product>{_v(ap.flap_lift_ff_gain)}<quotient>
-    <quotient>{_p('aero/coefficient/CLDflaps')}{_p('inertia/weight-lbs')}</quotient>
-    {qbar_gain}
-   </quotient></product></function>
-  </fcs_function>
-  <summer name="ap/elevator-cmd">
-   <input>-ap/nz-pid</input> <input>ap/flap-lift-ff</input>
-   <clipto><min>-1</min><max>1</max></clipto>
-   <output>fcs/elevator-cmd-norm</output>
-  </summer>
- </channel>
-
- <channel name="AP yaw" execute="ap/engaged" execrate="{ap.control_execrate}">
+"""
+    yaw_target = f""" <channel name="AP yaw" execute="ap/engaged" execrate="{ap.control_execrate}">
   <lag_filter name="ap/yaw-rate-lowpass">
    <input>velocities/r-aero-rad_sec</input> <c1>{1.0 / ap.yaw_damper_washout_s!r}</c1>
   </lag_filter>
@@ -308,7 +312,33 @@ def system_xml(ap: AutopilotParams, limits: MonitorLimits, thrust_mil_lbf: float
    </difference></function>
    <clipto><min>-1</min><max>1</max></clipto>
   </fcs_function>
-  <!-- f16 yaw channel: rudder = kp (cmd + yaw-rate-norm + yaw-load-norm) + clip(cmd, +-c) with kp = 0.1055
+"""
+    if ap.fcs == "direct":
+        return head + _direct_tail_xml(ap, nz_error, yaw_target)
+    if thrust_mil_lbf is None:
+        raise ValueError("autopilot.fcs = \"f16\" needs the engine's <milthrust> (a turbine); "
+                         "use fcs = \"direct\" for a piston engine")
+    t_idle = f"<product>{_v(thrust_mil_lbf)}{_p('propulsion/engine/IdleThrust')}</product>"
+    return head + f"""  <pure_gain name="ap/aileron-cmd">
+   <input>ap/roll-rate-cmd-smooth-radps</input> <gain>{1.0 / F16_ROLL_RATE_PER_CMD_RADPS!r}</gain>
+   <output>fcs/aileron-cmd-norm</output>
+  </pure_gain>
+ </channel>
+
+{nz_error}{_pi_hold("ap/nz", "ap/nz-error-scaled", ap.nz_kp, ap.nz_ki_per_s, (("fcs/elevator-cmd-limiter", "le", "-0.999", "gt"), ("fcs/elevator-cmd-limiter", "ge", "0.439", "lt")))}  <fcs_function name="ap/flap-lift-ff">
+   <function><product>{_v(ap.flap_lift_ff_gain)}<quotient>
+    <quotient>{_p('aero/coefficient/CLDflaps')}{_p('inertia/weight-lbs')}</quotient>
+    {qbar_gain}
+   </quotient></product></function>
+  </fcs_function>
+  <summer name="ap/elevator-cmd">
+   <input>-ap/nz-pid</input> <input>ap/flap-lift-ff</input>
+   <clipto><min>-1</min><max>1</max></clipto>
+   <output>fcs/elevator-cmd-norm</output>
+  </summer>
+ </channel>
+
+{yaw_target}  <!-- f16 yaw channel: rudder = kp (cmd + yaw-rate-norm + yaw-load-norm) + clip(cmd, +-c) with kp = 0.1055
        and c = the kinematic's travel per frame (it restarts from the PID's output every frame).
        Invert it so the rudder goes where ap/rudder-pos-target says. -->
   <fcs_function name="ap/rudder-x">
@@ -336,6 +366,66 @@ def system_xml(ap: AutopilotParams, limits: MonitorLimits, thrust_mil_lbf: float
   </pure_gain>
  </channel>
 </system>
+"""
+
+
+def _direct_tail_xml(ap: AutopilotParams, nz_error: str, yaw_target: str) -> str:
+    """Channels of ``fcs = "direct"``: surface commands of a plain FCS (c172p) and a piston throttle.
+
+    * ailerons: ``roll_rate_kp (p_cmd - p)``, the smoothed roll-rate command of the bank loop;
+    * elevator: ``-(PI on the scaled load-factor error) + pitch_rate_damping q``, anti-windup at +-1;
+    * rudder: the washed-out yaw damper minus the sideslip PI (``ap/rudder-pos-target``) directly;
+    * throttle: ``ap/throttle-trim-norm`` + PI on (commanded - measured) engine thrust, clipped to
+      ``[throttle_min_norm, 1]`` with anti-windup at both ends (no closed-form inverse exists for a
+      propeller: thrust depends on rpm, airspeed and density);
+    * mixture (always, trim included): ``min(1, mixture_per_density_ratio rho/rho_sl)``, a constant
+      air-fuel ratio with altitude (a pilot leaning for best power).
+    """
+    mixture = ""
+    if ap.mixture_per_density_ratio > 0:
+        mixture = f"""
+ <channel name="AP mixture" execrate="{ap.slow_execrate}">
+  <fcs_function name="ap/mixture-cmd">
+   <function><min>{_v(1.0)}<product>{_v(ap.mixture_per_density_ratio)}<quotient>{_p('atmosphere/rho-slugs_ft3')}{_p('atmosphere/rho-sl-slugs_ft3')}</quotient></product></min></function>
+   <output>fcs/mixture-cmd-norm</output>
+  </fcs_function>
+ </channel>
+"""
+    return f"""  <fcs_function name="ap/roll-rate-error-radps">
+   <function><difference>{_p('ap/roll-rate-cmd-smooth-radps')}{_p('velocities/p-aero-rad_sec')}</difference></function>
+  </fcs_function>
+  <pure_gain name="ap/aileron-cmd">
+   <input>ap/roll-rate-error-radps</input> <gain>{ap.roll_rate_kp_per_radps!r}</gain>
+   <clipto><min>-1</min><max>1</max></clipto>
+   <output>fcs/aileron-cmd-norm</output>
+  </pure_gain>
+ </channel>
+
+{nz_error}{_pi_hold("ap/nz", "ap/nz-error-scaled", ap.nz_kp, ap.nz_ki_per_s, (("ap/elevator-cmd", "le", "-0.999", "gt"), ("ap/elevator-cmd", "ge", "0.999", "lt")))}  <fcs_function name="ap/elevator-cmd">
+   <function><difference><product>{_v(ap.pitch_rate_damping_per_radps)}{_p('velocities/q-aero-rad_sec')}</product>{_p('ap/nz-pid')}</difference></function>
+   <clipto><min>-1</min><max>1</max></clipto>
+   <output>fcs/elevator-cmd-norm</output>
+  </fcs_function>
+ </channel>
+
+{yaw_target}  <pure_gain name="ap/rudder-cmd">
+   <input>ap/rudder-pos-target</input> <gain>1</gain>
+   <output>fcs/rudder-cmd-norm</output>
+  </pure_gain>
+ </channel>
+
+ <channel name="AP thrust" execute="ap/engaged" execrate="{ap.thrust_execrate}">
+  <fcs_function name="ap/thrust-error-lbs">
+   <function><difference>{_p('ap/thrust-cmd-lbs')}{_p('propulsion/engine/thrust-lbs')}</difference></function>
+  </fcs_function>
+{_pi_hold("ap/thrust", "ap/thrust-error-lbs", ap.thrust_kp_per_lbf, ap.thrust_ki_per_lbf_s, (("ap/throttle-cmd", "ge", "0.999999", "gt"), ("ap/throttle-cmd", "le", repr(ap.throttle_min_norm + 1e-6), "lt")))}  <summer name="ap/throttle-cmd">
+   <input>ap/throttle-trim-norm</input> <input>ap/thrust-pid</input>
+   <clipto><min>{ap.throttle_min_norm!r}</min><max>1</max></clipto>
+   <output>fcs/throttle-cmd-norm</output>
+  </summer>
+ </channel>
+ <property value="0">ap/throttle-trim-norm</property>
+{mixture}</system>
 """
 
 

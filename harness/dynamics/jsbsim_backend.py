@@ -70,9 +70,6 @@ import jsbsim  # noqa: E402
 #: WGS84 ellipsoid (JSBSim's default planet): semi-major axis and first eccentricity squared.
 WGS84_A_M = 6_378_137.0
 WGS84_E2 = 6.69437999014e-3
-#: Internal wing tanks of the f16 (tanks 0, 1); the external tanks 2, 3 stay empty.
-_INTERNAL_TANKS = (0, 1)
-_ALL_TANKS = (0, 1, 2, 3)
 
 
 @dataclass(frozen=True)
@@ -86,12 +83,20 @@ class JSBSimParams:
     load_factor_max: float = 9.0  #: structural limit (F-16: +9 g)
     load_factor_min: float = -3.0  #: structural limit (F-16: -3 g)
     flaperon_lift_fix: bool = True  #: zero the f16's spurious roll-induced flaperon lift (docs/jsbsim.md)
+    #: tanks that get the fuel (split evenly, each up to its capacity); the model's other tanks stay empty
+    #: (f16: the two internal wing tanks 0, 1; the external tanks 2, 3 stay empty)
+    fuel_tanks: tuple[int, ...] = (0, 1)
+    #: the envelope in the trim-failure message (what the model can trim for in level flight)
+    trim_envelope: str = "level flight: ~100-280 m/s at sea level, ~220-260 m/s at 12 km"
 
     def validate(self) -> None:
         require(0 < self.dt_s <= 0.1, f"jsbsim.dt_s={self.dt_s!r} must lie in (0, 0.1] seconds")
         require(abs(self.reference_lat_deg) <= 80, f"jsbsim.reference_lat_deg={self.reference_lat_deg!r} must lie in [-80, 80]")
         require(self.load_factor_max > 1 > self.load_factor_min,
                 f"jsbsim: need load_factor_min < 1 < load_factor_max, got {self.load_factor_min}, {self.load_factor_max}")
+        require(len(self.fuel_tanks) >= 1 and len(set(self.fuel_tanks)) == len(self.fuel_tanks)
+                and all(t >= 0 for t in self.fuel_tanks),
+                f"jsbsim.fuel_tanks={list(self.fuel_tanks)!r} must list distinct tank numbers >= 0 (e.g. [0, 1])")
 
 
 def jsbsim_params(section: Mapping[str, Any]) -> JSBSimParams:
@@ -165,10 +170,11 @@ class _ModelDir:
         text = (src / f"{model}.xml").read_text()
         engine = ET.fromstring(text).find("propulsion/engine")
         if engine is None:
-            raise ConfigError(f"jsbsim.model={model!r} has no <engine>; the autopilot needs one turbine engine")
+            raise ConfigError(f"jsbsim.model={model!r} has no <engine>; the autopilot needs one engine")
         eng_xml = ET.parse(self.root / "engine" / f"{engine.get('file')}.xml").getroot()
         self.engine_file = engine.get("file")
-        self.thrust_mil_lbf = float(eng_xml.findtext("milthrust"))
+        mil = eng_xml.findtext("milthrust")  # turbines only; None for a piston engine (autopilot fcs = "direct")
+        self.thrust_mil_lbf = float(mil) if mil is not None else None
         self.tank_capacity_lb = [float(t.findtext("capacity")) for t in ET.fromstring(text).findall("propulsion/tank")]
         if "<flight_control" not in text:
             raise ConfigError(f"jsbsim.model={model!r} has no <flight_control>; the autopilot builds on the model's FCS")
@@ -188,6 +194,7 @@ class _ModelDir:
         (dst / "Systems").mkdir(exist_ok=True)
         (dst / "Systems" / "uav_autopilot.xml").write_text(system_xml(ap, limits, self.thrust_mil_lbf, dt_s))
         self.model = model
+        self.direct_fcs = ap.fcs == "direct"
         self._finalizer = weakref.finalize(self, shutil.rmtree, str(self.path), True)
 
     def cleanup(self) -> None:
@@ -259,9 +266,10 @@ class _Aircraft:
             fdm[k] = v
         fdm.reset_to_initial_conditions(0)  # also refills the tanks to the model's defaults: set them after
         fuel_lb = max(float(init["fuel_kg"]), 0.0) * KG_TO_LB
-        for t in _ALL_TANKS:
-            cap = self.md.tank_capacity_lb[t] if t in _INTERNAL_TANKS else 0.0
-            fdm[f"propulsion/tank[{t}]/contents-lbs"] = min(fuel_lb / len(_INTERNAL_TANKS), cap)
+        tanks = self.p.fuel_tanks
+        for t in range(len(self.md.tank_capacity_lb)):
+            cap = self.md.tank_capacity_lb[t] if t in tanks else 0.0
+            fdm[f"propulsion/tank[{t}]/contents-lbs"] = min(fuel_lb / len(tanks), cap)
         fdm["propulsion/set-running"] = -1
         fdm["gear/gear-cmd-norm"] = 0.0
         fdm["gear/gear-pos-norm"] = 0.0
@@ -271,9 +279,11 @@ class _Aircraft:
             raise ValueError(
                 f"JSBSim could not trim {self.md.model} for steady flight at altitude {init['altitude_m']} m, "
                 f"airspeed {init['airspeed_mps']} m/s, flight path {init['flight_path_rad']} rad ({e}); "
-                f"start inside the trimmable envelope (level flight: ~100-280 m/s at sea level, ~220-260 m/s at 12 km)"
+                f"start inside the trimmable envelope ({self.p.trim_envelope})"
             ) from None
         fdm["ap/thrust-cmd-lbs"] = fdm["propulsion/engine/thrust-lbs"]
+        if self.md.direct_fcs:  # the PI thrust loop starts from the trimmed throttle (no bump at engagement)
+            fdm["ap/throttle-trim-norm"] = fdm["fcs/throttle-cmd-norm"]
         fdm["ap/bank-cmd-rad"] = 0.0
         fdm["ap/nz-cmd"] = math.cos(float(init["flight_path_rad"]))
         fdm["ap/engaged"] = 1.0
