@@ -28,6 +28,18 @@ class ConfigError(ValueError):
     """A config value is missing, unknown or out of range; the message says how to fix it."""
 
 
+class RunInterrupted(Exception):
+    """A command stopped early on purpose (SIGINT/SIGTERM) after saving its work.
+
+    The CLI prints the message (which says how to continue) and exits with ``exit_code``
+    (128 + the signal number, as a shell reports a signal).
+    """
+
+    def __init__(self, message: str, exit_code: int = 130) -> None:
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
 def data_dir(kind: str) -> Path:
     """Folder holding ``aircraft`` or ``curriculum`` data files.
 

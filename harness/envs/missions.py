@@ -93,6 +93,27 @@ class Mission:
                 )
 
 
+def parse_goals(goals: object, where: str) -> tuple[tuple[float, float, float], ...]:
+    """Waypoints as float triples, or :class:`ConfigError` naming the first bad entry (``where`` says whose).
+
+    Accepts any sequence of ``(north_m, east_m, altitude_m)`` numbers (lists, tuples, arrays, TOML
+    arrays); rejects strings, booleans, NaN/inf, wrong lengths and an empty list.
+    """
+    fix = "give a list of [north_m, east_m, altitude_m] numbers, e.g. [[60000.0, 0.0, 5000.0]]"
+    if isinstance(goals, (str, bytes)) or not isinstance(goals, (Sequence, np.ndarray)) or len(goals) == 0:
+        raise ConfigError(f"{where} = {goals!r} is not a non-empty list of waypoints; {fix}")
+    out = []
+    for i, g in enumerate(goals):
+        if isinstance(g, (str, bytes)) or not isinstance(g, (Sequence, np.ndarray)) or len(g) != 3:
+            raise ConfigError(f"{where}: waypoint {i} = {g!r} is not three numbers (north_m, east_m, altitude_m); {fix}")
+        for name, x in zip(("north_m", "east_m", "altitude_m"), g):
+            if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)) \
+                    or not np.isfinite(x):
+                raise ConfigError(f"{where}: waypoint {i} {name} = {x!r} is not a finite number; {fix}")
+        out.append((float(g[0]), float(g[1]), float(g[2])))
+    return tuple(out)
+
+
 class MissionSampler(Protocol):
     """Draws a mission per episode from the env's seeded generator."""
 
@@ -116,12 +137,7 @@ def as_sampler(mission_or_sampler: object) -> MissionSampler:
     if hasattr(mission_or_sampler, "sample"):
         return mission_or_sampler  # type: ignore[return-value]
     if isinstance(mission_or_sampler, (list, tuple, np.ndarray)):
-        pts = np.asarray(mission_or_sampler, dtype=np.float64)
-        if pts.ndim != 2 or pts.shape[1] != 3:
-            raise ConfigError(
-                f"mission waypoints have shape {pts.shape}; expected a list of (north_m, east_m, altitude_m) triples"
-            )
-        return FixedMission(Mission(tuple(map(tuple, pts.tolist())), name="waypoints"))
+        return FixedMission(Mission(parse_goals(mission_or_sampler, "mission waypoints"), name="waypoints"))
     raise ConfigError(
         f"mission={mission_or_sampler!r} is not a Mission, a sampler with .sample(rng), or a list of waypoints"
     )
