@@ -201,6 +201,9 @@ class PointMassParams:
     substep_s: float
     integrator: typing.Literal["rk4", "euler"] = "rk4"
     calibration: dict[str, Any] = field(default_factory=dict)
+    #: ``[pointmass.twin]``: the lagged twin's fitted lags and limits (used only with ``twin = "lagged"``,
+    #: validated by :class:`harness.dynamics.pointmass_ext.TwinParams`)
+    twin: dict[str, Any] = field(default_factory=dict)
 
     def validate(self) -> None:
         for name in ("mass_empty_kg", "wing_area_m2", "thrust_max_sl_n", "substep_s", "airspeed_min_mps"):

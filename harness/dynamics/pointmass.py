@@ -36,6 +36,7 @@ import numpy as np
 
 from harness.atmosphere import G0_MPS2, RHO0_KGPM3, isa_density_sound
 from harness.config import AircraftConfig, PointMassParams
+from harness.disturbance import WIND_FIELDS
 from harness.dynamics.base import INITIAL_FIELDS, STATE_FIELDS, Divergence, DynamicsBackend
 
 # Row indices of the packed state array (7, n).
@@ -159,7 +160,10 @@ class PointMassBackend(DynamicsBackend):
     name: ClassVar[str] = "pointmass"
 
     def __init__(self, aircraft: AircraftConfig, n: int = 1, agent_dt_s: float = 1.0, substep_s: float | None = None,
-                 integrator: str | None = None) -> None:
+                 integrator: str | None = None, disturbance=None, twin: str = "paper") -> None:
+        """``disturbance`` (a :class:`harness.disturbance.Disturbance` or its table) and ``twin="lagged"``
+        switch on the opt-in wind/turbulence/lagged-twin kernel of :mod:`harness.dynamics.pointmass_ext`;
+        left at calm air and ``"paper"`` the paper model runs unchanged."""
         super().__init__(n, agent_dt_s)
         self.aircraft = aircraft
         pm = aircraft.pointmass
@@ -183,6 +187,11 @@ class PointMassBackend(DynamicsBackend):
         self._thrust = np.zeros(self.n)
         self._code = np.zeros(self.n, dtype=np.int8)
         self._kernel = _step_parallel if self.n >= _PARALLEL_MIN_N else _step_serial
+        self._ext = None  #: the opt-in extension (None: calm air and the paper twin)
+        if disturbance is not None or twin != "paper":
+            from harness.dynamics.pointmass_ext import make_extension
+
+            self._ext = make_extension(self, disturbance, twin)
 
     def reset(self, index: np.ndarray, initial: Mapping[str, np.ndarray]) -> None:
         idx = np.asarray(index, dtype=np.int64)
@@ -201,11 +210,21 @@ class PointMassBackend(DynamicsBackend):
         self._nz[idx] = 1.0
         self._thrust[idx] = level_flight_thrust_n(self.params, s[_Z, idx], s[_V, idx], s[_FUEL, idx])
         self._code[idx] = 0
+        if self._ext is not None:
+            self._ext.reset(idx)
+
+    def seed_disturbance(self, index: np.ndarray, seeds) -> None:
+        """Restart the turbulence streams of aircraft ``index`` from ``seeds`` (no-op in calm air)."""
+        if self._ext is not None:
+            self._ext.seed(index, seeds)
 
     def step(self, thrust_n: np.ndarray, bank_rad: np.ndarray, load_factor: np.ndarray) -> np.ndarray:
         t = np.ascontiguousarray(thrust_n, dtype=np.float64)
         phi = np.ascontiguousarray(bank_rad, dtype=np.float64)
         nz = np.ascontiguousarray(load_factor, dtype=np.float64)
+        if self._ext is not None:
+            self._ext.step(t, phi, nz)
+            return self._code
         pm = self.params
         self._kernel(self._s, self._thrust, self._code, t, phi, nz, self.substep_s, self.n_substeps, self._p,
                      self.integrator == "euler", pm.airspeed_min_mps, pm.airspeed_max_mps, pm.flight_path_max_rad)
@@ -215,6 +234,10 @@ class PointMassBackend(DynamicsBackend):
         return self._code
 
     def get(self, name: str) -> np.ndarray:
+        if self._ext is not None:
+            value = self._ext.get(name)
+            if value is not None:
+                return value
         row = _ROWS.get(name)
         if row is not None:
             return self._s[row]
@@ -226,6 +249,10 @@ class PointMassBackend(DynamicsBackend):
             return self._thrust
         if name == "mass_kg":
             return self.params.mass_empty_kg + self._s[_FUEL]
+        if name in ("air_heading_rad", "air_flight_path_rad"):
+            return self._s[_PSI if name == "air_heading_rad" else _GAM]
+        if name in WIND_FIELDS:
+            return np.zeros(self.n)
         raise KeyError(f"unknown state field {name!r}; known fields: {', '.join(STATE_FIELDS)}")
 
 
