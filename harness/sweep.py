@@ -72,6 +72,8 @@ RESULT_COLUMNS = ["sweep", "cell", "config", "evaluation", "backend", "policy_st
                   "n_subgoals", "trials", "successes", "success_rate", "ci_low", "ci_high", "train_wall_s",
                   "train_timesteps", "train_episodes", "eval_wall_s"]
 STATES = ("done", "running", "failed", "pending")
+#: Tries to start the embedded Ray instance (its agents can miss Ray's fixed start-up deadline on a busy machine).
+STARTUP_ATTEMPTS = 3
 
 
 # ----------------------------------------------------------------------------- the sweep file
@@ -751,8 +753,17 @@ def _init_ray(address: str | None, num_cpus: int | None) -> bool:
                           "logging_level": "WARNING", "configure_logging": True}
     if address:
         ray.init(address=address, **kw)
-    else:
-        ray.init(num_cpus=num_cpus, **kw)
+        return True
+    for attempt in range(1, STARTUP_ATTEMPTS + 1):
+        try:
+            ray.init(num_cpus=num_cpus, **kw)
+            return True
+        except Exception as e:  # noqa: BLE001 - Ray raises a bare Exception when its processes start too slowly
+            ray.shutdown()
+            if "during startup" not in str(e) or attempt == STARTUP_ATTEMPTS:
+                raise
+            print(f"[sweep] the local Ray instance did not start in time (busy machine?); retry {attempt + 1} of "
+                  f"{STARTUP_ATTEMPTS}", file=sys.stderr)
     return True
 
 

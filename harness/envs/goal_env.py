@@ -108,7 +108,7 @@ class UAVGoalEnv(gym.Env):
                  action_mode: str | None = None, max_episode_steps: int | None = None, backend=None) -> None:
         self.config = make_env_config(config, dynamics=dynamics, aircraft=aircraft, obs_mode=obs_mode,
                                       action_mode=action_mode, max_episode_steps=max_episode_steps)
-        self.sampler = as_sampler(mission) if mission is not None else UniformGoalSampler()
+        self.sampler = as_sampler(mission, self.config.world) if mission is not None else UniformGoalSampler()
         self.core = GoalCore(self.config, n=1, backend=backend)
         low, high = observation_bounds(self.config.obs_mode)
         self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)

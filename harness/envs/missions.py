@@ -130,14 +130,20 @@ class FixedMission:
         return self.mission
 
 
-def as_sampler(mission_or_sampler: object) -> MissionSampler:
-    """Accept a Mission, a sampler, or a list of (north_m, east_m, altitude_m) waypoints."""
+def as_sampler(mission_or_sampler: object, world: WorldBox | None = None) -> MissionSampler:
+    """Accept a Mission, a sampler, or a list of (north_m, east_m, altitude_m) waypoints.
+
+    With ``world``, a fixed mission (a Mission or waypoints) is checked inside it now, so a
+    bad goal fails where the env is built rather than at its first reset.
+    """
+    if isinstance(mission_or_sampler, (list, tuple, np.ndarray)):
+        mission_or_sampler = Mission(parse_goals(mission_or_sampler, "mission waypoints"), name="waypoints")
     if isinstance(mission_or_sampler, Mission):
+        if world is not None:
+            mission_or_sampler.check_inside(world)
         return FixedMission(mission_or_sampler)
     if hasattr(mission_or_sampler, "sample"):
         return mission_or_sampler  # type: ignore[return-value]
-    if isinstance(mission_or_sampler, (list, tuple, np.ndarray)):
-        return FixedMission(Mission(parse_goals(mission_or_sampler, "mission waypoints"), name="waypoints"))
     raise ConfigError(
         f"mission={mission_or_sampler!r} is not a Mission, a sampler with .sample(rng), or a list of waypoints"
     )

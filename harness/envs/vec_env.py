@@ -26,6 +26,7 @@ import numpy as np
 from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepReturn
 
+from harness.config import ConfigError
 from harness.envs.config import EnvConfig
 from harness.envs.core import N_ACTIONS, GoalCore
 from harness.envs.goal_env import make_env_config
@@ -35,6 +36,16 @@ from harness.envs.observation import observation_bounds
 _EMPTY_INFO = types.MappingProxyType({})
 
 
+def _bad_actions(a: np.ndarray | None, n: int, space: gym.Space) -> str:
+    """Why an action batch is unusable (float, NaN, bool or object entries, or the wrong count)."""
+    if a is None:
+        return "step_wait() called without step_async(actions); call step(actions)"
+    want = f"{n} integers 0..{N_ACTIONS - 1}" if space.shape == () else f"{n} rows of three integers 0..2"
+    sample = np.ravel(a)[:4].tolist()
+    return (f"actions {sample}{'...' if a.size > 4 else ''} (dtype {a.dtype}, {a.size} values) are not valid for "
+            f"{space}; pass {want}, e.g. np.asarray(actions, dtype=np.int64) after rounding")
+
+
 class UAVGoalVecEnv(VecEnv):
     """N goal-conditioned UAV envs in one batch (see module docstring for the contract)."""
 
@@ -42,7 +53,7 @@ class UAVGoalVecEnv(VecEnv):
                  config: EnvConfig | dict | None = None, *, seed: int | None = None, backend=None,
                  **overrides: Any) -> None:
         self.config = make_env_config(config, **overrides)
-        self.sampler = as_sampler(mission) if mission is not None else UniformGoalSampler()
+        self.sampler = as_sampler(mission, self.config.world) if mission is not None else UniformGoalSampler()
         self.core = GoalCore(self.config, n=num_envs, backend=backend)
         low, high = observation_bounds(self.config.obs_mode)
         obs_space = gym.spaces.Box(low, high, dtype=np.float32)
@@ -102,6 +113,9 @@ class UAVGoalVecEnv(VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         a = self._actions
         n = self.num_envs
+        per_env = 1 if self.config.action_mode == "discrete" else 3
+        if a is None or not np.issubdtype(a.dtype, np.integer) or a.size != n * per_env:
+            raise ConfigError(_bad_actions(a, n, self.action_space))
         if self.config.action_mode == "discrete":
             a = a.reshape(n)
             if a.min() < 0 or a.max() >= N_ACTIONS:

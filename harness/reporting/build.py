@@ -320,11 +320,20 @@ def build_report(
     pages.insert(0, _Page("00_title", "Title page", inputs,
                           lambda: F.draw_title(head, created, inputs, cards, missing)))
 
+    return write_pages(pages, out, head, missing, dpi=dpi)
+
+
+def write_pages(pages: Sequence[_Page], out: Path, head: str, missing: list[str], *, dpi: int = 150,
+                creator: str = "uav-harness report") -> ReportSummary:
+    """Draw ``pages`` into ``out``: report.pdf, ``NN_name.png`` and ``NN_name.csv`` per page, figures.csv.
+
+    Stale ``NN_*.png/csv`` files of an earlier report are removed; every write is atomic.
+    """
     out.mkdir(parents=True, exist_ok=True)
     records: list[FigureRecord] = []
     pdf_path = out / "report.pdf"
     with atomic_path(pdf_path) as tmp_pdf:
-        with PdfPages(tmp_pdf, metadata={"Title": head, "Creator": "uav-harness report"}) as pdf:
+        with PdfPages(tmp_pdf, metadata={"Title": head, "Creator": creator}) as pdf:
             for page in pages:
                 fig = page.draw() if page.draw is not None else F.placeholder(page.title, page.missing or "")
                 png = out / f"{page.name}.png"
@@ -352,8 +361,11 @@ def build_report(
 # ----------------------------------------------------------------------------- CLI glue
 def add_report_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Arguments of ``uav-harness report RESULTS... --out reports/NAME [--run RUN_DIR ...]``."""
-    parser.add_argument("results", nargs="+", type=Path, metavar="RESULTS",
+    parser.add_argument("results", nargs="*", type=Path, metavar="RESULTS",
                         help="evaluation results folders (the --out of `uav-harness evaluate`), e.g. one per backend")
+    parser.add_argument("--sweep", type=Path, default=None, metavar="SWEEP_DIR",
+                        help="a sweep folder (`uav-harness sweep ... --out SWEEP_DIR`): write its ablation pages "
+                             "(success per axis value, seeds as points, learning curves per cell)")
     parser.add_argument("--out", required=True, type=Path, metavar="DIR",
                         help="report folder to write (report.pdf, PNGs, CSVs), e.g. reports/NAME")
     parser.add_argument("--run", dest="runs", action="append", default=[], type=Path, metavar="RUN_DIR",
@@ -366,7 +378,15 @@ def add_report_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPa
 def run_report(args: argparse.Namespace) -> int:
     """Run the ``report`` subcommand; returns the exit status (2 on a bad input table)."""
     try:
-        summary = build_report(args.results, args.out, runs=args.runs, title=args.title, dpi=args.dpi)
+        if getattr(args, "sweep", None) is not None:
+            if args.results or args.runs:
+                raise SchemaError("--sweep writes a sweep's own report: drop the RESULTS folders and --run "
+                                  "(its cells' results and training logs are read from the sweep folder)")
+            from harness.reporting.sweep import build_sweep_report
+
+            summary = build_sweep_report(args.sweep, args.out, title=args.title, dpi=args.dpi)
+        else:
+            summary = build_report(args.results, args.out, runs=args.runs, title=args.title, dpi=args.dpi)
     except SchemaError as e:
         print(f"uav-harness report: error: {e}", file=sys.stderr)
         return 2

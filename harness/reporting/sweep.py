@@ -1,0 +1,372 @@
+"""Ablation pages of a sweep (``uav-harness report --sweep sweeps/NAME --out reports/NAME``).
+
+Reads only the sweep folder's tables (``sweep.json``, ``results.parquet``, ``episodes.parquet``,
+``cells.csv``; written by ``harness.sweep.merge_results``) and never imports simulation code.
+
+Pages (file stems in brackets; each has a PNG and the CSV it plots):
+
+10. title: the sweep, its axes, every cell with its state, steps and wall-clock  [10_sweep_title]
+11. success per value of each non-seed axis, pooled over the other axes and the seeds, with
+    Wilson 95% intervals; every cell drawn as a point (the seed spread)        [11_success_by_AXIS]
+12. success per combination of the non-seed axes (two or more axes): the interaction, with
+    each seed as a point and the min-max over seeds in the CSV                  [12_success_by_combination]
+13. learning curves: rolling training success per cell over env steps, one panel per
+    combination of the non-seed axes, one line per seed                         [13_learning_curves]
+
+Columns of the success pages: one per scenario (cases pooled) and per number of subgoals of
+the random missions, split further by backend / policy stage / evaluation when a sweep has
+several.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import re
+import textwrap
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+
+from harness.reporting import figures as F
+from harness.reporting import tables as T
+from harness.reporting.io import SchemaError, atomic_path
+
+__all__ = ["SweepTables", "load_sweep_tables", "add_columns", "axis_table", "cell_points", "combination_table",
+           "curves_table", "build_sweep_report"]
+
+RESULTS_REQUIRED = ["cell", "evaluation", "backend", "policy_stage", "scenario", "case", "n_subgoals", "trials",
+                    "successes"]
+_SEED_COLORS = ["#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442"]
+_VALUE_COLORS = ["#0072B2", "#E69F00", "#009E73", "#CC79A7", "#56B4E9", "#D55E00", "#7F7F7F", "#F0E442"]
+MAX_CURVE_POINTS = 250
+
+
+@dataclass
+class SweepTables:
+    """A sweep folder's tables: the spec (axes, cells), results, episodes (may be empty) and cell states."""
+
+    path: Path
+    meta: dict[str, Any]
+    results: pd.DataFrame
+    episodes: pd.DataFrame
+    cells: pd.DataFrame | None
+
+    @property
+    def axes(self) -> list[str]:
+        return [a["key"] for a in self.meta["axes"]]
+
+    @property
+    def factors(self) -> list[str]:
+        """The non-seed axes: what the sweep compares (seeds measure the luck)."""
+        return [a for a in self.axes if a != "seed"]
+
+
+def load_sweep_tables(folder: str | Path) -> SweepTables:
+    """Read a sweep folder; raises :class:`SchemaError` naming what is missing and how to make it."""
+    p = Path(folder)
+    if not (p / "sweep.json").is_file():
+        raise SchemaError(f"{p}: not a sweep folder (no sweep.json); run `uav-harness sweep SWEEP.toml --out {p}`")
+    meta = json.loads((p / "sweep.json").read_text())
+    if not (p / "results.parquet").is_file():
+        raise SchemaError(f"{p}: no results.parquet; run `uav-harness sweep merge {p}` (or finish the sweep)")
+    res = pd.read_parquet(p / "results.parquet")
+    need = RESULTS_REQUIRED + [a["key"] for a in meta["axes"]]
+    missing = [c for c in need if c not in res.columns]
+    if missing:
+        raise SchemaError(f"{p / 'results.parquet'}: missing columns {missing}; rebuild it with "
+                          f"`uav-harness sweep merge {p}`")
+    if res.empty:
+        raise SchemaError(f"{p / 'results.parquet'} has no rows: no cell has finished an evaluation yet "
+                          f"(`uav-harness sweep status {p}`)")
+    eps = pd.read_parquet(p / "episodes.parquet") if (p / "episodes.parquet").is_file() else pd.DataFrame()
+    cells = pd.read_csv(p / "cells.csv") if (p / "cells.csv").is_file() else None
+    return SweepTables(p, meta, res, eps, cells)
+
+
+def _value_order(meta: dict, axis: str) -> list:
+    for a in meta["axes"]:
+        if a["key"] == axis:
+            return list(a["values"])
+    return []
+
+
+def _fmt(v: Any) -> str:
+    return json.dumps(v) if isinstance(v, (bool, np.bool_)) else str(v)
+
+
+def add_columns(results: pd.DataFrame) -> pd.DataFrame:
+    """Add ``column`` (figure column: scenario, or ``random N sg``; with backend / stage / evaluation when several)
+    and ``column_order`` (sort key)."""
+    r = results.copy()
+    base = np.where(r["scenario"] == "random", "random " + r["n_subgoals"].astype(str) + " sg", r["scenario"])
+    label = pd.Series(base, index=r.index)
+    order = [tuple(T.case_key(s, f"{n:03d}" if s == "random" else "")) for s, n in zip(r["scenario"], r["n_subgoals"])]
+    extra = pd.Series("", index=r.index)
+    for col, fmt in (("backend", lambda v: F.backend_label(v)), ("policy_stage", lambda v: f"@{v}"),
+                     ("evaluation", lambda v: f"[{v}]")):
+        if r[col].nunique() > 1:
+            extra = extra + " " + r[col].map(fmt)
+    r["column"] = (label + extra).str.strip()
+    keys = sorted(set(zip(order, r["backend"].map(T.backend_key), r["policy_stage"].map(T.stage_key),
+                          r["evaluation"], r["column"])))
+    rank = {k[-1]: i for i, k in enumerate(keys)}
+    r["column_order"] = r["column"].map(rank)
+    return r
+
+
+def _pool(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
+    """Pooled successes / trials per group with the Wilson interval, plus the per-cell spread."""
+    per_cell = (df.groupby(by + ["cell"], sort=False, dropna=False)[["successes", "trials"]].sum().reset_index())
+    per_cell["cell_rate"] = per_cell["successes"] / per_cell["trials"]
+    g = per_cell.groupby(by, sort=False, dropna=False)
+    out = g[["successes", "trials"]].sum().reset_index()
+    spread = g["cell_rate"].agg(n_cells="size", cell_rate_mean="mean", cell_rate_min="min", cell_rate_max="max",
+                                cell_rate_std="std").reset_index()
+    out = T.add_rates(out.merge(spread, on=by))
+    return out
+
+
+def axis_table(results: pd.DataFrame, axis: str, meta: dict) -> pd.DataFrame:
+    """Per value of ``axis`` and figure column: pooled success (Wilson 95%) and the spread over cells."""
+    r = add_columns(results)
+    out = _pool(r, [axis, "column", "column_order"])
+    order = {_fmt(v): i for i, v in enumerate(_value_order(meta, axis))}
+    out["value_order"] = out[axis].map(lambda v: order.get(_fmt(v), len(order)))
+    out.insert(0, "axis", axis)
+    return out.sort_values(["column_order", "value_order"], kind="stable").reset_index(drop=True)
+
+
+def cell_points(results: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
+    """One success rate per cell and figure column (cases pooled), with its axis values and Wilson interval."""
+    r = add_columns(results)
+    keys = ["cell", *[a for a in axes if a in r.columns]]
+    if "seed" not in keys and "seed" in r.columns:
+        keys.append("seed")
+    g = r.groupby(keys + ["column", "column_order"], sort=False, dropna=False)[["successes", "trials"]].sum()
+    return T.add_rates(g.reset_index()).sort_values(["column_order", "cell"], kind="stable").reset_index(drop=True)
+
+
+def _combo_label(row: pd.Series, factors: list[str]) -> str:
+    return ", ".join(f"{f.split('.')[-1]}={_fmt(row[f])}" for f in factors) if factors else "all cells"
+
+
+def combination_table(results: pd.DataFrame, factors: list[str], meta: dict) -> pd.DataFrame:
+    """Per combination of the non-seed axes and column: pooled success and the min / max / std over seeds."""
+    r = add_columns(results)
+    if not factors:
+        r = r.assign(combination="all cells")
+        by = ["combination"]
+    else:
+        r["combination"] = r.apply(lambda row: _combo_label(row, factors), axis=1)
+        by = [*factors, "combination"]
+    out = _pool(r, by + ["column", "column_order"]).rename(columns={"n_cells": "n_seeds"})
+    orders = [{_fmt(v): i for i, v in enumerate(_value_order(meta, f))} for f in factors]
+    out["combination_order"] = [tuple(o.get(_fmt(row[f]), 99) for f, o in zip(factors, orders))
+                                for _, row in out.iterrows()]
+    out = out.sort_values(["column_order", "combination_order"], kind="stable").reset_index(drop=True)
+    return out.drop(columns="combination_order")
+
+
+def curves_table(episodes: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
+    """Rolling training success per cell (paper Figure 10 statistic), thinned to at most 250 points per cell."""
+    if episodes.empty:
+        return pd.DataFrame()
+    keep = [a for a in axes if a in episodes.columns]
+    if "seed" not in keep and "seed" in episodes.columns:
+        keep.append("seed")
+    parts = []
+    for cell, e in episodes.groupby("cell", sort=False):
+        e = e.sort_values("episode", kind="stable")
+        c = T.learning_curve(e)
+        idx = np.unique(np.r_[np.linspace(0, len(c) - 1, min(len(c), MAX_CURVE_POINTS)).round().astype(int)])
+        c = c.iloc[idx][["episode", "timesteps", "stage", "success_rate_rolling", "window_episodes"]]
+        for k in reversed(["cell", *keep]):
+            c.insert(0, k, e[k].iloc[0] if k != "cell" else cell)
+        parts.append(c)
+    return pd.concat(parts, ignore_index=True)
+
+
+# ----------------------------------------------------------------------------- drawing
+def _jitter(n: int, width: float) -> np.ndarray:
+    return np.zeros(n) if n <= 1 else np.linspace(-width / 2, width / 2, n)
+
+
+def _seed_handles(seeds: list) -> list:
+    return [Line2D([], [], ls="", marker="o", mfc=_SEED_COLORS[i % len(_SEED_COLORS)], mec="0.15", mew=0.5,
+                   label=f"seed {s}") for i, s in enumerate(seeds)]
+
+
+def draw_grouped(pooled: pd.DataFrame, points: pd.DataFrame, group: str, groups: list, title: str,
+                 subtitle: str, legend_title: str) -> Figure:
+    """Bars per group value within each figure column (pooled rate, Wilson whiskers), cells as seed-coloured points."""
+    fig = F.new_figure(title, subtitle)
+    ax = fig.subplots()
+    cols = pooled.drop_duplicates("column").sort_values("column_order")["column"].tolist()
+    n = max(len(groups), 1)
+    width = 0.8 / n
+    seeds = sorted(points["seed"].dropna().unique()) if "seed" in points else []
+    handles = []
+    for j, gval in enumerate(groups):
+        color = _VALUE_COLORS[j % len(_VALUE_COLORS)]
+        sub = pooled[pooled[group].map(_fmt) == _fmt(gval)].set_index("column").reindex(cols)
+        x = np.arange(len(cols)) + (j - (n - 1) / 2) * width
+        F._bars(ax, x, sub.reset_index(), width * 0.92, F._tint(color, 0.55))
+        handles.append(Patch(facecolor=F._tint(color, 0.55), label=_fmt(gval)))
+        pts = points[points[group].map(_fmt) == _fmt(gval)]
+        for i, c in enumerate(cols):
+            pc = pts[pts["column"] == c].sort_values("seed" if "seed" in pts else "cell")
+            xs = x[i] + _jitter(len(pc), width * 0.5)
+            colors = [_SEED_COLORS[seeds.index(s) % len(_SEED_COLORS)] if seeds else "0.2" for s in
+                      (pc["seed"] if "seed" in pc else [None] * len(pc))]
+            ax.scatter(xs, F._pct(pc["success_rate"]), s=16, c=colors, edgecolors="0.15", linewidths=0.5, zorder=4)
+    ax.set_xticks(range(len(cols)), cols)
+    ax.set_xlim(-0.6, len(cols) - 0.4)
+    ax.set_xlabel("evaluation column (cases pooled; random missions by number of subgoals)")
+    F._percent_axis(ax)
+    fig.legend(handles=handles + _seed_handles(seeds), loc="outside right upper", title=legend_title)
+    return fig
+
+
+def draw_curves(curves: pd.DataFrame, factors: list[str], meta: dict) -> Figure:
+    """One panel per combination of the non-seed axes, one line per seed: rolling training success vs env steps."""
+    fig = F.new_figure(f"Learning curves of sweep {meta['name']}",
+                       "Rolling training success (trailing mean over the window in the CSV, restarted at each "
+                       "stage) against env steps, one line per cell; colours are seeds. Source: episodes.parquet.")
+    if factors:
+        combos = curves.drop_duplicates(factors)[factors].values.tolist()
+        orders = [{_fmt(v): i for i, v in enumerate(_value_order(meta, f))} for f in factors]
+        combos.sort(key=lambda c: tuple(o.get(_fmt(v), 99) for v, o in zip(c, orders)))
+    else:
+        combos = [[]]
+    n = len(combos)
+    ncols = min(n, 4)
+    nrows = int(np.ceil(n / ncols))
+    axs = np.atleast_1d(fig.subplots(nrows, ncols, sharex=True, sharey=True, squeeze=False)).ravel()
+    seeds = sorted(curves["seed"].dropna().unique()) if "seed" in curves else []
+    for k, combo in enumerate(combos):
+        ax = axs[k]
+        sel = curves
+        for f, v in zip(factors, combo):
+            sel = sel[sel[f].map(_fmt) == _fmt(v)]
+        for cell, c in sel.groupby("cell", sort=True):
+            s = c["seed"].iloc[0] if "seed" in c else None
+            color = _SEED_COLORS[seeds.index(s) % len(_SEED_COLORS)] if seeds else "0.2"
+            ax.plot(c["timesteps"] / 1e6, F._pct(c["success_rate_rolling"]), color=color, lw=1.1)
+        ax.set_title(", ".join(f"{f.split('.')[-1]}={_fmt(v)}" for f, v in zip(factors, combo)) or "all cells",
+                     fontsize=9, loc="left")
+        F._percent_axis(ax, "rolling success (%)" if k % ncols == 0 else "")
+        ax.set_xlabel("env steps (millions)" if k >= n - ncols else "")
+    for ax in axs[n:]:
+        ax.set_visible(False)
+    if seeds:
+        fig.legend(handles=[Line2D([], [], color=_SEED_COLORS[i % len(_SEED_COLORS)], label=f"seed {s}")
+                            for i, s in enumerate(seeds)], loc="outside right upper", title="seed")
+    return fig
+
+
+def draw_sweep_title(meta: dict, cells: pd.DataFrame, created: str, missing: list[str]) -> Figure:
+    """Title page: sweep name, description, axes, evaluations, one line per cell (state, steps, wall-clock)."""
+    fig = F.new_figure(f"Sweep {meta['name']}", layout=None)
+    y = 0.90
+
+    def line(text: str, size: float = 8.5, weight: str = "normal", family: str = "sans-serif",
+             color: str = "black") -> None:
+        nonlocal y
+        if y < 0.04:
+            return
+        fig.text(0.06, y, text, fontsize=size, weight=weight, family=family, color=color, va="top")
+        y -= size / 72 / F.PAGE_IN[1] * 1.45
+
+    line(f"Report created {created} from {meta.get('sweep_file', '')}", 9, color="0.3")
+    for w in textwrap.wrap(meta.get("description", ""), 160):
+        line(w, 9)
+    y -= 0.01
+    line("Axes", 11, "bold")
+    for a in meta["axes"]:
+        line(f"{a['key']} = {json.dumps(a['values'])}", 8.5, family="monospace")
+    line("Evaluations", 11, "bold")
+    for e in meta.get("evaluations", []):
+        line(f"{e['name']}: scenarios {e['scenarios']}, random subgoals {e['random_subgoals']}, backends "
+             f"{e['backends']}, {e['trials']} trials per case, seed {e['seed']}, stages {e['stages']}", 8.5)
+    line(f"Cells ({len(cells)})", 11, "bold")
+    for _, r in cells.iterrows():
+        steps = f"{int(r['timesteps']):,} steps" if pd.notna(r.get("timesteps")) else ""
+        wall = f", {float(r['train_wall_s']):.0f} s" if pd.notna(r.get("train_wall_s")) else ""
+        line(f"{r['state']:<8} {r['cell']}: {steps}{wall}, evaluations {r['evals_done']}/{r['evals_total']}"
+             + (f"; error: {r['error']}" if isinstance(r.get("error"), str) and r["error"] else ""),
+             8, family="monospace")
+    y -= 0.01
+    line("Missing or incomplete", 11, "bold", color="#B00000" if missing else "black")
+    for m in missing or ["nothing: every cell is done"]:
+        for w in textwrap.wrap(m, 150):
+            line(w, 8.5)
+    return fig
+
+
+def _safe(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
+
+
+def build_sweep_report(folder: str | Path, out_dir: str | Path, title: str | None = None, dpi: int = 150):
+    """Write the ablation pages of a sweep folder into ``out_dir`` (report.pdf, NN_*.png/csv, figures.csv).
+
+    Returns a :class:`harness.reporting.build.ReportSummary`.
+    """
+    from harness.reporting.build import _Page, write_pages
+
+    st = load_sweep_tables(folder)
+    meta, res, factors = st.meta, st.results, st.factors
+    cells = st.cells if st.cells is not None else pd.DataFrame(
+        {"cell": [c["id"] for c in meta["cells"]], "state": "unknown", "timesteps": np.nan, "train_wall_s": np.nan,
+         "evals_done": 0, "evals_total": 0, "error": ""})
+    missing = []
+    not_done = cells[cells["state"] != "done"]
+    if len(not_done):
+        missing.append(f"{len(not_done)} of {len(cells)} cells are not done ({', '.join(not_done['cell'][:6])}"
+                       f"{', ...' if len(not_done) > 6 else ''}): their results are absent from the pages")
+    points = cell_points(res, st.axes)
+    pages: list[_Page] = []
+    created = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
+    pages.append(_Page("10_sweep_title", "Sweep title page", cells,
+                            lambda: draw_sweep_title(meta, cells, created, missing)))
+    sub = ("Bars: success pooled over every cell with that value (all trials of the other axes and seeds), Wilson "
+           "95% whiskers; points: one per cell, coloured by training seed (the spread over seeds).")
+    for axis in factors or ["seed"]:
+        tab = axis_table(res, axis, meta)
+        values = [v for v in _value_order(meta, axis) if _fmt(v) in set(tab[axis].map(_fmt))]
+        pages.append(_Page(f"11_success_by_{_safe(axis)}", f"Success by {axis}", tab,
+                                lambda t=tab, a=axis, v=values: draw_grouped(
+                                    t, points, a, v, f"Success by {a} (sweep {meta['name']})", sub, a)))
+    if len(factors) >= 2:
+        combo = combination_table(res, factors, meta)
+        pts = points.copy()
+        pts["combination"] = pts.apply(lambda row: _combo_label(row, factors), axis=1)
+        order = combo["combination"].drop_duplicates().tolist()
+        pages.append(_Page("12_success_by_combination", "Success by combination of the axes", combo,
+                                lambda: draw_grouped(combo, pts, "combination", order,
+                                                     f"Success by combination of {', '.join(factors)} "
+                                                     f"(sweep {meta['name']})",
+                                                     sub + " The CSV lists min / max / std over seeds.",
+                                                     "combination")))
+    curves = curves_table(st.episodes, st.axes)
+    if curves.empty:
+        reason = "no training episodes in episodes.parquet (no cell has finished training)"
+        missing.append(reason)
+        pages.append(_Page("13_learning_curves", "Learning curves", None, None, reason))
+    else:
+        pages.append(_Page("13_learning_curves", "Learning curves", curves,
+                                lambda: draw_curves(curves, factors, meta)))
+
+    out = Path(out_dir)
+    head = title or f"uav-harness sweep report: {meta['name']}"
+    summary = write_pages(pages, out, head, missing, dpi=dpi, creator="uav-harness report --sweep")
+    with atomic_path(out / "results.csv") as tmp:
+        res.to_csv(tmp, index=False)  # the sweep's table beside its pages
+    return summary

@@ -1,0 +1,189 @@
+"""Sweeps: sweep-file validation, cell expansion, and a kill-and-rerun sweep on the embedded Ray."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from harness.config import REPO_ROOT, ConfigError
+from harness.sweep import cell_id, expand_cells, format_status, load_sweep, sweep_status, train_cell
+
+TINY_BASE = """
+extends = "{paper}"
+name = "tiny"
+n_envs = 8
+checkpoint_interval_s = 0.2
+[algo]
+n_steps = 32
+batch_size = 128
+n_epochs = 1
+net_arch = [16, 16]
+rnd_net_arch = [16]
+rnd_output_dim = 8
+rnd_obs_warmup_steps = 2
+sil_batch_size = 32
+sil_updates_per_iteration = 2
+sil_min_buffer_size = 16
+torch_threads = 1
+[[curriculum.stages]]
+name = "stage1"
+episodes = {e1}
+n_goals = 1
+max_episode_steps = 60
+[[curriculum.stages]]
+name = "stage2_step1"
+episodes = {e2}
+n_goals = 2
+max_episode_steps = 80
+"""
+
+SWEEP = """
+name = "kill-rerun"
+base = "tiny.toml"
+budget = "paper"
+[axes]
+"algo.batch_size" = {batch_sizes}
+[[evaluations]]
+name = "smoke"
+scenarios = ["scenario1/a"]
+trials = 2
+max_episode_steps = 200
+"""
+
+
+def _write(tmp_path: Path, batch_sizes=(128, 64), e1: int = 60, e2: int = 20) -> Path:
+    (tmp_path / "tiny.toml").write_text(TINY_BASE.format(paper=(REPO_ROOT / "curriculum" / "paper.toml").as_posix(),
+                                                         e1=e1, e2=e2))
+    p = tmp_path / "sweep.toml"
+    p.write_text(SWEEP.format(batch_sizes=json.dumps(list(batch_sizes))))
+    return p
+
+
+def test_cells_expand_in_file_order_with_dotted_and_special_axes(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text('base = "paper"\n[axes]\ncurriculum = ["baseline", "paper"]\nenv.obs_mode = ["paper", "full"]\n'
+                 'seed = [0, 1]\n[[evaluations]]\nname = "t"\nscenarios = ["scenario2"]\nstages = ["final", "stage1"]\n')
+    spec = load_sweep(p)
+    cells = expand_cells(spec)
+    assert len(cells) == 8
+    assert cells[0].id == "curriculum-baseline_obs_mode-paper_seed-0" and cells[1].axes["seed"] == 1
+    assert [c.config_name for c in cells[:4]] == ["baseline"] * 4 and cells[4].config_name == "paper"
+    assert cells[2].data["env"]["obs_mode"] == "full" and cells[1].seed == 1
+    # the stage-1-only baseline has no stage2 policies; both curricula have stage1 and final
+    assert [k for k, *_ in cells[0].evaluations] == ["t-pointmass-final", "t-pointmass-stage1"]
+    assert cell_id({"algo.rnd": True, "env.rnd": 1}) == "algo-rnd-true_env-rnd-1"
+
+
+@pytest.mark.parametrize("body, match", [
+    ('base = "paper"\n[axes]\n"algo.rnd.enabled" = [true, false]\n', r"algo\.rnd is a value .* not a table"),
+    ('base = "paper"\n[axes]\n"algo.rnd_typo" = [true]\n', r"unknown key\(s\) \['algo\.rnd_typo'\]"),
+    ('base = "paper"\n[axes]\nseed = []\n', r"axis 'seed' = \[\] must be a non-empty list"),
+    ('base = "nope"\n[axes]\nseed = [0]\n', r"base config 'nope': no .*nope\.toml; use one of"),
+    ('base = "paper"\n[axes]\nseed = [0]\n[[evaluations]]\nname = "x"\nscenarios = ["scenario1"]\n'
+     'backends = ["xplane"]\n', r"backend 'xplane' is not allowed"),
+])
+def test_bad_sweep_files_fail_with_one_line(tmp_path, body, match):
+    p = tmp_path / "bad.toml"
+    p.write_text(body)
+    with pytest.raises(ConfigError, match=match) as e:
+        load_sweep(p)
+    assert "\n" not in str(e.value)
+
+
+def test_failed_training_is_recorded_with_its_error(tmp_path):
+    run = tmp_path / "cell"
+    run.mkdir()
+    (run / "cell.toml").write_text("name = 'broken'\n")  # no curriculum: the config cannot load
+    res = train_cell(str(run), 0, "paper")
+    assert res["ok"] is False and "curriculum" in res["error"]
+    st = json.loads((run / "train.json").read_text())
+    assert st["state"] == "failed" and "curriculum" in st["error"] and "Traceback" in st["traceback"]
+
+
+def _sweep_cmd(sweep: Path, out: Path) -> list[str]:
+    return [sys.executable, "-m", "harness.cli", "sweep", str(sweep), "--out", str(out), "--num-cpus", "2",
+            "--max-parallel", "1"]
+
+
+def _killpg(proc: subprocess.Popen) -> None:
+    """SIGKILL the driver's whole process group (the embedded Ray's processes share it)."""
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait(timeout=30)
+
+
+def test_sweep_killed_midway_and_rerun_trains_no_cell_twice(tmp_path):
+    """Cells 128 and 64 train; 4096 exceeds the 256-sample rollout and fails; SIGKILL mid-cell-3, rerun."""
+    sweep = _write(tmp_path, batch_sizes=(128, 4096, 64))
+    out = tmp_path / "out"
+    first, failing, third = (out / "cells" / f"batch_size-{b}" for b in (128, 4096, 64))
+    proc = subprocess.Popen(_sweep_cmd(sweep, out), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            cwd=REPO_ROOT, start_new_session=True)
+    killed_at = None
+    try:
+        t0 = time.time()
+        while time.time() - t0 < 150:
+            ev = first / "eval" / "smoke-pointmass-final" / "eval.json"
+            latest = third / "checkpoints" / "latest.json"
+            if ev.is_file() and json.loads(ev.read_text())["state"] == "done" and latest.is_file():
+                ts = json.loads(latest.read_text())["timesteps"]
+                if ts > 0:
+                    os.kill(proc.pid, signal.SIGKILL)  # the driver dies without any cleanup
+                    killed_at = ts
+                    break
+            if proc.poll() is not None:
+                pytest.fail(f"sweep ended before the kill: {proc.stderr.read().decode()[-3000:]}")
+            time.sleep(0.05)
+        else:
+            pytest.fail("the third cell never checkpointed within 150 s")
+    finally:
+        _killpg(proc)
+    assert not (third / "final_policy.zip").exists(), "the kill came too late to interrupt the third cell"
+    status = sweep_status(out).set_index("cell")
+    assert status.loc["batch_size-128", "state"] == "done"
+    assert status.loc["batch_size-4096", "state"] == "failed"
+    assert "batch_size=4096 exceeds the rollout size" in status.loc["batch_size-4096", "error"]
+    assert status.loc["batch_size-64", "state"] == "pending"  # stale heartbeat or none: interrupted
+    first_policy_mtime = (first / "final_policy.zip").stat().st_mtime_ns
+
+    rerun = subprocess.run(_sweep_cmd(sweep, out), capture_output=True, text=True, cwd=REPO_ROOT, timeout=240,
+                           start_new_session=True)
+    assert rerun.returncode == 1, rerun.stderr[-3000:]  # 1: a cell failed (the others still ran)
+    status = sweep_status(out).set_index("cell")
+    assert list(status["state"]) == ["done", "failed", "done"]
+    assert "done 2, running 0, failed 1, pending 0" in format_status(sweep_status(out))
+
+    # none trained twice: the first cell was skipped, the third resumed from its checkpoint
+    starts_first = json.loads((first / "train.json").read_text())["starts"]
+    assert [s["mode"] for s in starts_first] == ["new"]
+    assert (first / "final_policy.zip").stat().st_mtime_ns == first_policy_mtime
+    assert json.loads((first / "eval" / "smoke-pointmass-final" / "eval.json").read_text())["attempts"] == 1
+    starts_third = json.loads((third / "train.json").read_text())["starts"]
+    assert [s["mode"] for s in starts_third] == ["new", "resume"]
+    assert starts_third[1]["from_timesteps"] >= killed_at > 0
+    eps = pd.read_csv(third / "episodes.csv")
+    assert eps["episode"].tolist() == list(range(len(eps))) and eps["timesteps"].is_monotonic_increasing
+    assert [s["mode"] for s in json.loads((failing / "train.json").read_text())["starts"]] == ["new", "new"]  # retried
+
+    # one merged table with both trained cells, axis values as columns
+    res = pd.read_parquet(out / "results.parquet")
+    assert sorted(res["cell"].unique()) == ["batch_size-128", "batch_size-64"]
+    assert sorted(res["algo.batch_size"].unique()) == [64, 128]
+    assert set(res["case"]) == {"a"} and (res["trials"] == 2).all()
+    assert {"success_rate", "ci_low", "ci_high", "train_wall_s", "train_timesteps", "eval_wall_s"} <= set(res.columns)
+    assert (res["train_timesteps"] > 0).all() and res["ci_low"].le(res["success_rate"]).all()
+    pd.testing.assert_frame_equal(pd.read_csv(out / "results.csv"), res, check_dtype=False)
+    ep_all = pd.read_parquet(out / "episodes.parquet")
+    assert set(ep_all["cell"]) == {"batch_size-128", "batch_size-64"}
+    # every cell is an ordinary run folder
+    assert (third / "config.resolved.toml").is_file() and (third / "checkpoints" / "latest.json").is_file()
