@@ -1,6 +1,9 @@
-"""Calibrate the 3-DoF point-mass twin against the JSBSim ``f16`` (``uav-harness calibrate``).
+"""Calibrate the 3-DoF point-mass twin against its JSBSim model (``uav-harness calibrate --aircraft NAME``).
 
-Flights (all in the JSBSim backend, autopilot engaged, no afterburner):
+The flights below are the f16's plan; another airframe gives its own grid, turns, accelerations,
+burst length, throttle limit and twin-check state in ``[calibration_flights]`` of its aircraft file
+(:class:`CalibrationPlan`; ``aircraft/c172p.toml``). Flights (all in the JSBSim backend, autopilot
+engaged, no afterburner):
 
 1. **Level trims** on a grid of altitudes and speeds (JSBSim's own trim): the thrust that
    holds steady level flight is the point-mass drag at n = 1 (the point mass puts all
@@ -39,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from harness.atmosphere import G0_MPS2, RHO0_KGPM3, isa
-from harness.config import AircraftConfig, data_dir, load_aircraft
+from harness.config import AircraftConfig, data_dir, from_mapping, load_aircraft
 from harness.units import FT_TO_M, LB_TO_KG
 
 #: Level-trim grid: altitudes (m) and speeds (m/s); infeasible points (trim fails) are skipped.
@@ -55,9 +58,44 @@ MACH_THRUST_FIT_MAX = 0.90
 FUEL_KG = 1_600.0  #: fuel for every calibration flight (about half the internal tanks)
 
 
-def _init(altitude_m: float, airspeed_mps: float) -> dict[str, np.ndarray]:
+@dataclasses.dataclass(frozen=True)
+class CalibrationPlan:
+    """Which flights calibrate an airframe (``[calibration_flights]`` of its aircraft file; defaults: the f16's)."""
+
+    level_altitudes_m: tuple[float, ...] = LEVEL_ALTITUDES_M  #: level-trim grid altitudes
+    level_speeds_mps: tuple[float, ...] = LEVEL_SPEEDS_MPS  #: level-trim grid airspeeds
+    turns: tuple[tuple[float, float, float], ...] = TURNS  #: steady turns (altitude_m, airspeed_mps, bank_deg)
+    accelerations: tuple[tuple[float, float], ...] = ACCELERATIONS  #: full-throttle runs (altitude_m, start airspeed_mps)
+    mach_drag_fit_max: float = MACH_DRAG_FIT_MAX  #: drag fit uses points up to this Mach
+    mach_thrust_fit_max: float = MACH_THRUST_FIT_MAX  #: thrust fit (and accelerations) up to this Mach
+    fuel_kg: float = FUEL_KG  #: fuel of every calibration flight
+    throttle_max_norm: float = 0.5  #: level trims needing more throttle are dropped (f16: 0.5 = the dry range)
+    burst_s: float = 2.0  #: full-throttle burst after each level trim (f16: the F100 spools in < 0.5 s)
+    accel_max_s: int = 240  #: longest full-throttle acceleration
+    thrust_speed_coeff_range: tuple[float, float] = (-0.5, 2.0)  #: grid of k_M in the thrust fit
+    twin_altitude_m: float = 5_000.0  #: start of the twin check (harness.calibrate.twin_sequence)
+    twin_airspeed_mps: float = 250.0
+    twin_bank_deg: float = 45.0  #: bank of the twin check's turn (rolled in 10-deg steps)
+    thrust_note: str = "military power; afterburner excluded"  #: what the [commands] thrust range is
+    #: [commands] thrust_max_n = the fitted full thrust at this airspeed and altitude (0: the static sea-level
+    #: fit value, the f16's; a propeller's static thrust is far above what it gives at flying speeds)
+    command_thrust_airspeed_mps: float = 0.0
+    command_thrust_altitude_m: float = 0.0
+
+    def validate(self) -> None:
+        for name in ("level_altitudes_m", "level_speeds_mps", "turns", "accelerations"):
+            if not getattr(self, name):
+                raise ValueError(f"calibration_flights.{name} must not be empty")
+
+
+def calibration_plan(ac: AircraftConfig) -> CalibrationPlan:
+    """The aircraft's :class:`CalibrationPlan` (its ``[calibration_flights]`` over the f16 defaults)."""
+    return from_mapping(CalibrationPlan, dict(ac.calibration_flights), where="calibration_flights")
+
+
+def _init(altitude_m: float, airspeed_mps: float, fuel_kg: float = FUEL_KG) -> dict[str, np.ndarray]:
     vals = dict(north_m=0.0, east_m=0.0, altitude_m=altitude_m, airspeed_mps=airspeed_mps, heading_rad=0.0,
-                flight_path_rad=0.0, fuel_kg=FUEL_KG)
+                flight_path_rad=0.0, fuel_kg=fuel_kg)
     return {k: np.array([v]) for k, v in vals.items()}
 
 
@@ -76,29 +114,30 @@ def fly_level_points(ac: AircraftConfig) -> tuple[list[dict[str, float]], list[d
     Returns (level points, full-throttle points).
     """
     from harness.dynamics.jsbsim_backend import JSBSimBackend
+    plan = calibration_plan(ac)
     be = JSBSimBackend(ac, n=1, agent_dt_s=0.5)
     level, burst = [], []
     try:
-        for h in LEVEL_ALTITUDES_M:
-            for v in LEVEL_SPEEDS_MPS:
+        for h in plan.level_altitudes_m:
+            for v in plan.level_speeds_mps:
                 try:
-                    be.reset(np.array([0]), _init(h, v))
+                    be.reset(np.array([0]), _init(h, v, plan.fuel_kg))
                 except ValueError:
                     continue  # outside the trimmable envelope
                 fdm = be.fdm(0)
-                if fdm["fcs/throttle-cmd-norm"] > 0.5 + 1e-9 or abs(fdm["flight-path/gamma-rad"]) > 1e-3:
-                    continue  # needs afterburner (excluded) or trim did not converge to level flight
+                if fdm["fcs/throttle-cmd-norm"] > plan.throttle_max_norm + 1e-9 or abs(fdm["flight-path/gamma-rad"]) > 1e-3:
+                    continue  # needs more than the allowed throttle (f16: afterburner) or trim did not converge
                 t = float(be.get("thrust_n")[0])
                 p = _point(be, fdm, t, 1.0, t)
                 for _ in range(30):  # 15 s: the F100 model's fuel flow ramps at 1000 lb/h per s after a reset
                     be.step(np.array([t]), np.zeros(1), np.ones(1))
                 p["fuel_flow_kgps"] = fdm["propulsion/engine/fuel-flow-rate-pps"] * LB_TO_KG
                 level.append(p)
-                for _ in range(4):
+                for _ in range(max(1, int(round(plan.burst_s / be.agent_dt_s)))):
                     code = be.step(np.array([1e6]), np.zeros(1), np.ones(1))  # above military: full dry thrust
                 if code[0] == 0:
                     p = _point(be, fdm, float("nan"), 1.0, float(be.get("thrust_n")[0]))
-                    p["fuel_flow_kgps"] = float("nan")  # not settled after 2 s
+                    p["fuel_flow_kgps"] = float("nan")  # not settled after the burst
                     p["sigma"] = float(isa(p["altitude_m"])["density_kgpm3"][0]) / RHO0_KGPM3
                     burst.append(p)
     finally:
@@ -143,10 +182,11 @@ def fly_turns(ac: AircraftConfig) -> list[dict[str, float]]:
     """Steady level turns with speed hold; drag from the energy balance over the last 20 s."""
     from harness.dynamics.jsbsim_backend import JSBSimBackend
     be = JSBSimBackend(ac, n=1, agent_dt_s=0.25)
+    plan = calibration_plan(ac)
     out = []
     try:
-        for h, v, bank_deg in TURNS:
-            be.reset(np.array([0]), _init(h, v))
+        for h, v, bank_deg in plan.turns:
+            be.reset(np.array([0]), _init(h, v, plan.fuel_kg))
             phi = math.radians(bank_deg)
             rows = np.array(_level_turn(be, v, phi, 60.0, float(be.get("thrust_n")[0])))
             tail = rows[rows[:, 0] > 40.0]
@@ -163,15 +203,16 @@ def fly_accelerations(ac: AircraftConfig) -> list[dict[str, float]]:
     """Military-power level accelerations; one sample per second (thrust, and energy-balance drag)."""
     from harness.dynamics.jsbsim_backend import JSBSimBackend
     be = JSBSimBackend(ac, n=1, agent_dt_s=1.0)
+    plan = calibration_plan(ac)
     out = []
     try:
-        for h, v0 in ACCELERATIONS:
-            be.reset(np.array([0]), _init(h, v0))
+        for h, v0 in plan.accelerations:
+            be.reset(np.array([0]), _init(h, v0, plan.fuel_kg))
             fdm = be.fdm(0)
             prev = None
-            for k in range(240):
+            for k in range(plan.accel_max_s):
                 code = be.step(np.array([1e6]), np.zeros(1), np.ones(1))  # thrust command above military: full dry
-                if code[0] or fdm["velocities/mach"] > MACH_THRUST_FIT_MAX + 0.02:
+                if code[0] or fdm["velocities/mach"] > plan.mach_thrust_fit_max + 0.02:
                     break
                 cur = (float(be.get("airspeed_mps")[0]), float(be.get("altitude_m")[0]))
                 if prev is not None and k >= 15:  # thrust and fuel flow settled
@@ -194,9 +235,9 @@ def _drag_model(p: dict, s_m2: float, cd0: float, k: float) -> float:
     return qs * cd0 + k * lift * lift / qs
 
 
-def fit_drag(points: list[dict], s_m2: float) -> tuple[float, float]:
-    """Least-squares (cd0, k) of ``D/(qS) = cd0 + k CL^2`` on points up to MACH_DRAG_FIT_MAX (relative residuals)."""
-    pts = [p for p in points if p["mach"] <= MACH_DRAG_FIT_MAX]
+def fit_drag(points: list[dict], s_m2: float, mach_max: float = MACH_DRAG_FIT_MAX) -> tuple[float, float]:
+    """Least-squares (cd0, k) of ``D/(qS) = cd0 + k CL^2`` on points up to ``mach_max`` (relative residuals)."""
+    pts = [p for p in points if p["mach"] <= mach_max]
     qs = np.array([p["qbar_pa"] * s_m2 for p in pts])
     cl = np.array([p["n"] * p["mass_kg"] * G0_MPS2 for p in pts]) / qs
     d = np.array([p["drag_n"] for p in pts])
@@ -205,14 +246,15 @@ def fit_drag(points: list[dict], s_m2: float) -> tuple[float, float]:
     return float(cd0), float(k)
 
 
-def fit_thrust(points: list[dict]) -> tuple[float, float, float]:
-    """(T_sl_n, lapse, k_mach) of ``T = T_sl sigma^lapse (1 + k_mach M)`` (least squares on ln T)."""
-    pts = [p for p in points if p["mach"] <= MACH_THRUST_FIT_MAX]
+def fit_thrust(points: list[dict], mach_max: float = MACH_THRUST_FIT_MAX,
+               k_mach_range: tuple[float, float] = (-0.5, 2.0)) -> tuple[float, float, float]:
+    """(T_sl_n, lapse, k_mach) of ``T = T_sl sigma^lapse (1 + k_mach M)`` (least squares on ln T, k_mach on a grid)."""
+    pts = [p for p in points if p["mach"] <= mach_max]
     lt = np.log([p["thrust_n"] for p in pts])
     ls = np.log([p["sigma"] for p in pts])
     mach = np.array([p["mach"] for p in pts])
     best = None
-    for k_m in np.arange(-0.5, 2.0, 0.001):
+    for k_m in np.arange(k_mach_range[0], k_mach_range[1], 0.001):
         y = lt - np.log1p(k_m * mach)
         a = np.stack([np.ones_like(ls), ls], axis=1)
         coef, *_ = np.linalg.lstsq(a, y, rcond=None)
@@ -231,24 +273,27 @@ def fit_fuel(points: list[dict]) -> tuple[float, float]:
 
 
 def _rel_stats(pred: np.ndarray, meas: np.ndarray) -> dict[str, float]:
+    if len(meas) == 0:  # e.g. no transonic points for a slow airframe
+        return {"rms_pct": 0.0, "max_abs_pct": 0.0, "n_points": 0}
     rel = (pred - meas) / np.abs(meas)
     return {"rms_pct": float(100 * np.sqrt(np.mean(rel ** 2))), "max_abs_pct": float(100 * np.max(np.abs(rel))),
             "n_points": int(len(meas))}
 
 
-def twin_sequence(k: int, thrust0_n: float) -> tuple[float, float, float]:
+def twin_sequence(k: int, thrust0_n: float, bank_max_deg: float = 45.0) -> tuple[float, float, float]:
     """Commands (thrust_n, bank_rad, load_factor) of second ``k`` of the twin-check sequence.
 
-    From trimmed level flight: hold 5 s, roll right to 45 deg in 10-deg steps with
+    From trimmed level flight: hold 5 s, roll right to ``bank_max_deg`` (45) in 10-deg steps with
     n = 1/cos(phi) (a level turn), hold to 35 s, roll out the same way, thrust +20 % from 45 s.
     """
-    bank_deg = min(10.0 * max(k - 4, 0), 45.0) if k < 35 else max(45.0 - 10.0 * (k - 34), 0.0)
+    b = bank_max_deg
+    bank_deg = min(10.0 * max(k - 4, 0), b) if k < 35 else max(b - 10.0 * (k - 34), 0.0)
     phi = math.radians(bank_deg)
     return thrust0_n * (1.2 if k >= 45 else 1.0), phi, 1.0 / math.cos(phi)
 
 
 def twin_check(ac: AircraftConfig, seconds: int = 60, altitude_m: float = 5_000.0,
-               airspeed_mps: float = 250.0) -> dict[str, float]:
+               airspeed_mps: float = 250.0, fuel_kg: float = FUEL_KG, bank_deg: float = 45.0) -> dict[str, float]:
     """Fly :func:`twin_sequence` in both backends with identical commands (thrust from the
     JSBSim trim); differences (JSBSim - point mass) after ``seconds``."""
     from harness.dynamics import make_backend
@@ -256,11 +301,11 @@ def twin_check(ac: AircraftConfig, seconds: int = 60, altitude_m: float = 5_000.
     for name in ("jsbsim", "pointmass"):
         be = make_backend(name, ac, n=1)
         try:
-            be.reset(np.array([0]), _init(altitude_m, airspeed_mps))
+            be.reset(np.array([0]), _init(altitude_m, airspeed_mps, fuel_kg))
             thrust0 = float(be.get("thrust_n")[0]) if thrust0 is None else thrust0
             rows = []
             for k in range(seconds):
-                t, phi, n = twin_sequence(k, thrust0)
+                t, phi, n = twin_sequence(k, thrust0, bank_deg)
                 be.step(np.array([t]), np.array([phi]), np.array([n]))
                 rows.append([float(be.get(f)[0]) for f in ("airspeed_mps", "altitude_m", "heading_rad", "north_m", "east_m")])
             traj[name] = np.array(rows)
@@ -278,31 +323,35 @@ def calibrate(aircraft_name: str = "f16") -> dict[str, Any]:
 
     from harness.dynamics.jsbsim_backend import JSBSimBackend
     ac = load_aircraft(aircraft_name)
+    plan = calibration_plan(ac)
     probe = JSBSimBackend(ac, n=1)
     try:
         fdm = probe.fdm(0)
         s_m2 = fdm["metrics/Sw-sqft"] * FT_TO_M ** 2
-        probe.reset(np.array([0]), _init(5_000.0, 250.0))
-        for t in range(4):
+        probe.reset(np.array([0]), _init(plan.twin_altitude_m, plan.twin_airspeed_mps, plan.fuel_kg))
+        caps = probe._md.tank_capacity_lb
+        for t in range(len(caps)):
             fdm[f"propulsion/tank[{t}]/contents-lbs"] = 0.0
         fdm.run()
         mass_empty_kg = fdm["inertia/weight-lbs"] * LB_TO_KG
-        fuel_capacity_kg = probe._md.tank_capacity_lb[0] * LB_TO_KG + probe._md.tank_capacity_lb[1] * LB_TO_KG
+        fuel_capacity_kg = sum(caps[t] for t in probe.params.fuel_tanks) * LB_TO_KG
+        notes_args = (probe.params.model, plan, fdm["inertia/weight-lbs"], list(caps), probe.params.fuel_tanks,
+                      fdm["metrics/Sw-sqft"])
     finally:
         probe.close()
     level, burst = fly_level_points(ac)
     turns = fly_turns(ac)
     accel = fly_accelerations(ac)
     full = burst + accel
-    cd0, k = fit_drag(level + turns, s_m2)
-    t_sl, lapse, k_m = fit_thrust(full)
+    cd0, k = fit_drag(level + turns, s_m2, plan.mach_drag_fit_max)
+    t_sl, lapse, k_m = fit_thrust(full, plan.mach_thrust_fit_max, plan.thrust_speed_coeff_range)
     tsfc, ff0 = fit_fuel(level + full)
 
-    def drag_stats(pts, lo=0.0, hi=MACH_DRAG_FIT_MAX):
+    def drag_stats(pts, lo=0.0, hi=plan.mach_drag_fit_max):
         pts = [p for p in pts if lo < p["mach"] <= hi]
         return _rel_stats(np.array([_drag_model(p, s_m2, cd0, k) for p in pts]), np.array([p["drag_n"] for p in pts]))
 
-    thr_fit = [p for p in full if p["mach"] <= MACH_THRUST_FIT_MAX]
+    thr_fit = [p for p in full if p["mach"] <= plan.mach_thrust_fit_max]
     thrust_pred = np.array([t_sl * p["sigma"] ** lapse * (1 + k_m * p["mach"]) for p in thr_fit])
     fuel_pts = [p for p in level + full if p["thrust_n"] > 0 and math.isfinite(p["fuel_flow_kgps"])]
     fuel_pred = np.array([ff0 + tsfc * p["thrust_n"] for p in fuel_pts])
@@ -314,20 +363,29 @@ def calibrate(aircraft_name: str = "f16") -> dict[str, Any]:
         "jsbsim_version": jsbsim.__version__,
         "jsbsim_model": ac.jsbsim.get("model", "f16"),
         "afterburner": False,
-        "mach_drag_fit_max": MACH_DRAG_FIT_MAX,
-        "mach_thrust_fit_max": MACH_THRUST_FIT_MAX,
+        "mach_drag_fit_max": plan.mach_drag_fit_max,
+        "mach_thrust_fit_max": plan.mach_thrust_fit_max,
         "drag_level_residual": drag_stats(level),
         "drag_turn_residual": drag_stats(turns),
         "drag_acceleration_check_residual": drag_stats(accel),
-        "drag_transonic_residual": drag_stats(level, MACH_DRAG_FIT_MAX, 0.9),
+        "drag_transonic_residual": drag_stats(level, plan.mach_drag_fit_max, 0.9),
         "thrust_residual": _rel_stats(thrust_pred, np.array([p["thrust_n"] for p in thr_fit])),
         "fuel_flow_residual": _rel_stats(fuel_pred, np.array([p["fuel_flow_kgps"] for p in fuel_pts])),
     }
     cal_ac = dataclasses.replace(ac, pointmass=dataclasses.replace(ac.pointmass, **fitted))
-    calibration["twin_check"] = twin_check(cal_ac)
-    step = round(t_sl / 10.0, 0)
-    return {"aircraft": aircraft_name, "pointmass": fitted, "commands": {"thrust_max_n": round(t_sl, 0), "thrust_step_n": step},
-            "calibration": calibration,
+    calibration["twin_check"] = twin_check(cal_ac, altitude_m=plan.twin_altitude_m, airspeed_mps=plan.twin_airspeed_mps,
+                                           fuel_kg=plan.fuel_kg, bank_deg=plan.twin_bank_deg)
+    t_cmd = t_sl  # f16: the static sea-level fit value; else the fit at the plan's (altitude, airspeed)
+    cmd_note = f"= fitted thrust_max_sl_n ({plan.thrust_note})"
+    if plan.command_thrust_airspeed_mps > 0:
+        cmd_note = (f"= fitted full thrust at {plan.command_thrust_airspeed_mps:g} m/s, {plan.command_thrust_altitude_m:g} m "
+                    f"({plan.thrust_note})")
+        sound = float(isa(plan.command_thrust_altitude_m)["speed_of_sound_mps"][0])
+        sigma = float(isa(plan.command_thrust_altitude_m)["density_kgpm3"][0]) / RHO0_KGPM3
+        t_cmd = t_sl * sigma ** lapse * (1 + k_m * plan.command_thrust_airspeed_mps / sound)
+    step = round(t_cmd / 10.0, 0)
+    return {"aircraft": aircraft_name, "pointmass": fitted, "commands": {"thrust_max_n": round(t_cmd, 0), "thrust_step_n": step},
+            "calibration": calibration, "notes": _notes(*notes_args, turns), "commands_note": cmd_note,
             "points": {"level": level, "full_throttle": burst, "turns": turns, "accelerations": accel}}
 
 
@@ -379,28 +437,52 @@ def _replace_key(text: str, section: str, key: str, value: str, comment: str) ->
     return text[:start.end()] + pat.sub(sub, body, count=1) + text[end:]
 
 
+#: Comments of the f16's calibrated keys (results written before notes were part of the result).
+_F16_NOTES = {
+    "mass_empty_kg": "JSBSim f16 empty weight 17,400 lb + 230 lb pilot point mass",
+    "fuel_capacity_kg": "JSBSim f16 internal tanks 2 x 3,486 lb (external tanks empty)",
+    "wing_area_m2": "JSBSim f16 metrics/Sw-sqft = 300 ft^2",
+    "cd0": f"drag fit, M <= {MACH_DRAG_FIT_MAX}",
+    "induced_drag_k": "drag fit, level trims + 1.15-3 g turns",
+    "thrust_max_sl_n": "military (dry) thrust fit, T = T_sl sigma^a (1 + k M)",
+    "thrust_lapse_exponent": "military thrust fit",
+    "thrust_speed_coeff_per_mach": "military thrust fit",
+    "tsfc_kg_per_n_s": "fuel-flow fit ff = ff_idle + tsfc T",
+    "fuel_flow_idle_kgps": "fuel-flow fit intercept",
+}
+
+
+def _notes(model: str, plan: CalibrationPlan, mass_lb: float, caps_lb: list[float], tanks: tuple[int, ...],
+           s_ft2: float, turns: list[dict]) -> dict[str, str]:
+    """Comments for the calibrated keys of ``model`` (the f16's read as they always did)."""
+    if model == "f16":
+        return dict(_F16_NOTES)
+    n = [p["n"] for p in turns] or [1.0]
+    return {
+        "mass_empty_kg": f"JSBSim {model} weight with empty tanks ({mass_lb:,.0f} lb, pilot included)",
+        "fuel_capacity_kg": f"JSBSim {model} tanks {list(tanks)}: " + " + ".join(f"{caps_lb[t]:,.0f}" for t in tanks) + " lb",
+        "wing_area_m2": f"JSBSim {model} metrics/Sw-sqft = {s_ft2:.0f} ft^2",
+        "cd0": f"drag fit, M <= {plan.mach_drag_fit_max}",
+        "induced_drag_k": f"drag fit, level trims + {min(n):.2f}-{max(n):.2f} g turns",
+        "thrust_max_sl_n": f"full-thrust fit ({plan.thrust_note}), T = T_sl sigma^a (1 + k M)",
+        "thrust_lapse_exponent": "full-thrust fit",
+        "thrust_speed_coeff_per_mach": "full-thrust fit",
+        "tsfc_kg_per_n_s": "fuel-flow fit ff = ff_idle + tsfc T",
+        "fuel_flow_idle_kgps": "fuel-flow fit intercept",
+    }
+
+
 def write_calibration(result: dict[str, Any], path: str | Path | None = None) -> Path:
     """Write fitted [pointmass] numbers, [commands] thrust range and [pointmass.calibration] into the file."""
     p = Path(path) if path else data_dir("aircraft") / f"{result['aircraft']}.toml"
     text = p.read_text()
     cal = result["calibration"]
-    notes = {
-        "mass_empty_kg": "JSBSim f16 empty weight 17,400 lb + 230 lb pilot point mass",
-        "fuel_capacity_kg": "JSBSim f16 internal tanks 2 x 3,486 lb (external tanks empty)",
-        "wing_area_m2": "JSBSim f16 metrics/Sw-sqft = 300 ft^2",
-        "cd0": f"drag fit, M <= {MACH_DRAG_FIT_MAX}",
-        "induced_drag_k": "drag fit, level trims + 1.15-3 g turns",
-        "thrust_max_sl_n": "military (dry) thrust fit, T = T_sl sigma^a (1 + k M)",
-        "thrust_lapse_exponent": "military thrust fit",
-        "thrust_speed_coeff_per_mach": "military thrust fit",
-        "tsfc_kg_per_n_s": "fuel-flow fit ff = ff_idle + tsfc T",
-        "fuel_flow_idle_kgps": "fuel-flow fit intercept",
-    }
+    notes = result.get("notes") or _F16_NOTES
     for key, val in result["pointmass"].items():
         text = _replace_key(text, "pointmass", key, _fmt(key, val), f"{notes[key]} [calibrated]")
     cmd = result["commands"]
     text = _replace_key(text, "commands", "thrust_max_n", f"{cmd['thrust_max_n']:_.1f}",
-                        "= fitted thrust_max_sl_n (military power; afterburner excluded)")
+                        result.get("commands_note", f"= fitted thrust_max_sl_n ({CalibrationPlan.thrust_note})"))
     text = _replace_key(text, "commands", "thrust_step_n", f"{cmd['thrust_step_n']:_.1f}",
                         "10 % of the range per 1 s step: idle to full in 10 s (spool-up time scale)")
     lines = ["[pointmass.calibration]",

@@ -170,7 +170,7 @@ class GoalCore:
         self.n = int(n)
         self.aircraft = load_aircraft(config.aircraft)
         self.backend = backend if backend is not None else make_backend(
-            config.dynamics, self.aircraft, n=self.n, agent_dt_s=config.agent_dt_s, **config.backend_kwargs())
+            config.dynamics, self.aircraft, n=self.n, agent_dt_s=config.agent_dt_s, **config.backend_options)
         if self.backend.n != self.n:
             raise ValueError(f"backend has n={self.backend.n} aircraft but the core was asked for n={self.n}")
         c = self.aircraft.commands
