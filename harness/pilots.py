@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from harness.atmosphere import G0_MPS2
+from harness.config import AircraftConfig, from_mapping, load_aircraft
+from harness.envs.actions import DOWN, HOLD, UP, encode_action
 from harness.envs.core import GoalCore
 
 
@@ -37,6 +39,12 @@ class ScriptedPilot:
     k_speed_per_s: float = 0.5  #: thrust change per (kg * m/s) of speed error
 
     name = "scripted"
+
+    @classmethod
+    def for_aircraft(cls, aircraft: AircraftConfig | str) -> "ScriptedPilot":
+        """The pilot with the aircraft file's ``[pilot]`` settings (none for the f16: the defaults above)."""
+        ac = load_aircraft(aircraft) if isinstance(aircraft, str) else aircraft
+        return from_mapping(cls, dict(ac.pilot), where=f"{ac.name}.pilot")
 
     def desired(self, core: GoalCore) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Desired (thrust_n, bank_rad, load_factor) for every aircraft of ``core``."""
@@ -64,10 +72,10 @@ class ScriptedPilot:
         choice_t = _towards(core.cmd_t, t_des, inc[0])
         choice_b = _towards(core.cmd_b, phi_des, inc[1])
         choice_n = _towards(core.cmd_n, n_des, inc[2])
-        return 9 * choice_t + 3 * choice_b + choice_n
+        return encode_action(choice_t, choice_b, choice_n)
 
 
 def _towards(current: np.ndarray, target: np.ndarray, step: float) -> np.ndarray:
-    """0 (down), 1 (hold) or 2 (up): the choice that brings ``current`` nearest ``target``."""
+    """DOWN, HOLD or UP: the choice that brings ``current`` nearest ``target``."""
     err = target - current
-    return np.where(err > 0.5 * step, 2, np.where(err < -0.5 * step, 0, 1)).astype(np.int64)
+    return np.where(err > 0.5 * step, UP, np.where(err < -0.5 * step, DOWN, HOLD)).astype(np.int64)

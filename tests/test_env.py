@@ -63,7 +63,7 @@ def test_goal_reward_and_termination():
         if te or tr:
             break
     assert te and not tr
-    assert info["termination_reason"] == "goal_reached" and info["is_success"]
+    assert info["termination_reason"] == "success" and info["is_success"]
     # 18 km to the 2 km sphere at ~250 m/s: about 72 steps; reward = 20 - 0.01 * steps
     assert r == pytest.approx(20.0 - 0.01)
     assert total == pytest.approx(20.0 - 0.01 * steps)
@@ -90,7 +90,7 @@ def test_fuel_empty_reward():
         obs, r, te, tr, info = env.step(HOLD)
         if te or tr:
             break
-    assert te and info["termination_reason"] == "fuel_empty"
+    assert te and info["termination_reason"] == "fuel"
     assert r == pytest.approx(-5.0 - 0.01)
 
 
@@ -115,7 +115,8 @@ def test_divergence_ends_episode_with_reason():
         assert np.all(np.isfinite(obs))
         if te or tr:
             break
-    assert te and info["termination_reason"].startswith("diverged_"), info["termination_reason"]
+    assert te and info["termination_reason"] == "diverged", info["termination_reason"]
+    assert info["termination_detail"] in ("airspeed", "flight_path"), info["termination_detail"]
     assert r == pytest.approx(-10.0 - 0.01)
 
 
@@ -152,7 +153,7 @@ def test_missed_subgoal_is_skipped_and_mission_fails():
             break
     # distance grows from the 5 km closest approach to 7 km about 4.9 km past the subgoal
     assert skipped_at is not None and 44_000 < skipped_at < 46_000
-    assert info["termination_reason"] == "goal_reached"
+    assert info["termination_reason"] == "success"
     assert info["final_reached"] and not info["is_success"]
     assert info["subgoals_reached"].tolist() == [False]
 

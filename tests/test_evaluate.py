@@ -78,7 +78,7 @@ START = (20_000.0, 0.0, 5_000.0)
 
 def test_success_when_reached_in_order():
     r = _fly(_line(START, G1, G2, FINAL))
-    assert r["success"] and r["reached_mask"] == "111" and r["termination_reason"] == "goal_reached"
+    assert r["success"] and r["reached_mask"] == "111" and r["termination_reason"] == "success"
     assert r["subgoals_reached"] == 2
 
 
@@ -99,7 +99,7 @@ def test_final_reached_without_subgoals_fails():
     # both subgoals passed 4 km off (skipped), then the final goal reached: not a success
     r = _fly(_line(START, (40_000.0, 4_000.0, 5_000.0), (60_000.0, 14_000.0, 5_000.0), FINAL))
     assert r["reached_mask"] == "001" and r["final_reached"] and r["subgoals_reached"] == 0
-    assert not r["success"] and r["termination_reason"] == "goal_reached"
+    assert not r["success"] and r["termination_reason"] == "success"
 
 
 def test_batched_evaluation_equals_one_at_a_time():

@@ -140,7 +140,7 @@ def test_dive_into_ground_diverges_and_freezes():
     hit = np.flatnonzero(codes[:, 0])
     assert len(hit), f"no divergence in 30 s of zero-g from 800 m; final altitude {s['altitude_m'][-1]:.1f} m"
     code = Divergence(int(codes[hit[0], 0]))
-    assert code == Divergence.GROUND and code.reason == "diverged_ground", f"expected GROUND, actual {code!r}"
+    assert code == Divergence.GROUND and code.reason.label == "ground" and code.detail == "ground", f"expected GROUND, actual {code!r}"
     frozen = be.state().fields
     assert be.step(np.ones(1), np.zeros(1), np.ones(1))[0] == Divergence.GROUND
     for k in STATE_FIELDS:

@@ -52,5 +52,5 @@ def test_scripted_pilot_flies_mission_on_jsbsim(case):
         if te or tr:
             break
     env.close()
-    assert info["termination_reason"] == "goal_reached", f"{case}: ended with {info['termination_reason']!r}"
+    assert info["termination_reason"] == "success", f"{case}: ended with {info['termination_reason']!r}"
     assert info["is_success"], f"{case}: subgoals reached {info['subgoals_reached'].tolist()}, final {info['final_reached']}"

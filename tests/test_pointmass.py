@@ -150,6 +150,25 @@ def test_nonfinite_and_envelope_reported_not_returned():
         assert np.all(np.isfinite(b.get(k))), f"{k} must stay finite: {b.get(k)}"
 
 
+@pytest.mark.parametrize("load_factor", [1e3, 1e6, -1e6, 1e9, 1e300])
+def test_extreme_commands_end_diverged_not_in_an_error(load_factor):
+    # |n| >= 1e6 used to drive V through 0 inside the step: ZeroDivisionError in the kernel
+    b = _backend(n=2)
+    b.reset(np.arange(2), _init(n=2))
+    code = b.step(np.array([3e4, 1e12]), np.array([0.0, 1e9]), np.array([load_factor, load_factor]))
+    assert np.all(code != Divergence.OK), f"n={load_factor}: codes {code}, expected a divergence for both aircraft"
+    for k in ("north_m", "east_m", "altitude_m", "airspeed_mps", "heading_rad", "flight_path_rad", "fuel_kg"):
+        assert np.all(np.isfinite(b.get(k))), f"n={load_factor}: {k} = {b.get(k)} must stay finite"
+
+
+def test_ground_is_flagged_before_the_envelope():
+    b = _backend()
+    b.reset([0], _init(h=50.0, gam=-0.3))
+    code = b.step(np.array([3e4]), np.zeros(1), np.ones(1))
+    assert code[0] == Divergence.GROUND, f"a 250 m/s dive from 50 m must hit the ground, got {Divergence(int(code[0]))!r}"
+    assert b.get("altitude_m")[0] < 0.0
+
+
 def test_fuel_burn_and_thrust_limits():
     b = _backend()
     b.reset([0], _init(h=10_000.0, fuel=5.0))

@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from harness.reasons import SUBGOAL_MISSED, normalize_label
 from harness.report import SchemaError, add_report_arguments, build_report, run_report
 from harness.stats import newcombe_interval, wilson_interval
 
@@ -215,7 +216,8 @@ def test_trajectory_csvs_are_fixture_points(full, final):
 def test_failure_reasons_csv(full, final):
     _, out = full
     fail = final[~final["success"]].copy()
-    fail["reason"] = fail["termination_reason"].replace({"goal_reached": "goal_reached (subgoal missed)"})
+    # the fixtures carry the labels of before the reasons were unified: the loader maps them
+    fail["reason"] = fail["termination_reason"].map(normalize_label).replace({"success": SUBGOAL_MISSED})
     want = fail.groupby(["policy", "backend", "reason"]).size().rename("count").reset_index()
     totals = final.groupby(["policy", "backend"]).size()
     want["fraction"] = [c / totals[(p, b)] for p, b, c in zip(want["policy"], want["backend"], want["count"])]

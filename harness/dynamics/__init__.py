@@ -10,7 +10,7 @@ import importlib
 from typing import Any
 
 from harness.config import AircraftConfig, ConfigError, load_aircraft
-from harness.dynamics.base import INITIAL_FIELDS, STATE_FIELDS, BackendState, CommandLimits, Divergence, DynamicsBackend
+from harness.dynamics.base import INITIAL_FIELDS, STATE_FIELDS, BackendState, Divergence, DynamicsBackend
 
 #: name -> "module:Class"; register a new backend by adding a line (or call register_backend).
 BACKENDS: dict[str, str] = {
@@ -41,5 +41,5 @@ def make_backend(name: str, aircraft: AircraftConfig | str, n: int = 1, agent_dt
     return backend_class(name)(ac, n=n, agent_dt_s=agent_dt_s, **options)
 
 
-__all__ = ["BACKENDS", "INITIAL_FIELDS", "STATE_FIELDS", "BackendState", "CommandLimits", "Divergence",
+__all__ = ["BACKENDS", "INITIAL_FIELDS", "STATE_FIELDS", "BackendState", "Divergence",
            "DynamicsBackend", "backend_class", "make_backend", "register_backend"]

@@ -23,6 +23,8 @@ from typing import ClassVar, Mapping
 
 import numpy as np
 
+from harness.reasons import Reason
+
 #: Named state fields every backend reports, all float64 arrays of shape (n,), SI units.
 STATE_FIELDS: tuple[str, ...] = (
     "north_m",
@@ -55,11 +57,14 @@ class Divergence(enum.IntEnum):
     """Why a backend flagged an aircraft; 0 means healthy.
 
     A flagged aircraft's state values are not to be trusted (they are replaced by the
-    last finite values); the env ends its episode with the matching termination reason.
+    last finite values); the env ends its episode with :attr:`reason`: ``ground`` for
+    :attr:`GROUND`, ``diverged`` for every other code, and keeps the code's name as the
+    finer ``termination_detail``. Every backend flags hitting the ground (altitude below
+    0 m) as :attr:`GROUND` and checks it before the envelope limits.
     """
 
     OK = 0
-    NON_FINITE = 1  #: NaN or inf appeared in the state
+    NON_FINITE = 1  #: NaN or inf appeared in the state, or a command was not finite
     AIRSPEED = 2  #: airspeed left [airspeed_min_mps, airspeed_max_mps]
     FLIGHT_PATH = 3  #: |flight-path angle| exceeded the model's limit
     GROUND = 4  #: altitude below ground level (0 m)
@@ -67,20 +72,16 @@ class Divergence(enum.IntEnum):
     SIM_ERROR = 6  #: the simulator itself failed (e.g. JSBSim run() returned False)
 
     @property
-    def reason(self) -> str:
-        """Termination-reason string recorded by the env (``diverged_<name>``)."""
-        return f"diverged_{self.name.lower()}"
+    def reason(self) -> Reason:
+        """The episode's termination reason for this code (:data:`Reason.RUNNING` for ``OK``)."""
+        if self is Divergence.OK:
+            return Reason.RUNNING
+        return Reason.GROUND if self is Divergence.GROUND else Reason.DIVERGED
 
-
-@dataclass(frozen=True)
-class CommandLimits:
-    """Ranges the env clips its held commands to, taken from the aircraft file."""
-
-    thrust_min_n: float
-    thrust_max_n: float
-    bank_max_rad: float
-    load_factor_min: float
-    load_factor_max: float
+    @property
+    def detail(self) -> str:
+        """The code's name as the env's ``termination_detail`` (``""`` for ``OK``)."""
+        return "" if self is Divergence.OK else self.name.lower()
 
 
 @dataclass

@@ -46,6 +46,14 @@ _ROWS = {"north_m": _X, "east_m": _Y, "altitude_m": _Z, "airspeed_mps": _V, "hea
          "flight_path_rad": _GAM, "fuel_kg": _FUEL}
 #: Parallel kernel pays off only above this many aircraft (thread start-up ~10 us).
 _PARALLEL_MIN_N = 512
+#: Ground level (m above sea level); below it the backend flags ``Divergence.GROUND``.
+_GROUND_M = 0.0
+#: Commanded load factors are clipped to +-this before integrating (no airframe comes near).
+_LOAD_FACTOR_ABS_MAX = 100.0
+# Divergence codes as plain ints for the kernel.
+_OK, _NON_FINITE, _AIRSPEED, _FLIGHT_PATH, _GROUND = (int(Divergence.OK), int(Divergence.NON_FINITE),
+                                                      int(Divergence.AIRSPEED), int(Divergence.FLIGHT_PATH),
+                                                      int(Divergence.GROUND))
 
 
 @numba.njit(cache=True, inline="always")
@@ -84,8 +92,11 @@ def _rk4_one(s, i, t_cmd, phi, n_cmd, h, n_sub, p, euler):
         thrust = k1[7]
         if euler:
             x += h * k1[0]; y += h * k1[1]; z += h * k1[2]; v += h * k1[3]
-            psi += h * k1[4]; gam += h * k1[5]; fuel += h * k1[6]
+            psi += h * k1[4]; gam += h * k1[5]; fuel = max(fuel + h * k1[6], 0.0)
             continue
+        # The fuel flow stops at an empty tank; RK4 averages across that kink and would leave
+        # a few hundred grams in a tank that ran dry during the substep (the episode then ends
+        # one step late). The full-step stage's fuel (fuel + h k3) tells: dry means empty now.
         hh = 0.5 * h
         k2 = _derivs(z + hh * k1[2], v + hh * k1[3], psi + hh * k1[4], gam + hh * k1[5],
                      fuel + hh * k1[6], t_cmd, nsp, ncp, n_cmd, p)
@@ -100,40 +111,49 @@ def _rk4_one(s, i, t_cmd, phi, n_cmd, h, n_sub, p, euler):
         v += w * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3])
         psi += w * (k1[4] + 2 * k2[4] + 2 * k3[4] + k4[4])
         gam += w * (k1[5] + 2 * k2[5] + 2 * k3[5] + k4[5])
-        fuel += w * (k1[6] + 2 * k2[6] + 2 * k3[6] + k4[6])
+        fuel = 0.0 if fuel + h * k3[6] <= 0.0 else fuel + w * (k1[6] + 2 * k2[6] + 2 * k3[6] + k4[6])
     # wrap heading into [-pi, pi)
     psi = (psi + math.pi) % (2.0 * math.pi) - math.pi
     return x, y, z, v, psi, gam, max(fuel, 0.0), thrust
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _step_one(s, out_thrust, code, i, t_cmd, phi, n_cmd, h, n_sub, p, euler, v_min, v_max, gam_max):
-    if code[i] != 0:
+    if code[i] != _OK:
         return
-    r = _rk4_one(s, i, t_cmd[i], phi[i], n_cmd[i], h, n_sub, p, euler)
+    t_i, phi_i, n_i = t_cmd[i], phi[i], n_cmd[i]
+    if not (math.isfinite(t_i) and math.isfinite(phi_i) and math.isfinite(n_i)):
+        code[i] = _NON_FINITE  # a command the model cannot fly: keep the state, end the episode
+        return
+    # Extreme commands (|n| = 1e6 g) would drive V through 0 inside a step; clip them to a
+    # range far beyond any airframe, so the step ends AIRSPEED/NON_FINITE, never with an error.
+    n_i = min(max(n_i, -_LOAD_FACTOR_ABS_MAX), _LOAD_FACTOR_ABS_MAX)
+    r = _rk4_one(s, i, t_i, phi_i, n_i, h, n_sub, p, euler)
     finite = True
     for k in range(8):
         if not math.isfinite(r[k]):
             finite = False
     if not finite:
-        code[i] = 1  # NON_FINITE: keep the last finite state
+        code[i] = _NON_FINITE  # keep the last finite state
         return
     for k in range(_N_STATE):
         s[k, i] = r[k]
     out_thrust[i] = r[7]
-    if r[3] < v_min or r[3] > v_max:
-        code[i] = 2  # AIRSPEED
+    if r[2] < _GROUND_M:
+        code[i] = _GROUND  # ground first, as the JSBSim monitor: a crash is a crash whatever the speed
+    elif r[3] < v_min or r[3] > v_max:
+        code[i] = _AIRSPEED
     elif abs(r[5]) > gam_max:
-        code[i] = 3  # FLIGHT_PATH
+        code[i] = _FLIGHT_PATH
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _step_serial(s, out_thrust, code, t_cmd, phi, n_cmd, h, n_sub, p, euler, v_min, v_max, gam_max):
     for i in range(s.shape[1]):
         _step_one(s, out_thrust, code, i, t_cmd, phi, n_cmd, h, n_sub, p, euler, v_min, v_max, gam_max)
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _step_parallel(s, out_thrust, code, t_cmd, phi, n_cmd, h, n_sub, p, euler, v_min, v_max, gam_max):
     for i in numba.prange(s.shape[1]):
         _step_one(s, out_thrust, code, i, t_cmd, phi, n_cmd, h, n_sub, p, euler, v_min, v_max, gam_max)
@@ -255,5 +275,3 @@ class PointMassBackend(DynamicsBackend):
             return np.zeros(self.n)
         raise KeyError(f"unknown state field {name!r}; known fields: {', '.join(STATE_FIELDS)}")
 
-
-assert Divergence.NON_FINITE == 1 and Divergence.AIRSPEED == 2 and Divergence.FLIGHT_PATH == 3

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from harness.config import require
+from harness.disturbance import Disturbance
 from harness.envs.missions import StartState, WorldBox
 from harness.envs.observation import OBS_MODES
 
@@ -15,7 +16,8 @@ class RewardConfig:
     """Paper 3.5 rewards; ``diverged`` is this project's addition (paper has no such event)."""
 
     goal: float = 20.0  #: reaching the active goal, subgoal or final
-    out_of_bounds: float = -10.0  #: leaving the world box (ground included)
+    out_of_bounds: float = -10.0  #: leaving the world box anywhere but through the ground
+    ground: float = -10.0  #: hitting the ground (the paper's "leaving the environment" at the floor of the box)
     fuel_empty: float = -5.0  #: running out of fuel before the final goal
     step: float = -0.01  #: every agent step
     diverged: float = -10.0  #: leaving the flight envelope (treated like leaving the environment)
@@ -43,6 +45,11 @@ class EnvConfig:
     start: StartState = field(default_factory=StartState)
     rewards: RewardConfig = field(default_factory=RewardConfig)
     backend_options: dict = field(default_factory=dict)  #: extra keyword arguments for the backend
+    #: wind and turbulence for either backend (``[env.disturbance]``; default calm air, the paper's setting)
+    disturbance: Disturbance = field(default_factory=Disturbance)
+    #: point-mass twin: ``paper`` (instant bank/n, no stall limit or drag rise: the paper's model) or ``lagged``
+    #: (the fitted ``[pointmass.twin]`` of the aircraft file); JSBSim ignores it
+    twin: Literal["paper", "lagged"] = "paper"
 
     def validate(self) -> None:
         require(self.obs_mode in OBS_MODES, f"obs_mode={self.obs_mode!r} unknown; use one of {list(OBS_MODES)}")
@@ -53,5 +60,17 @@ class EnvConfig:
         require(self.miss_radius_m >= self.goal_radius_m,
                 f"miss_radius_m={self.miss_radius_m} must be >= goal_radius_m={self.goal_radius_m}")
         self.world.validate()
+        self.disturbance.validate()
         start = (self.start.north_m, self.start.east_m, self.start.altitude_m)
         require(self.world.contains(start), f"start point {start} lies outside the world box; move it inside")
+
+    def backend_kwargs(self) -> dict:
+        """Keyword arguments for :func:`harness.dynamics.make_backend`: ``backend_options`` plus the
+        disturbance and twin, each only when not the default (so a default config builds exactly the
+        backend it always built)."""
+        kwargs = dict(self.backend_options)
+        if self.disturbance.active:
+            kwargs["disturbance"] = self.disturbance
+        if self.twin != "paper":
+            kwargs["twin"] = self.twin
+        return kwargs

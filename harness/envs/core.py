@@ -10,14 +10,19 @@ Episode rules (paper 3.5 and 6.2; see the env docstring for the full statement):
 
 * the active goal is reached when the straight segment flown during the step passes
   within ``goal_radius_m`` of it: reward ``+20``, the next goal becomes active; reaching
-  the final goal terminates the episode (``goal_reached``);
+  the final goal terminates the episode (``success``);
 * a subgoal flown past (closest approach within ``miss_radius_m``, then the distance grows
   by ``miss_margin_m``) is given up and the next goal activated, with no reward; the
   mission can then no longer succeed but the agent continues (paper Figure 16);
-* leaving the world box: ``-10``, terminated (``out_of_bounds``); fuel exhausted: ``-5``,
-  terminated (``fuel_empty``); envelope divergence reported by the backend: ``-10``,
-  terminated (``diverged_<reason>``); every step ``-0.01``;
+* hitting the ground (the backend flags ``Divergence.GROUND``): ``-10``, terminated
+  (``ground``); leaving the world box elsewhere: ``-10``, terminated (``out_of_bounds``);
+  fuel exhausted during the step: ``-5``, terminated (``fuel``); any other envelope
+  divergence reported by the backend: ``-10``, terminated (``diverged``, the limit in
+  ``termination_detail``); every step ``-0.01``;
 * ``max_episode_steps`` reached: truncated (``time_limit``), never terminated.
+
+Reason labels and codes are :class:`harness.reasons.Reason`; the success rule is
+:func:`harness.reasons.mission_success`.
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import types
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numba
 import numpy as np
@@ -33,57 +38,124 @@ import numpy as np
 from harness.config import ConfigError, load_aircraft
 from harness.dynamics import Divergence, make_backend
 from harness.envs.config import EnvConfig
-from harness.envs.missions import Mission
+from harness.envs.missions import Mission, parse_goals
+from harness.envs.actions import HOLD
 from harness.envs.observation import MODE_CODE, OBS_DIM, encode_one
+from harness.reasons import DIVERGED, FUEL, GROUND, LABELS, OUT_OF_BOUNDS, RUNNING, SUCCESS, TIME_LIMIT, mission_success
 
-# Termination reason codes (int8) and their strings.
-NONE, GOAL_REACHED, OUT_OF_BOUNDS, FUEL_EMPTY, TIME_LIMIT = 0, 1, 2, 3, 4
-_DIVERGED_BASE = 10
-REASONS: dict[int, str] = {NONE: "", GOAL_REACHED: "goal_reached", OUT_OF_BOUNDS: "out_of_bounds",
-                           FUEL_EMPTY: "fuel_empty", TIME_LIMIT: "time_limit"}
-REASONS.update({_DIVERGED_BASE + int(d): d.reason for d in Divergence if d != Divergence.OK})
-
-N_ACTIONS = 27
+#: Termination-reason code -> label (``harness.reasons``; kept here for the env's importers).
+REASONS: dict[int, str] = dict(LABELS)
+#: Backend divergence code -> ``termination_detail`` label (``""`` for none).
+DETAILS: dict[int, str] = {int(d): d.detail for d in Divergence}
 
 
-def decode_action(a: int) -> tuple[int, int, int]:
-    """Discrete action index -> (thrust, bank, load-factor) choices, each 0 down / 1 hold / 2 up."""
-    return a // 9, (a // 3) % 3, a % 3
+class StateArrays(NamedTuple):
+    """The backend's state fields the kernel reads, (n,) float64 each, SI units."""
+
+    north_m: np.ndarray
+    east_m: np.ndarray
+    altitude_m: np.ndarray
+    airspeed_mps: np.ndarray
+    heading_rad: np.ndarray
+    flight_path_rad: np.ndarray
+    bank_rad: np.ndarray
+    fuel_kg: np.ndarray
 
 
-def encode_action(thrust: int, bank: int, load_factor: int) -> int:
-    """Inverse of :func:`decode_action`."""
-    return 9 * thrust + 3 * bank + load_factor
+class EpisodeArrays(NamedTuple):
+    """Per-aircraft episode bookkeeping the kernel reads and updates in place (views of GoalCore's arrays)."""
+
+    prev_m: np.ndarray  #: (n, 3) position at the start of the step (north, east, altitude)
+    goals_m: np.ndarray  #: (n, k, 3) goals of each mission, padded
+    n_goals: np.ndarray  #: (n,) int64 goals in each mission (final included)
+    active: np.ndarray  #: (n,) int64 index of the active goal
+    reached: np.ndarray  #: (n, k) bool per-goal reached flags
+    min_dist_m: np.ndarray  #: (n,) closest approach to the active goal so far
+    steps: np.ndarray  #: (n,) int64 agent steps of the episode
+    ep_return: np.ndarray  #: (n,) extrinsic return so far
+    path_m: np.ndarray  #: (n,) path length flown
+    fuel0_kg: np.ndarray  #: (n,) fuel at the episode start
+    cmd_thrust_n: np.ndarray  #: (n,) held thrust command
+    cmd_load_factor: np.ndarray  #: (n,) held load-factor command
+
+
+class StepOutputs(NamedTuple):
+    """Arrays the kernel writes every step (views of GoalCore's arrays)."""
+
+    obs: np.ndarray  #: (n, obs_dim) float32 observations
+    reward: np.ndarray  #: (n,) reward of the step
+    terminated: np.ndarray  #: (n,) bool
+    truncated: np.ndarray  #: (n,) bool
+    reason: np.ndarray  #: (n,) int8 :class:`harness.reasons.Reason` code (0 while running)
+    detail: np.ndarray  #: (n,) int8 backend :class:`Divergence` code of a ``ground``/``diverged`` end, else 0
+
+
+class KernelParams(NamedTuple):
+    """Constants of the env kernel: episode rules, rewards, world box, observation normalisers."""
+
+    goal_radius_m: float
+    miss_radius_m: float
+    miss_margin_m: float
+    max_episode_steps: int
+    skip_missed_subgoals: bool
+    obs_mode: int  #: :data:`harness.envs.observation.MODE_CODE` of the observation mode
+    box_m: np.ndarray  #: (6,) world box: north min/max, east min/max, altitude min/max
+    reward_goal: float
+    reward_out_of_bounds: float
+    reward_ground: float
+    reward_fuel_empty: float
+    reward_step: float
+    reward_diverged: float
+    thrust_max_n: float
+    load_factor_min: float
+    load_factor_max: float
+    airspeed_min_mps: float
+    airspeed_max_mps: float
 
 
 @numba.njit(cache=True)
 def _apply_actions(act3, cmd_t, cmd_b, cmd_n, inc, lim):
     """Move held commands one increment up/hold/down and clip to the aircraft limits."""
     for i in range(cmd_t.shape[0]):
-        cmd_t[i] = min(max(cmd_t[i] + (act3[i, 0] - 1) * inc[0], lim[0]), lim[1])
-        cmd_b[i] = min(max(cmd_b[i] + (act3[i, 1] - 1) * inc[1], -lim[2]), lim[2])
-        cmd_n[i] = min(max(cmd_n[i] + (act3[i, 2] - 1) * inc[2], lim[3]), lim[4])
+        cmd_t[i] = min(max(cmd_t[i] + (act3[i, 0] - HOLD) * inc[0], lim[0]), lim[1])
+        cmd_b[i] = min(max(cmd_b[i] + (act3[i, 1] - HOLD) * inc[1], -lim[2]), lim[2])
+        cmd_n[i] = min(max(cmd_n[i] + (act3[i, 2] - HOLD) * inc[2], lim[3]), lim[4])
 
 
-def _post_loop(north, east, alt, vel, psi, gam, bank, fuel, code, prev, goals, n_goals, active, reached,
-               min_dist, steps, ep_ret, path, fuel0, cmd_t, cmd_n, box, prm, rew, skip, mode, obs,
-               out_rew, out_term, out_trunc, out_reason):
-    """Goals, rewards, terminations and observations of every aircraft after a backend step."""
-    radius, miss_r, miss_m, max_steps, t_max, n_lo, n_hi, v_lo, v_hi = prm
-    for i in numba.prange(north.shape[0]):
+_DIV_OK = int(Divergence.OK)
+_DIV_GROUND = int(Divergence.GROUND)
+
+
+def _post_loop(s, code, ep, prm, out):
+    """Goals, rewards, terminations and observations of every aircraft after a backend step.
+
+    ``s``: :class:`StateArrays`, ``code``: the backend's (n,) Divergence codes, ``ep``:
+    :class:`EpisodeArrays` (updated), ``prm``: :class:`KernelParams`, ``out``:
+    :class:`StepOutputs` (written).
+    """
+    box = prm.box_m
+    radius = prm.goal_radius_m
+    prev, goals, reached, active, min_dist = ep.prev_m, ep.goals_m, ep.reached, ep.active, ep.min_dist_m
+    for i in numba.prange(s.north_m.shape[0]):
         n0, e0, h0 = prev[i, 0], prev[i, 1], prev[i, 2]
-        n1, e1, h1 = north[i], east[i], alt[i]
+        n1, e1, h1 = s.north_m[i], s.east_m[i], s.altitude_m[i]
         sn, se, sh = n1 - n0, e1 - e0, h1 - h0
         seg2 = sn * sn + se * se + sh * sh
-        path[i] += math.sqrt(seg2)
-        steps[i] += 1
-        r = rew[3]
+        ep.path_m[i] += math.sqrt(seg2)
+        ep.steps[i] += 1
+        r = prm.reward_step
         term = False
-        reason = 0
-        if code[i] != 0:
+        reason = RUNNING
+        detail = _DIV_OK
+        if code[i] != _DIV_OK:
             term = True
-            reason = 10 + code[i]
-            r += rew[4]
+            detail = code[i]
+            if code[i] == _DIV_GROUND:
+                reason = GROUND
+                r += prm.reward_ground
+            else:
+                reason = DIVERGED
+                r += prm.reward_diverged
         else:
             k = active[i]
             gn, ge, gh = goals[i, k, 0], goals[i, k, 1], goals[i, k, 2]
@@ -94,41 +166,42 @@ def _post_loop(north, east, alt, vel, psi, gam, bank, fuel, code, prev, goals, n
             cn, ce, ch = n0 + t * sn - gn, e0 + t * se - ge, h0 + t * sh - gh
             if cn * cn + ce * ce + ch * ch <= radius * radius:
                 reached[i, k] = True
-                r += rew[0]
+                r += prm.reward_goal
                 active[i] = k + 1
                 min_dist[i] = np.inf
-                if k + 1 >= n_goals[i]:
+                if k + 1 >= ep.n_goals[i]:
                     term = True
-                    reason = 1
+                    reason = SUCCESS
             else:
                 dn, de, dh = n1 - gn, e1 - ge, h1 - gh
                 d = math.sqrt(dn * dn + de * de + dh * dh)
                 if d < min_dist[i]:
                     min_dist[i] = d
-                elif skip and k < n_goals[i] - 1 and min_dist[i] <= miss_r and d > min_dist[i] + miss_m:
+                elif (prm.skip_missed_subgoals and k < ep.n_goals[i] - 1 and min_dist[i] <= prm.miss_radius_m
+                      and d > min_dist[i] + prm.miss_margin_m):
                     active[i] = k + 1
                     min_dist[i] = np.inf
             if not term:
                 if not (box[0] <= n1 <= box[1] and box[2] <= e1 <= box[3] and box[4] <= h1 <= box[5]):
                     term = True
-                    reason = 2
-                    r += rew[1]
-                elif fuel[i] <= 0.0:
+                    reason = OUT_OF_BOUNDS
+                    r += prm.reward_out_of_bounds
+                elif s.fuel_kg[i] <= 0.0:
                     term = True
-                    reason = 3
-                    r += rew[2]
+                    reason = FUEL
+                    r += prm.reward_fuel_empty
         trunc = False
-        if not term and steps[i] >= max_steps:
+        if not term and ep.steps[i] >= prm.max_episode_steps:
             trunc = True
-            reason = 4
-        ep_ret[i] += r
-        out_rew[i] = r
-        out_term[i] = term
-        out_trunc[i] = trunc
-        out_reason[i] = reason
+            reason = TIME_LIMIT
+        ep.ep_return[i] += r
+        out.reward[i] = r
+        out.terminated[i] = term
+        out.truncated[i] = trunc
+        out.reason[i] = reason
+        out.detail[i] = detail
         prev[i, 0], prev[i, 1], prev[i, 2] = n1, e1, h1
-        _encode(i, north, east, alt, vel, psi, gam, bank, fuel, goals, n_goals, active, fuel0, cmd_t, cmd_n,
-                prm, mode, obs)
+        _encode(i, s, ep, prm, out.obs)
 
 
 def _compiled_variant(fn, name: str, **options):
@@ -144,21 +217,22 @@ _post_parallel = _compiled_variant(_post_loop, "_post_parallel", parallel=True)
 
 
 @numba.njit(cache=True, inline="always")
-def _encode(i, north, east, alt, vel, psi, gam, bank, fuel, goals, n_goals, active, fuel0, cmd_t, cmd_n, prm,
-            mode, obs):
-    radius, miss_r, miss_m, max_steps, t_max, n_lo, n_hi, v_lo, v_hi = prm
-    k = min(active[i], n_goals[i] - 1)
-    encode_one(obs[i], bank[i], psi[i], gam[i], goals[i, k, 0] - north[i], goals[i, k, 1] - east[i],
-               goals[i, k, 2] - alt[i], mode, cmd_t[i] / t_max, (cmd_n[i] - n_lo) / (n_hi - n_lo),
-               (vel[i] - v_lo) / (v_hi - v_lo), fuel[i] / fuel0[i], alt[i])
+def _encode(i, s, ep, prm, obs):
+    """Observation of aircraft ``i`` (its active goal; the final one once all are done) into ``obs[i]``."""
+    k = min(ep.active[i], ep.n_goals[i] - 1)
+    g = ep.goals_m
+    n_lo, v_lo = prm.load_factor_min, prm.airspeed_min_mps
+    encode_one(obs[i], s.bank_rad[i], s.heading_rad[i], s.flight_path_rad[i], g[i, k, 0] - s.north_m[i],
+               g[i, k, 1] - s.east_m[i], g[i, k, 2] - s.altitude_m[i], prm.obs_mode,
+               ep.cmd_thrust_n[i] / prm.thrust_max_n, (ep.cmd_load_factor[i] - n_lo) / (prm.load_factor_max - n_lo),
+               (s.airspeed_mps[i] - v_lo) / (prm.airspeed_max_mps - v_lo), s.fuel_kg[i] / ep.fuel0_kg[i],
+               s.altitude_m[i])
 
 
 @numba.njit(cache=True)
-def _encode_indices(idx, north, east, alt, vel, psi, gam, bank, fuel, goals, n_goals, active, fuel0, cmd_t,
-                    cmd_n, prm, mode, obs):
+def _encode_indices(idx, s, ep, prm, obs):
     for j in range(idx.shape[0]):
-        _encode(idx[j], north, east, alt, vel, psi, gam, bank, fuel, goals, n_goals, active, fuel0, cmd_t,
-                cmd_n, prm, mode, obs)
+        _encode(idx[j], s, ep, prm, obs)
 
 
 class GoalCore:
@@ -170,21 +244,26 @@ class GoalCore:
         self.n = int(n)
         self.aircraft = load_aircraft(config.aircraft)
         self.backend = backend if backend is not None else make_backend(
-            config.dynamics, self.aircraft, n=self.n, agent_dt_s=config.agent_dt_s, **config.backend_options)
+            config.dynamics, self.aircraft, n=self.n, agent_dt_s=config.agent_dt_s, **config.backend_kwargs())
         if self.backend.n != self.n:
             raise ValueError(f"backend has n={self.backend.n} aircraft but the core was asked for n={self.n}")
         c = self.aircraft.commands
         pm = self.aircraft.pointmass
         self.obs_dim = OBS_DIM[config.obs_mode]
-        self._mode = MODE_CODE[config.obs_mode]  #: observation mode code for the numba encoder
         self.increments = np.array([c.thrust_step_n, math.radians(c.bank_step_deg), c.load_factor_step])
         self.limits = np.array([c.thrust_min_n, c.thrust_max_n, math.radians(c.bank_max_deg), c.load_factor_min,
                               c.load_factor_max])
-        self._prm = (config.goal_radius_m, config.miss_radius_m, config.miss_margin_m, config.max_episode_steps,
-                     c.thrust_max_n, c.load_factor_min, c.load_factor_max, pm.airspeed_min_mps, pm.airspeed_max_mps)
         r = config.rewards
-        self._rew = np.array([r.goal, r.out_of_bounds, r.fuel_empty, r.step, r.diverged])
         self._box = config.world.as_array()
+        self._prm = KernelParams(
+            goal_radius_m=float(config.goal_radius_m), miss_radius_m=float(config.miss_radius_m),
+            miss_margin_m=float(config.miss_margin_m), max_episode_steps=int(config.max_episode_steps),
+            skip_missed_subgoals=bool(config.skip_missed_subgoals), obs_mode=MODE_CODE[config.obs_mode],
+            box_m=self._box, reward_goal=float(r.goal), reward_out_of_bounds=float(r.out_of_bounds),
+            reward_ground=float(r.ground), reward_fuel_empty=float(r.fuel_empty), reward_step=float(r.step),
+            reward_diverged=float(r.diverged), thrust_max_n=float(c.thrust_max_n),
+            load_factor_min=float(c.load_factor_min), load_factor_max=float(c.load_factor_max),
+            airspeed_min_mps=float(pm.airspeed_min_mps), airspeed_max_mps=float(pm.airspeed_max_mps))
         n = self.n
         self.goals = np.zeros((n, 1, 3))
         self.n_goals = np.ones(n, np.int64)
@@ -204,7 +283,10 @@ class GoalCore:
         self.terminated = np.zeros(n, np.bool_)
         self.truncated = np.zeros(n, np.bool_)
         self.reason = np.zeros(n, np.int8)
+        self.detail = np.zeros(n, np.int8)
         self.missions: list[Mission | None] = [None] * n
+        self._out = StepOutputs(self.obs, self.reward, self.terminated, self.truncated, self.reason, self.detail)
+        self._ep = self._episode_arrays()
         self._post = _post_parallel if n >= 512 else _post_serial  # threads pay off only for large n
 
     # -- resets ---------------------------------------------------------------------------
@@ -215,6 +297,12 @@ class GoalCore:
             reached = np.zeros((self.n, k), np.bool_)
             reached[:, : self.reached.shape[1]] = self.reached
             self.goals, self.reached = goals, reached
+            self._ep = self._episode_arrays()
+
+    def _episode_arrays(self) -> EpisodeArrays:
+        """The kernel's view of the bookkeeping arrays (rebuilt whenever one is reallocated)."""
+        return EpisodeArrays(self.prev, self.goals, self.n_goals, self.active, self.reached, self.min_dist,
+                             self.steps, self.ep_return, self.path_m, self.fuel0, self.cmd_t, self.cmd_n)
 
     def reset_indices(self, idx: Sequence[int], missions: Sequence[Mission]) -> None:
         """Start new episodes for aircraft ``idx`` flying ``missions`` (one per index)."""
@@ -282,21 +370,18 @@ class GoalCore:
 
     def _encode_obs(self, idx: np.ndarray) -> None:
         """Re-encode the observations of aircraft ``idx`` from their current state and active goal."""
-        _encode_indices(idx, *self._state_arrays(), self.goals, self.n_goals, self.active, self.fuel0, self.cmd_t,
-                        self.cmd_n, self._prm, self._mode, self.obs)
+        _encode_indices(idx, self._state_arrays(), self._ep, self._prm, self.obs)
 
-    def _state_arrays(self):
+    def _state_arrays(self) -> StateArrays:
         g = self.backend.get
-        return (g("north_m"), g("east_m"), g("altitude_m"), g("airspeed_mps"), g("heading_rad"),
-                g("flight_path_rad"), g("bank_rad"), g("fuel_kg"))
+        return StateArrays(g("north_m"), g("east_m"), g("altitude_m"), g("airspeed_mps"), g("heading_rad"),
+                           g("flight_path_rad"), g("bank_rad"), g("fuel_kg"))
 
     def set_max_episode_steps(self, steps: int) -> None:
         """Change the time limit of every aircraft (running episodes included)."""
         if int(steps) < 1:
             raise ValueError(f"max_episode_steps={steps!r} must be >= 1")
-        prm = list(self._prm)
-        prm[3] = int(steps)
-        self._prm = tuple(prm)
+        self._prm = self._prm._replace(max_episode_steps=int(steps))
 
     # -- goals changed in flight ------------------------------------------------------------
     def set_goals(self, i: int, goals: Sequence[Sequence[float]], keep_reached: bool = True) -> None:
@@ -313,11 +398,7 @@ class GoalCore:
         """
         i = self._check_aircraft(i)
         k = int(min(self.active[i], self.n_goals[i])) if keep_reached else 0
-        new = self._checked_goals(i, goals, keep=k)
-        if len(new) == k:
-            raise ConfigError(f"set_goals({i}, {goals!r}): no goals given; pass at least one "
-                              f"(north_m, east_m, altitude_m) triple")
-        self._write_goals(i, new, active=k)
+        self._write_goals(i, self._checked_goals(i, goals, keep=k), active=k)
 
     def append_goal(self, i: int, goal: Sequence[float]) -> None:
         """Add ``goal`` after the final goal of aircraft ``i``; it becomes the new final goal.
@@ -353,15 +434,8 @@ class GoalCore:
 
     def _checked_goals(self, i: int, goals: Sequence[Sequence[float]], keep: int) -> list[tuple[float, ...]]:
         """The first ``keep`` goals of aircraft ``i`` followed by ``goals``, validated (ConfigError)."""
-        try:
-            arr = np.asarray(goals, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ConfigError(f"goals {goals!r} are not numbers; give (north_m, east_m, altitude_m) "
-                              f"triples in metres") from None
-        if arr.ndim != 2 or arr.shape[1] != 3:
-            raise ConfigError(f"goals {goals!r} have shape {arr.shape}; give (north_m, east_m, altitude_m) "
-                              f"triples in metres")
-        out = [tuple(g) for g in self.goals[i, :keep].tolist()] + [tuple(g) for g in arr.tolist()]
+        new = parse_goals(goals, f"new goals of aircraft {i}")
+        out = [tuple(g) for g in self.goals[i, :keep].tolist()] + list(new)
         mission = self.missions[i]
         Mission(tuple(out), name=mission.name if mission else "mission").check_inside(self.config.world)
         return out
@@ -387,10 +461,7 @@ class GoalCore:
         """Apply (n, 3) action choices, step the backend, update goals/rewards/obs in place."""
         _apply_actions(act3, self.cmd_t, self.cmd_b, self.cmd_n, self.increments, self.limits)
         code = self.backend.step(self.cmd_t, self.cmd_b, self.cmd_n)
-        self._post(*self._state_arrays(), code, self.prev, self.goals, self.n_goals, self.active, self.reached,
-                   self.min_dist, self.steps, self.ep_return, self.path_m, self.fuel0, self.cmd_t, self.cmd_n,
-                   self._box, self._prm, self._rew, self.config.skip_missed_subgoals, self._mode, self.obs,
-                   self.reward, self.terminated, self.truncated, self.reason)
+        self._post(self._state_arrays(), code, self._ep, self._prm, self._out)
 
     # -- reporting ------------------------------------------------------------------------
     def distance_to_active_m(self, i: int) -> float:
@@ -405,12 +476,12 @@ class GoalCore:
         """
         ng = int(self.n_goals[i])
         reached = self.reached[i, :ng]
-        final = bool(reached[-1])
         return {
             "termination_reason": REASONS[int(self.reason[i])],
+            "termination_detail": DETAILS[int(self.detail[i])],
             "subgoals_reached": reached[:-1].copy(),
-            "final_reached": final,
-            "is_success": final and bool(reached.all()),
+            "final_reached": bool(reached[-1]),
+            "is_success": mission_success(reached),
             "active_goal": int(self.active[i]),
             "distance_to_goal_m": self.distance_to_active_m(i),
             "episode_return": float(self.ep_return[i]),
@@ -426,15 +497,15 @@ class GoalCore:
         dist = np.linalg.norm(self.goals[idx, k] - self.prev[idx], axis=1).tolist()
         reached = self.reached[idx]
         fuel_used = (self.fuel0[idx] - self.backend.get("fuel_kg")[idx]).tolist()
-        cols = zip(ng.tolist(), self.reason[idx].tolist(), self.active[idx].tolist(), self.ep_return[idx].tolist(),
-                   self.steps[idx].tolist(), self.path_m[idx].tolist(), dist, fuel_used)
+        cols = zip(ng.tolist(), self.reason[idx].tolist(), self.detail[idx].tolist(), self.active[idx].tolist(),
+                   self.ep_return[idx].tolist(), self.steps[idx].tolist(), self.path_m[idx].tolist(), dist, fuel_used)
         out = []
-        for j, (n, reason, active, ret, length, path, d, fuel) in enumerate(cols):
+        for j, (n, reason, detail, active, ret, length, path, d, fuel) in enumerate(cols):
             r = reached[j, :n]
-            final = bool(r[-1])
             out.append({
-                "termination_reason": REASONS[reason], "subgoals_reached": r[:-1].copy(), "final_reached": final,
-                "is_success": final and bool(r.all()), "active_goal": active, "distance_to_goal_m": d,
+                "termination_reason": REASONS[reason], "termination_detail": DETAILS[detail],
+                "subgoals_reached": r[:-1].copy(), "final_reached": bool(r[-1]),
+                "is_success": mission_success(r), "active_goal": active, "distance_to_goal_m": d,
                 "episode_return": ret, "episode_length": length, "path_length_m": path, "fuel_used_kg": fuel,
             })
         return out

@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import Any, Sequence
 
 import gymnasium as gym
 import numpy as np
 
 from harness.config import from_mapping
 from harness.envs.config import EnvConfig
-from harness.envs.core import N_ACTIONS, GoalCore, decode_action
+from harness.envs.actions import N_ACTIONS, decode_action
+from harness.envs.core import GoalCore
 from harness.envs.missions import Mission, MissionSampler, UniformGoalSampler, as_sampler
 from harness.envs.observation import observation_bounds
 
@@ -61,7 +62,7 @@ class UAVGoalEnv(gym.Env):
     ``Discrete(27)`` (default) or ``MultiDiscrete([3, 3, 3])`` with
     ``action_mode="multidiscrete"``. Each of thrust, bank angle and load factor is
     decreased (0), held (1) or increased (2) by one increment per step (paper 3.4); the
-    Discrete index is ``9*thrust + 3*bank + load_factor``. Increments and limits come from
+    Discrete index is ``9*thrust + 3*bank + load_factor`` (:mod:`harness.envs.actions`). Increments and limits come from
     the aircraft file (``[commands]``; f16: 6,313 N, 10 deg, 0.25 g per 1 s step; thrust
     0-63.1 kN, bank +-60 deg, load factor 0-4 g).
 
@@ -72,7 +73,7 @@ class UAVGoalEnv(gym.Env):
 
     ## Rewards (paper 3.5)
     +20 on reaching the active goal (subgoal or final; within 2 km), -10 on leaving the
-    world box (hitting the ground included), -5 on running out of fuel, -0.01 every step.
+    world box or hitting the ground, -5 on running out of fuel, -0.01 every step.
     Leaving the flight envelope (reported by the backend) costs -10 like leaving the box.
 
     ## Starting State
@@ -81,12 +82,14 @@ class UAVGoalEnv(gym.Env):
     trim thrust.
 
     ## Episode End
-    Terminated: final goal reached (``goal_reached``), out of the box (``out_of_bounds``),
-    fuel empty (``fuel_empty``), backend divergence (``diverged_<reason>``).
+    Terminated (reasons of :class:`harness.reasons.Reason`): final goal reached
+    (``success``), ground hit (``ground``, on every backend), out of the box elsewhere
+    (``out_of_bounds``), fuel ran out during the step (``fuel``), any other backend
+    divergence (``diverged``; ``info["termination_detail"]`` names the limit).
     Truncated: ``max_episode_steps`` reached (``time_limit``). A subgoal that is flown past
     (closest approach within 6 km, then 2 km farther) is given up: the next goal becomes
     active, no reward, and the mission can no longer succeed, but the flight goes on
-    (paper Figure 16). ``info`` carries ``termination_reason``, ``subgoals_reached`` (bool
+    (paper Figure 16). ``info`` carries ``termination_reason``, ``termination_detail``, ``subgoals_reached`` (bool
     per subgoal), ``final_reached``, ``is_success``, ``active_goal``,
     ``distance_to_goal_m`` and episode totals.
 
@@ -96,6 +99,12 @@ class UAVGoalEnv(gym.Env):
     ``config`` (:class:`EnvConfig` or dict) and keyword overrides ``dynamics``,
     ``aircraft``, ``obs_mode``, ``action_mode``, ``max_episode_steps``.
     ``reset(options={"mission": ...})`` flies a given mission for that episode.
+
+    ## Changing goals in flight
+    ``set_goals(goals, keep_reached=True)``, ``append_goal(goal)`` and ``replace_next(goal)``
+    retask the aircraft mid-episode (the paper's real-time subgoals) and return the new
+    observation; through wrappers call ``env.unwrapped.set_goals(...)``. Goals are validated
+    like a mission (numeric, inside the world box, not below the ground).
 
     ## Version History
     * v0: first version.
@@ -151,6 +160,35 @@ class UAVGoalEnv(gym.Env):
         out.update(cmd_thrust_n=float(self.core.cmd_t[0]), cmd_bank_rad=float(self.core.cmd_b[0]),
                    cmd_load_factor=float(self.core.cmd_n[0]))
         return out
+
+    # -- goals changed in flight (see GoalCore.set_goals) ---------------------------------------
+    def set_goals(self, goals: Sequence[Sequence[float]], keep_reached: bool = True) -> np.ndarray:
+        """Replace the goals mid-episode; returns the new observation (it shows the new active goal).
+
+        ``keep_reached=True`` keeps the goals before the active one and replaces the rest with
+        ``goals``; ``False`` makes ``goals`` the whole mission. Raises ``ConfigError`` for a
+        goal outside the world box or a non-numeric value, ``RuntimeError`` outside an episode.
+        """
+        self._check_running("set_goals")
+        self.core.set_goals(0, goals, keep_reached=keep_reached)
+        return self.core.obs[0].copy()
+
+    def append_goal(self, goal: Sequence[float]) -> np.ndarray:
+        """Add ``goal`` after the final goal (it becomes the final goal); returns the observation."""
+        self._check_running("append_goal")
+        self.core.append_goal(0, goal)
+        return self.core.obs[0].copy()
+
+    def replace_next(self, goal: Sequence[float]) -> np.ndarray:
+        """Replace the goal being flown to by ``goal``; returns the new observation."""
+        self._check_running("replace_next")
+        self.core.replace_next(0, goal)
+        return self.core.obs[0].copy()
+
+    def _check_running(self, what: str) -> None:
+        if self._needs_reset:
+            raise RuntimeError(f"{what}() called outside an episode (before reset() or after it ended); "
+                               f"call reset() first")
 
     def close(self) -> None:
         self.core.backend.close()

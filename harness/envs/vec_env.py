@@ -28,7 +28,8 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepRetu
 
 from harness.config import ConfigError
 from harness.envs.config import EnvConfig
-from harness.envs.core import N_ACTIONS, GoalCore
+from harness.envs.actions import N_ACTIONS, decode_actions
+from harness.envs.core import GoalCore
 from harness.envs.goal_env import make_env_config
 from harness.envs.missions import Mission, MissionSampler, UniformGoalSampler, as_sampler
 from harness.envs.observation import observation_bounds
@@ -65,7 +66,6 @@ class UAVGoalVecEnv(VecEnv):
         self._rngs: list[np.random.Generator] = []
         self._actions: np.ndarray | None = None
         self._act3 = np.zeros((num_envs, 3), np.int64)
-        self._divisors = np.array([9, 3, 1], np.int64)
 
     # -- SB3 VecEnv API ------------------------------------------------------------------
     def seed(self, seed: int | None = None) -> Sequence[None | int]:
@@ -121,8 +121,7 @@ class UAVGoalVecEnv(VecEnv):
             if a.min() < 0 or a.max() >= N_ACTIONS:
                 bad = a[(a < 0) | (a >= N_ACTIONS)][0]
                 raise ValueError(f"action {bad!r} is not in Discrete({N_ACTIONS}); pass integers 0..{N_ACTIONS - 1}")
-            np.floor_divide(a[:, None], self._divisors, out=self._act3)
-            np.remainder(self._act3, 3, out=self._act3)
+            decode_actions(a, out=self._act3)
         else:
             a = a.reshape(n, 3)
             if a.min() < 0 or a.max() > 2:

@@ -33,6 +33,7 @@ import pandas as pd
 from matplotlib.backends.backend_pdf import PdfPages
 from matplotlib.figure import Figure
 
+from harness.reasons import SUBGOAL_MISSED, Reason
 from harness.reporting import figures as F
 from harness.reporting import tables as T
 from harness.reporting.io import (
@@ -127,7 +128,7 @@ def _outcome(r: pd.Series) -> str:
     if r["success"]:
         return text
     reason = r["termination_reason"]
-    return f"{text}, " + ("final goal reached, subgoal missed" if reason == "goal_reached" else reason)
+    return f"{text}, " + (SUBGOAL_MISSED if reason == Reason.SUCCESS.label else reason)
 
 
 def _trajectory_pages(folders, final: pd.DataFrame, missing: list[str]) -> list[_Page]:

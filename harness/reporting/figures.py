@@ -21,6 +21,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
 
+from harness.reasons import SUBGOAL_MISSED
 from harness.reporting.tables import backend_key, case_key, policy_key, stage_key
 
 PAGE_IN = (11.69, 8.27)  # A4 landscape, inches
@@ -467,6 +468,34 @@ def _draw_goals(ax3, axt, axs, goals: pd.DataFrame) -> None:
         ax3.plot([ge], [gn], [gh], marker="^", color="black", ms=6, ls="none")
 
 
+def trajectory_axes(sub) -> tuple[Any, Any, Any]:
+    """The 3D, top-view and side-view axes of one trajectory row, side by side in ``sub``."""
+    gs = sub.add_gridspec(1, 3, width_ratios=[1.15, 1, 1], wspace=0.32)  # room for the 3D z label
+    return sub.add_subplot(gs[0], projection="3d"), sub.add_subplot(gs[1]), sub.add_subplot(gs[2])
+
+
+def style_trajectory_axes(ax3, axt, axs) -> None:
+    """Labels, titles, grids and aspect of the three views (km horizontally, m vertically)."""
+    axt.set_aspect("equal", adjustable="datalim")
+    axt.set_xlabel("east (km)")
+    axt.set_ylabel("north (km)")
+    axt.set_title("top view", fontsize=9)
+    axt.grid(color="0.92", lw=0.5)
+    axs.set_xlabel("north (km)")
+    axs.set_ylabel("altitude (m)")
+    axs.set_title("side view", fontsize=9)
+    axs.grid(color="0.92", lw=0.5)
+    axs.margins(x=0.04, y=0.12)
+    ax3.set_xlabel("east (km)", fontsize=8, labelpad=-2)
+    ax3.set_ylabel("north (km)", fontsize=8, labelpad=-2)
+    ax3.set_zlabel("altitude (m)", fontsize=8, labelpad=4)
+    ax3.tick_params(labelsize=7, pad=0)
+    for axis in (ax3.xaxis, ax3.yaxis, ax3.zaxis):
+        axis.set_major_locator(matplotlib.ticker.MaxNLocator(4))
+    ax3.set_box_aspect((1, 1, 0.45), zoom=0.8)
+    ax3.set_title("3D (vertical scale exaggerated)", fontsize=9)
+
+
 def draw_trajectories(points: pd.DataFrame, goals: pd.DataFrame | None, rows: list[dict[str, Any]],
                       scenario: str, case: str) -> Figure:
     """Paper Figures 11/13 style: 3D, top and side views of chosen trials, backends overlaid.
@@ -484,10 +513,7 @@ def draw_trajectories(points: pd.DataFrame, goals: pd.DataFrame | None, rows: li
         role = f"Succeeded on {ref}" if row["role"] == "success" else "Failed on a backend"
         sub.suptitle(f"{role}: {row['policy']} ({row['policy_stage']}), seed {row['seed']}, trial {row['trial']}. "
                      f"{outcome}", fontsize=9, color=policy_color(row["policy"]))
-        gs = sub.add_gridspec(1, 3, width_ratios=[1.15, 1, 1], wspace=0.32)  # room for the 3D z label
-        ax3 = sub.add_subplot(gs[0], projection="3d")
-        axt = sub.add_subplot(gs[1])
-        axs = sub.add_subplot(gs[2])
+        ax3, axt, axs = trajectory_axes(sub)
         sel = points[points["role"] == row["role"]]
         for b, d in sorted(sel.groupby("backend"), key=lambda kv: backend_key(kv[0])):
             c = backend_color(b)
@@ -504,24 +530,7 @@ def draw_trajectories(points: pd.DataFrame, goals: pd.DataFrame | None, rows: li
                 handles.append(Line2D([], [], color=c, lw=1.5, label=backend_label(b)))
         if goals is not None and len(goals):
             _draw_goals(ax3, axt, axs, goals)
-        axt.set_aspect("equal", adjustable="datalim")
-        axt.set_xlabel("east (km)")
-        axt.set_ylabel("north (km)")
-        axt.set_title("top view", fontsize=9)
-        axt.grid(color="0.92", lw=0.5)
-        axs.set_xlabel("north (km)")
-        axs.set_ylabel("altitude (m)")
-        axs.set_title("side view", fontsize=9)
-        axs.grid(color="0.92", lw=0.5)
-        axs.margins(x=0.04, y=0.12)
-        ax3.set_xlabel("east (km)", fontsize=8, labelpad=-2)
-        ax3.set_ylabel("north (km)", fontsize=8, labelpad=-2)
-        ax3.set_zlabel("altitude (m)", fontsize=8, labelpad=4)
-        ax3.tick_params(labelsize=7, pad=0)
-        for axis in (ax3.xaxis, ax3.yaxis, ax3.zaxis):
-            axis.set_major_locator(matplotlib.ticker.MaxNLocator(4))
-        ax3.set_box_aspect((1, 1, 0.45), zoom=0.8)
-        ax3.set_title("3D (vertical scale exaggerated)", fontsize=9)
+        style_trajectory_axes(ax3, axt, axs)
     handles += [Line2D([], [], marker="^", color="black", ls="none", label="start"),
                 Patch(fc="0.45", alpha=0.3, ec="0.45", label="subgoal and 2 km radius"),
                 Patch(fc="#222222", alpha=0.3, ec="#222222", label="final goal and radius"),
@@ -543,7 +552,7 @@ def draw_failure_reasons(df: pd.DataFrame, all_policies: Sequence[str] = ()) -> 
     clean = sorted(set(all_policies) - set(policies), key=policy_key)
     fig = new_figure("Why trials failed: termination reason of failed trials",
                      "Counts of failed trials (final policy_stage, all scenarios); label: count and share of "
-                     "all trials of that policy on that backend. 'goal_reached (subgoal missed)': final goal "
+                     f"all trials of that policy on that backend. '{SUBGOAL_MISSED}': final goal "
                      "reached but a subgoal skipped (paper Figure 16)."
                      + (f" No failed trial: {', '.join(clean)}." if clean else ""))
     axes = fig.subplots(1, len(policies), squeeze=False)[0]

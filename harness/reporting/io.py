@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from harness.atomic import atomic_path  # re-exported: the project's one atomic-write helper
+from harness.reasons import normalize_label
 
 __all__ = [
     "SchemaError",
@@ -164,7 +165,11 @@ def _read_table(path: Path, schema: Mapping[str, str], what: str) -> pd.DataFram
             df = pd.read_csv(path, dtype=dtypes, keep_default_na=False, na_values=[""])
     except (OSError, ValueError) as e:
         raise SchemaError(f"{path}: cannot read {what} table: {e}") from e
-    return validate_table(df, schema, path, what)
+    out = validate_table(df, schema, path, what)
+    if "termination_reason" in schema:
+        # folders written before the reasons were unified (goal_reached, fuel_empty, diverged_*) read as today's
+        out["termination_reason"] = out["termination_reason"].map(normalize_label)
+    return out
 
 
 @dataclass

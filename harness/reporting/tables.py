@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from harness.reasons import SUBGOAL_MISSED, Reason
 from harness.stats import newcombe_interval, wilson_interval
 
 #: Curriculum steps in training order (paper Figure 14); unknown stages sort after these.
@@ -33,8 +34,18 @@ def stage_key(stage: str) -> tuple[int, str]:
     return _rank(STAGE_ORDER, stage)
 
 
-def policy_key(policy: str) -> tuple[int, str]:
-    return _rank(POLICY_ORDER, policy)
+def policy_role(policy: str) -> str:
+    """The role of a policy label: ``curriculum`` for ``curriculum`` and for ``LABEL:curriculum``.
+
+    ``reproduce --label LABEL`` names its policies ``LABEL:curriculum`` / ``LABEL:baseline`` so
+    rows of different configs stay apart; the role maps them to the paper's methods.
+    """
+    return str(policy).rsplit(":", 1)[-1]
+
+
+def policy_key(policy: str) -> tuple[Any, ...]:
+    """Sort by role (paper's method first), then by label."""
+    return (*_rank(POLICY_ORDER, policy_role(policy)), str(policy))
 
 
 def backend_key(backend: str) -> tuple[int, str]:
@@ -102,7 +113,8 @@ def table1(final: pd.DataFrame, paper: dict[str, Any]) -> pd.DataFrame:
 
     Project rows pool the trials of all cases in a column's group (``[[table1.groups]]``
     in paper_results.toml). ``paper_success_rate`` is the published value of the paper
-    method mapped to the policy (``project_policy``), NaN for reference policies.
+    method mapped to the policy's role (``project_policy``; :func:`policy_role`), NaN for
+    reference policies.
     """
     t1 = paper["table1"]
     by_policy = {m["project_policy"]: m for m in t1["methods"]}
@@ -116,7 +128,8 @@ def table1(final: pd.DataFrame, paper: dict[str, Any]) -> pd.DataFrame:
                              ci_low=np.nan, ci_high=np.nan, paper_success_rate=pct / 100.0))
     for policy in sorted(final["policy"].unique(), key=policy_key):
         dp = final[final["policy"] == policy]
-        method = by_policy[policy]["name"] if policy in by_policy else refs.get(policy, "")
+        role = policy_role(policy)
+        method = by_policy[role]["name"] if role in by_policy else refs.get(role, "")
         for backend in sorted(dp["backend"].unique(), key=backend_key):
             df = dp[dp["backend"] == backend]
             for i, g in enumerate(t1["groups"]):
@@ -128,8 +141,8 @@ def table1(final: pd.DataFrame, paper: dict[str, Any]) -> pd.DataFrame:
                                  column=g["column"], scenario=g["scenario"], cases=",".join(g["cases"]),
                                  successes=s, trials=n, success_rate=s / n if n else np.nan,
                                  ci_low=low, ci_high=high,
-                                 paper_success_rate=(by_policy[policy]["success_percent"][i] / 100.0
-                                                     if policy in by_policy else np.nan)))
+                                 paper_success_rate=(by_policy[role]["success_percent"][i] / 100.0
+                                                     if role in by_policy else np.nan)))
     return pd.DataFrame(rows)
 
 
@@ -205,14 +218,14 @@ def subgoal_count(final: pd.DataFrame, paper: dict[str, Any]) -> pd.DataFrame:
 def failure_reasons(final: pd.DataFrame) -> pd.DataFrame:
     """Failed trials counted by (policy, backend, termination_reason).
 
-    A failed trial that ended ``goal_reached`` reached the final goal but missed a subgoal
-    (paper Figure 16); its ``reason`` reads ``goal_reached (subgoal missed)``.
+    A failed trial that ended ``success`` reached the final goal but missed a subgoal
+    (paper Figure 16); its ``reason`` reads :data:`harness.reasons.SUBGOAL_MISSED`.
     ``fraction`` is the share of all that policy's trials on that backend.
     """
     totals = final.groupby(["policy", "backend"]).size().rename("trials_total")
     fail = final[~final["success"]].copy()
-    fail["reason"] = fail["termination_reason"].where(fail["termination_reason"] != "goal_reached",
-                                                      "goal_reached (subgoal missed)")
+    fail["reason"] = fail["termination_reason"].where(fail["termination_reason"] != Reason.SUCCESS.label,
+                                                      SUBGOAL_MISSED)
     out = fail.groupby(["policy", "policy_stage", "backend", "reason"]).size().rename("count").reset_index()
     out = out.join(totals, on=["policy", "backend"])
     out["fraction"] = out["count"] / out["trials_total"]
