@@ -249,3 +249,29 @@ def test_observation_encoding_values():
     np.testing.assert_allclose(obs[0:2], [0.0, 1.0], atol=1e-6)  # wings level
     assert obs[29] == pytest.approx(1.0)  # full tank of the episode
     assert math.isclose(obs[27], 0.25)  # load factor 1 in [0, 4]
+
+
+def test_parallel_kernel_equals_serial_kernel(obs_mode="extended"):
+    """n >= 512 uses the prange build of the post-step kernel; it must give the serial build's results.
+
+    (A refactor once made the parallel build drop every write made through a tuple argument:
+    no episode ever ended for batches of 512+ aircraft, i.e. for training with 1024 envs.)
+    """
+    from harness.envs import core as core_mod
+
+    n = 600
+    par, ser = UAVGoalVecEnv(n, seed=3, obs_mode=obs_mode), UAVGoalVecEnv(n, seed=3, obs_mode=obs_mode)
+    assert par.core._post is core_mod._post_parallel
+    ser.core._post = core_mod._post_serial
+    o1, o2 = par.reset(), ser.reset()
+    rng = np.random.default_rng(0)
+    ends = 0
+    for _ in range(150):
+        a = rng.integers(0, 27, n)
+        o1, r1, d1, _ = par.step(a)
+        o2, r2, d2, _ = ser.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2)
+        ends += int(d1.sum())
+    assert ends > n // 4, "random actions end many episodes within 150 steps"

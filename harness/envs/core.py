@@ -136,13 +136,18 @@ def _post_loop(s, code, ep, prm, out):
     box = prm.box_m
     radius = prm.goal_radius_m
     prev, goals, reached, active, min_dist = ep.prev_m, ep.goals_m, ep.reached, ep.active, ep.min_dist_m
+    # Every array written in the loop is a local: numba's parallel build (prange) loses writes made
+    # through the attributes of a tuple argument (tests/test_env.py checks serial == parallel).
+    path_m, steps, ep_return, n_goals = ep.path_m, ep.steps, ep.ep_return, ep.n_goals
+    o_reward, o_term, o_trunc, o_reason, o_detail, o_obs = (out.reward, out.terminated, out.truncated, out.reason,
+                                                             out.detail, out.obs)
     for i in numba.prange(s.north_m.shape[0]):
         n0, e0, h0 = prev[i, 0], prev[i, 1], prev[i, 2]
         n1, e1, h1 = s.north_m[i], s.east_m[i], s.altitude_m[i]
         sn, se, sh = n1 - n0, e1 - e0, h1 - h0
         seg2 = sn * sn + se * se + sh * sh
-        ep.path_m[i] += math.sqrt(seg2)
-        ep.steps[i] += 1
+        path_m[i] += math.sqrt(seg2)
+        steps[i] += 1
         r = prm.reward_step
         term = False
         reason = RUNNING
@@ -169,7 +174,7 @@ def _post_loop(s, code, ep, prm, out):
                 r += prm.reward_goal
                 active[i] = k + 1
                 min_dist[i] = np.inf
-                if k + 1 >= ep.n_goals[i]:
+                if k + 1 >= n_goals[i]:
                     term = True
                     reason = SUCCESS
             else:
@@ -177,7 +182,7 @@ def _post_loop(s, code, ep, prm, out):
                 d = math.sqrt(dn * dn + de * de + dh * dh)
                 if d < min_dist[i]:
                     min_dist[i] = d
-                elif (prm.skip_missed_subgoals and k < ep.n_goals[i] - 1 and min_dist[i] <= prm.miss_radius_m
+                elif (prm.skip_missed_subgoals and k < n_goals[i] - 1 and min_dist[i] <= prm.miss_radius_m
                       and d > min_dist[i] + prm.miss_margin_m):
                     active[i] = k + 1
                     min_dist[i] = np.inf
@@ -191,17 +196,17 @@ def _post_loop(s, code, ep, prm, out):
                     reason = FUEL
                     r += prm.reward_fuel_empty
         trunc = False
-        if not term and ep.steps[i] >= prm.max_episode_steps:
+        if not term and steps[i] >= prm.max_episode_steps:
             trunc = True
             reason = TIME_LIMIT
-        ep.ep_return[i] += r
-        out.reward[i] = r
-        out.terminated[i] = term
-        out.truncated[i] = trunc
-        out.reason[i] = reason
-        out.detail[i] = detail
+        ep_return[i] += r
+        o_reward[i] = r
+        o_term[i] = term
+        o_trunc[i] = trunc
+        o_reason[i] = reason
+        o_detail[i] = detail
         prev[i, 0], prev[i, 1], prev[i, 2] = n1, e1, h1
-        _encode(i, s, ep, prm, out.obs)
+        _encode(i, s, ep, prm, o_obs)
 
 
 def _compiled_variant(fn, name: str, **options):
