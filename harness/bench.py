@@ -9,6 +9,8 @@ import time
 
 import numpy as np
 
+from harness.argtypes import positive_float, positive_int
+
 
 def bench_env_pointmass(sizes: tuple[int, ...] = (1, 256, 4096), seconds: float = 3.0) -> dict:
     """Agent-steps/s of the single env (N = 1) and the batched VecEnv (N > 1), hold-all actions."""
@@ -55,8 +57,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="env: env steps/s; train: trainer env-steps/s vs plain SB3; "
                         "learn: wall-clock until stage 1 reaches 95%% success")
     p.add_argument("--dynamics", default="pointmass", choices=["pointmass", "jsbsim"])
-    p.add_argument("--sizes", type=int, nargs="+", default=[1, 256, 4096], help="numbers of aircraft (env bench)")
-    p.add_argument("--seconds", type=float, default=3.0, help="measuring time per size")
+    p.add_argument("--sizes", type=positive_int("a number of aircraft"), nargs="+", default=[1, 256, 4096],
+                   help="numbers of aircraft (env bench)")
+    p.add_argument("--seconds", type=positive_float("the measuring time in seconds"), default=3.0,
+                   help="measuring time per size")
     p.add_argument("--json", action="store_true", help="print one JSON object of named figures")
 
 

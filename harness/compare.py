@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 from typing import Sequence
 
+from harness.argtypes import SEED, nonneg_int, out_dir, positive_int
 from harness.config import ConfigError
 
 
@@ -42,11 +43,14 @@ def jsbsim_options(trials: int) -> dict:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--policy", default="shipped", help="'shipped', 'scripted' or a policy file")
-    p.add_argument("--trials", type=int, default=30, help="trials per case on the point-mass backend")
-    p.add_argument("--jsbsim-trials", type=int, default=None, help="trials per case on JSBSim (default: --trials)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--trials", type=positive_int("trials per case"), default=30,
+                   help="trials per case on the point-mass backend")
+    p.add_argument("--jsbsim-trials", type=nonneg_int("JSBSim trials per case"), default=None,
+                   help="trials per case on JSBSim (default: --trials; 0 skips JSBSim)")
+    p.add_argument("--seed", type=SEED, default=0)
     p.add_argument("--scenarios", nargs="*", default=None, help="scenario or scenario/case names (default: all)")
-    p.add_argument("--out", default="reports/compare", help="report folder; results go to OUT/results/")
+    p.add_argument("--out", type=out_dir("report folder"), default="reports/compare",
+                   help="report folder; results go to OUT/results/")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -15,12 +15,16 @@ import sys
 import time
 from pathlib import Path
 
+from harness.argtypes import SEED, nonneg_int, out_dir, positive_int
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", default="reports/demo", help="report folder")
-    p.add_argument("--trials", type=int, default=30, help="trials per case on the point-mass backend")
-    p.add_argument("--jsbsim-trials", type=int, default=4, help="trials per case on JSBSim (0 to skip)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=out_dir("report folder"), default="reports/demo", help="report folder")
+    p.add_argument("--trials", type=positive_int("trials per case"), default=30,
+                   help="trials per case on the point-mass backend")
+    p.add_argument("--jsbsim-trials", type=nonneg_int("JSBSim trials per case"), default=4,
+                   help="trials per case on JSBSim (0 to skip)")
+    p.add_argument("--seed", type=SEED, default=0)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from harness.argtypes import out_dir, positive_int
 from harness.config import REPO_ROOT, ConfigError
 
 
@@ -123,10 +124,12 @@ def print_tables(folders: list[Path]) -> str:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--budget", default="quick", help="episode budget: paper (the paper's episode counts) or quick (x0.1)")
-    p.add_argument("--seeds", type=int, default=1, help="number of training seeds (0..N-1)")
+    p.add_argument("--seeds", type=positive_int("the number of training seeds"), default=1,
+                   help="number of training seeds (0..N-1)")
     p.add_argument("--trials", type=int, default=100, help="evaluation trials per case")
     p.add_argument("--runs-dir", default="runs/reproduce", help="where training runs go")
-    p.add_argument("--out", default="reports/reproduce", help="report folder (results under OUT/results)")
+    p.add_argument("--out", type=out_dir("report folder"), default="reports/reproduce",
+                   help="report folder (results under OUT/results)")
 
 
 def run(args: argparse.Namespace) -> int:

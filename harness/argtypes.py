@@ -1,0 +1,136 @@
+"""Argparse ``type=`` validators shared by every subcommand: bad flags fail with one line.
+
+Each factory returns a converter that raises ``argparse.ArgumentTypeError`` with the value,
+what is allowed and the fix; argparse then prints ``uav-harness CMD: error: argument
+--flag: ...`` and exits with code 2, without a traceback::
+
+    p.add_argument("--trials", type=positive_int("trials per case"), default=30)
+    p.add_argument("--seed", type=SEED, default=0)
+    p.add_argument("--ref-lat", type=float_range(-90, 90, "latitude in degrees"), default=36.0)
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Callable
+
+#: Largest seed numpy's legacy global generator (used by SB3's seeding) accepts.
+SEED_MAX = 2**32 - 1
+
+
+def _int(text: str, what: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer; give {what} as a whole number") from None
+
+
+def int_range(low: int, high: int | None = None, what: str = "the value") -> Callable[[str], int]:
+    """An integer in ``[low, high]`` (``high=None``: no upper limit)."""
+    span = f">= {low}" if high is None else f"in [{low}, {high}]"
+
+    def convert(text: str) -> int:
+        v = _int(text, what)
+        if v < low or (high is not None and v > high):
+            raise argparse.ArgumentTypeError(f"{v} is not allowed: {what} must be an integer {span}")
+        return v
+
+    convert.__name__ = f"int {span}"  # argparse names the type in its messages
+    return convert
+
+
+def positive_int(what: str = "the value") -> Callable[[str], int]:
+    """An integer >= 1 (counts of trials, aircraft, workers, sizes)."""
+    return int_range(1, None, what)
+
+
+def nonneg_int(what: str = "the value") -> Callable[[str], int]:
+    """An integer >= 0."""
+    return int_range(0, None, what)
+
+
+#: ``--seed``: 0 .. 2**32 - 1.
+SEED = int_range(0, SEED_MAX, "a seed")
+
+
+def float_range(low: float, high: float, what: str = "the value", *, low_open: bool = False,
+                high_open: bool = False) -> Callable[[str], float]:
+    """A finite float in ``[low, high]`` (``low_open``/``high_open``: exclude that end; use ``math.inf``)."""
+    lo, hi = "(" if low_open else "[", ")" if high_open else "]"
+    span = f"in {lo}{low:g}, {high:g}{hi}"
+
+    def convert(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number; give {what} {span}") from None
+        if not math.isfinite(v) or v < low or v > high or (low_open and v == low) or (high_open and v == high):
+            raise argparse.ArgumentTypeError(f"{text} is not allowed: {what} must be a finite number {span}")
+        return v
+
+    convert.__name__ = f"float {span}"
+    return convert
+
+
+def positive_float(what: str = "the value") -> Callable[[str], float]:
+    """A finite float > 0 (durations, scales)."""
+    return float_range(0.0, math.inf, what, low_open=True, high_open=True)
+
+
+def existing_file(what: str = "file") -> Callable[[str], Path]:
+    """A path to an existing regular file."""
+
+    def convert(text: str) -> Path:
+        p = Path(text)
+        if not p.exists():
+            raise argparse.ArgumentTypeError(f"{what} {text!r} does not exist; check the path")
+        if not p.is_file():
+            raise argparse.ArgumentTypeError(f"{what} {text!r} is a folder, not a file; give the file's path")
+        return p
+
+    convert.__name__ = "existing file"
+    return convert
+
+
+def existing_dir(what: str = "folder") -> Callable[[str], Path]:
+    """A path to an existing folder."""
+
+    def convert(text: str) -> Path:
+        p = Path(text)
+        if not p.exists():
+            raise argparse.ArgumentTypeError(f"{what} {text!r} does not exist; check the path")
+        if not p.is_dir():
+            raise argparse.ArgumentTypeError(f"{what} {text!r} is a file, not a folder; give the folder's path")
+        return p
+
+    convert.__name__ = "existing folder"
+    return convert
+
+
+def out_dir(what: str = "output folder") -> Callable[[str], Path]:
+    """A folder to write into: it may not exist yet, but must not be an existing file."""
+
+    def convert(text: str) -> Path:
+        p = Path(text)
+        if p.exists() and not p.is_dir():
+            raise argparse.ArgumentTypeError(f"{what} {text!r} is an existing file, not a folder; choose a folder path "
+                                             f"(it is created if missing)")
+        return p
+
+    convert.__name__ = "output folder"
+    return convert
+
+
+def choice(allowed: Callable[[], list[str]] | list[str], what: str) -> Callable[[str], str]:
+    """One of ``allowed`` (a list, or a function returning it, for choices read from data folders)."""
+
+    def convert(text: str) -> str:
+        names = allowed() if callable(allowed) else allowed
+        if text not in names:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a known {what}; use one of {sorted(names)}")
+        return text
+
+    convert.__name__ = what
+    return convert
