@@ -1,7 +1,8 @@
-"""Training runs: seeded reproducibility, resumable after a kill, run-folder contents."""
+"""Training runs: seeded reproducibility, resume after kill -9 / SIGTERM / damage, the run-folder lock."""
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -13,14 +14,16 @@ import pandas as pd
 import pytest
 import torch
 
-from harness.config import REPO_ROOT, ConfigError
-from harness.train import Trainer, load_train_config
+from harness import cli
+from harness.config import REPO_ROOT, ConfigError, load_toml
+from harness.train import Trainer, TrainingInterrupted, load_train_config
 
 TINY = """
-extends = "{paper}"
+extends = "paper.toml"
 name = "tiny"
 n_envs = 8
 checkpoint_interval_s = {interval}
+first_checkpoint_s = {first}
 [algo]
 n_steps = 32
 batch_size = 128
@@ -46,11 +49,21 @@ max_episode_steps = 80
 """
 
 
-def tiny_config(tmp_path: Path, e1=16, e2=8, interval=1000.0) -> Path:
+def tiny_config(tmp_path: Path, e1=16, e2=8, interval=1000.0, first=1000.0) -> Path:
+    """A tiny two-stage config that `extends` a copy of curriculum/paper.toml by a relative path."""
+    shutil.copy(REPO_ROOT / "curriculum" / "paper.toml", tmp_path / "paper.toml")
     p = tmp_path / "tiny.toml"
-    p.write_text(TINY.format(paper=(REPO_ROOT / "curriculum" / "paper.toml").as_posix(), e1=e1, e2=e2,
-                             interval=interval))
+    p.write_text(TINY.format(e1=e1, e2=e2, interval=interval, first=first))
     return p
+
+
+def _latest_state(run: Path) -> dict:
+    ck = json.loads((run / "checkpoints" / "latest.json").read_text())["checkpoint"]
+    return json.loads((run / "checkpoints" / ck / "trainer_state.json").read_text())
+
+
+def _csv_lines(run: Path) -> list[str]:
+    return (run / "episodes.csv").read_text().splitlines(keepends=True)
 
 
 def _params(run: Path) -> dict:
@@ -101,52 +114,243 @@ def test_two_seeded_runs_give_identical_checkpoints(tmp_path):
     pd.testing.assert_frame_equal(e0, e1)
 
 
-def test_resume_after_kill_continues(tmp_path):
-    """Start a run in a subprocess, SIGKILL it mid-stage, resume: counts continue, not restart."""
-    cfg_path = tiny_config(tmp_path, e1=400, e2=50, interval=0.2)
-    run = tmp_path / "run"
-    cmd = [sys.executable, "-m", "harness.cli", "train", "--config", str(cfg_path), "--run-dir", str(run),
-           "--no-progress"]
+def _train_cmd(*args: str) -> list[str]:
+    return [sys.executable, "-m", "harness.cli", "train", *args, "--no-progress"]
+
+
+def _run_until(cmd: list[str], run: Path, ready, what: str, timeout_s: float = 300.0) -> None:
+    """Start ``cmd``; once ``ready(trainer_state)`` holds for the latest checkpoint, wait a moment and kill -9 it."""
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=REPO_ROOT)
-    latest = run / "checkpoints" / "latest.json"
     t0 = time.time()
     try:
-        while time.time() - t0 < 120:
-            if latest.is_file() and json.loads(latest.read_text())["timesteps"] > 0:
-                tstate = json.loads((run / "checkpoints" / json.loads(latest.read_text())["checkpoint"]
-                                     / "trainer_state.json").read_text())
-                if tstate["curriculum"]["episodes_in_stage"] >= 20:
+        while time.time() - t0 < timeout_s:
+            try:
+                if ready(_latest_state(run)):
                     break
+            except (OSError, ValueError, KeyError):
+                pass  # no checkpoint yet, or latest.json mid-replace
             if proc.poll() is not None:
-                pytest.fail(f"training exited early: {proc.stderr.read().decode()[-2000:]}")
-            time.sleep(0.05)
+                pytest.fail(f"training exited before {what}: {proc.stderr.read().decode()[-2000:]}")
+            time.sleep(0.02)
         else:
-            pytest.fail("no mid-stage checkpoint within 120 s")
-        time.sleep(0.3)
+            pytest.fail(f"no checkpoint {what} within {timeout_s} s")
+        time.sleep(0.15)  # into the next rollout: rows logged after the checkpoint, maybe a checkpoint half-written
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=30)
     finally:
         if proc.poll() is None:
             proc.kill()
-    pointer = json.loads(latest.read_text())
-    ck = run / "checkpoints" / pointer["checkpoint"]
-    state = json.loads((ck / "trainer_state.json").read_text())
-    assert state["curriculum"]["stage_index"] == 0 and 0 < state["curriculum"]["episodes_in_stage"] < 400
-    # latest.json only ever points at a complete checkpoint (a kill mid-write leaves a .tmp folder behind)
-    assert {"model.zip", "trainer_state.json", "torch_rng.pt"} <= {p.name for p in ck.iterdir()}
+        proc.stderr.close()
+
+
+def test_kill_9_early_after_first_checkpoint_and_mid_stage_then_resume_finishes(tmp_path):
+    """Acceptance (issue 10): a config that `extends` paper.toml, kill -9 at three points, --resume to the end.
+
+    Killed (1) early, with only the start checkpoint, (2) after the first periodic checkpoint,
+    (3) in the middle of stage 2. The finished episodes.csv counts episodes 0..N-1 without gaps or
+    repeats, and every row a checkpoint covered at a kill is still there, unchanged.
+    """
+    cfg_path = tiny_config(tmp_path, e1=40, e2=24, interval=0.5, first=0.3)
+    run = tmp_path / "run"
+    kills = [
+        (_train_cmd("--config", str(cfg_path), "--run-dir", str(run)), lambda st: True, "at the start"),
+        (_train_cmd("--resume", str(run)), lambda st: st["curriculum"]["stage_index"] == 0 and st["timesteps"] > 0,
+         "in stage 1"),
+        (_train_cmd("--resume", str(run)), lambda st: st["curriculum"]["stage_index"] == 1
+         and st["curriculum"]["episodes_in_stage"] > 0, "in the middle of stage 2"),
+    ]
+    kept: list[tuple[int, list[str]]] = []  # (rows the checkpoint covered, the CSV at the kill)
+    for cmd, ready, what in kills:
+        _run_until(cmd, run, ready, what)
+        kept.append((_latest_state(run)["episodes_logged"], _csv_lines(run)))
+    assert kept[0][0] == 0 and kept[-1][0] > kept[1][0] > 0, [k[0] for k in kept]
+    err_before = len(kept)
+    assert cli.main(["train", "--resume", str(run), "--no-progress"]) == 0
+    eps = pd.read_csv(run / "episodes.csv")
+    assert eps["episode"].tolist() == list(range(len(eps))), "episode ids 0..N-1 without gaps or repeats"
+    lines = _csv_lines(run)
+    for covered, before in kept[:err_before]:
+        assert lines[: covered + 1] == before[: covered + 1], "a row the checkpoint covered was lost or changed"
+    counted = eps.groupby("stage").size()
+    assert counted["stage1"] >= 40 and counted["stage2_step1"] >= 24
+    state = _latest_state(run)
+    assert state["curriculum"]["stage_index"] == 2 and state["episodes_logged"] == len(eps)
+    assert eps["timesteps"].is_monotonic_increasing and (run / "final_policy.zip").is_file()
+    assert cli.main(["train", "--resume", str(run), "--no-progress"]) == 0  # already finished
+
+
+def _interrupt_after(monkeypatch, n_saves: int, signum=signal.SIGTERM) -> None:
+    """Send ``signum`` to this process right after the ``n_saves``-th checkpoint (as `kill -TERM` would)."""
+    orig, calls = Trainer.save_checkpoint, []
+
+    def save(self, tag=""):
+        path = orig(self, tag)
+        calls.append(tag)
+        if len(calls) == n_saves:
+            os.kill(os.getpid(), signum)
+        return path
+
+    monkeypatch.setattr(Trainer, "save_checkpoint", save)
+
+
+def test_sigterm_checkpoints_then_exits_non_zero_and_resume_continues(tmp_path, monkeypatch, capsys):
+    cfg_path = tiny_config(tmp_path, e1=30, e2=10, interval=0.2, first=0.2)
+    run = tmp_path / "run"
+    _interrupt_after(monkeypatch, 2)  # the start checkpoint, then the first periodic one
+    rc = cli.main(["train", "--config", str(cfg_path), "--run-dir", str(run), "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 128 + signal.SIGTERM, err
+    assert f"uav-harness train --resume {run}" in err and "Traceback" not in err
+    state = _latest_state(run)
+    # the stop checkpoint is the one after the signal (not the one it came after) and covers every CSV row
+    assert len(list((run / "checkpoints").glob("ckpt_*"))) == 3 and state["timesteps"] > 0
+    assert len(_csv_lines(run)) - 1 == state["episodes_logged"]
+    assert not (run / "final_policy.zip").exists()
+    monkeypatch.undo()
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL, "the handler is removed after the run"
     trainer = Trainer.resume(run, progress=False)
-    assert trainer.state.stage_index == 0
-    assert trainer.state.episodes_in_stage == state["curriculum"]["episodes_in_stage"]
-    assert trainer.timesteps == state["timesteps"]
-    # the env's mission generators continue the checkpoint's streams (not re-seeded by SB3's load)
-    assert trainer.venv.rng_states() == state["env_rng_states"] and trainer.venv._seed is None
-    n_before = trainer.episodes_logged
+    assert (trainer.timesteps, trainer.episodes_logged) == (state["timesteps"], state["episodes_logged"])
+    assert trainer.state.state_dict() == state["curriculum"]
     trainer.run()
     eps = pd.read_csv(run / "episodes.csv")
-    assert eps["episode"].tolist() == list(range(len(eps))), "episode ids continue without gaps or repeats"
-    assert len(eps) > n_before
-    assert eps["timesteps"].is_monotonic_increasing, "timesteps continue from the checkpoint"
-    assert trainer.state.finished and (run / "final_policy.zip").is_file()
+    assert eps["episode"].tolist() == list(range(len(eps))) and trainer.state.finished
+
+
+def test_resume_from_the_start_checkpoint_replays_the_uninterrupted_run(tmp_path, monkeypatch):
+    """Killed before the first periodic checkpoint: the resumed run is exactly the run that never stopped."""
+    cfg = load_train_config(tiny_config(tmp_path, e1=12, e2=4), seed=5, budget="paper")
+    Trainer.create(cfg, tmp_path / "straight", progress=False).run()
+    run = tmp_path / "stopped"
+    _interrupt_after(monkeypatch, 1, signal.SIGINT)
+    with pytest.raises(TrainingInterrupted, match="after checkpoint ckpt_000000000000_start"):
+        Trainer.create(cfg, run, progress=False).run()
+    monkeypatch.undo()
+    (run / "episodes.csv").write_text((run / "episodes.csv").read_text() + "0,32,0.1,stage1,0,Fal")  # torn row
+    trainer = Trainer.resume(run, progress=False)
+    assert trainer.timesteps == 0 and trainer.episodes_logged == 0
+    trainer.run()
+    a = pd.read_csv(tmp_path / "straight" / "episodes.csv").drop(columns="wall_s")
+    b = pd.read_csv(run / "episodes.csv").drop(columns="wall_s")
+    pd.testing.assert_frame_equal(a, b)
+
+
+def test_first_periodic_checkpoint_comes_within_first_checkpoint_s(tmp_path, monkeypatch):
+    cfg = load_train_config(tiny_config(tmp_path, e1=40, e2=4, interval=1000.0, first=0.01), seed=0, budget="paper")
+    tags = []
+    orig = Trainer.save_checkpoint
+    monkeypatch.setattr(Trainer, "save_checkpoint", lambda self, tag="": (tags.append(tag), orig(self, tag))[1])
+    Trainer.create(cfg, tmp_path / "run", progress=False).run()
+    # start, the first periodic one after min(first_checkpoint_s, interval), none after that (interval 1000 s)
+    assert tags[0] == "start" and tags[1] == "" and tags.count("") == 1, tags
+
+
+def test_damaged_latest_checkpoint_falls_back_with_a_warning(tmp_path, capsys):
+    cfg = load_train_config(tiny_config(tmp_path, e1=16, e2=8), seed=0, budget="paper")
+    run = tmp_path / "run"
+    Trainer.create(cfg, run, progress=False).run()
+    ck_root = run / "checkpoints"
+    final_ck = next(ck_root.glob("ckpt_*_final"))
+    (final_ck / "model.zip").write_bytes((final_ck / "model.zip").read_bytes()[:500])  # a torn write
+    (ck_root / "latest.json").write_text("{not json")
+    (run / "final_policy.zip").unlink()
+    before = _csv_lines(run)
+    trainer = Trainer.resume(run, progress=False)
+    err = capsys.readouterr().err
+    assert f"skipping checkpoint {final_ck.name}" in err and "model.zip" in err
+    assert (ck_root / "damaged" / final_ck.name).is_dir(), "the damaged checkpoint is kept aside, not deleted"
+    end1 = json.loads((next(ck_root.glob("ckpt_*_end_stage1")) / "trainer_state.json").read_text())
+    assert trainer.episodes_logged == end1["episodes_logged"] and trainer.timesteps == end1["timesteps"]
+    assert _csv_lines(run) == before[: end1["episodes_logged"] + 1], "cut to exactly the rows the fallback covers"
+    trainer.run()
+    eps = pd.read_csv(run / "episodes.csv")
+    assert eps["episode"].tolist() == list(range(len(eps))) and (run / "final_policy.zip").is_file()
+
+
+def test_all_checkpoints_damaged_is_an_error_and_leaves_the_csv_alone(tmp_path):
+    cfg = load_train_config(tiny_config(tmp_path, e1=4, e2=2), seed=0, budget="paper")
+    run = tmp_path / "run"
+    Trainer.create(cfg, run, progress=False).run()
+    (run / "final_policy.zip").unlink()
+    for ck in (run / "checkpoints").glob("ckpt_*"):
+        (ck / "trainer_state.json").write_text("")
+    before = _csv_lines(run)
+    with pytest.raises(ConfigError, match="no intact checkpoint left"):
+        Trainer.resume(run, progress=False)
+    assert _csv_lines(run) == before
+
+
+def test_run_folder_lock_stops_a_second_writer(tmp_path, capsys):
+    cfg_path = tiny_config(tmp_path, e1=4, e2=2)
+    run = tmp_path / "run"
+    first = Trainer.create(load_train_config(cfg_path, budget="paper"), run, progress=False)
+    with pytest.raises(ConfigError, match=r"is in use by another training process \(pid \d+"):
+        Trainer.resume(run, progress=False)
+    # the CLI: one line, exit 2, whether a second --config or --resume
+    assert cli.main(["train", "--config", str(cfg_path), "--run-dir", str(run), "--no-progress"]) == 2
+    assert cli.main(["train", "--resume", str(run), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all("is in use by another training process" in line for line in err), err
+    first.run()  # the lock goes with the run
+    assert Trainer.resume(run, progress=False).already_finished
+
+
+def test_resume_of_a_finished_run_says_already_finished(tmp_path, capsys):
+    cfg = load_train_config(tiny_config(tmp_path, e1=4, e2=2), seed=0, budget="paper")
+    run = tmp_path / "run"
+    Trainer.create(cfg, run, progress=False).run()
+    mtime = (run / "final_policy.zip").stat().st_mtime_ns
+    assert cli.main(["train", "--resume", str(run), "--no-progress"]) == 0
+    assert "already finished" in capsys.readouterr().out
+    assert (run / "final_policy.zip").stat().st_mtime_ns == mtime
+    # finished but killed before the final policy was exported: resume exports it
+    (run / "final_policy.zip").unlink()
+    assert cli.main(["train", "--resume", str(run), "--no-progress"]) == 0
+    assert (run / "final_policy.zip").is_file()
+
+
+def test_resolved_config_is_self_contained_and_old_ones_still_resume(tmp_path):
+    cfg_path = tiny_config(tmp_path, e1=4, e2=2)
+    cfg = load_train_config(cfg_path, seed=1, budget="paper")
+    run = tmp_path / "elsewhere" / "run"
+    Trainer.create(cfg, run, progress=False).run()
+    resolved = load_toml(run / "config.resolved.toml")
+    assert "extends" not in resolved and resolved["derived_from"] == [str(cfg_path), str(tmp_path / "paper.toml")]
+    (tmp_path / "paper.toml").unlink()  # the base config is gone: the run folder alone must suffice
+    (run / "final_policy.zip").unlink()
+    # as written before this fix: the base config's relative `extends`, no derived_from
+    text = (run / "config.resolved.toml").read_text().replace("derived_from = ", "# derived_from = ")
+    (run / "config.resolved.toml").write_text('extends = "paper.toml"\n' + text)
+    t = Trainer.resume(run, progress=False)
+    assert t.config.curriculum == cfg.curriculum and t.config.algo == cfg.algo
+    t.close()
+
+
+def _training_configs() -> list[str]:
+    return sorted(p.name for p in (REPO_ROOT / "curriculum").glob("*.toml")
+                  if {"curriculum", "extends"} & set(load_toml(p)))
+
+
+@pytest.mark.parametrize("name", _training_configs())
+def test_every_shipped_config_resumes(tmp_path, monkeypatch, capsys, name):
+    """`train --config curriculum/NAME.toml`, stopped, then `train --resume`: what users run."""
+    assert {"paper.toml", "baseline.toml"} <= set(_training_configs())
+    run = tmp_path / "run"
+    _interrupt_after(monkeypatch, 1, signal.SIGINT)  # Ctrl-C right after the start checkpoint
+    rc = cli.main(["train", "--config", str(REPO_ROOT / "curriculum" / name), "--budget", "0.0005", "--n-envs", "128",
+                   "--run-dir", str(run), "--no-progress"])
+    assert rc == 130, capsys.readouterr().err
+    monkeypatch.undo()
+    orig = Trainer._restore
+
+    def restore_then_stop(self, ckpt, tstate):
+        orig(self, ckpt, tstate)
+        self.request_stop(signal.SIGINT)  # Ctrl-C right after the restore: resume got that far
+
+    monkeypatch.setattr(Trainer, "_restore", restore_then_stop)
+    assert cli.main(["train", "--resume", str(run), "--no-progress"]) == 130
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "error" not in err and f"--resume {run}" in err, err
+    assert load_train_config(run / "config.resolved.toml").n_envs == 128
 
 
 def test_resume_refuses_other_format(tmp_path):
@@ -159,5 +363,7 @@ def test_resume_refuses_other_format(tmp_path):
     (ck / "trainer_state.json").write_text(json.dumps(st))
     with pytest.raises(ConfigError, match="has format 999.*reads format 1"):
         Trainer.resume(run, progress=False)
-    with pytest.raises(ConfigError, match="no checkpoint to resume"):
+    with pytest.raises(ConfigError, match="does not exist"):
         Trainer.resume(tmp_path / "nothing", progress=False)
+    with pytest.raises(ConfigError, match="is not a training run folder"):
+        Trainer.resume(tmp_path, progress=False)
