@@ -260,7 +260,7 @@ def test_parallel_kernel_equals_serial_kernel(obs_mode="extended"):
     from harness.envs import core as core_mod
 
     n = 600
-    par, ser = UAVGoalVecEnv(n, seed=3, obs_mode=obs_mode), UAVGoalVecEnv(n, seed=3, obs_mode=obs_mode)
+    par, ser = (UAVGoalVecEnv(n, seed=3, obs_mode=obs_mode, max_episode_steps=60) for _ in range(2))
     assert par.core._post is core_mod._post_parallel
     ser.core._post = core_mod._post_serial
     o1, o2 = par.reset(), ser.reset()
@@ -274,4 +274,6 @@ def test_parallel_kernel_equals_serial_kernel(obs_mode="extended"):
         np.testing.assert_array_equal(r1, r2)
         np.testing.assert_array_equal(d1, d2)
         ends += int(d1.sum())
-    assert ends > n // 4, "random actions end many episodes within 150 steps"
+    for name in ("steps", "ep_return", "path_m", "active", "reached", "min_dist", "reason", "truncated"):
+        np.testing.assert_array_equal(getattr(par.core, name), getattr(ser.core, name), err_msg=name)
+    assert ends > n, "every aircraft ends at least one episode (the 60-step time limit included)"

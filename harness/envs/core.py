@@ -126,6 +126,88 @@ _DIV_OK = int(Divergence.OK)
 _DIV_GROUND = int(Divergence.GROUND)
 
 
+@numba.njit(cache=True)
+def _post_one(i, s, code, ep, prm, out):
+    """The post-step update of aircraft ``i`` (the body of :func:`_post_loop`).
+
+    A function of its own so that the parallel build's loop only calls it: numba's prange
+    transformation lost writes made through tuple attributes inside the loop body
+    (``tests/test_env.py::test_parallel_kernel_equals_serial_kernel``).
+    """
+
+    box = prm.box_m
+    radius = prm.goal_radius_m
+    prev, goals, reached, active, min_dist = ep.prev_m, ep.goals_m, ep.reached, ep.active, ep.min_dist_m
+    path_m, steps, ep_return, n_goals = ep.path_m, ep.steps, ep.ep_return, ep.n_goals
+    o_reward, o_term, o_trunc, o_reason, o_detail, o_obs = (out.reward, out.terminated, out.truncated, out.reason,
+                                                             out.detail, out.obs)
+    n0, e0, h0 = prev[i, 0], prev[i, 1], prev[i, 2]
+    n1, e1, h1 = s.north_m[i], s.east_m[i], s.altitude_m[i]
+    sn, se, sh = n1 - n0, e1 - e0, h1 - h0
+    seg2 = sn * sn + se * se + sh * sh
+    path_m[i] += math.sqrt(seg2)
+    steps[i] += 1
+    r = prm.reward_step
+    term = False
+    reason = RUNNING
+    detail = _DIV_OK
+    if code[i] != _DIV_OK:
+        term = True
+        detail = code[i]
+        if code[i] == _DIV_GROUND:
+            reason = GROUND
+            r += prm.reward_ground
+        else:
+            reason = DIVERGED
+            r += prm.reward_diverged
+    else:
+        k = active[i]
+        gn, ge, gh = goals[i, k, 0], goals[i, k, 1], goals[i, k, 2]
+        # closest approach of the step's straight segment to the goal
+        t = 0.0
+        if seg2 > 0.0:
+            t = min(max(((gn - n0) * sn + (ge - e0) * se + (gh - h0) * sh) / seg2, 0.0), 1.0)
+        cn, ce, ch = n0 + t * sn - gn, e0 + t * se - ge, h0 + t * sh - gh
+        if cn * cn + ce * ce + ch * ch <= radius * radius:
+            reached[i, k] = True
+            r += prm.reward_goal
+            active[i] = k + 1
+            min_dist[i] = np.inf
+            if k + 1 >= n_goals[i]:
+                term = True
+                reason = SUCCESS
+        else:
+            dn, de, dh = n1 - gn, e1 - ge, h1 - gh
+            d = math.sqrt(dn * dn + de * de + dh * dh)
+            if d < min_dist[i]:
+                min_dist[i] = d
+            elif (prm.skip_missed_subgoals and k < n_goals[i] - 1 and min_dist[i] <= prm.miss_radius_m
+                  and d > min_dist[i] + prm.miss_margin_m):
+                active[i] = k + 1
+                min_dist[i] = np.inf
+        if not term:
+            if not (box[0] <= n1 <= box[1] and box[2] <= e1 <= box[3] and box[4] <= h1 <= box[5]):
+                term = True
+                reason = OUT_OF_BOUNDS
+                r += prm.reward_out_of_bounds
+            elif s.fuel_kg[i] <= 0.0:
+                term = True
+                reason = FUEL
+                r += prm.reward_fuel_empty
+    trunc = False
+    if not term and steps[i] >= prm.max_episode_steps:
+        trunc = True
+        reason = TIME_LIMIT
+    ep_return[i] += r
+    o_reward[i] = r
+    o_term[i] = term
+    o_trunc[i] = trunc
+    o_reason[i] = reason
+    o_detail[i] = detail
+    prev[i, 0], prev[i, 1], prev[i, 2] = n1, e1, h1
+    _encode(i, s, ep, prm, o_obs)
+
+
 def _post_loop(s, code, ep, prm, out):
     """Goals, rewards, terminations and observations of every aircraft after a backend step.
 
@@ -133,80 +215,8 @@ def _post_loop(s, code, ep, prm, out):
     :class:`EpisodeArrays` (updated), ``prm``: :class:`KernelParams`, ``out``:
     :class:`StepOutputs` (written).
     """
-    box = prm.box_m
-    radius = prm.goal_radius_m
-    prev, goals, reached, active, min_dist = ep.prev_m, ep.goals_m, ep.reached, ep.active, ep.min_dist_m
-    # Every array written in the loop is a local: numba's parallel build (prange) loses writes made
-    # through the attributes of a tuple argument (tests/test_env.py checks serial == parallel).
-    path_m, steps, ep_return, n_goals = ep.path_m, ep.steps, ep.ep_return, ep.n_goals
-    o_reward, o_term, o_trunc, o_reason, o_detail, o_obs = (out.reward, out.terminated, out.truncated, out.reason,
-                                                             out.detail, out.obs)
     for i in numba.prange(s.north_m.shape[0]):
-        n0, e0, h0 = prev[i, 0], prev[i, 1], prev[i, 2]
-        n1, e1, h1 = s.north_m[i], s.east_m[i], s.altitude_m[i]
-        sn, se, sh = n1 - n0, e1 - e0, h1 - h0
-        seg2 = sn * sn + se * se + sh * sh
-        path_m[i] += math.sqrt(seg2)
-        steps[i] += 1
-        r = prm.reward_step
-        term = False
-        reason = RUNNING
-        detail = _DIV_OK
-        if code[i] != _DIV_OK:
-            term = True
-            detail = code[i]
-            if code[i] == _DIV_GROUND:
-                reason = GROUND
-                r += prm.reward_ground
-            else:
-                reason = DIVERGED
-                r += prm.reward_diverged
-        else:
-            k = active[i]
-            gn, ge, gh = goals[i, k, 0], goals[i, k, 1], goals[i, k, 2]
-            # closest approach of the step's straight segment to the goal
-            t = 0.0
-            if seg2 > 0.0:
-                t = min(max(((gn - n0) * sn + (ge - e0) * se + (gh - h0) * sh) / seg2, 0.0), 1.0)
-            cn, ce, ch = n0 + t * sn - gn, e0 + t * se - ge, h0 + t * sh - gh
-            if cn * cn + ce * ce + ch * ch <= radius * radius:
-                reached[i, k] = True
-                r += prm.reward_goal
-                active[i] = k + 1
-                min_dist[i] = np.inf
-                if k + 1 >= n_goals[i]:
-                    term = True
-                    reason = SUCCESS
-            else:
-                dn, de, dh = n1 - gn, e1 - ge, h1 - gh
-                d = math.sqrt(dn * dn + de * de + dh * dh)
-                if d < min_dist[i]:
-                    min_dist[i] = d
-                elif (prm.skip_missed_subgoals and k < n_goals[i] - 1 and min_dist[i] <= prm.miss_radius_m
-                      and d > min_dist[i] + prm.miss_margin_m):
-                    active[i] = k + 1
-                    min_dist[i] = np.inf
-            if not term:
-                if not (box[0] <= n1 <= box[1] and box[2] <= e1 <= box[3] and box[4] <= h1 <= box[5]):
-                    term = True
-                    reason = OUT_OF_BOUNDS
-                    r += prm.reward_out_of_bounds
-                elif s.fuel_kg[i] <= 0.0:
-                    term = True
-                    reason = FUEL
-                    r += prm.reward_fuel_empty
-        trunc = False
-        if not term and steps[i] >= prm.max_episode_steps:
-            trunc = True
-            reason = TIME_LIMIT
-        ep_return[i] += r
-        o_reward[i] = r
-        o_term[i] = term
-        o_trunc[i] = trunc
-        o_reason[i] = reason
-        o_detail[i] = detail
-        prev[i, 0], prev[i, 1], prev[i, 2] = n1, e1, h1
-        _encode(i, s, ep, prm, o_obs)
+        _post_one(i, s, code, ep, prm, out)
 
 
 def _compiled_variant(fn, name: str, **options):
