@@ -27,15 +27,26 @@ class Policy(Protocol):
 
 
 class ScriptedPolicy:
-    """The scripted guidance pilot as an evaluation policy (deterministic)."""
+    """The scripted guidance pilot as an evaluation policy (deterministic).
+
+    Without an explicit ``pilot`` it flies each core with :meth:`ScriptedPilot.for_aircraft` of
+    the core's aircraft (the f16 gets the defaults; the c172p its ``[pilot]`` airspeed and climb).
+    """
 
     def __init__(self, pilot: ScriptedPilot | None = None) -> None:
-        self.pilot = pilot or ScriptedPilot()
+        self.pilot = pilot
+        self._per_aircraft: dict[str, ScriptedPilot] = {}
         self.name = "scripted"
         self.card: dict | None = {"policy": "scripted", "description": "rule-based guidance pilot (harness.pilots)"}
 
     def act(self, obs, core, rngs):
-        return self.pilot.act(core)
+        pilot = self.pilot
+        if pilot is None:
+            name = core.aircraft.name
+            if name not in self._per_aircraft:
+                self._per_aircraft[name] = ScriptedPilot.for_aircraft(core.aircraft)
+            pilot = self._per_aircraft[name]
+        return pilot.act(core)
 
 
 class SB3Policy:
@@ -89,9 +100,17 @@ def _read_card(path: Path) -> dict | None:
     import json
 
     card = path.with_suffix(".card.json")
-    if card.is_file():
-        return json.loads(card.read_text())
-    return None
+    if not card.is_file():
+        return None
+    try:
+        data = json.loads(card.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ConfigError(f"policy card {str(card)!r} is not valid JSON ({e}); fix it, or delete it to evaluate "
+                          f"without a card (obs_mode and aircraft then come from the flags)") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"policy card {str(card)!r} holds a JSON {type(data).__name__}, not an object of card "
+                          f"fields (policy, obs_mode, ...); fix it or delete it")
+    return data
 
 
 def shipped_policy_path() -> Path:
