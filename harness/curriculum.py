@@ -84,6 +84,7 @@ class StageConfig:
     altitude_band_m: tuple[float, ...] = ()  #: (lo, hi): new goals' altitude uniform in it (replaces the jitter)
     first_goal: Literal["candidates", "random"] = "candidates"  #: stage-1 candidate, or a random first leg
     first_bearing_deg: float = 90.0  #: first_goal = "random": bearing within +- this of the start heading
+    success_threshold: float = 0.0  #: > 0: this stage's promotion threshold (0: the curriculum's)
 
     def validate(self) -> None:
         where = f"stage {self.name!r}"
@@ -107,6 +108,8 @@ class StageConfig:
         require(self.first_goal in ("candidates", "random"),
                 f"{where}: first_goal={self.first_goal!r} must be 'candidates' or 'random'")
         require(0 <= self.first_bearing_deg <= 180, f"{where}: first_bearing_deg must be in [0, 180]")
+        require(0 <= self.success_threshold <= 1,
+                f"{where}: success_threshold={self.success_threshold} must be in [0, 1] (0: the curriculum's)")
 
     @property
     def goal_counts(self) -> tuple[int, int]:
@@ -249,8 +252,9 @@ class CurriculumState:
         cfg = self.config
         if self.episodes_in_stage >= self.stage.episodes:
             return True
+        threshold = self.stage.success_threshold or cfg.success_threshold
         return (cfg.promotion == "success" and len(self.recent) >= cfg.success_window
-                and self.recent_success_rate() >= cfg.success_threshold)
+                and self.recent_success_rate() >= threshold)
 
     def advance(self) -> None:
         self.stage_index += 1

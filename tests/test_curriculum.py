@@ -181,3 +181,18 @@ def test_curriculum_state_roundtrip_and_mismatch():
     other = load_train_config("curriculum/baseline.toml", budget="paper").curriculum
     with pytest.raises(ConfigError, match="differ from the config"):
         CurriculumState(other).load_state_dict(d)
+
+
+def test_a_stage_can_set_its_own_promotion_threshold():
+    from dataclasses import replace
+
+    cfg = load_train_config("curriculum/full.toml", budget="paper").curriculum
+    cfg = replace(cfg, success_window=10, stages=tuple(replace(s, episodes=1000) for s in cfg.stages))
+    st = CurriculumState(cfg)
+    assert [st.record(True) for _ in range(10)][-1], "stage 1 promotes at the curriculum's 95 %"
+    while st.stage_index < len(cfg.stages) - 1:
+        st.advance()
+    assert cfg.stages[-1].success_threshold == 0.97
+    out = [st.record(i % 20 != 0) for i in range(40)]  # 95 % success: enough for 0.95, not for 0.97
+    assert not any(out)
+    assert [st.record(True) for _ in range(10)][-1], "100 % over the window reaches 0.97"

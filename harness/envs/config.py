@@ -32,7 +32,7 @@ class EnvConfig:
 
     dynamics: str = "pointmass"  #: backend name (``harness.dynamics.BACKENDS``)
     aircraft: str = "f16"  #: aircraft file name in ``aircraft/``
-    obs_mode: Literal["paper", "full", "ecv_circle", "extended"] = "full"  #: encoding (harness.envs.observation)
+    obs_mode: Literal["paper", "full", "ecv_circle", "extended", "extended_fence"] = "full"  #: see observation.py
     action_mode: Literal["discrete", "multidiscrete"] = "discrete"  #: Discrete(27) or MultiDiscrete([3,3,3])
     agent_dt_s: float = 1.0  #: agent step (s): commands change once per step
     goal_radius_m: float = 2000.0  #: a goal is reached within this distance (paper 6.2)

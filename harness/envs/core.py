@@ -241,7 +241,7 @@ def _encode(i, s, ep, prm, obs):
                g[i, k, 1] - s.east_m[i], g[i, k, 2] - s.altitude_m[i], prm.obs_mode,
                ep.cmd_thrust_n[i] / prm.thrust_max_n, (ep.cmd_load_factor[i] - n_lo) / (prm.load_factor_max - n_lo),
                (s.airspeed_mps[i] - v_lo) / (prm.airspeed_max_mps - v_lo), s.fuel_kg[i] / ep.fuel0_kg[i],
-               s.altitude_m[i])
+               s.altitude_m[i], s.north_m[i], s.east_m[i], prm.box_m)
 
 
 @numba.njit(cache=True)

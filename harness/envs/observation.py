@@ -54,7 +54,13 @@ angle, goal elevation) keep the upper half circle, where ``theta = a + pi/2`` is
 * ``extended`` (31 values): ``ecv_circle`` + the four ``full`` extras (26-29) + index 30,
   altitude above the ground / ``ALT_SCALE_M`` (15 km), clipped to [0, 1]: without it the
   agent cannot tell a goal 3 km above the ground from one 9 km up, and flies into the
-  ground chasing low goals. Used by ``curriculum/full.toml``.
+  ground chasing low goals.
+* ``extended_fence`` (34 values): ``extended`` + indices 31-33, the distance along the
+  heading, 90 deg left and 90 deg right of it to the side walls of the world box (the
+  geofence; leaving it ends the episode with -10, paper 3.5), each / ``FENCE_SCALE_M``
+  (50 km) clipped to [0, 1]. The ECV has no position, so an agent turning 180 deg at a goal
+  next to the wall cannot know the wall is there; with these it can. Used by
+  ``curriculum/full.toml``.
 """
 
 from __future__ import annotations
@@ -67,11 +73,12 @@ import numpy as np
 N_DIST_BINS = 16
 DIST_BIN0_M = 1000.0  #: centre of the first distance bin
 DIST_BIN_LOG2_STEP = 0.5  #: bins are this many octaves apart
-ALT_SCALE_M = 15_000.0  #: altitude normaliser of the ``extended`` mode (index 30)
-OBS_DIM = {"paper": 26, "full": 30, "ecv_circle": 26, "extended": 31}
+ALT_SCALE_M = 15_000.0  #: altitude normaliser of the ``extended`` modes (index 30)
+FENCE_SCALE_M = 50_000.0  #: wall-distance normaliser of ``extended_fence`` (indices 31-33)
+OBS_DIM = {"paper": 26, "full": 30, "ecv_circle": 26, "extended": 31, "extended_fence": 34}
 OBS_MODES = tuple(OBS_DIM)
 #: Integer code of each mode inside the numba encoder.
-MODE_CODE = {"paper": 0, "full": 1, "ecv_circle": 2, "extended": 3}
+MODE_CODE = {"paper": 0, "full": 1, "ecv_circle": 2, "extended": 3, "extended_fence": 4}
 
 
 def observation_bounds(mode: str) -> tuple[np.ndarray, np.ndarray]:
@@ -108,11 +115,34 @@ def _two_hot(out, j, d):
         out[j + k + 1] = f
 
 
+@numba.njit(cache=True, inline="always")
+def wall_distance_m(north_m, east_m, direction_rad, box):
+    """Distance from (north, east) along ``direction_rad`` to the side walls of ``box`` (0 outside it).
+
+    ``box`` = (north_min, north_max, east_min, east_max, ...) as ``WorldBox.as_array()``.
+    """
+    if not (box[0] <= north_m <= box[1] and box[2] <= east_m <= box[3]):
+        return 0.0
+    best = 1e12
+    c, s = math.cos(direction_rad), math.sin(direction_rad)
+    if c > 1e-12:
+        best = min(best, (box[1] - north_m) / c)
+    elif c < -1e-12:
+        best = min(best, (box[0] - north_m) / c)
+    if s > 1e-12:
+        best = min(best, (box[3] - east_m) / s)
+    elif s < -1e-12:
+        best = min(best, (box[2] - east_m) / s)
+    return best
+
+
 @numba.njit(cache=True)
-def encode_one(out, bank, psi, gam, dn, de, dh, mode, thrust_frac, nz_frac, v_frac, fuel_frac, alt_m):
+def encode_one(out, bank, psi, gam, dn, de, dh, mode, thrust_frac, nz_frac, v_frac, fuel_frac, alt_m, north_m,
+               east_m, box):
     """Write one aircraft's observation into ``out`` (float32 row). d* = goal - aircraft, metres.
 
-    ``mode`` is :data:`MODE_CODE` of the observation mode; ``alt_m`` is only read by ``extended``.
+    ``mode`` is :data:`MODE_CODE` of the observation mode; ``alt_m`` is only read by the
+    ``extended`` modes, the position and the world ``box`` only by ``extended_fence``.
     """
     half_pi = 0.5 * math.pi
     circle = mode >= 2
@@ -135,10 +165,13 @@ def encode_one(out, bank, psi, gam, dn, de, dh, mode, thrust_frac, nz_frac, v_fr
         # goal dead ahead (rel_az = 0) at the top of the half circle: map [-pi, pi] -> [0, pi]
         _half_circle(out, 22, rel_az, -math.pi, math.pi)
     _half_circle(out, 24, math.atan2(dh, horiz), -half_pi, half_pi)
-    if mode == 1 or mode == 3:
+    if mode == 1 or mode >= 3:
         out[26] = min(max(thrust_frac, 0.0), 1.0)
         out[27] = min(max(nz_frac, 0.0), 1.0)
         out[28] = min(max(v_frac, 0.0), 1.0)
         out[29] = min(max(fuel_frac, 0.0), 1.0)
-    if mode == 3:
+    if mode >= 3:
         out[30] = min(max(alt_m / ALT_SCALE_M, 0.0), 1.0)
+    if mode == 4:
+        for j, off in ((31, 0.0), (32, -half_pi), (33, half_pi)):
+            out[j] = min(wall_distance_m(north_m, east_m, psi + off, box) / FENCE_SCALE_M, 1.0)
