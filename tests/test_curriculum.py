@@ -187,12 +187,12 @@ def test_a_stage_can_set_its_own_promotion_threshold():
     from dataclasses import replace
 
     cfg = load_train_config("curriculum/full.toml", budget="paper").curriculum
-    cfg = replace(cfg, success_window=10, stages=tuple(replace(s, episodes=1000) for s in cfg.stages))
+    cfg = replace(cfg, success_window=20, stages=tuple(replace(s, episodes=1000) for s in cfg.stages))
     st = CurriculumState(cfg)
-    assert [st.record(True) for _ in range(10)][-1], "stage 1 promotes at the curriculum's 95 %"
+    assert [st.record(i != 3) for i in range(20)][-1], "stage 1 promotes at the curriculum's 95 % (19/20)"
     while st.stage_index < len(cfg.stages) - 1:
         st.advance()
     assert cfg.stages[-1].success_threshold == 0.97
-    out = [st.record(i % 20 != 0) for i in range(40)]  # 95 % success: enough for 0.95, not for 0.97
+    out = [st.record(i % 20 != 0) for i in range(60)]  # every 20-episode window: 19/20 = 95 %, below 0.97
     assert not any(out)
-    assert [st.record(True) for _ in range(10)][-1], "100 % over the window reaches 0.97"
+    assert [st.record(True) for _ in range(20)][-1], "100 % over the window reaches 0.97"
