@@ -30,7 +30,8 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 
-from harness.algos.ppo import temporary_sibling
+from harness.atomic import atomic_path
+
 
 #: Constructor arguments only ActorCriticRNDPolicy knows; dropped when exporting.
 _RND_KWARGS = ("rnd_net_arch", "rnd_output_dim", "rnd_learning_rate", "rnd_obs_clip")
@@ -55,13 +56,8 @@ def export_policy(model: BaseAlgorithm | ActorCriticPolicy, path: str | os.PathL
         plain = ActorCriticPolicy(**kwargs)
     plain.load_state_dict(state)  # strict: every actor-critic weight must be there
     path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temporary_sibling(path, ".tmp")
-    try:
+    with atomic_path(path) as tmp:
         plain.save(str(tmp))
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path
 
 

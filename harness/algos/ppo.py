@@ -39,7 +39,6 @@ from __future__ import annotations
 import io
 import os
 import pathlib
-import uuid
 import warnings
 import zipfile
 from collections import defaultdict
@@ -59,6 +58,7 @@ from harness.algos.buffers import HarnessRolloutBuffer
 from harness.algos.config import AlgoConfig
 from harness.algos.policy import ActorCriticRNDPolicy
 from harness.algos.sil import SILReplay, sil_losses
+from harness.atomic import atomic_path
 from harness.config import ConfigError
 
 #: Name of the extra member that :meth:`PPORNDSIL.save` adds to SB3's zip.
@@ -67,11 +67,6 @@ HARNESS_STATE_MEMBER = "harness_state.npz"
 _RND_CHUNK = 8192  # rows per RND forward pass over a rollout
 
 ACTIVATION_FNS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
-
-
-def temporary_sibling(path: pathlib.Path, suffix: str) -> pathlib.Path:
-    """Unused hidden name next to ``path`` (same filesystem, so ``os.replace`` is atomic)."""
-    return path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}{suffix}")
 
 
 def policy_kwargs_from_config(cfg: AlgoConfig) -> dict[str, Any]:
@@ -428,17 +423,12 @@ class PPORNDSIL(PPO):
         path = pathlib.Path(path)
         if path.suffix == "":
             path = path.with_name(path.name + ".zip")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = temporary_sibling(path, ".tmp.zip")  # ends in .zip so SB3 appends nothing
-        try:
+        with atomic_path(path, suffix=".tmp.zip") as tmp:  # ends in .zip so SB3 appends nothing
             super().save(tmp, exclude=exclude, include=include)
             blob = io.BytesIO()
             np.savez(blob, **self._harness_state())
             with zipfile.ZipFile(tmp, "a") as archive:
                 archive.writestr(HARNESS_STATE_MEMBER, blob.getvalue())
-            os.replace(tmp, path)
-        finally:
-            tmp.unlink(missing_ok=True)
 
     @classmethod
     def load(  # type: ignore[override]
