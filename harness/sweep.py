@@ -82,8 +82,11 @@ class EvaluationSpec:
     """One ``[[evaluations]]`` entry: what to fly with every trained policy of the sweep."""
 
     name: str  #: label of this evaluation group (a column of results.parquet)
-    scenarios: tuple[str, ...]  #: scenario or scenario/case names, and/or "random" (random missions)
-    random_subgoals: tuple[int, ...] = (1, 2, 3)  #: subgoal counts of the random missions (5 missions each)
+    scenarios: tuple[str, ...] = ()  #: scenario or scenario/case names, and/or "random" (5 legacy random missions)
+    random_subgoals: tuple[int, ...] = ()  #: subgoal counts of random missions (empty: 1-3, or the preset's)
+    random_missions: tuple[str, ...] = ()  #: presets of curriculum/random_missions.toml (e.g. "paper", "hard")
+    random_n: int = 100  #: missions drawn per subgoal count and preset
+    random_trials: int = 0  #: trials per preset mission (0: ``trials``)
     backends: tuple[str, ...] = ("pointmass",)  #: "pointmass" and/or "jsbsim"
     trials: int = 30  #: trials per case (the paper used 30)
     seed: int = 0  #: seed of trial 0 (trial t uses seed + t); the same for every cell: paired comparisons
@@ -96,8 +99,11 @@ class EvaluationSpec:
     def validate(self) -> None:
         require(re.fullmatch(r"[A-Za-z0-9_.-]+", self.name) is not None,
                 f"evaluations.name={self.name!r} must be letters, digits, '_', '.', '-' (it names a folder)")
-        require(len(self.scenarios) >= 1, f"evaluation {self.name!r}: scenarios is empty; "
-                                          "use e.g. [\"scenario1\", \"scenario2\", \"random\"]")
+        require(len(self.scenarios) + len(self.random_missions) >= 1,
+                f"evaluation {self.name!r} flies nothing: give scenarios = [\"scenario1\", \"scenario2\"] "
+                "and/or random_missions = [\"paper\"]")
+        require(self.random_n >= 1 and self.random_trials >= 0,
+                f"evaluation {self.name!r}: random_n must be >= 1 and random_trials >= 0 (0: trials)")
         require(self.trials >= 1, f"evaluation {self.name!r}: trials={self.trials} must be >= 1 (the paper used 30)")
         for b in self.backends:
             require(b in ("pointmass", "jsbsim"), f"evaluation {self.name!r}: backend {b!r} is not allowed; "
@@ -198,6 +204,19 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
                      description=str(data.get("description", "")))
     expand_cells(spec)  # every cell's config must build: errors now, not hours into the sweep
     return spec
+
+
+def scaled_sweep(spec: SweepSpec, budget: str | None = None, trials: int | None = None,
+                 random_n: int | None = None) -> SweepSpec:
+    """The same sweep with another budget and fewer trials / random missions (a smoke test of a big study)."""
+    evals = tuple(dataclasses.replace(e, trials=e.trials if trials is None else trials,
+                                      random_n=e.random_n if random_n is None else random_n)
+                  for e in spec.evaluations)
+    for e in evals:
+        e.validate()
+    out = dataclasses.replace(spec, budget=str(budget) if budget is not None else spec.budget, evaluations=evals)
+    expand_cells(out)
+    return out
 
 
 # ----------------------------------------------------------------------------- cells
@@ -481,10 +500,28 @@ def policy_file(cell_dir: Path, stage: str) -> Path:
     return cell_dir / ("final_policy.zip" if stage == "final" else f"policies/{stage}.zip")
 
 
-def evaluate_policy_to(out: Path, policy_path: Path, label: str, stage: str, backend: str, ev: EvaluationSpec) -> Path:
-    """Fly ``ev``'s cases with one policy on one backend; write an evaluation results folder."""
+def evaluate_policy(out: Path, policy_path: Path, label: str, stage: str, backend: str, ev: EvaluationSpec) -> Path:
+    """Fly ``ev``'s cases with one policy on one backend; write an evaluation results folder.
+
+    Uses the project's one evaluation entry point (``harness.evaluate.evaluate_policy_to``,
+    which also draws random-mission presets) where this checkout has it, else the
+    ``evaluate`` / ``write_results`` pair (fixed scenarios and the legacy ``random`` missions).
+    """
+    from harness import evaluate as E
+
+    subgoals = list(ev.random_subgoals) or None
+    if hasattr(E, "evaluate_policy_to"):
+        E.evaluate_policy_to(out, str(policy_path), backend, scenarios=list(ev.scenarios),
+                             random_missions=list(ev.random_missions), random_subgoals=subgoals,
+                             random_n=ev.random_n, random_trials=ev.random_trials or None, trials=ev.trials,
+                             seed=ev.seed, label=label, policy_stage=stage, deterministic=ev.deterministic,
+                             max_episode_steps=ev.max_episode_steps, workers=ev.workers,
+                             record_trajectories=ev.trajectories, extra_meta={"evaluation": ev.name}, progress=False)
+        return out
+    if ev.random_missions:
+        raise ConfigError(f"evaluation {ev.name!r}: random_missions needs harness.evaluate.evaluate_policy_to, "
+                          "which this checkout lacks; use scenarios = [\"random\"] instead")
     from harness.envs.goal_env import make_env_config
-    from harness.evaluate import cases_from_args, evaluate, make_meta, write_results
     from harness.policies import make_policy
 
     policy = make_policy(str(policy_path), deterministic=ev.deterministic)
@@ -493,13 +530,13 @@ def evaluate_policy_to(out: Path, policy_path: Path, label: str, stage: str, bac
     options = {"n_workers": max(1, min(ev.workers, ev.trials))} if backend == "jsbsim" else {}
     cfg = make_env_config(dynamics=backend, aircraft=card.get("aircraft", "f16"), obs_mode=card.get("obs_mode", "full"),
                           max_episode_steps=ev.max_episode_steps, backend_options=options)
-    cases = cases_from_args(list(ev.scenarios), None, ev.random_subgoals, ev.seed)
+    cases = E.cases_from_args(list(ev.scenarios), None, subgoals or (1, 2, 3), ev.seed)
     t0 = time.perf_counter()
-    trials_df, traj_df, missions_df = evaluate(policy, cases, ev.trials, cfg, seed=ev.seed, policy_stage=stage,
-                                               record_trajectories=ev.trajectories)
-    meta = make_meta(policy, cfg, ev.trials, ev.seed, "curriculum/scenarios.toml",
-                     {"wall_s": time.perf_counter() - t0, "evaluation": ev.name})
-    return write_results(out, trials_df, traj_df, missions_df, meta)
+    trials_df, traj_df, missions_df = E.evaluate(policy, cases, ev.trials, cfg, seed=ev.seed, policy_stage=stage,
+                                                 record_trajectories=ev.trajectories)
+    meta = E.make_meta(policy, cfg, ev.trials, ev.seed, "curriculum/scenarios.toml",
+                       {"wall_s": time.perf_counter() - t0, "evaluation": ev.name})
+    return E.write_results(out, trials_df, traj_df, missions_df, meta)
 
 
 def eval_cell(cell_dir: str, key: str, ev: EvaluationSpec, backend: str, stage: str, label: str) -> dict:
@@ -520,7 +557,7 @@ def eval_cell(cell_dir: str, key: str, ev: EvaluationSpec, backend: str, stage: 
     try:
         with status, _log_to(out / "eval.log"):
             t0 = time.perf_counter()
-            evaluate_policy_to(out, policy_file(run, stage), label, stage, backend, ev)
+            evaluate_policy(out, policy_file(run, stage), label, stage, backend, ev)
             status.update(state="done", wall_s=round(time.perf_counter() - t0, 2), finished_utc=_utc())
         return {"ok": True, "skipped": False, **status.data}
     except BaseException as e:  # noqa: BLE001

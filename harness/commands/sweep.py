@@ -30,6 +30,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-parallel", type=int, default=None, help="at most this many Ray tasks at once")
     p.add_argument("--no-retry-failed", action="store_true", help="leave failed cells failed instead of retrying")
     p.add_argument("--dry-run", action="store_true", help="print the cells and their states; run nothing")
+    p.add_argument("--budget", default=None,
+                   help="replace the file's budget (a name or factor, e.g. 0.001 for a smoke test of a big study)")
+    p.add_argument("--trials", type=int, default=None, help="replace every evaluation's trials per case")
+    p.add_argument("--random-n", type=int, default=None, help="replace every evaluation's random missions per count")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -48,6 +52,8 @@ def run(args: argparse.Namespace) -> int:
     if args.folder:
         raise ConfigError(f"unexpected argument {args.folder!r}; give the output folder with --out")
     spec = S.load_sweep(args.sweep)
+    if args.budget is not None or args.trials is not None or args.random_n is not None:
+        spec = S.scaled_sweep(spec, args.budget, args.trials, args.random_n)
     out = Path(args.out or Path("sweeps") / spec.name)
     if args.dry_run:
         print(S.plan_sweep(spec, out).describe())

@@ -105,9 +105,11 @@ def add_columns(results: pd.DataFrame) -> pd.DataFrame:
     """Add ``column`` (figure column: scenario, or ``random N sg``; with backend / stage / evaluation when several)
     and ``column_order`` (sort key)."""
     r = results.copy()
-    base = np.where(r["scenario"] == "random", "random " + r["n_subgoals"].astype(str) + " sg", r["scenario"])
+    rnd = r["scenario"].astype(str).str.startswith("random")
+    base = np.where(rnd, r["scenario"].astype(str) + " " + r["n_subgoals"].astype(str) + " sg", r["scenario"])
     label = pd.Series(base, index=r.index)
-    order = [tuple(T.case_key(s, f"{n:03d}" if s == "random" else "")) for s, n in zip(r["scenario"], r["n_subgoals"])]
+    order = [tuple(T.case_key("random" if str(s).startswith("random") else s, f"{s}{n:03d}" if str(s).startswith("random")
+                              else "")) for s, n in zip(r["scenario"], r["n_subgoals"])]
     extra = pd.Series("", index=r.index)
     for col, fmt in (("backend", lambda v: F.backend_label(v)), ("policy_stage", lambda v: f"@{v}"),
                      ("evaluation", lambda v: f"[{v}]")):
