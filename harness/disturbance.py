@@ -213,13 +213,10 @@ class Disturbance:
         t = turbulence_table()
         return JSBSIM_TURB_TYPE_MILSPEC, t.severity_index[self.turbulence], t.wind_at_20ft_fps(self.turbulence)
 
-    def describe(self) -> dict:
-        """The columns evaluation tables carry: wind_mps, wind_from_deg, turbulence (+ shear when set)."""
-        out = {"wind_mps": float(self.wind_mps), "wind_from_deg": float(self.wind_from_deg),
-               "turbulence": self.turbulence}
-        if self.shear_mps_per_km:
-            out["shear_mps_per_km"] = float(self.shear_mps_per_km)
-        return out
+    def columns(self) -> dict:
+        """The trials-table columns of this disturbance: ``wind_mps``, ``wind_from_deg``, ``turbulence``."""
+        return {"wind_mps": float(self.wind_mps), "wind_from_deg": float(self.wind_from_deg),
+                "turbulence": self.turbulence}
 
 
 CALM = Disturbance()
