@@ -18,6 +18,10 @@ from pathlib import Path
 from harness.argtypes import SEED, nonneg_int, out_dir, positive_int
 
 
+#: The paper's test missions (Figures 8 and 9): scenario 1 and the redrawn scenario 2.
+DEMO_SCENARIOS = ("scenario1", "scenario2")
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=out_dir("report folder"), default="reports/demo", help="report folder")
     p.add_argument("--trials", type=positive_int("trials per case"), default=30,
@@ -28,7 +32,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from harness.compare import evaluate_to, jsbsim_options
+    from harness.evaluate import evaluate_policy_to
     from harness.policies import shipped_policy_path
     from harness.reporting import build_report
 
@@ -45,9 +49,9 @@ def run(args: argparse.Namespace) -> int:
     folders = []
     for backend, n in backends:
         for spec in policies:
-            print(f"[demo] {spec} on {backend}: {n} trials x 7 missions", file=sys.stderr)
-            folders.append(evaluate_to(out / "results" / f"{backend}-{spec}", spec, backend, n, args.seed, None,
-                                       backend_options=jsbsim_options(n) if backend == "jsbsim" else None))
+            print(f"[demo] {spec} on {backend}: {n} trials per test mission", file=sys.stderr)
+            folders.append(evaluate_policy_to(out / "results" / f"{backend}-{spec}", spec, backend,
+                                              scenarios=list(DEMO_SCENARIOS), trials=n, seed=args.seed).out)
     summary = build_report(folders, out, title="uav-harness demo: test missions on "
                            + " and ".join(b for b, _ in backends))
     print(summary.describe())

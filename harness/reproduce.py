@@ -1,27 +1,51 @@
 """``uav-harness reproduce``: the paper's experiments end to end, printed beside its numbers.
 
-For each training seed: train the goal-conditioned-only baseline (``curriculum/baseline.toml``,
-stage 1 only) and the curriculum agent (``curriculum/paper.toml``); evaluate both on the
-test missions; evaluate the curriculum agent's policy after every curriculum step on
-scenario 2 (paper Figure 14) and on random missions with 1-3 subgoals (section 6.2);
-evaluate the scripted pilot as a non-learning row. Then print Table 1, Figure 14 and
-Figure 15 numbers beside the paper's, and write the report.
+For each training seed: train the curriculum agent (``--config``, default
+``curriculum/paper.toml``) and the goal-conditioned-only baseline (``--baseline-config``,
+default ``curriculum/baseline.toml``, stage 1 only; ``none`` skips it); evaluate both on the
+test missions (scenario 1, the redrawn scenario 2 and ``scenario2_gentle``) and on random
+missions of the ``paper`` and ``hard`` presets; evaluate the curriculum agent's policy after
+every curriculum step on scenario 2 (paper Figure 14); evaluate the scripted pilot on the
+same missions as a non-learning row. Then print Table 1 (one row per policy label, the
+paper's rows beside), Figure 14, Figure 15 and the random-mission tables (by subgoal count
+and by max-turn bin, scripted pilot beside the policies), and write the report.
+
+``--label NAME`` prefixes run folders, result folders and policy labels (``NAME:curriculum``,
+``NAME:baseline``), so reproductions of several configs can share one ``--out``: the
+tables and the report then show every label's rows (evaluated on the same scenario file),
+each pooled over its seeds and listed per seed.
 
 Runs resume: an interrupted ``reproduce`` picks up each training run from its last
-checkpoint, and finished runs are not retrained.
+checkpoint, finished runs are not retrained and finished evaluations (same request, same
+policy file, same scenario file) are not flown again.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
 
 from harness.argtypes import out_dir, positive_int
 from harness.config import REPO_ROOT, ConfigError
+
+#: Fixed test missions every final policy is evaluated on.
+SCENARIOS = ("scenario1", "scenario2", "scenario2_gentle")
+#: Random-mission presets every final policy is evaluated on (one trial per mission).
+PRESETS = ("paper", "hard")
+#: Seed of the random-mission draws: the same missions for every policy, seed and label.
+MISSION_SEED = 0
+
+
+def random_missions_per_count(trials: int) -> int:
+    """Random missions per subgoal count: 300 at >= 100 trials per case, 3 per trial below (at least 10)."""
+    return 300 if trials >= 100 else max(10, 3 * trials)
 
 
 def _train(config: Path, run_dir: Path, seed: int, budget: str) -> Path:
@@ -39,38 +63,60 @@ def _train(config: Path, run_dir: Path, seed: int, budget: str) -> Path:
     return trainer.run()
 
 
-def _eval(out: Path, policy_path: Path, label: str, stage: str, scenarios, trials: int, seed: int,
-          train_seed: int, random_subgoals=(1, 2, 3)) -> Path:
-    from harness.envs.goal_env import make_env_config
-    from harness.evaluate import cases_from_args, evaluate, make_meta, write_results
-    from harness.policies import make_policy
+def _stage_names(config: Path) -> list[str]:
+    from harness.train import load_train_config
 
-    policy = make_policy(str(policy_path))
-    policy.name = label
-    cfg = make_env_config(obs_mode=(policy.card or {}).get("obs_mode", "full"), max_episode_steps=2000)
-    cases = cases_from_args(scenarios, None, random_subgoals, seed)
-    t, tr, m = evaluate(policy, cases, trials, cfg, seed=seed, policy_stage=stage, progress=True)
-    meta = make_meta(policy, cfg, trials, seed, "curriculum/scenarios.toml", {"train_seed": train_seed})
-    return write_results(out, t, tr, m, meta)
+    return [s.name for s in load_train_config(config).curriculum.stages]
+
+
+def _scenarios_sha256() -> str:
+    from harness.scenarios import default_scenarios_file
+
+    return hashlib.sha256(default_scenarios_file().read_bytes()).hexdigest()
 
 
 def _pct(x: float) -> str:
     return "  n/a" if pd.isna(x) else f"{100 * x:5.1f}"
 
 
+def result_folders(results_dir: Path, scenarios_sha256: str | None = None) -> list[Path]:
+    """Evaluation folders under ``results_dir`` (one level), optionally only those of one scenario file.
+
+    A folder counts when it has ``trials.parquet`` and a ``meta.json``; with
+    ``scenarios_sha256`` only folders evaluated on that scenario-file content are kept, so an
+    earlier reproduction on other missions (e.g. before scenario 2 was redrawn) never mixes in.
+    """
+    out = []
+    for f in sorted(p for p in Path(results_dir).glob("*") if p.is_dir()):
+        if not ((f / "trials.parquet").is_file() and (f / "meta.json").is_file()):
+            continue
+        if scenarios_sha256 is not None:
+            try:
+                meta = json.loads((f / "meta.json").read_text())
+            except json.JSONDecodeError:
+                continue
+            if (meta.get("request") or {}).get("scenarios_sha256") != scenarios_sha256:
+                continue
+        out.append(f)
+    return out
+
+
 def print_tables(folders: list[Path]) -> str:
-    """Table 1, Figure 14 and Figure 15 numbers beside the paper's (text)."""
+    """Table 1 (per label, pooled and per seed), Figures 14 and 15 and the random-mission tables (text)."""
     from harness.reporting import load_results
     from harness.reporting import tables as T
+    from harness.results import format_random_tables
 
-    trials = pd.concat([load_results(f).trials for f in folders], ignore_index=True)
+    loaded = [load_results(f) for f in folders]
+    seeds = [(r.meta or {}).get("train_seed") for r in loaded]
+    trials = pd.concat([r.trials.assign(train_seed=s) for r, s in zip(loaded, seeds)], ignore_index=True)
     paper = T.load_paper_results()
     lines = []
     trials = trials[trials["backend"] == "pointmass"]
     final = trials[(trials["policy_stage"] == "final") & trials["scenario"].isin(["scenario1", "scenario2"])]
     t1 = T.table1(final, paper)
     cols = paper["table1"]["columns"]
-    lines.append("Table 1: success rate (%) [Wilson 95% CI], point-mass backend")
+    lines.append("Table 1: success rate (%) [Wilson 95% CI], point-mass backend, pooled over training seeds")
     lines.append(f"{'method':<38}" + "".join(f"{c:>30}" for c in cols))
     for (src, method, policy), g in t1.groupby(["source", "method", "policy"], sort=False):
         label = f"paper: {method}" if src == "paper" else f"this project: {policy}"
@@ -83,84 +129,147 @@ def print_tables(folders: list[Path]) -> str:
                 cells.append(f"{_pct(r.success_rate)} [{_pct(r.ci_low)},{_pct(r.ci_high)}] n={int(r.trials):<4}".rjust(30))
         lines.append(f"{label:<38}" + "".join(cells))
     per_seed = []
-    for f in folders:
-        res = load_results(f)
-        seed = (res.meta or {}).get("train_seed")
-        fin = res.trials[(res.trials["policy_stage"] == "final") & res.trials["scenario"].isin(["scenario1", "scenario2"])]
-        if seed is None or fin.empty:
-            continue
+    for seed, fin in final.groupby("train_seed", dropna=True):
         t = T.table1(fin, paper)
         for _, r in t[t["source"] == "project"].iterrows():
-            per_seed.append(dict(policy=r.policy, seed=seed, column=r.column, rate=r.success_rate))
-    if per_seed and len({r["seed"] for r in per_seed}) > 1:
+            per_seed.append(dict(policy=r.policy, seed=int(seed), column=r.column, rate=r.success_rate,
+                                 trials=r.trials))
+    if per_seed:
         ps = pd.DataFrame(per_seed)
+        lines.append("\nTable 1 per training seed: success (%)")
+        lines.append(f"{'policy':<38}" + "".join(f"{c:>30}" for c in cols))
+        for (policy, seed), g in sorted(ps.groupby(["policy", "seed"]), key=lambda kv: (T.policy_key(kv[0][0]),
+                                                                                       kv[0][1])):
+            cells = [f"{_pct(g[g['column'] == c].rate.iloc[0])} n={int(g[g['column'] == c].trials.iloc[0]):<4}"
+                     .rjust(30) for c in cols]
+            lines.append(f"{f'{policy} seed {seed}':<38}" + "".join(cells))
         lines.append("\nSpread over training seeds: mean (min-max) success %")
-        for policy, g in ps.groupby("policy", sort=False):
+        for policy, g in sorted(ps.groupby("policy"), key=lambda kv: T.policy_key(kv[0])):
             cells = [f"{100 * x.rate.mean():5.1f} ({100 * x.rate.min():.1f}-{100 * x.rate.max():.1f})".rjust(30)
                      for c in cols for x in [g[g["column"] == c]]]
             lines.append(f"{policy + f' ({g.seed.nunique()} seeds)':<38}" + "".join(cells))
-    steps = T.curriculum_steps(trials[trials["policy"] == "curriculum"])
+    steps = T.curriculum_steps(trials[trials["policy"].map(T.policy_role) == "curriculum"])
     if len(steps):
         lines.append("\nFigure 14: scenario-2 success (%) after each curriculum step (paper: 0 % for stage 1, >70 % final)")
-        piv = steps.pivot_table(index="policy_stage", columns="case", values="success_rate")
-        piv = piv.loc[sorted(piv.index, key=T.stage_key)]
+        piv = steps.pivot_table(index=["policy", "policy_stage"], columns="case", values="success_rate")
+        piv = piv.loc[sorted(piv.index, key=lambda k: (T.policy_key(k[0]), T.stage_key(k[1])))]
         lines.append((100 * piv).round(1).to_string())
-    reach = T.subgoal_reach(final[final["policy"] == "curriculum"])
+    reach = T.subgoal_reach(final[final["policy"].map(T.policy_role) == "curriculum"])
     if len(reach):
         lines.append("\nFigure 15: curriculum agent, scenario 2, reach rate (%) per goal (paper case a: 93.3 % all subgoals)")
         reach = reach.assign(rate=(100 * reach["success_rate"]).round(1))
-        piv = reach.pivot_table(index="case", columns="goal", values="rate", sort=False)
+        piv = reach.pivot_table(index=["policy", "case"], columns="goal", values="rate", sort=False)
         order = sorted(piv.columns, key=lambda g: (g == "final goal", g))
         lines.append(piv[order].to_string())
-    rnd = trials[(trials["scenario"] == "random") & (trials["policy_stage"] == "final")]
-    if len(rnd):
-        sc = T.subgoal_count(rnd, paper)
-        lines.append("\nRandom missions: success (%) by number of subgoals (paper: >=95 / >=90 / >=75)")
-        lines.append(sc.assign(rate=(100 * sc["success_rate"]).round(1),
-                               paper_min=(100 * sc["paper_min_success_rate"]).round(0))
-                     [["policy", "n_subgoals", "rate", "paper_min", "trials"]].to_string(index=False))
+    gentle = trials[(trials["policy_stage"] == "final") & (trials["scenario"] == "scenario2_gentle")]
+    if len(gentle):
+        lines.append("\nscenario2_gentle (the round trips before the redraw): success (%) per case")
+        g = T.rate_table(gentle, ["policy", "case"])
+        piv = g.pivot_table(index="policy", columns="case", values="success_rate", sort=False)
+        lines.append((100 * piv).round(1).to_string())
+    rnd = trials[trials["policy_stage"] == "final"]
+    text = format_random_tables(rnd)
+    if text:
+        sc = paper.get("subgoal_count", {})
+        bounds = " / ".join(f">={b:.0f}" for b in sc.get("min_success_percent", []))
+        lines.append(f"\n(paper, section 6.2, random-like missions with 1-3 subgoals: {bounds} %)")
+        lines.append(text)
     return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class _Eval:
+    """One evaluation reproduce runs (all on the point-mass backend)."""
+
+    name: str  #: result folder name under OUT/results
+    policy: Path | str
+    label: str
+    stage: str
+    train_seed: int | None
+    scenarios: tuple[str, ...]
+    presets: tuple[str, ...]
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--budget", default="quick", help="episode budget: paper (the paper's episode counts) or quick (x0.1)")
     p.add_argument("--seeds", type=positive_int("the number of training seeds"), default=1,
                    help="number of training seeds (0..N-1)")
-    p.add_argument("--trials", type=int, default=100, help="evaluation trials per case")
+    p.add_argument("--trials", type=positive_int("trials per case"), default=100,
+                   help="evaluation trials per case; random missions: 300 per subgoal count at >= 100 (else 3 per "
+                        "trial, at least 10), one trial each")
+    p.add_argument("--config", default=str(Path("curriculum") / "paper.toml"),
+                   help="curriculum training config (default curriculum/paper.toml)")
+    p.add_argument("--baseline-config", default=str(Path("curriculum") / "baseline.toml"),
+                   help="baseline training config, or 'none' to train no baseline (default curriculum/baseline.toml)")
+    p.add_argument("--label", default="",
+                   help="prefix of this config's runs, result folders and policy labels (LABEL:curriculum), so "
+                        "several configs can share one --out; default: none")
     p.add_argument("--runs-dir", default="runs/reproduce", help="where training runs go")
     p.add_argument("--out", type=out_dir("report folder"), default="reports/reproduce",
                    help="report folder (results under OUT/results)")
 
 
+def _config_path(text: str) -> Path:
+    p = Path(text)
+    if not p.is_file() and (REPO_ROOT / p).is_file():
+        p = REPO_ROOT / p
+    if not p.is_file():
+        raise ConfigError(f"config file {text!r} does not exist; pass a training TOML such as curriculum/paper.toml")
+    return p
+
+
 def run(args: argparse.Namespace) -> int:
+    from harness.evaluate import evaluate_policy_to
     from harness.reporting import build_report
 
     if args.seeds < 1 or args.trials < 1:
         raise ConfigError(f"--seeds {args.seeds} and --trials {args.trials} must be >= 1")
+    label = args.label.strip()
+    if label and not all(ch.isalnum() or ch in "-_." for ch in label):
+        raise ConfigError(f"--label {label!r}: use letters, digits, '-', '_' or '.' (it names folders)")
+    config = _config_path(args.config)
+    baseline = None if args.baseline_config.lower() == "none" else _config_path(args.baseline_config)
     t0 = time.perf_counter()
+    prefix = f"{label}_" if label else ""
+    role = (lambda r: f"{label}:{r}") if label else (lambda r: r)
     runs, out = Path(args.runs_dir) / args.budget, Path(args.out)
-    folders, run_dirs = [], []
+    res = out / "results"
+    stages = _stage_names(config)
+    evals: list[_Eval] = []
+    run_dirs = []
     for s in range(args.seeds):
-        base = _train(REPO_ROOT / "curriculum" / "baseline.toml", runs / f"baseline_s{s}", s, args.budget)
-        cur = _train(REPO_ROOT / "curriculum" / "paper.toml", runs / f"curriculum_s{s}", s, args.budget)
-        run_dirs += [runs / f"baseline_s{s}", runs / f"curriculum_s{s}"]
-        res = out / "results"
-        folders.append(_eval(res / f"baseline_s{s}", base, "baseline", "final", ["scenario1", "scenario2"],
-                             args.trials, 1000 * s, s))
-        folders.append(_eval(res / f"curriculum_s{s}", cur, "curriculum", "final",
-                             ["scenario1", "scenario2", "random"], args.trials, 1000 * s, s))
-        for stage in ("stage1", "stage2_step1", "stage2_step2"):
-            folders.append(_eval(res / f"curriculum_s{s}_{stage}", cur.parent / "policies" / f"{stage}.zip",
-                                 "curriculum", stage, ["scenario2"], args.trials, 1000 * s, s))
-    from harness.compare import evaluate_to
-
-    folders.append(evaluate_to(out / "results" / "scripted", "scripted", "pointmass", args.trials, 0,
-                               ["scenario1", "scenario2"]))
-    text = print_tables(folders)
+        if baseline is not None:
+            base = _train(baseline, runs / f"{prefix}baseline_s{s}", s, args.budget)
+            run_dirs.append(base.parent)
+            evals.append(_Eval(f"{prefix}baseline_s{s}", base, role("baseline"), "final", s, SCENARIOS, PRESETS))
+        cur = _train(config, runs / f"{prefix}curriculum_s{s}", s, args.budget)
+        run_dirs.append(cur.parent)
+        evals.append(_Eval(f"{prefix}curriculum_s{s}", cur, role("curriculum"), "final", s, SCENARIOS, PRESETS))
+        for stage in stages[:-1]:
+            pol = cur.parent / "policies" / f"{stage}.zip"
+            if pol.is_file():
+                evals.append(_Eval(f"{prefix}curriculum_s{s}_{stage}", pol, role("curriculum"), stage, s,
+                                   ("scenario2",), ()))
+    evals.append(_Eval("scripted", "scripted", "scripted", "final", None, SCENARIOS, PRESETS))
+    n_random = random_missions_per_count(args.trials)
+    folders = []
+    for ev in evals:
+        folders.append(evaluate_policy_to(
+            res / ev.name, str(ev.policy), "pointmass", scenarios=list(ev.scenarios), random_missions=list(ev.presets),
+            random_n=n_random, random_trials=1, mission_seed=MISSION_SEED, trials=args.trials,
+            seed=1000 * (ev.train_seed or 0), label=ev.label, policy_stage=ev.stage,
+            extra_meta={"train_seed": ev.train_seed}, reuse=True).out)
+    # every label's folders evaluated on the same scenario file (earlier reproductions into this --out)
+    shown = result_folders(res, _scenarios_sha256())
+    others = [f for f in shown if f not in folders]
+    if others:
+        print(f"[reproduce] also showing {len(others)} earlier result folder(s) of {res}: "
+              + ", ".join(f.name for f in others), file=sys.stderr)
+    text = print_tables(shown)
     print(text)
-    (out).mkdir(parents=True, exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
     (out / "tables.txt").write_text(text + "\n")
-    summary = build_report(folders, out, runs=run_dirs, title=f"uav-harness reproduce ({args.budget} budget, "
+    summary = build_report(shown, out, runs=run_dirs, title=f"uav-harness reproduce ({args.budget} budget, "
                            f"{args.seeds} seed(s), {args.trials} trials per case)")
     print(summary.describe())
     print(f"[reproduce] done in {time.perf_counter() - t0:.0f} s", file=sys.stderr)

@@ -1,15 +1,28 @@
-"""Test missions as data (``curriculum/scenarios.toml``) and a seeded random-mission generator."""
+"""Test missions as data (``curriculum/scenarios.toml``), a seeded random-mission generator and its
+presets (``curriculum/random_missions.toml``).
+
+Random missions drawn from preset ``NAME`` are evaluated under the scenario name
+``random_NAME`` with cases ``n<k>_<j>`` (k subgoals, j-th mission); the legacy
+``--scenarios random`` draws 5 missions per count of the ``paper`` preset under ``random``.
+"""
 
 from __future__ import annotations
 
 import math
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
-from harness.config import ConfigError, data_dir, load_toml, require
-from harness.envs.missions import Mission, StartState, WorldBox
+from harness.config import ConfigError, data_dir, from_mapping, load_toml, require
+from harness.envs.missions import Mission, StartState, WorldBox, parse_goals
+from harness.results import RANDOM_PREFIX, is_random_scenario, random_preset_of
+
+__all__ = ["RANDOM_PREFIX", "is_random_scenario", "random_preset_of", "load_scenarios", "select_cases",
+           "RandomMissionGenerator", "RandomMissionPreset", "load_random_presets", "random_preset",
+           "draw_random_cases", "default_scenarios_file", "default_random_presets_file"]
 
 
 def default_scenarios_file() -> Path:
@@ -26,11 +39,13 @@ def load_scenarios(path: str | Path | None = None, world: WorldBox | None = None
         if not isinstance(body, dict) or "cases" not in body:
             raise ConfigError(f"{p}: scenario {scen!r} needs a [{scen}.cases.<name>] table with goals = [[n, e, h], ...]")
         out[scen] = {}
+        if not isinstance(body["cases"], dict):
+            raise ConfigError(f"{p}: {scen}.cases must be a table of [{scen}.cases.<name>] entries with goals")
         for case, cbody in body["cases"].items():
-            goals = cbody.get("goals")
-            if not goals or any(len(g) != 3 for g in goals):
-                raise ConfigError(f"{p}: {scen}.cases.{case}.goals must be a list of [north_m, east_m, altitude_m]")
-            m = Mission(tuple(tuple(float(x) for x in g) for g in goals), name=f"{scen}/{case}")
+            if not isinstance(cbody, dict) or "goals" not in cbody:
+                raise ConfigError(f"{p}: {scen}.cases.{case} needs goals = [[north_m, east_m, altitude_m], ...]")
+            goals = parse_goals(cbody["goals"], f"{p}: {scen}.cases.{case}.goals")
+            m = Mission(goals, name=f"{scen}/{case}")
             m.check_inside(world)
             out[scen][case] = m
     return out
@@ -88,3 +103,87 @@ class RandomMissionGenerator:
             if all(inner.contains(g) for g in goals):
                 return Mission(tuple(goals), name=f"random/n{self.n_subgoals}")
         raise ConfigError("could not draw a random mission inside the world box; shorten leg_length_m")
+
+
+@dataclass(frozen=True)
+class RandomMissionPreset:
+    """One ``[name]`` table of ``curriculum/random_missions.toml``: how its random missions are drawn."""
+
+    name: str
+    subgoal_counts: tuple[int, ...]  #: subgoal counts evaluated by default (``--random-subgoals``)
+    leg_length_m: tuple[float, float]  #: horizontal leg length range
+    turn_deg: tuple[float, float]  #: absolute turn range per leg after the first; the sign is random
+    altitude_m: tuple[float, float]  #: goal altitude range
+    margin_m: float = 5_000.0  #: goals stay this far inside the world box's sides
+    description: str = ""
+
+    def validate(self) -> None:
+        where = f"random-mission preset {self.name!r}"
+        require(len(self.subgoal_counts) >= 1 and all(k >= 0 for k in self.subgoal_counts),
+                f"{where}: subgoal_counts={list(self.subgoal_counts)} must be a non-empty list of integers >= 0")
+        require(0 < self.leg_length_m[0] <= self.leg_length_m[1],
+                f"{where}: leg_length_m={list(self.leg_length_m)} must be [low, high] with 0 < low <= high")
+        require(0 <= self.turn_deg[0] <= self.turn_deg[1] <= 180,
+                f"{where}: turn_deg={list(self.turn_deg)} must be [low, high] within 0-180 deg")
+        require(0 <= self.altitude_m[0] <= self.altitude_m[1],
+                f"{where}: altitude_m={list(self.altitude_m)} must be [low, high] with 0 <= low <= high")
+        require(self.margin_m >= 0, f"{where}: margin_m={self.margin_m} must be >= 0")
+
+    def generator(self, n_subgoals: int) -> RandomMissionGenerator:
+        """The generator drawing this preset's missions with ``n_subgoals`` subgoals."""
+        require(isinstance(n_subgoals, int) and n_subgoals >= 0,
+                f"number of subgoals {n_subgoals!r} must be an integer >= 0 (e.g. --random-subgoals 1 2 3)")
+        return RandomMissionGenerator(n_subgoals=n_subgoals, leg_length_m=self.leg_length_m, turn_deg=self.turn_deg,
+                                      altitude_m=self.altitude_m, margin_m=self.margin_m)
+
+
+def default_random_presets_file() -> Path:
+    return data_dir("curriculum") / "random_missions.toml"
+
+
+def load_random_presets(path: str | Path | None = None) -> dict[str, RandomMissionPreset]:
+    """``{name: RandomMissionPreset}`` from a presets file (default ``curriculum/random_missions.toml``), validated."""
+    p = Path(path) if path else default_random_presets_file()
+    data = load_toml(p)
+    out = {}
+    for name, body in data.items():
+        if not isinstance(body, dict):
+            raise ConfigError(f"{p}: {name!r} must be a [{name}] table with subgoal_counts, leg_length_m, turn_deg, "
+                              f"altitude_m")
+        try:
+            out[name] = from_mapping(RandomMissionPreset, {"name": name, **body}, where=name)
+        except ConfigError as e:
+            raise ConfigError(f"{p}: {e}") from None
+    return out
+
+
+def random_preset(name: str, path: str | Path | None = None) -> RandomMissionPreset:
+    """The preset ``name``; :class:`ConfigError` naming the available ones if it is unknown."""
+    presets = load_random_presets(path)
+    if name not in presets:
+        raise ConfigError(f"unknown random-mission preset {name!r}; available: {sorted(presets)} "
+                          f"(curriculum/random_missions.toml)")
+    return presets[name]
+
+
+def draw_random_cases(preset: RandomMissionPreset, subgoal_counts: Sequence[int], n_missions: int, seed: int,
+                      start: StartState | None = None, world: WorldBox | None = None) -> list[tuple[str, str, Mission]]:
+    """``n_missions`` missions per subgoal count as (``random_<preset>``, ``n<k>_<j>``, mission) triples.
+
+    Each subgoal count draws from its own generator seeded by (``seed``, preset name, k),
+    so the missions depend only on those: the same for every policy and backend, and the
+    missions of one count do not change when other counts are added or removed.
+    """
+    require(isinstance(n_missions, int) and n_missions >= 1,
+            f"number of random missions {n_missions!r} must be an integer >= 1 (--random-n)")
+    require(isinstance(seed, int) and seed >= 0, f"seed {seed!r} must be an integer >= 0")
+    scenario = RANDOM_PREFIX + preset.name
+    width = len(str(n_missions - 1))
+    out = []
+    for k in subgoal_counts:
+        gen = preset.generator(k)
+        rng = np.random.default_rng([seed, zlib.crc32(preset.name.encode()), k])
+        for j in range(n_missions):
+            m = gen.sample(rng, start, world)
+            out.append((scenario, f"n{k}_{j:0{width}d}", Mission(m.goals_m, name=f"{scenario}/n{k}_{j:0{width}d}")))
+    return out

@@ -235,7 +235,7 @@ def _collect(folders, runs: Sequence[Path], paper: dict[str, Any]) -> tuple[list
             missing.append(f"no {label} results (backend '{b}'): comparisons between backends and the "
                            f"transfer gap are not drawn; evaluate with --backend {b} and pass that folder")
     for m in paper["table1"]["methods"]:
-        if m["project_policy"] not in set(final["policy"]):
+        if m["project_policy"] not in set(final["policy"].map(T.policy_role)):
             missing.append(f"no trials of policy '{m['project_policy']}' (compared with the paper's "
                            f"'{m['name']}' in Table 1)")
     for g in paper["table1"]["groups"]:

@@ -1,0 +1,85 @@
+"""``uav-harness missions``: show what the agent trains and is tested on (legs, signed turns, altitudes).
+
+    uav-harness missions                                   # every case of curriculum/scenarios.toml
+    uav-harness missions --scenarios-file FILE.toml --json
+    uav-harness missions --config curriculum/paper.toml --stage stage2_step3 --n 1000 --seed 0 --json
+    uav-harness missions --preset hard --n 200 --seed 0 --plot hard.png
+
+One line per mission (goal count, start turn, signed turns at the subgoals with right
+positive, max turn, leg lengths, altitude range, final goal's distance to the start); with
+``--json`` one JSON object instead (``n_missions``, ``left_first_turn_fraction``,
+``reversal_fraction``, ``max_turn_deg`` quantiles, and for a scenarios file the ``cases``).
+Definitions: :mod:`harness.missiongeom`; sources: :mod:`harness.missionsets`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from harness.config import ConfigError
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenarios-file", default=None,
+                   help="scenarios TOML to show (default curriculum/scenarios.toml, when neither --stage nor --preset)")
+    p.add_argument("--config", default="curriculum/paper.toml", help="training config of --stage")
+    p.add_argument("--stage", default=None, help="curriculum stage to sample missions from (e.g. stage2_step3)")
+    p.add_argument("--preset", default=None, help="random-mission preset of curriculum/random_missions.toml")
+    p.add_argument("--subgoals", type=int, nargs="*", default=None,
+                   help="subgoal counts of --preset (default: the preset's)")
+    p.add_argument("--n", type=int, default=100, help="missions to draw (--stage), or per subgoal count (--preset)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the draws (--preset: the same as evaluate --seed)")
+    p.add_argument("--plot", default=None, metavar="FILE.png", help="draw the missions from above into FILE.png")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    p.add_argument("--max-rows", type=int, default=50, help="most table lines printed (the JSON covers all)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from harness import missionsets as M
+    from harness.envs.goal_env import make_env_config
+
+    if args.stage and args.preset:
+        raise ConfigError("--stage and --preset both given; choose one source of missions (or neither for the "
+                          "scenarios file)")
+    if (args.stage or args.preset) and args.scenarios_file:
+        raise ConfigError("--scenarios-file cannot be combined with --stage or --preset; choose one source")
+    env = make_env_config()
+    start, world = env.start, env.world
+    if args.stage:
+        missions, start = M.stage_missions(args.config, args.stage, args.n, args.seed)
+        title = f"{args.config} stage {args.stage}: {args.n} missions (seed {args.seed})"
+    elif args.preset:
+        missions = M.preset_missions(args.preset, args.n, args.seed, args.subgoals)
+        title = f"random preset {args.preset!r}: {args.n} missions per subgoal count (seed {args.seed})"
+    else:
+        missions = M.scenario_missions(args.scenarios_file)
+        title = f"test missions of {args.scenarios_file or 'curriculum/scenarios.toml'}"
+    table = M.geometry_table(missions, start)
+    out = M.summary(table, with_cases=not (args.stage or args.preset))
+    out = {"source": title, **out}
+    if args.plot:
+        from harness.reporting.missions import save_missions_plot
+
+        turns = dict(zip(table["mission"], table["_turns_exact"]))
+        path = save_missions_plot(args.plot, M.goals_table(missions, start), turns, title,
+                                  world_km=(world.north_min_m / 1e3, world.north_max_m / 1e3,
+                                            world.east_min_m / 1e3, world.east_max_m / 1e3))
+        print(f"wrote {path}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(title)
+    shown = table.head(max(0, args.max_rows))
+    print(M.format_table(shown))
+    if len(table) > len(shown):
+        print(f"... {len(table) - len(shown)} more missions (--max-rows, or --json for all)")
+    frac = out["left_first_turn_fraction"]
+    rev = out["reversal_fraction"]
+    q = out["max_turn_deg"]
+    print(f"{out['n_missions']} missions; first subgoal turn left: "
+          f"{'n/a' if frac is None else f'{100 * frac:.1f} %'}; turns change sign: "
+          f"{'n/a' if rev is None else f'{100 * rev:.1f} %'} (of {out['missions_with_two_turns']} with 2+ turns); "
+          f"max turn p10/p50/p90: {q['p10']:.0f} / {q['p50']:.0f} / {q['p90']:.0f} deg")
+    return 0
