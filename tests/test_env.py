@@ -8,7 +8,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-import harness  # noqa: F401  (registers harness/UAVGoal-v0)
+import harness.envs  # noqa: F401  (registers harness/UAVGoal-v0)
 from harness.config import ConfigError
 from harness.envs import Mission, StartState, UAVGoalEnv, UAVGoalVecEnv, UniformGoalSampler, encode_action
 from harness.envs.observation import OBS_DIM
