@@ -5,25 +5,32 @@
 
 Run folder (``docs/data-contracts.md``)::
 
-    config.resolved.toml     complete, sorted config (seed and budget applied)
+    config.resolved.toml     complete, sorted, self-contained config (seed and budget applied, no `extends`)
     episodes.csv             one row per finished episode
+    run.lock                 fcntl lock of the one process writing the folder (its pid)
     tb/                      TensorBoard logs (SB3 losses + curriculum/*)
-    checkpoints/latest.json  pointer to the newest complete checkpoint
-    checkpoints/ckpt_<steps>/{model.zip, trainer_state.json, torch_rng.pt}
+    checkpoints/latest.json  pointer to the newest complete checkpoint (for people; resume scans the folders)
+    checkpoints/ckpt_<steps>[_tag]/{model.zip, trainer_state.json, torch_rng.pt}
+    checkpoints/damaged/     checkpoints a resume could not use (kept, never deleted)
     policies/<stage>.zip     the policy at the end of each stage (Figure 14 evaluations)
     final_policy.zip         the final policy (+ final_policy.card.json)
 
-Checkpoints are taken at the start of a rollout (after the previous PPO/SIL/RND update),
-at every stage boundary and every ``checkpoint_interval_s`` of wall-clock. A checkpoint
-is written into a temporary folder that is renamed into place, then ``latest.json`` is
+Checkpoints are taken before training starts (``start``), at the start of a rollout (after
+the previous PPO/SIL/RND update): the first after ``min(first_checkpoint_s,
+checkpoint_interval_s)``, then every ``checkpoint_interval_s`` of wall-clock, at every stage
+boundary, and when SIGINT/SIGTERM asks the run to stop (then :meth:`Trainer.run` raises
+:class:`TrainingInterrupted` and the command exits 128 + the signal). A checkpoint is
+written into a temporary folder that is renamed into place, then ``latest.json`` is
 replaced atomically, so a kill at any moment leaves the previous checkpoint intact.
 
 What resume restores: networks, optimisers, RND normalisers and the SIL replay
 (``PPORNDSIL.save``), curriculum position and recent outcomes, episode counters, the
 per-env mission generators, numpy's and torch's global RNG states. What it rebuilds: the
 episodes in flight at the checkpoint are discarded and the envs reset (their generators
-continue), so a resumed run is deterministic but not bit-identical to an uninterrupted one.
-Rows of ``episodes.csv`` written after the checkpoint are dropped on resume.
+continue), so a resumed run is deterministic but not bit-identical to an uninterrupted one
+(except from the ``start`` checkpoint, which replays the uninterrupted run exactly). Resume
+uses the newest intact checkpoint (damaged ones move to ``checkpoints/damaged/`` with a
+warning), and only then cuts ``episodes.csv`` to the rows that checkpoint covers.
 """
 
 from __future__ import annotations
@@ -32,7 +39,9 @@ import argparse
 import copy
 import csv
 import json
+import math
 import os
+import signal
 import shutil
 import sys
 import time
@@ -44,11 +53,15 @@ import numpy as np
 
 from harness import __version__
 from harness.algos.config import AlgoConfig
+from harness.argtypes import SEED, positive_int
 from harness.atomic import atomic_path, atomic_write_text
-from harness.config import ConfigError, dump_toml, from_mapping, load_toml, require, to_dict
+from harness.config import ConfigError, RunInterrupted, dump_toml, from_mapping, load_toml, require, to_dict
 from harness.curriculum import CurriculumConfig, CurriculumState, StageSampler
 from harness.envs.goal_env import make_env_config
 from harness.provenance import provenance
+from harness.runfolder import (SET_ASIDE_DIR, DamagedCheckpoint, RunLock, checkpoint_candidates, episode_rows,
+                               fsync_file, read_trainer_state, remove_partial_checkpoints, set_aside,
+                               truncate_episodes, warn)
 
 #: Bump when the checkpoint layout changes; older run folders then fail to resume with a reason.
 CHECKPOINT_FORMAT = 1
@@ -66,6 +79,7 @@ class TrainConfig:
     description: str = ""
     n_envs: int = 256  #: batched aircraft
     checkpoint_interval_s: float = 300.0  #: wall-clock checkpoint interval
+    first_checkpoint_s: float = 60.0  #: the first periodic checkpoint comes after min(this, the interval)
     budgets: dict = field(default_factory=lambda: {"paper": 1.0})  #: name -> episode-budget factor
     only_stages: tuple[str, ...] = ()  #: train only these stages (empty: all); the baseline uses ["stage1"]
     env: dict = field(default_factory=dict)  #: harness.envs.EnvConfig overrides
@@ -73,11 +87,14 @@ class TrainConfig:
     seed: int = 0
     budget: str = "paper"  #: the budget applied (a key of ``budgets`` or a number)
     budget_scale: float = 1.0  #: the factor applied to the stage budgets of ``curriculum``
-    extends: str = ""  #: the base config this one was derived from (informational once resolved)
+    #: the config files this one was resolved from, most derived first (informational: a resolved
+    #: config is complete and never follows them again)
+    derived_from: tuple[str, ...] = ()
 
     def validate(self) -> None:
         require(self.n_envs >= 1, f"n_envs={self.n_envs} must be >= 1")
         require(self.checkpoint_interval_s > 0, f"checkpoint_interval_s={self.checkpoint_interval_s} must be > 0")
+        require(self.first_checkpoint_s > 0, f"first_checkpoint_s={self.first_checkpoint_s} must be > 0")
         names = [s.name for s in self.curriculum.stages]
         for s in self.only_stages:
             require(s in names, f"only_stages entry {s!r} is not a stage of the curriculum; stages: {names}")
@@ -91,24 +108,51 @@ def _merge(base: dict, over: dict) -> dict:
     return out
 
 
-def load_train_config(path: str | Path, seed: int | None = None, budget: str | None = None) -> TrainConfig:
-    """Load a training TOML (following ``extends``), apply seed and budget, validate."""
-    p = Path(path)
+def _load_with_extends(p: Path, chain: tuple[Path, ...] = ()) -> tuple[dict, tuple[Path, ...]]:
+    """The TOML at ``p`` merged over the configs it ``extends`` (paths relative to its folder).
+
+    Returns the merged data (without ``extends``) and the chain of files, most derived first.
+    """
+    if p.resolve() in {c.resolve() for c in chain}:
+        raise ConfigError(f"config {str(chain[0])!r}: `extends` loops back to {str(p)!r}; remove the cycle")
     data = load_toml(p)
-    if "extends" in data:
-        base = load_toml(p.parent / data["extends"])
-        data = _merge(base, {k: v for k, v in data.items() if k != "extends"}) | {"extends": data["extends"]}
+    chain = chain + (p,)
+    if "extends" not in data:
+        return data, chain
+    ext = data.pop("extends")
+    if not isinstance(ext, str) or not ext:
+        if ext == "":
+            return data, chain  # resolved configs of older versions wrote `extends = ""`
+        raise ConfigError(f"config {str(p)!r}: extends={ext!r} must be the path of a base config TOML")
+    base_path = Path(ext) if Path(ext).is_absolute() else p.parent / ext
+    if not base_path.is_file():
+        raise ConfigError(f"config {str(p)!r}: extends = {ext!r} but {str(base_path)!r} does not exist; give a path "
+                          f"relative to the config's folder or an absolute one")
+    base, chain = _load_with_extends(base_path, chain)
+    return _merge(base, data), chain
+
+
+def load_train_config(path: str | Path, seed: int | None = None, budget: str | None = None) -> TrainConfig:
+    """Load a training TOML (following ``extends``), apply seed and budget, validate.
+
+    The result is self-contained: ``to_dict`` of it (``config.resolved.toml``) holds every
+    value and no ``extends``; ``derived_from`` records the files it came from.
+    """
+    p = Path(path)
+    data, chain = _load_with_extends(p)
+    if len(chain) > 1 or "derived_from" not in data:
+        data["derived_from"] = [str(c) for c in chain]
     if seed is not None:
         data["seed"] = seed
     if budget is not None:
         budgets = data.get("budgets", {"paper": 1.0})
-        if budget in budgets:
-            scale = float(budgets[budget])
-        else:
-            try:
-                scale = float(budget)
-            except ValueError:
-                raise ConfigError(f"--budget {budget!r} is not one of {sorted(budgets)} or a number") from None
+        try:
+            scale = float(budgets[budget] if budget in budgets else budget)
+        except (TypeError, ValueError):
+            scale = math.nan
+        if not (math.isfinite(scale) and scale > 0):
+            raise ConfigError(f"--budget {budget!r} is not allowed: use one of {sorted(budgets)} or a positive factor "
+                              f"on every stage's episode budget (e.g. 0.1)")
         data["budget"], data["budget_scale"] = budget, scale
     try:
         cfg = from_mapping(TrainConfig, data)
@@ -122,66 +166,169 @@ def load_train_config(path: str | Path, seed: int | None = None, budget: str | N
     return replace(cfg, curriculum=cur, only_stages=())
 
 
-class Trainer:
-    """Owns one run folder; :meth:`run` trains until the curriculum is finished."""
+def load_resolved_config(path: str | Path) -> TrainConfig:
+    """Load a run's ``config.resolved.toml`` as it is: complete, never following ``extends``.
 
-    def __init__(self, config: TrainConfig, run_dir: str | Path, progress: bool = True) -> None:
+    Resolved configs written before ``derived_from`` existed kept the base config's
+    ``extends`` (``""`` for curriculum/paper.toml, ``"paper.toml"`` for baseline.toml); the
+    values are complete, so the key is read as information only.
+    """
+    p = Path(path)
+    data = load_toml(p)
+    ext = data.pop("extends", None)
+    if ext and "derived_from" not in data:
+        data["derived_from"] = [str(ext)]
+    try:
+        return from_mapping(TrainConfig, data)
+    except ConfigError as e:
+        raise ConfigError(f"config {str(p)!r}: {e}") from None
+
+
+class TrainingInterrupted(RunInterrupted):
+    """SIGINT/SIGTERM stopped training after a checkpoint; the message says how to resume."""
+
+
+class Trainer:
+    """Owns one run folder (under its :class:`~harness.runfolder.RunLock`); :meth:`run` trains to the end.
+
+    Build it with :meth:`create` (new run) or :meth:`resume` (continue from the newest
+    intact checkpoint). SIGINT/SIGTERM during :meth:`run` (or :meth:`request_stop`) end
+    training at the next safe point, the start of a rollout, with a checkpoint, and
+    :meth:`run` then raises :class:`TrainingInterrupted`.
+    """
+
+    def __init__(self, config: TrainConfig, run_dir: str | Path, progress: bool = True,
+                 lock: RunLock | None = None) -> None:
         self.config = config
         self.run_dir = Path(run_dir)
         self.progress = progress
+        self.lock = lock
         self.state = CurriculumState(config.curriculum)
         self.timesteps = 0
         self.wall_s = 0.0
         self.episodes_logged = 0
         self.model = None
         self.venv = None
+        self.already_finished = False  #: resume found a finished run with its final policy: nothing to do
+        self.stop_signal: int | None = None  #: set by SIGINT/SIGTERM: checkpoint and stop at the next safe point
+        self.last_checkpoint: Path | None = None
 
     # -- construction --------------------------------------------------------------------
     @classmethod
     def create(cls, config: TrainConfig, run_dir: str | Path, progress: bool = True) -> "Trainer":
+        """Start a new run in ``run_dir`` (created if needed): resolved config, CSV header, lock."""
         run = Path(run_dir)
-        if (run / "checkpoints" / "latest.json").exists():
-            raise ConfigError(f"run folder {str(run)!r} already holds a run; continue it with "
-                              f"`uav-harness train --resume {run}` or choose a new --run-dir")
+        if run.exists() and not run.is_dir():
+            raise ConfigError(f"--run-dir {str(run)!r} is a file, not a folder; choose a new folder such as runs/NAME")
         run.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(run / "config.resolved.toml", dump_toml(to_dict(config)))
-        with open(run / "episodes.csv", "w", newline="") as f:
-            csv.writer(f).writerow(EPISODE_COLUMNS)
-        return cls(config, run, progress)
+        lock = RunLock(run).acquire()
+        try:
+            if checkpoint_candidates(run / "checkpoints") or (run / "checkpoints" / "latest.json").exists():
+                raise ConfigError(f"run folder {str(run)!r} already holds a run; continue it with "
+                                  f"`uav-harness train --resume {run}` or choose a new --run-dir")
+            atomic_write_text(run / "config.resolved.toml", dump_toml(to_dict(config)))
+            with atomic_path(run / "episodes.csv") as tmp, open(tmp, "w", newline="") as f:
+                csv.writer(f).writerow(EPISODE_COLUMNS)
+        except BaseException:
+            lock.release()
+            raise
+        return cls(config, run, progress, lock=lock)
 
     @classmethod
     def resume(cls, run_dir: str | Path, progress: bool = True) -> "Trainer":
+        """Continue the run in ``run_dir`` from its newest intact checkpoint.
+
+        Damaged checkpoints (a missing or unreadable file) are moved to
+        ``checkpoints/damaged/`` with a warning and the next older one is used; only then
+        is ``episodes.csv`` cut back to the rows that checkpoint covers. A folder killed
+        before its first checkpoint starts over from its ``config.resolved.toml``. A
+        finished run with its final policy comes back with :attr:`already_finished` set.
+        """
         run = Path(run_dir)
-        latest = run / "checkpoints" / "latest.json"
-        if not latest.is_file():
-            raise ConfigError(f"run folder {str(run)!r} has no checkpoint to resume from "
-                              f"(no checkpoints/latest.json); start it with --config ... --run-dir {run}")
-        config = load_train_config(run / "config.resolved.toml")
-        pointer = json.loads(latest.read_text())
-        ckpt = run / "checkpoints" / pointer["checkpoint"]
-        tstate = json.loads((ckpt / "trainer_state.json").read_text())
-        if tstate.get("format") != CHECKPOINT_FORMAT:
-            raise ConfigError(
-                f"checkpoint {str(ckpt)!r} has format {tstate.get('format')!r} (written by uav-harness "
-                f"{tstate.get('harness_version')}); this uav-harness {__version__} reads format {CHECKPOINT_FORMAT}. "
-                f"Resume it with that version, or start a new run")
-        t = cls(config, run, progress)
-        t._restore(ckpt, tstate)
+        if not run.is_dir():
+            raise ConfigError(f"run folder {str(run)!r} does not exist; give the --run-dir of an earlier "
+                              f"`uav-harness train --config ...`")
+        if not (run / "config.resolved.toml").is_file():
+            raise ConfigError(f"{str(run)!r} is not a training run folder (no config.resolved.toml); give the "
+                              f"--run-dir of an earlier `uav-harness train --config ...`")
+        lock = RunLock(run).acquire()
+        try:
+            t = cls(load_resolved_config(run / "config.resolved.toml"), run, progress, lock=lock)
+            t._resume_from_checkpoints()
+        except BaseException:
+            lock.release()
+            raise
         return t
 
+    def _resume_from_checkpoints(self) -> None:
+        ck_root = self.run_dir / "checkpoints"
+        remove_partial_checkpoints(ck_root)
+        csv_path = self.run_dir / "episodes.csv"
+        candidates = checkpoint_candidates(ck_root)
+        if not candidates:
+            if (ck_root / SET_ASIDE_DIR).is_dir() or (ck_root / "latest.json").exists():
+                raise ConfigError(f"run folder {str(self.run_dir)!r} has no intact checkpoint left (see "
+                                  f"{str(ck_root / SET_ASIDE_DIR)!r}); start a new run with --config ... --run-dir NEW")
+            warn(f"{self.run_dir} has no checkpoint yet (stopped before the first one); starting it over "
+                 f"from its config.resolved.toml")
+            with atomic_path(csv_path) as tmp, open(tmp, "w", newline="") as f:
+                csv.writer(f).writerow(EPISODE_COLUMNS)
+            return
+        n_rows = episode_rows(csv_path, EPISODE_COLUMNS)
+        for ckpt in candidates:
+            try:
+                tstate = read_trainer_state(ckpt, CHECKPOINT_FORMAT, __version__)
+                covered = int(tstate["episodes_logged"])
+                if covered > n_rows:
+                    raise DamagedCheckpoint(f"it covers {covered} episodes but episodes.csv holds only {n_rows}")
+                self.state.load_state_dict(tstate["curriculum"])
+                if self.state.finished and (self.run_dir / "final_policy.zip").is_file():
+                    self._restore_counters(tstate)
+                    self.already_finished = True
+                else:
+                    self._restore(ckpt, tstate)
+            except DamagedCheckpoint as e:
+                set_aside(ckpt, str(e))
+                continue
+            break
+        else:
+            raise ConfigError(f"run folder {str(self.run_dir)!r} has no intact checkpoint left (all moved to "
+                              f"{str(ck_root / SET_ASIDE_DIR)!r}); start a new run with --config ... --run-dir NEW")
+        dropped = truncate_episodes(csv_path, self.episodes_logged)
+        if dropped:
+            print(f"uav-harness train: resuming from {ckpt.name}: dropped {dropped} episodes.csv rows logged after it",
+                  file=sys.stderr)
+        self.last_checkpoint = ckpt
+        atomic_write_text(ck_root / "latest.json", json.dumps({"checkpoint": ckpt.name, "timesteps": self.timesteps}))
+
+    def _stage(self):
+        """The current stage, or the last one once the curriculum is finished."""
+        st = self.state
+        return st.stage if not st.finished else self.config.curriculum.stages[-1]
+
     def _stage_env_config(self):
-        return make_env_config(self.config.env, max_episode_steps=self.state.stage.max_episode_steps)
+        from harness.missionscale import scale_env_config  # the aircraft's [missions] (identity for the f16)
+
+        return scale_env_config(make_env_config(self.config.env, max_episode_steps=self._stage().max_episode_steps))
 
     def stage_sampler(self) -> StageSampler:
-        """The mission sampler of the current stage."""
+        """The mission sampler of the current stage (the last one once the curriculum is finished).
+
+        Stages are drawn in the reference (f16) geometry; another airframe's missions are mapped by
+        its ``[missions]`` table (:class:`harness.missionscale.ScaledSampler`).
+        """
+        from harness.missionscale import ScaledSampler, mission_scale
+
         env_cfg = make_env_config(self.config.env)
-        return StageSampler(self.state.stage, self.config.curriculum.candidates, start=env_cfg.start,
-                            world=env_cfg.world)
+        sampler = StageSampler(self._stage(), self.config.curriculum.candidates, start=env_cfg.start,
+                               world=env_cfg.world)
+        scale = mission_scale(env_cfg.aircraft)
+        return sampler if scale.is_identity else ScaledSampler(sampler, scale)  # type: ignore[return-value]
 
     def apply_stage(self, venv) -> None:
         """Push the current stage into ``venv``: its missions for future episodes and its time limit."""
         venv.set_sampler(self.stage_sampler())
-        venv.set_max_episode_steps(self.state.stage.max_episode_steps)
+        venv.set_max_episode_steps(self._stage().max_episode_steps)
 
     def _build_env(self, seed: int | None):
         from harness.envs.vec_env import UAVGoalVecEnv
@@ -196,30 +343,38 @@ class Trainer:
         self.model = build_model(self.venv, self.config.algo, seed=self.config.seed,
                                  tensorboard_log=str(self.run_dir / "tb"))
 
+    def _restore_counters(self, tstate: dict) -> None:
+        self.timesteps, self.wall_s = int(tstate["timesteps"]), float(tstate["wall_s"])
+        self.episodes_logged = int(tstate["episodes_logged"])
+
     def _restore(self, ckpt: Path, tstate: dict) -> None:
+        """Networks, optimisers, replay, env generators and global RNGs from ``ckpt`` (episodes.csv untouched).
+
+        Raises :class:`DamagedCheckpoint` when a file cannot be loaded.
+        """
         import torch
 
         from harness.algos import PPORNDSIL
 
-        self.state.load_state_dict(tstate["curriculum"])
-        self.timesteps, self.wall_s = int(tstate["timesteps"]), float(tstate["wall_s"])
-        self.episodes_logged = int(tstate["episodes_logged"])
-        self._truncate_episodes(self.episodes_logged)
         self.venv = self._build_env(None)
-        self.model = PPORNDSIL.load(ckpt / "model.zip", env=self.venv, device=self.config.algo.device)
-        # after load: SB3's load re-seeds the env for its next reset; the checkpoint's streams win
-        self.venv.set_rng_states(tstate["env_rng_states"])
+        try:
+            self.model = PPORNDSIL.load(ckpt / "model.zip", env=self.venv, device=self.config.algo.device)
+            torch_rng = torch.load(ckpt / "torch_rng.pt")
+            numpy_rng = _np_state_from_json(tstate["numpy_rng"])
+        except Exception as e:  # noqa: BLE001 - any unpickling or shape problem means this checkpoint is unusable
+            self.venv.close()
+            self.venv, self.model = None, None
+            raise DamagedCheckpoint(f"cannot load it: {type(e).__name__}: {e}") from e
+        # after load: SB3's load re-seeds the env for its next reset; the checkpoint's streams win. The start
+        # checkpoint was taken before the first reset (no streams yet): the env then starts from the run's seed.
+        if tstate["env_rng_states"]:
+            self.venv.set_rng_states(tstate["env_rng_states"])
+        else:
+            self.venv.seed(self.config.seed)
         self.model.tensorboard_log = str(self.run_dir / "tb")
-        np.random.set_state(_np_state_from_json(tstate["numpy_rng"]))
-        torch.set_rng_state(torch.load(ckpt / "torch_rng.pt"))
-
-    def _truncate_episodes(self, n_rows: int) -> None:
-        path = self.run_dir / "episodes.csv"
-        with open(path, newline="") as f:
-            rows = list(csv.reader(f))
-        if len(rows) - 1 != n_rows:
-            with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
-                csv.writer(f).writerows(rows[: n_rows + 1])
+        np.random.set_state(numpy_rng)
+        torch.set_rng_state(torch_rng)
+        self._restore_counters(tstate)
 
     # -- checkpoints ---------------------------------------------------------------------
     def save_checkpoint(self, tag: str = "") -> Path:
@@ -228,6 +383,9 @@ class Trainer:
 
         ck_root = self.run_dir / "checkpoints"
         ck_root.mkdir(exist_ok=True)
+        csv_path = self.run_dir / "episodes.csv"
+        if csv_path.is_file():
+            fsync_file(csv_path)  # the rows this checkpoint covers are on disk before it exists
         name = f"ckpt_{self.timesteps:012d}" + (f"_{tag}" if tag else "")
         final = ck_root / name
         tmp = ck_root / f".{name}.tmp"
@@ -241,11 +399,14 @@ class Trainer:
             "env_rng_states": self.venv.rng_states(), "numpy_rng": _np_state_to_json(np.random.get_state()),
         }
         (tmp / "trainer_state.json").write_text(json.dumps(tstate))
+        for f in tmp.iterdir():
+            fsync_file(f)
         if final.exists():
             shutil.rmtree(final)
         os.rename(tmp, final)
         atomic_write_text(ck_root / "latest.json", json.dumps({"checkpoint": name, "timesteps": self.timesteps}))
         self._prune(ck_root, keep=name)
+        self.last_checkpoint = final
         return final
 
     @staticmethod
@@ -277,12 +438,64 @@ class Trainer:
         }
         atomic_write_text(policy_path.with_suffix(".card.json"), json.dumps(card, indent=2, sort_keys=True))
 
+    # -- stopping --------------------------------------------------------------------------
+    def request_stop(self, signum: int = signal.SIGINT) -> None:
+        """Ask :meth:`run` to checkpoint and stop at the next safe point (what SIGINT/SIGTERM do)."""
+        self.stop_signal = signum
+
+    def _on_signal(self, signum: int, frame: Any) -> None:
+        if self.stop_signal is not None:  # second signal: give up on the checkpoint
+            raise KeyboardInterrupt
+        self.request_stop(signum)
+        print(f"\nuav-harness train: got {signal.Signals(signum).name}; saving a checkpoint at the end of this "
+              f"rollout, then stopping (send it again to stop at once without one)", file=sys.stderr, flush=True)
+
+    def _interrupted(self) -> TrainingInterrupted:
+        name = signal.Signals(self.stop_signal or signal.SIGINT).name
+        ck = self.last_checkpoint.name if self.last_checkpoint else "none"
+        return TrainingInterrupted(
+            f"stopped by {name} after checkpoint {ck} ({self.timesteps:,} steps, {self.episodes_logged:,} episodes "
+            f"logged); resume with `uav-harness train --resume {self.run_dir}`",
+            exit_code=128 + int(self.stop_signal or signal.SIGINT))
+
+    def close(self) -> None:
+        """Close the envs and release the run-folder lock (idempotent)."""
+        if self.venv is not None:
+            self.venv.close()
+            self.venv = None
+        if self.lock is not None:
+            self.lock.release()
+
     # -- the loop ------------------------------------------------------------------------
     def run(self) -> Path:
-        """Train until every stage's budget is spent; returns the final policy path."""
+        """Train until every stage's budget is spent; returns the final policy path.
+
+        SIGINT/SIGTERM (main thread only) make it checkpoint at the next rollout start and
+        raise :class:`TrainingInterrupted`; the lock is released however it ends.
+        """
+        final = self.run_dir / "final_policy.zip"
+        if self.already_finished:
+            self.close()
+            return final
+        installed: dict[int, Any] = {}
+        try:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                installed[sig] = signal.signal(sig, self._on_signal)
+        except ValueError:  # not the main thread: no handlers, request_stop still works
+            pass
+        try:
+            return self._run(final)
+        finally:
+            for sig, handler in installed.items():
+                signal.signal(sig, handler)
+            self.close()
+
+    def _run(self, final: Path) -> Path:
         if self.model is None:
             self._setup_new()
             self.save_checkpoint("start")
+        if self.stop_signal is not None:
+            raise self._interrupted()
         from harness.train_callback import CurriculumCallback
 
         cb = CurriculumCallback(self)
@@ -292,16 +505,17 @@ class Trainer:
                                  log_interval=10**9)
         except KeyboardInterrupt:
             cb.close()
-            print(f"\ninterrupted: resume with `uav-harness train --resume {self.run_dir}`", file=sys.stderr)
+            print(f"\ninterrupted without a checkpoint: resume from the last one with "
+                  f"`uav-harness train --resume {self.run_dir}`", file=sys.stderr)
             raise
         cb.close()
+        if cb.stopped_by_signal:
+            raise self._interrupted()
         self.save_checkpoint("final")
         from harness.algos import export_policy
 
-        final = self.run_dir / "final_policy.zip"
         export_policy(self.model, final)
         self._write_card(final, "final")
-        self.venv.close()
         return final
 
 
@@ -390,21 +604,32 @@ def bench_learn(threshold: float = 0.95, window: int = 1000, seed: int = 0, run_
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", default=None, help="training config TOML (e.g. curriculum/paper.toml)")
     p.add_argument("--run-dir", default=None, help="run folder to create (runs/NAME)")
-    p.add_argument("--seed", type=int, default=None, help="seed (default: the config's, 0)")
+    p.add_argument("--seed", type=SEED, default=None, help="seed (default: the config's, 0)")
     p.add_argument("--budget", default=None, help="episode budget: a name from [budgets] (paper, quick) or a factor")
+    p.add_argument("--n-envs", type=positive_int("the number of batched aircraft"), default=None,
+                   help="batched aircraft per rollout (default: the config's n_envs)")
     p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue an interrupted run")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
+    """``uav-harness train``: exit 0 when finished (or already finished), 128 + signal when stopped by one."""
     if args.resume:
-        if args.config or args.seed is not None or args.budget:
-            raise ConfigError("--resume continues a run with its own config.resolved.toml; drop --config/--seed/--budget")
+        if args.config or args.run_dir or args.seed is not None or args.budget or args.n_envs:
+            raise ConfigError("--resume continues a run with its own config.resolved.toml; drop "
+                              "--config/--run-dir/--seed/--budget/--n-envs")
         trainer = Trainer.resume(args.resume, progress=not args.no_progress)
+        if trainer.already_finished:
+            trainer.close()
+            print(f"run {args.resume} already finished ({trainer.state.total_episodes} episodes, {trainer.timesteps} "
+                  f"steps); final policy: {trainer.run_dir / 'final_policy.zip'}")
+            return 0
     else:
         if not args.config or not args.run_dir:
             raise ConfigError("give --config CONFIG.toml and --run-dir runs/NAME (or --resume runs/NAME)")
         cfg = load_train_config(args.config, seed=args.seed, budget=args.budget or "paper")
+        if args.n_envs is not None:
+            cfg = replace(cfg, n_envs=args.n_envs)
         trainer = Trainer.create(cfg, args.run_dir, progress=not args.no_progress)
     final = trainer.run()
     print(f"final policy: {final} ({trainer.state.total_episodes} episodes, {trainer.timesteps} steps, "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import sys
 import time
 
@@ -23,10 +24,11 @@ class CallbackHost(Protocol):
     policy, save a checkpoint or push a new stage into the env.
     """
 
-    config: Any  #: the run's TrainConfig (n_envs, curriculum, checkpoint interval)
+    config: Any  #: the run's TrainConfig (n_envs, curriculum, checkpoint intervals)
     state: CurriculumState  #: stage index, per-stage counts, promotion rule
     run_dir: Path
     progress: bool  #: show a progress bar
+    stop_signal: int | None  #: set by SIGINT/SIGTERM: checkpoint and stop at the next rollout
     timesteps: int  #: env steps of the whole run (updated by the callback)
     wall_s: float  #: training wall-clock of the whole run (updated by the callback)
     episodes_logged: int  #: rows in episodes.csv (updated by the callback)
@@ -52,13 +54,16 @@ class CurriculumCallback(BaseCallback):
         self._rows: list[list] = []
         self._episode_stage = np.full(trainer.config.n_envs, trainer.state.stage_index, dtype=np.int64)
         self._pending_tag = ""
-        self._last_ckpt = time.monotonic()
+        cfg = trainer.config
+        #: the first periodic checkpoint comes within min(first_checkpoint_s, interval) of the start
+        self._next_ckpt = time.monotonic() + min(cfg.first_checkpoint_s, cfg.checkpoint_interval_s)
         self._t_start = time.monotonic()
         self._wall0 = trainer.wall_s
         self._steps0 = trainer.timesteps
         self._first_rollout = True
         self._bar = None
         self._stop = False
+        self.stopped_by_signal = False  #: a stop request was honoured: checkpoint saved, learning stopped
 
     # -- SB3 hooks -----------------------------------------------------------------------
     def _on_training_start(self) -> None:
@@ -76,19 +81,25 @@ class CurriculumCallback(BaseCallback):
     def _on_rollout_start(self) -> None:
         # The previous rollout has been trained on: a consistent point for a checkpoint.
         self._flush_rows()
+        stop = self.t.stop_signal is not None
         if self._first_rollout:
             self._first_rollout = False
-            return
-        due = time.monotonic() - self._last_ckpt >= self.t.config.checkpoint_interval_s
-        if self._pending_tag or due:
+            if not stop:  # nothing trained since the run's start or the checkpoint it resumed from
+                return
+        due = time.monotonic() >= self._next_ckpt
+        if self._pending_tag or due or stop:
             for tag in self._pending_tag.split(","):
                 if tag:
                     self.t.export_stage_policy(tag)
             self.t.save_checkpoint(f"end_{self._pending_tag.split(',')[-1]}" if self._pending_tag else "")
             self._pending_tag = ""
-            self._last_ckpt = time.monotonic()
+            self._next_ckpt = time.monotonic() + self.t.config.checkpoint_interval_s
+        if stop:
+            self.stopped_by_signal = True  # the next _on_step ends learn() before anything is counted
 
     def _on_step(self) -> bool:
+        if self.stopped_by_signal:
+            return False
         t = self.t
         n = self.training_env.num_envs
         t.timesteps += n
@@ -140,10 +151,13 @@ class CurriculumCallback(BaseCallback):
                                   f"{sps:,.0f} steps/s", refresh=False)
 
     def _flush_rows(self) -> None:
+        """Append the logged rows to ``episodes.csv`` (one write; the checkpoint fsyncs it)."""
         if not self._rows:
             return
+        buf = io.StringIO()
+        csv.writer(buf).writerows(self._rows)
         with open(self.t.run_dir / "episodes.csv", "a", newline="") as f:
-            csv.writer(f).writerows(self._rows)
+            f.write(buf.getvalue())
         self._rows = []
 
     def close(self) -> None:
