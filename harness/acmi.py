@@ -42,6 +42,8 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
+from harness.argtypes import SEED, existing_dir, float_range, nonneg_int
+
 __all__ = [
     "DEFAULT_REFERENCE_LAT_DEG",
     "DEFAULT_REFERENCE_LON_DEG",
@@ -184,21 +186,32 @@ def export_acmi(
 
 
 # ----------------------------------------------------------------------------- CLI glue
+def _acmi_out(text: str) -> Path:
+    """``--out``: a file to write (not an existing folder)."""
+    p = Path(text)
+    if p.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a folder; give the .acmi file to write, e.g. {text}/replay.acmi")
+    return p
+
+
 def add_export_acmi_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Arguments of ``uav-harness export-acmi RESULTS_DIR --out FILE.acmi [filters]``."""
-    parser.add_argument("results_dir", type=Path, metavar="RESULTS_DIR",
+    parser.add_argument("results_dir", type=existing_dir("results folder"), metavar="RESULTS_DIR",
                         help="evaluation results folder holding trajectories.parquet and missions.csv")
-    parser.add_argument("--out", required=True, type=Path, metavar="FILE.acmi", help="ACMI file to write")
+    parser.add_argument("--out", required=True, type=_acmi_out, metavar="FILE.acmi", help="ACMI file to write")
     parser.add_argument("--scenario", help="keep only this scenario, e.g. scenario2")
     parser.add_argument("--case", help="keep only this case, e.g. c")
-    parser.add_argument("--trial", type=int, help="keep only this trial index")
-    parser.add_argument("--seed", type=int, help="keep only this seed")
+    parser.add_argument("--trial", type=nonneg_int("a trial index"), help="keep only this trial index")
+    parser.add_argument("--seed", type=SEED, help="keep only this seed")
     parser.add_argument("--backend", help="keep only this backend: pointmass or jsbsim")
     parser.add_argument("--policy", help="keep only this policy label, e.g. curriculum")
     parser.add_argument("--policy-stage", dest="policy_stage", help="keep only this policy_stage, e.g. final")
-    parser.add_argument("--ref-lat", dest="reference_lat_deg", type=float, default=DEFAULT_REFERENCE_LAT_DEG,
+    parser.add_argument("--ref-lat", dest="reference_lat_deg", default=DEFAULT_REFERENCE_LAT_DEG,
+                        type=float_range(-85.0, 85.0, "the reference latitude in degrees (flat-earth frame: "
+                                                      "away from the poles)"),
                         help=f"latitude of the local origin in degrees (default {DEFAULT_REFERENCE_LAT_DEG})")
-    parser.add_argument("--ref-lon", dest="reference_lon_deg", type=float, default=DEFAULT_REFERENCE_LON_DEG,
+    parser.add_argument("--ref-lon", dest="reference_lon_deg", default=DEFAULT_REFERENCE_LON_DEG,
+                        type=float_range(-180.0, 180.0, "the reference longitude in degrees"),
                         help=f"longitude of the local origin in degrees (default {DEFAULT_REFERENCE_LON_DEG})")
     return parser
 

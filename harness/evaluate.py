@@ -32,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from harness.argtypes import out_dir
+from harness.argtypes import out_dir
 from harness.atomic import atomic_path
 from harness.config import REPO_ROOT, ConfigError
 from harness.disturbance import Disturbance

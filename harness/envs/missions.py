@@ -105,7 +105,8 @@ def parse_goals(goals: object, where: str) -> tuple[tuple[float, float, float], 
     out = []
     for i, g in enumerate(goals):
         if isinstance(g, (str, bytes)) or not isinstance(g, (Sequence, np.ndarray)) or len(g) != 3:
-            raise ConfigError(f"{where}: waypoint {i} = {g!r} is not three numbers (north_m, east_m, altitude_m); {fix}")
+            raise ConfigError(f"{where}: waypoint {i} = {g!r} is not three numbers (north_m, east_m, altitude_m); "
+                              f"{fix}")
         for name, x in zip(("north_m", "east_m", "altitude_m"), g):
             if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)) \
                     or not np.isfinite(x):

@@ -34,6 +34,7 @@ from matplotlib.backends.backend_pdf import PdfPages
 from matplotlib.figure import Figure
 
 from harness.reasons import SUBGOAL_MISSED, Reason
+from harness.argtypes import int_range, out_dir
 from harness.reporting import figures as F
 from harness.reporting import tables as T
 from harness.reporting.io import (
@@ -367,12 +368,13 @@ def add_report_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPa
     parser.add_argument("--sweep", type=Path, default=None, metavar="SWEEP_DIR",
                         help="a sweep folder (`uav-harness sweep ... --out SWEEP_DIR`): write its ablation pages "
                              "(success per axis value, seeds as points, learning curves per cell)")
-    parser.add_argument("--out", required=True, type=Path, metavar="DIR",
+    parser.add_argument("--out", required=True, type=out_dir("report folder"), metavar="DIR",
                         help="report folder to write (report.pdf, PNGs, CSVs), e.g. reports/NAME")
     parser.add_argument("--run", dest="runs", action="append", default=[], type=Path, metavar="RUN_DIR",
                         help="training run folder with episodes.csv for learning curves (repeatable)")
     parser.add_argument("--title", default=None, help="title of the report (default: from the inputs)")
-    parser.add_argument("--dpi", type=int, default=150, help="resolution of the PNG files (default 150)")
+    parser.add_argument("--dpi", type=int_range(10, 1200, "the PNG resolution in dots per inch"), default=150,
+                        help="resolution of the PNG files (default 150)")
     return parser
 
 

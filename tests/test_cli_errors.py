@@ -1,0 +1,227 @@
+"""One error path: every bad input is one line naming the value, what is allowed and the fix; no traceback.
+
+The table has one row per bad input: the argv of ``uav-harness``, the expected exit code and a
+phrase of the message. Rows run in-process through :func:`harness.cli.main` (fast); one test
+runs the installed console script to show the real process prints no traceback either.
+Placeholders in argv: ``{tmp}`` is the test's folder holding the fixture files below.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness import cli
+from harness.config import REPO_ROOT, ConfigError
+
+PAPER = str(REPO_ROOT / "curriculum" / "paper.toml")
+R = ["--no-progress"]
+
+#: (argv, exit code, phrase of the error line)
+ROWS: list[tuple[list[str], int, str]] = [
+    # -- the command line itself
+    (["fly-to-the-moon"], 2, "invalid choice: 'fly-to-the-moon'"),
+    (["evaluate", "--policy", "scripted"], 2, "the following arguments are required: --out"),
+    # -- train: configs
+    (["train", "--config", "{tmp}/missing.toml", "--run-dir", "{tmp}/r", *R], 2, "missing.toml' does not exist"),
+    (["train", "--config", "{tmp}/syntax.toml", "--run-dir", "{tmp}/r", *R], 2, "is not valid TOML"),
+    (["train", "--config", "{tmp}/unknown_key.toml", "--run-dir", "{tmp}/r", *R], 2, "unknown key(s) ['n_env']"),
+    (["train", "--config", "{tmp}/wrong_type.toml", "--run-dir", "{tmp}/r", *R], 2, "n_envs='many' must be an integer"),
+    (["train", "--config", "{tmp}/bad_env.toml", "--run-dir", "{tmp}/r", *R], 2, "obs_mode='sonar'"),
+    (["train", "--config", "{tmp}/bad_extends.toml", "--run-dir", "{tmp}/r", *R], 2, "extends = 'nope.toml' but"),
+    (["train", "--config", "{tmp}/bad_stage.toml", "--run-dir", "{tmp}/r", *R], 2, "episodes=0 must be >= 1"),
+    # -- train: flags
+    (["train", "--config", PAPER, "--run-dir", "{tmp}/r", "--seed", "-1", *R], 2, "--seed: -1 is not allowed"),
+    (["train", "--config", PAPER, "--run-dir", "{tmp}/r", "--seed", "x", *R], 2, "'x' is not an integer"),
+    (["train", "--config", PAPER, "--run-dir", "{tmp}/r", "--budget", "huge", *R], 2, "--budget 'huge' is not allowed"),
+    (["train", "--config", PAPER, "--run-dir", "{tmp}/r", "--budget", "-1", *R], 2, "--budget '-1' is not allowed"),
+    (["train", "--config", PAPER, "--run-dir", "{tmp}/r", "--budget", "nan", *R], 2, "--budget 'nan' is not allowed"),
+    (["train", "--config", PAPER, "--run-dir", "{tmp}/r", "--n-envs", "0", *R], 2, "--n-envs: 0 is not allowed"),
+    (["train", *R], 2, "give --config CONFIG.toml and --run-dir"),
+    (["train", "--config", PAPER, "--run-dir", "{tmp}/file.txt", *R], 2, "is a file, not a folder"),
+    (["train", "--resume", "{tmp}/run", "--config", PAPER, *R], 2, "drop --config"),
+    (["train", "--resume", "{tmp}/no_such_run", *R], 2, "no_such_run' does not exist"),
+    (["train", "--resume", "{tmp}/empty", *R], 2, "is not a training run folder"),
+    # -- evaluate
+    (["evaluate", "--policy", "scripted", "--random-subgoals", "-1", "--out", "{tmp}/e"], 2, "random-subgoals"),
+    (["evaluate", "--policy", "scripted", "--seed", "-1", "--out", "{tmp}/e"], 2, "seed"),
+    (["evaluate", "--policy", "scripted", "--out", "{tmp}/file.txt"], 2, "is an existing file"),
+    (["evaluate", "--policy", "scripted", "--trials", "0", "--out", "{tmp}/e"], 2, "trials"),
+    (["evaluate", "--policy", "scripted", "--trials", "-3", "--out", "{tmp}/e"], 2, "trials"),
+    (["evaluate", "--policy", "scripted", "--workers", "0", "--out", "{tmp}/e"], 2, "workers"),
+    (["evaluate", "--policy", "scripted", "--max-episode-steps", "0", "--out", "{tmp}/e"], 2, "max-episode-steps"),
+    (["evaluate", "--policy", "{tmp}/missing.zip", "--out", "{tmp}/e"], 2, "missing.zip' does not exist"),
+    (["evaluate", "--policy", "{tmp}/notzip.zip", "--out", "{tmp}/e"], 2, "could not be loaded as an SB3 policy"),
+    (["evaluate", "--policy", "{tmp}/badcard/curriculum.zip", "--out", "{tmp}/e"], 2, "is not valid JSON"),
+    (["evaluate", "--policy", "scripted", "--dynamics", "warp", "--out", "{tmp}/e"], 2, "'warp'"),
+    (["evaluate", "--policy", "scripted", "--aircraft", "sopwith", "--out", "{tmp}/e"], 2, "unknown aircraft 'sopwith'"),
+    (["evaluate", "--policy", "scripted", "--obs-mode", "sonar", "--out", "{tmp}/e"], 2, "'sonar'"),
+    (["evaluate", "--policy", "scripted", "--scenarios", "scenario9", "--out", "{tmp}/e"], 2, "unknown scenario"),
+    (["evaluate", "--policy", "scripted", "--scenarios-file", "{tmp}/words.toml", "--out", "{tmp}/e"], 2,
+     "north_m = 'far' is not a finite number"),
+    (["evaluate", "--policy", "scripted", "--scenarios-file", "{tmp}/outside.toml", "--out", "{tmp}/e"], 2,
+     "lies outside the world box"),
+    # -- report
+    (["report", "{tmp}/results", "--out", "{tmp}/rep", "--dpi", "0"], 2, "--dpi: 0 is not allowed"),
+    (["report", "{tmp}/no_such_results", "--out", "{tmp}/rep"], 2, "does not exist"),
+    (["report", "{tmp}/empty", "--out", "{tmp}/rep"], 2, "no trials.parquet or trials.csv"),
+    (["report", "{tmp}/results", "--out", "{tmp}/file.txt"], 2, "is an existing file"),
+    # -- export-acmi
+    (["export-acmi", "{tmp}/results", "--out", "{tmp}/x.acmi", "--ref-lat", "95"], 2, "--ref-lat: 95 is not allowed"),
+    (["export-acmi", "{tmp}/results", "--out", "{tmp}/x.acmi", "--ref-lon", "nan"], 2, "--ref-lon: nan is not allowed"),
+    (["export-acmi", "{tmp}/results", "--out", "{tmp}/x.acmi", "--trial", "-1"], 2, "--trial: -1 is not allowed"),
+    (["export-acmi", "{tmp}/no_such_results", "--out", "{tmp}/x.acmi"], 2, "does not exist"),
+    (["export-acmi", "{tmp}/empty", "--out", "{tmp}/x.acmi"], 2, "no trajectories.parquet"),
+    (["export-acmi", "{tmp}/results", "--out", "{tmp}/empty"], 2, "is a folder; give the .acmi file"),
+    # -- bench, compare, demo, reproduce, calibrate
+    (["bench", "env", "--sizes", "0"], 2, "--sizes: 0 is not allowed"),
+    (["bench", "env", "--seconds", "-1"], 2, "--seconds: -1 is not allowed"),
+    (["bench", "everything"], 2, "invalid choice: 'everything'"),
+    (["compare", "--trials", "0"], 2, "--trials: 0 is not allowed"),
+    (["compare", "--out", "{tmp}/file.txt"], 2, "is an existing file"),
+    (["demo", "--seed", "-1"], 2, "--seed: -1 is not allowed"),
+    (["demo", "--jsbsim-trials", "-2"], 2, "--jsbsim-trials: -2 is not allowed"),
+    (["reproduce", "--seeds", "0"], 2, "--seeds: 0 is not allowed"),
+    (["calibrate", "--aircraft", "sopwith"], 2, "unknown aircraft 'sopwith'"),
+]
+
+
+@pytest.fixture(scope="module")
+def tmp(tmp_path_factory) -> Path:
+    """The fixture files the rows name: bad configs, bad policies, folders that are not what a command needs."""
+    d = tmp_path_factory.mktemp("bad_inputs")
+    (d / "file.txt").write_text("not a folder\n")
+    (d / "empty").mkdir()
+    shutil.copy(PAPER, d / "paper.toml")
+    (d / "syntax.toml").write_text('name = "x"\nn_envs = = 3\n')
+    (d / "unknown_key.toml").write_text('extends = "paper.toml"\nn_env = 8\n')
+    (d / "wrong_type.toml").write_text('extends = "paper.toml"\nn_envs = "many"\n')
+    (d / "bad_env.toml").write_text('extends = "paper.toml"\n[env]\nobs_mode = "sonar"\n')
+    (d / "bad_extends.toml").write_text('extends = "nope.toml"\nname = "x"\n')
+    (d / "bad_stage.toml").write_text('extends = "paper.toml"\n[[curriculum.stages]]\nname = "s"\nepisodes = 0\n')
+    (d / "words.toml").write_text('[s.cases.a]\ngoals = [["far", 0.0, 5000.0]]\n')
+    (d / "outside.toml").write_text('[s.cases.a]\ngoals = [[60000.0, 0.0, 5000.0], [60000.0, 0.0, 99000.0]]\n')
+    (d / "notzip.zip").write_text("this is not a zip file\n")
+    (d / "badcard").mkdir()
+    shipped = REPO_ROOT / "harness" / "data" / "policies" / "curriculum.zip"
+    shutil.copy(shipped, d / "badcard" / "curriculum.zip")
+    (d / "badcard" / "curriculum.card.json").write_text('{"obs_mode": "full",')
+    (d / "run").mkdir()
+    # a tiny real results folder (scripted pilot, 1 trial of one case), for report/export-acmi rows
+    assert cli.main(["evaluate", "--policy", "scripted", "--scenarios", "scenario1/a", "--trials", "1",
+                     "--max-episode-steps", "30", "--out", str(d / "results")]) == 0
+    return d
+
+
+def _argv(row: list[str], tmp: Path) -> list[str]:
+    return [a.replace("{tmp}", str(tmp)) for a in row]
+
+
+def test_the_table_is_large_enough():
+    assert len(ROWS) >= 30
+    assert len({tuple(r[0]) for r in ROWS}) == len(ROWS), "one row per bad input"
+
+
+@pytest.mark.parametrize("argv,code,phrase", ROWS, ids=[" ".join(r[0])[:60] for r in ROWS])
+def test_bad_input_is_one_line_without_traceback(tmp, capsys, argv, code, phrase):
+    rc = cli.main(_argv(argv, tmp))
+    err = capsys.readouterr().err
+    assert rc == code, err
+    assert "Traceback" not in err
+    errors = [line for line in err.splitlines() if ": error: " in line]
+    assert len(errors) == 1, err
+    assert errors[0].startswith("uav-harness"), errors[0]
+    assert phrase.replace("{tmp}", str(tmp)) in errors[0], errors[0]
+
+
+def test_unexpected_exceptions_are_one_line_and_debug_shows_the_traceback(monkeypatch, capsys):
+    import harness.bench as bench
+
+    def broken(args):
+        raise RuntimeError("disk on fire\nsecond line")
+
+    monkeypatch.setattr(bench, "run", broken)
+    assert cli.main(["bench", "env"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err == ("uav-harness bench: error: RuntimeError: disk on fire second line "
+                   "(rerun with --debug for the traceback)")
+    with pytest.raises(RuntimeError, match="disk on fire"):
+        cli.main(["--debug", "bench", "env"])
+    with pytest.raises(ConfigError, match="does not exist"):
+        cli.main(["--debug", "train", "--config", "no_such.toml", "--run-dir", "r"])
+
+
+def test_the_console_script_prints_no_traceback(tmp):
+    exe = Path(sys.executable).with_name("uav-harness")
+    cmd = [str(exe)] if exe.is_file() else [sys.executable, "-m", "harness.cli"]
+    proc = subprocess.run([*cmd, "evaluate", "--policy", str(tmp / "notzip.zip"), "--out", str(tmp / "e")],
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
+    assert "could not be loaded as an SB3 policy" in proc.stderr
+
+
+# -- bad input through the Python API (no argv): the same one-line ConfigError -------------------------------
+
+
+def _vec_step(actions):
+    from harness.envs.vec_env import UAVGoalVecEnv
+
+    env = UAVGoalVecEnv(3, seed=0)
+    env.reset()
+    env.step(np.asarray(actions))
+
+
+def _env_with(mission):
+    from harness.envs import UAVGoalEnv
+
+    UAVGoalEnv(mission=mission)  # no reset: the check happens at construction
+
+
+def _vec_with(mission):
+    from harness.envs.vec_env import UAVGoalVecEnv
+
+    UAVGoalVecEnv(2, mission=mission)
+
+
+def _mission_goal_outside():
+    from harness.envs.missions import Mission
+
+    return Mission(((60_000.0, 0.0, 5_000.0), (60_000.0, 0.0, 45_000.0)))
+
+
+API_ROWS = [
+    ("float actions", lambda: _vec_step([1.5, 2.0, 3.0]), "dtype float64"),
+    ("NaN actions", lambda: _vec_step([np.nan, 2.0, 3.0]), "dtype float64"),
+    ("bool actions", lambda: _vec_step([True, False, True]), "dtype bool"),
+    ("too few actions", lambda: _vec_step([1, 2]), "2 values"),
+    ("out-of-range action", lambda: _vec_step([1, 2, 27]), "not in Discrete(27)"),
+    ("non-numeric waypoint", lambda: _vec_with([["north", 0.0, 5000.0]]), "north_m = 'north' is not a finite number"),
+    ("NaN waypoint", lambda: _vec_with([[60_000.0, np.nan, 5000.0]]), "east_m = nan is not a finite number"),
+    ("two-value waypoint", lambda: _vec_with([[60_000.0, 0.0]]), "is not three numbers"),
+    ("goal outside the box (VecEnv)", lambda: _vec_with(_mission_goal_outside()), "lies outside the world box"),
+    ("goal outside the box (single env)", lambda: _env_with(_mission_goal_outside()), "lies outside the world box"),
+]
+
+
+@pytest.mark.parametrize("what,call,phrase", API_ROWS, ids=[r[0] for r in API_ROWS])
+def test_bad_api_input_is_a_config_error(what, call, phrase):
+    with pytest.raises(ConfigError) as e:
+        call()
+    assert phrase in str(e.value) and "\n" not in str(e.value)
+
+
+def test_malformed_card_json_names_the_file(tmp_path):
+    from harness.policies import _read_card
+
+    (tmp_path / "p.card.json").write_text("[1, 2]")
+    with pytest.raises(ConfigError, match="holds a JSON list"):
+        _read_card(tmp_path / "p.zip")
+    (tmp_path / "p.card.json").write_text(json.dumps({"obs_mode": "full"}))
+    assert _read_card(tmp_path / "p.zip") == {"obs_mode": "full"}
