@@ -33,8 +33,8 @@ import pandas as pd
 from matplotlib.backends.backend_pdf import PdfPages
 from matplotlib.figure import Figure
 
-from harness.reasons import SUBGOAL_MISSED, Reason
 from harness.argtypes import int_range, out_dir
+from harness.reasons import SUBGOAL_MISSED, Reason
 from harness.reporting import figures as F
 from harness.reporting import tables as T
 from harness.reporting.io import (
