@@ -49,6 +49,7 @@ __all__ = [
     "DEFAULT_REFERENCE_LON_DEG",
     "DEFAULT_REFERENCE_TIME",
     "local_to_geodetic",
+    "geodetic_to_local",
     "export_acmi",
     "add_export_acmi_arguments",
     "run_export_acmi",
@@ -72,13 +73,37 @@ def local_to_geodetic(
     reference_lon_deg: float = DEFAULT_REFERENCE_LON_DEG,
 ) -> tuple[np.ndarray | float, np.ndarray | float]:
     """Flat-earth conversion of local north/east metres to ``(latitude_deg, longitude_deg)``."""
+    m_radius, n_cos = _radii_m(reference_lat_deg)
+    lat = reference_lat_deg + np.degrees(np.asarray(north_m, dtype=float) / m_radius)
+    lon = reference_lon_deg + np.degrees(np.asarray(east_m, dtype=float) / n_cos)
+    return (float(lat), float(lon)) if np.ndim(lat) == 0 else (lat, lon)
+
+
+def geodetic_to_local(
+    latitude_deg: np.ndarray | float,
+    longitude_deg: np.ndarray | float,
+    reference_lat_deg: float = DEFAULT_REFERENCE_LAT_DEG,
+    reference_lon_deg: float = DEFAULT_REFERENCE_LON_DEG,
+) -> tuple[np.ndarray | float, np.ndarray | float]:
+    """Inverse of :func:`local_to_geodetic`: ``(north_m, east_m)`` of a latitude/longitude.
+
+    The longitude difference is wrapped to [-180, 180) degrees, so points across the
+    antimeridian from the reference map to short distances.
+    """
+    m_radius, n_cos = _radii_m(reference_lat_deg)
+    north = np.radians(np.asarray(latitude_deg, dtype=float) - reference_lat_deg) * m_radius
+    dlon = np.mod(np.asarray(longitude_deg, dtype=float) - reference_lon_deg + 180.0, 360.0) - 180.0
+    east = np.radians(dlon) * n_cos
+    return (float(north), float(east)) if np.ndim(north) == 0 else (north, east)
+
+
+def _radii_m(reference_lat_deg: float) -> tuple[float, float]:
+    """WGS-84 meridional radius ``M`` and ``N cos(lat0)`` (prime-vertical radius times cos) at ``lat0``."""
     phi = math.radians(reference_lat_deg)
     w = 1.0 - WGS84_E2 * math.sin(phi) ** 2
     m_radius = WGS84_A_M * (1.0 - WGS84_E2) / w ** 1.5  # meridional radius of curvature
     n_radius = WGS84_A_M / math.sqrt(w)                 # prime-vertical radius of curvature
-    lat = reference_lat_deg + np.degrees(np.asarray(north_m, dtype=float) / m_radius)
-    lon = reference_lon_deg + np.degrees(np.asarray(east_m, dtype=float) / (n_radius * math.cos(phi)))
-    return (float(lat), float(lon)) if np.ndim(lat) == 0 else (lat, lon)
+    return m_radius, n_radius * math.cos(phi)
 
 
 def _text(value: object) -> str:

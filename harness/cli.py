@@ -27,6 +27,7 @@ COMMANDS: dict[str, tuple[str, str, str, str]] = {
     "compare": ("harness.compare", "add_arguments", "run", "evaluate one policy on both backends and write the report"),
     "export-acmi": ("harness.acmi", "add_export_acmi_arguments", "run_export_acmi",
                     "export trajectories to Tacview ACMI"),
+    "fly": ("harness.commands.fly", "add_arguments", "run", "fly your own waypoints (timed goal changes, several copies)"),
     "missions": ("harness.commands.missions", "add_arguments", "run", "show missions: legs, signed turns, altitudes (--json, --plot)"),
     "sweep": ("harness.commands.sweep", "add_arguments", "run", "grid of training runs + evaluations on Ray -> one table"),
 }

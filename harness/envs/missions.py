@@ -19,6 +19,11 @@ import numpy as np
 from harness.config import ConfigError, require
 
 
+def _metres(value: float) -> str:
+    """A distance as short plain text: ``200000``, ``-12.5`` (no exponent, no trailing zeros)."""
+    return f"{float(value):.1f}".rstrip("0").rstrip(".")
+
+
 @dataclass(frozen=True)
 class WorldBox:
     """The paper's 100 x 200 x 30 km world (section 3.1), in the local frame.
@@ -44,6 +49,31 @@ class WorldBox:
         n, e, h = point
         return (self.north_min_m <= n <= self.north_max_m and self.east_min_m <= e <= self.east_max_m
                 and self.altitude_min_m <= h <= self.altitude_max_m)
+
+    def violation(self, point: Sequence[float]) -> str | None:
+        """Why ``point`` is outside the box (the first coordinate beyond its range), or None inside.
+
+        The altitude floor is the ground limit, so a waypoint under it reads "below the
+        ground limit"; every message names the value and the allowed range.
+        """
+        names = ("north_m", "east_m", "altitude_m")
+        ranges = ((self.north_min_m, self.north_max_m), (self.east_min_m, self.east_max_m),
+                  (self.altitude_min_m, self.altitude_max_m))
+        for name, value, (lo, hi) in zip(names, point, ranges):
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) or not np.isfinite(value):
+                return f"{name} {value!r} is not a finite number (allowed {name} {_metres(lo)}..{_metres(hi)} m)"
+            allowed = f"(allowed {name} {_metres(lo)}..{_metres(hi)} m)"
+            if value < lo:
+                limit = "the ground limit" if name == "altitude_m" else "the limit"
+                return f"{name} {_metres(value)} is below {limit} {_metres(lo)} m {allowed}"
+            if value > hi:
+                return f"{name} {_metres(value)} is above the limit {_metres(hi)} m {allowed}"
+        return None
+
+    def describe(self) -> str:
+        """The box as text: ``north [0, 200000] m, east [...] m, altitude [...] m``."""
+        return (f"north [{self.north_min_m:.0f}, {self.north_max_m:.0f}] m, east [{self.east_min_m:.0f}, "
+                f"{self.east_max_m:.0f}] m, altitude [{self.altitude_min_m:.0f}, {self.altitude_max_m:.0f}] m")
 
     def as_array(self) -> np.ndarray:
         return np.array([self.north_min_m, self.north_max_m, self.east_min_m, self.east_max_m,
@@ -84,13 +114,13 @@ class Mission:
         """Raise :class:`ConfigError` naming the first goal outside ``world``."""
         require(self.n_goals >= 1, f"mission {self.name!r} has no goals; give at least one (north_m, east_m, altitude_m)")
         for i, g in enumerate(self.goals_m):
-            if len(g) != 3 or not world.contains(g):
-                raise ConfigError(
-                    f"mission {self.name!r} goal {i} = {tuple(g)} lies outside the world box "
-                    f"north [{world.north_min_m:.0f}, {world.north_max_m:.0f}] m, east [{world.east_min_m:.0f}, "
-                    f"{world.east_max_m:.0f}] m, altitude [{world.altitude_min_m:.0f}, {world.altitude_max_m:.0f}] m; "
-                    f"move the waypoint inside the box"
-                )
+            if len(g) != 3:
+                raise ConfigError(f"mission {self.name!r} goal {i} = {tuple(g)} has {len(g)} values; give "
+                                  f"(north_m, east_m, altitude_m)")
+            why = world.violation(g)
+            if why is not None:
+                raise ConfigError(f"mission {self.name!r} goal {i} = {tuple(g)} lies outside the world box: {why}; "
+                                  f"the box is {world.describe()}; move the waypoint inside the box")
 
 
 def parse_goals(goals: object, where: str) -> tuple[tuple[float, float, float], ...]:

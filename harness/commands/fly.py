@@ -1,0 +1,171 @@
+"""``uav-harness fly``: fly your own waypoints with any policy on either backend.
+
+Orchestration only: parse the waypoints and the timed-event script (:mod:`harness.fly`),
+fly (:func:`harness.fly.fly`), write the tables and the summary, draw the figure
+(:func:`harness.reporting.flight.draw_flight`) and export the ACMI file
+(:func:`harness.acmi.export_acmi`). Outputs in ``--out DIR``:
+
+* ``trajectory.csv``: evaluate's trajectory columns, one row per copy and step;
+* ``goals.csv``: one row per copy and goal with ``reach_time_s``, ``added_at_s``, ``removed_at_s``;
+* ``trials.csv``: evaluate's trial columns (``path_efficiency`` among them);
+* ``events.csv`` (with ``--script``): each event per copy, applied when (or why not);
+* ``flight.png`` and ``flight.pdf``: 3D, top and side views, goals with reach times;
+* ``flight.acmi``: Tacview replay (same reference point as ``--ref-lat/--ref-lon``);
+* ``summary.json``: ``success``, ``termination_reason``, per-goal reach times, ``path_efficiency``
+  and the inputs (see :func:`harness.fly.summarize_flight`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from harness.acmi import DEFAULT_REFERENCE_LAT_DEG, DEFAULT_REFERENCE_LON_DEG
+from harness.config import ConfigError
+
+EXAMPLE = "uav-harness fly --goal 55000,0,5000 --goal 70000,20000,6000 --goal 26000,8000,5000 --out flights/x"
+
+
+class _WaypointAction(argparse.Action):
+    """Collect ``--goal`` and ``--latlon`` values in the order given, tagged by kind."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        items = list(getattr(namespace, self.dest, None) or [])
+        items.append((self.const, values))
+        setattr(namespace, self.dest, items)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.epilog = f"example: {EXAMPLE}"
+    g = p.add_argument_group("waypoints (flown in the order given; at least one)")
+    g.add_argument("--goal", dest="waypoints", action=_WaypointAction, const="goal", metavar="N,E,ALT",
+                   help="a goal in metres: north, east, altitude above sea level (env frame; repeat for more)")
+    g.add_argument("--latlon", dest="waypoints", action=_WaypointAction, const="latlon", metavar="LAT,LON,ALT",
+                   help="a goal as latitude, longitude (degrees) and altitude (m) about --ref-lat/--ref-lon")
+    g.add_argument("--waypoints", dest="waypoints_file", metavar="FILE",
+                   help="goals from a .toml (goals = [[N, E, ALT], ...]) or .csv file (header north_m,east_m,"
+                        "altitude_m or lat_deg,lon_deg,altitude_m); flown before --goal/--latlon")
+    g.add_argument("--ref-lat", type=float, default=DEFAULT_REFERENCE_LAT_DEG,
+                   help=f"latitude (deg) of the env frame's origin for --latlon and the ACMI file "
+                        f"(default {DEFAULT_REFERENCE_LAT_DEG}, allowed -85..85)")
+    g.add_argument("--ref-lon", type=float, default=DEFAULT_REFERENCE_LON_DEG,
+                   help=f"longitude (deg) of the origin (default {DEFAULT_REFERENCE_LON_DEG}, allowed -180..180)")
+    p.add_argument("--script", metavar="FILE.toml",
+                   help="timed goal changes: [[event]] at_s = 300, append = [N, E, ALT] (or replace_next = "
+                        "[N, E, ALT], set_goals = [[N, E, ALT], ...])")
+    p.add_argument("--policy", default="shipped", help="'shipped' (default), 'scripted', or a policy file (.zip)")
+    p.add_argument("--deterministic", action="store_true", help="greedy actions instead of sampling")
+    p.add_argument("--dynamics", default="pointmass", choices=["pointmass", "jsbsim"], help="flight model")
+    p.add_argument("--aircraft", default="f16", help="aircraft file in aircraft/ (default f16)")
+    p.add_argument("--seed", type=int, default=0, help="seed of copy 0; copy t uses seed + t")
+    p.add_argument("--trials", type=int, default=1,
+                   help="seeded copies flown together (starts perturbed like evaluation trials)")
+    p.add_argument("--workers", type=int, default=2, help="JSBSim worker processes for several copies")
+    p.add_argument("--max-time-s", type=float, default=2000.0, help="sim-time limit of the flight (s)")
+    p.add_argument("--obs-mode", default=None, help="observation mode (default: the policy card's, else full)")
+    p.add_argument("--name", default="mission", help="mission name in the tables, figure and ACMI file")
+    p.add_argument("--quiet", action="store_true", help="no live progress")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    w = p.add_argument_group("wind and turbulence (harness.disturbance; default calm air, the paper's setting)")
+    w.add_argument("--wind-mps", type=float, default=0.0, help="steady wind speed (m/s, 0..100)")
+    w.add_argument("--wind-from-deg", type=float, default=0.0,
+                   help="direction the wind blows from, degrees clockwise from north (270 = from the west)")
+    w.add_argument("--turbulence", default="none", choices=["none", "light", "moderate", "severe"],
+                   help="MIL-F-8785C Dryden turbulence level (seeded by --seed)")
+
+
+def collect_waypoints(args: argparse.Namespace) -> list:
+    """The waypoints of the command line: the file's first, then --goal/--latlon in order."""
+    from harness.fly import check_reference, load_waypoints, parse_goal, parse_latlon
+
+    check_reference(args.ref_lat, args.ref_lon)
+    out = load_waypoints(args.waypoints_file, args.ref_lat, args.ref_lon) if args.waypoints_file else []
+    for kind, text in args.waypoints or []:
+        out.append(parse_goal(text) if kind == "goal" else parse_latlon(text, args.ref_lat, args.ref_lon))
+    return out
+
+
+def disturbance_from_args(args: argparse.Namespace):
+    """The :class:`~harness.disturbance.Disturbance` of the wind flags, or None for calm air (the default path)."""
+    from harness.disturbance import as_disturbance
+
+    d = as_disturbance({"wind_mps": args.wind_mps, "wind_from_deg": args.wind_from_deg,
+                        "turbulence": args.turbulence, "seed": args.seed})
+    return d if d.active else None
+
+
+def run(args: argparse.Namespace) -> int:
+    from harness.envs.goal_env import make_env_config
+    from harness.fly import ProgressPrinter, check_waypoints, flight_config, fly, load_script
+    from harness.policies import make_policy
+
+    t0 = time.perf_counter()
+    if args.trials < 1:
+        raise ConfigError(f"--trials {args.trials} must be an integer >= 1")
+    if args.workers < 1:
+        raise ConfigError(f"--workers {args.workers} must be an integer >= 1")
+    waypoints = collect_waypoints(args)
+    base = make_env_config(dynamics=args.dynamics, aircraft=args.aircraft, disturbance=disturbance_from_args(args))
+    check_waypoints(waypoints, base.world)  # before loading a policy or starting JSBSim
+    events = load_script(args.script, base.world, args.max_time_s) if args.script else []
+    policy = make_policy(args.policy, deterministic=args.deterministic)
+    obs_mode = args.obs_mode or ((getattr(policy, "card", None) or {}).get("obs_mode")) or "full"
+    options = {"n_workers": max(1, min(args.workers, args.trials))} if args.dynamics == "jsbsim" else {}
+    cfg = flight_config(make_env_config(base, obs_mode=obs_mode, backend_options=options), args.max_time_s)
+    progress = None if args.quiet else ProgressPrinter(sys.stderr)
+    result = fly(policy, waypoints, cfg, trials=args.trials, seed=args.seed, events=events, name=args.name,
+                 progress=progress)
+    out = Path(args.out)
+    written = write_flight(result, out, args, cfg, policy, time.perf_counter() - t0)
+    s = result.summary
+    reached = sum(g["reached"] for g in s["goals"] if g["kind"] != "removed")
+    n_goals = sum(1 for g in s["goals"] if g["kind"] != "removed")
+    print(f"{'success' if s['success'] else 'FAILED'}: {s['successes']}/{s['trials']} copies reached every goal; "
+          f"copy 0: {reached}/{n_goals} goals, {s['termination_reason']} at {s['time_s']:.0f} s, "
+          f"path efficiency {s['path_efficiency']:.3f}")
+    print(f"wrote {out}/ ({', '.join(p.name for p in written)})")
+    return 0
+
+
+def write_flight(result, out: Path, args: argparse.Namespace, cfg, policy, wall_s: float) -> list[Path]:
+    """Write every output file of the flight into ``out`` (each atomically); return their paths."""
+    from harness.acmi import export_acmi
+    from harness.atomic import atomic_path
+    from harness.provenance import provenance
+    from harness.reporting.flight import draw_flight
+
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+
+    def write(name: str, writer) -> None:
+        path = out / name
+        with atomic_path(path) as tmp:
+            writer(tmp)
+        written.append(path)
+
+    write("trajectory.csv", lambda p: result.trajectories.to_csv(p, index=False))
+    write("goals.csv", lambda p: result.goals.to_csv(p, index=False))
+    write("trials.csv", lambda p: result.trials.to_csv(p, index=False))
+    if len(result.events):
+        write("events.csv", lambda p: result.events.to_csv(p, index=False))
+    fig = draw_flight(result.trajectories, result.goals)
+    write("flight.png", lambda p: fig.savefig(p, format="png", dpi=130))
+    write("flight.pdf", lambda p: fig.savefig(p, format="pdf"))
+    goals = result.goals
+    acmi_goals = goals[(goals["trial"] == 0) & (goals["kind"] != "removed")]
+    export_acmi(result.trajectories, out / "flight.acmi", acmi_goals, reference_lat_deg=args.ref_lat,
+                reference_lon_deg=args.ref_lon, title=f"uav-harness fly: {args.name}")
+    written.append(out / "flight.acmi")
+    meta = {
+        "command": " ".join(sys.argv), "policy": policy.name, "policy_card": getattr(policy, "card", None),
+        "backend": cfg.dynamics, "aircraft": cfg.aircraft, "obs_mode": cfg.obs_mode, "seed": args.seed,
+        "max_time_s": cfg.max_episode_steps * cfg.agent_dt_s, "reference_lat_deg": args.ref_lat,
+        "reference_lon_deg": args.ref_lon, "script": args.script, "wall_s": wall_s, **provenance(),
+        "disturbance": cfg.disturbance.columns(),
+    }
+    summary = dict(result.summary, inputs=meta, files=[p.name for p in written] + ["summary.json"])
+    write("summary.json", lambda p: p.write_text(json.dumps(summary, indent=2, default=str) + "\n"))
+    return written
