@@ -76,9 +76,12 @@ def run(args: argparse.Namespace) -> int:
 
         res = bench_learn()
     else:
-        from harness.train import bench_train
+        from harness.bench_train import bench_train, format_bench_train
 
         res = bench_train(seconds=args.seconds)
+        if not args.json:
+            print(format_bench_train(res))
+            return 0
     if args.json:
         print(json.dumps(res, sort_keys=True))
     else:

@@ -206,6 +206,33 @@ def test_priorities_sampling_and_importance_weights():
     assert batch.weights.max() <= 1.0 and freq[0] < 1e-3
 
 
+def test_cached_priority_powers_sample_exactly_what_the_full_power_would():
+    """``priorities_alpha`` is kept equal, bit for bit, to ``priorities ** alpha`` through inserts, updates and wrap."""
+    from harness.algos import SILReplay
+
+    rng = np.random.default_rng(3)
+    replay = SILReplay(5000, (3,), 1, 1, 0.99, 0.6)
+    for _ in range(40):
+        n = int(rng.integers(1, 400))
+        replay._insert(rng.normal(size=(n, 3)).astype(np.float32), np.zeros((n, 1), np.int64),
+                       rng.normal(size=n).astype(np.float32))
+        idx = rng.integers(0, replay.size, size=int(rng.integers(1, 600)))
+        replay.update_priorities(idx, rng.random(idx.size) * 1.5)
+        np.testing.assert_array_equal(replay.priorities_alpha[: replay.size],
+                                      replay.priorities[: replay.size] ** 0.6)
+    state = replay.state_dict()
+    fresh = SILReplay(5000, (3,), 1, 1, 0.99, 0.6)
+    fresh.load_state_dict(state)
+    np.testing.assert_array_equal(fresh.priorities_alpha, replay.priorities_alpha)
+    np.random.seed(1)
+    a = replay.sample(512, 0.1)
+    p = replay.priorities[: replay.size] ** 0.6  # the uncached formula
+    np.random.seed(1)
+    cdf = np.cumsum(p)
+    idx = np.minimum(np.searchsorted(cdf, np.random.random(512) * cdf[-1], side="right"), replay.size - 1)
+    np.testing.assert_array_equal(a.indices, idx)
+
+
 def test_sil_loss_numbers_clip_and_nlogp_cap():
     values = th.tensor([0.0, 0.0, 0.0, 1.0])
     returns = th.tensor([0.5, 2.0, -1.0, 1.0])  # R - V = 0.5, 2 (clipped to 1), -1 and 0 (both invalid)

@@ -160,6 +160,9 @@ class SILReplay:
         self.actions = np.zeros((self.capacity, self.action_dim), dtype=action_dtype)
         self.returns = np.zeros(self.capacity, dtype=np.float32)
         self.priorities = np.zeros(self.capacity, dtype=np.float64)
+        #: ``priorities ** alpha``, kept up to date where priorities change (sampling then
+        #: skips a power over the whole replay; the values are the same element by element)
+        self.priorities_alpha = np.zeros(self.capacity, dtype=np.float64)
         self.pos = 0  #: next write index
         self.size = 0  #: stored transitions
         self.max_priority = 1.0
@@ -264,6 +267,7 @@ class SILReplay:
         self.actions[idx] = actions
         self.returns[idx] = returns
         self.priorities[idx] = self.max_priority
+        self.priorities_alpha[idx] = self.priorities[idx] ** self.alpha
         self.pos = int((self.pos + n) % self.capacity)
         self.size = int(min(self.size + n, self.capacity))
 
@@ -272,7 +276,7 @@ class SILReplay:
         """Draw ``batch_size`` transitions (with replacement) with probability p^alpha / sum p^alpha."""
         if self.size == 0:
             raise ValueError("the SIL replay is empty; add episodes with a positive reward first")
-        p = self.priorities[: self.size] ** self.alpha
+        p = self.priorities_alpha[: self.size]
         cdf = np.cumsum(p)
         total = cdf[-1]
         idx = np.minimum(np.searchsorted(cdf, np.random.random(batch_size) * total, side="right"), self.size - 1)
@@ -284,6 +288,7 @@ class SILReplay:
         """Set the priorities of sampled transitions to their new ``clip(R - V, 0, clip)`` (>= 1e-6)."""
         pri = np.maximum(np.asarray(clipped_advantages, dtype=np.float64), _MIN_PRIORITY)
         self.priorities[indices] = pri
+        self.priorities_alpha[indices] = self.priorities[indices] ** self.alpha
         self.max_priority = max(self.max_priority, float(pri.max(initial=0.0)))
 
     # ---------------------------------------------------------------- persistence
@@ -312,6 +317,7 @@ class SILReplay:
         self.actions[:n] = state["actions"]
         self.returns[:n] = state["returns"]
         self.priorities[:n] = state["priorities"]
+        self.priorities_alpha[:n] = self.priorities[:n] ** self.alpha
         self.size, self.pos = n, int(state["pos"])
         self.max_priority = float(state["max_priority"])
         self.episodes_stored = int(state["episodes_stored"])

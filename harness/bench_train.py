@@ -1,0 +1,204 @@
+"""``uav-harness bench train``: the trainer's env-steps/s beside plain SB3 PPO, like with like, and where the time goes.
+
+Measured in one run, on stage-1 missions of ``curriculum/paper.toml`` (its env, network,
+rollout and minibatch sizes):
+
+- ``reference``: what a first script gets: ``PPO("MlpPolicy", DummyVecEnv([UAVGoalEnv] * 16))``
+  with torch's default thread count (the README's first-script baseline);
+- ``plain_ppo_t1`` / ``plain_ppo_t2``: plain SB3 ``PPO`` on the project's batched
+  ``UAVGoalVecEnv`` with the paper config's n_envs, n_steps, batch_size, n_epochs, gamma,
+  GAE lambda, clip range, entropy / value coefficients and network, at 1 and 2 torch threads;
+- ``harness_t1`` / ``harness_t2``: the trainer's algorithm (``build_model``: PPO + RND + SIL as
+  configured) on the same env at 1 and 2 torch threads.
+
+Each is warmed up with one ``learn`` call (compilation, RND warm-up, first rollout) and then
+timed over whole iterations (rollout + update) for ``seconds``. For every measurement the
+profile splits the wall-clock into ``env_step`` (VecEnv.step), ``policy_inference`` (actions,
+values, time-out bootstraps during the rollout), ``rnd_rollout`` (RND bonus, normalisers and
+intrinsic GAE), ``sil_store`` (SIL episode bookkeeping), ``ppo_update`` (the PPO epochs, with
+RND's intrinsic value and predictor losses when enabled), ``sil_update`` (SIL gradient steps)
+and ``other`` (buffers, GAE, SB3 bookkeeping), as shares of wall-clock and as CPU microseconds
+per env step. ``cpu_per_wall`` is process CPU time over wall time: well below the thread count
+means other processes held the cores (a contended run); then ``steps_per_cpu_s`` and the CPU
+profile of the 1-thread runs are the better guide to an idle machine.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import os
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+SECTIONS = ("env_step", "policy_inference", "rnd_rollout", "sil_store", "ppo_update", "sil_update")
+
+
+class SectionTimer:
+    """Exclusive wall-clock per named section, by wrapping callables on live objects.
+
+    A timed call inside another (SIL's update inside ``train``) is charged to its own section
+    and subtracted from the enclosing one.
+    """
+
+    def __init__(self, clock: Callable[[], float] = time.perf_counter,
+                 cpu_clock: Callable[[], float] = time.process_time) -> None:
+        self.clock, self.cpu_clock = clock, cpu_clock
+        self.wall_s: dict[str, float] = {s: 0.0 for s in SECTIONS}
+        self.cpu_s: dict[str, float] = {s: 0.0 for s in SECTIONS}
+        self._stack: list[list[float]] = []  # [wall, cpu] spent in nested timed calls, per open call
+
+    def wrap(self, obj: Any, attr: str, section: str) -> None:
+        """Replace ``obj.attr`` (a bound method) by a timed version on the instance."""
+        inner: Callable = getattr(obj, attr)
+
+        @functools.wraps(inner)
+        def timed(*args: Any, **kw: Any) -> Any:
+            self._stack.append([0.0, 0.0])
+            t0, c0 = self.clock(), self.cpu_clock()
+            try:
+                return inner(*args, **kw)
+            finally:
+                elapsed, cpu = self.clock() - t0, self.cpu_clock() - c0
+                nested = self._stack.pop()
+                self.wall_s[section] += elapsed - nested[0]
+                self.cpu_s[section] += cpu - nested[1]
+                if self._stack:
+                    self._stack[-1][0] += elapsed
+                    self._stack[-1][1] += cpu
+
+        setattr(obj, attr, timed)
+
+    def reset(self) -> None:
+        self.wall_s = {s: 0.0 for s in SECTIONS}
+        self.cpu_s = {s: 0.0 for s in SECTIONS}
+
+
+def instrument(model: Any) -> SectionTimer:
+    """Time the sections of a PPO / PPORNDSIL model (see the module docstring)."""
+    from harness.algos import PPORNDSIL
+
+    t = SectionTimer()
+    t.wrap(model.env, "step", "env_step")
+    t.wrap(model.policy, "predict_values", "policy_inference")
+    t.wrap(model, "train", "ppo_update")
+    if isinstance(model, PPORNDSIL):
+        t.wrap(model.policy, "forward_rollout", "policy_inference")
+        if model.policy.rnd is not None:
+            t.wrap(model, "_add_intrinsic_rewards", "rnd_rollout")
+        if model.sil_buffer is not None:
+            t.wrap(model.sil_buffer, "add_rollout", "sil_store")
+            t.wrap(model, "_train_sil", "sil_update")
+    else:
+        t.wrap(model.policy, "forward", "policy_inference")
+    return t
+
+
+def _timed_learning(model: Any, steps_per_iter: int, seconds: float, timer: SectionTimer | None) -> dict:
+    """Warm up, then run whole iterations for ``seconds``; env-steps/s, CPU/wall and the profile."""
+    model.learn(total_timesteps=steps_per_iter)  # warm-up: compilation, RND warm-up, first rollout
+    if timer is not None:
+        timer.reset()
+    done = 0
+    c0, t0 = time.process_time(), time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        model.learn(total_timesteps=steps_per_iter, reset_num_timesteps=False)
+        done += steps_per_iter
+    wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
+    out: dict[str, Any] = {"steps_per_s": done / wall, "wall_s": wall, "steps": done, "cpu_per_wall": cpu / wall}
+    if timer is not None:
+        prof = {k: v / wall for k, v in timer.wall_s.items()}
+        prof["other"] = max(0.0, 1.0 - sum(prof.values()))
+        out["profile_fraction"] = {k: round(v, 4) for k, v in prof.items()}
+        out["profile_us_per_step"] = {k: round(1e6 * v * wall / done, 3) for k, v in prof.items()}
+        cpu_prof = {k: 1e6 * v / done for k, v in timer.cpu_s.items()}
+        cpu_prof["other"] = max(0.0, 1e6 * cpu / done - sum(cpu_prof.values()))
+        out["profile_cpu_us_per_step"] = {k: round(v, 3) for k, v in cpu_prof.items()}
+        out["steps_per_cpu_s"] = done / cpu
+    return out
+
+
+def bench_train(seconds: float = 10.0, plain_envs: int = 16, threads: tuple[int, ...] = (1, 2),
+                config: str | os.PathLike | None = None) -> dict:
+    """The measurements of the module docstring as one JSON-friendly dict (steps/s, profiles, ratios)."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from harness.algos import build_model
+    from harness.curriculum import StageSampler
+    from harness.envs import UAVGoalEnv
+    from harness.envs.goal_env import make_env_config
+    from harness.envs.vec_env import UAVGoalVecEnv
+    from harness.train import load_train_config
+
+    cfg_path = Path(config) if config else Path(__file__).resolve().parent.parent / "curriculum" / "paper.toml"
+    cfg = load_train_config(cfg_path)
+    a = cfg.algo
+    sampler = StageSampler(cfg.curriculum.stages[0], cfg.curriculum.candidates)
+    env_cfg = make_env_config(cfg.env, max_episode_steps=cfg.curriculum.stages[0].max_episode_steps)
+    default_threads = torch.get_num_threads()
+    ppo_kwargs = dict(n_steps=a.n_steps, batch_size=a.batch_size, n_epochs=a.n_epochs, gamma=a.gamma,
+                      gae_lambda=a.gae_lambda, clip_range=a.clip_range, ent_coef=a.ent_coef, vf_coef=a.vf_coef,
+                      max_grad_norm=a.max_grad_norm, learning_rate=a.learning_rate, seed=0, device="cpu")
+    from harness.algos.ppo import ACTIVATION_FNS
+
+    policy_kwargs = {"net_arch": list(a.net_arch), "activation_fn": ACTIVATION_FNS[a.activation]}
+    res: dict[str, Any] = {"config": str(cfg_path.name), "n_envs": cfg.n_envs, "n_steps": a.n_steps,
+                           "batch_size": a.batch_size, "n_epochs": a.n_epochs, "net_arch": list(a.net_arch),
+                           "rnd": a.rnd, "sil": a.sil, "config_torch_threads": a.torch_threads,
+                           "cpu_count": os.cpu_count(), "seconds_per_measurement": seconds}
+
+    # 1. the first script: DummyVecEnv of single envs, torch's default threads, a 128-step rollout
+    torch.set_num_threads(default_threads)
+    plain = DummyVecEnv([lambda: UAVGoalEnv(mission=sampler, config=env_cfg) for _ in range(plain_envs)])
+    ref = PPO("MlpPolicy", plain, n_steps=128, batch_size=512, n_epochs=4, seed=0, device="cpu",
+              policy_kwargs={"net_arch": list(a.net_arch)})
+    res["reference"] = {**_timed_learning(ref, 128 * plain_envs, seconds, None), "n_envs": plain_envs,
+                        "torch_threads": default_threads, "what": "PPO('MlpPolicy', DummyVecEnv([UAVGoalEnv]*16))"}
+    steps_per_iter = a.n_steps * cfg.n_envs
+    for n in threads:
+        torch.set_num_threads(n)
+        venv = UAVGoalVecEnv(cfg.n_envs, mission=sampler, config=env_cfg, seed=0)
+        model = PPO("MlpPolicy", venv, policy_kwargs=policy_kwargs, **ppo_kwargs)
+        timer = instrument(model)
+        res[f"plain_ppo_t{n}"] = {**_timed_learning(model, steps_per_iter, seconds, timer), "torch_threads": n}
+        venv.close()
+    for n in threads:
+        venv = UAVGoalVecEnv(cfg.n_envs, mission=sampler, config=env_cfg, seed=0)
+        model = build_model(venv, dataclasses.replace(a, torch_threads=n), seed=0)
+        timer = instrument(model)
+        res[f"harness_t{n}"] = {**_timed_learning(model, steps_per_iter, seconds, timer), "torch_threads": n}
+        venv.close()
+    torch.set_num_threads(default_threads)
+    best_plain = max(res[f"plain_ppo_t{n}"]["steps_per_s"] for n in threads)
+    best_ours = max(res[f"harness_t{n}"]["steps_per_s"] for n in threads)
+    res["best_plain_ppo_steps_per_s"] = best_plain
+    res["best_harness_steps_per_s"] = best_ours
+    res["harness_vs_best_plain_ppo"] = best_ours / best_plain
+    res["harness_at_config_threads_vs_best_plain_ppo"] = (
+        res[f"harness_t{a.torch_threads}"]["steps_per_s"] / best_plain if a.torch_threads in threads else None)
+    res["speedup_vs_reference"] = best_ours / res["reference"]["steps_per_s"]
+    # flat keys kept from the first version of this benchmark
+    res["plain_sb3_ppo_dummyvecenv_steps_per_s"] = res["reference"]["steps_per_s"]
+    res["harness_ppo_rnd_sil_steps_per_s"] = (res[f"harness_t{a.torch_threads}"]["steps_per_s"]
+                                              if a.torch_threads in threads else best_ours)
+    return res
+
+
+def format_bench_train(res: dict) -> str:
+    """A text table of :func:`bench_train`'s result: steps/s, CPU/wall and the profile per measurement."""
+    names = [k for k in res if isinstance(res[k], dict) and "steps_per_s" in res[k]]
+    cols = ["steps/s", "cpu/wall", *SECTIONS, "other"]
+    lines = [f"{'':<16}" + "".join(f"{c:>17}" for c in cols), f"{'':<16}{'':>34}" + "  share of wall-clock ->"]
+    for n in names:
+        r = res[n]
+        prof = r.get("profile_fraction", {})
+        cells = [f"{r['steps_per_s']:>17,.0f}", f"{r['cpu_per_wall']:>17.2f}"]
+        cells += [f"{100 * prof[c]:>16.1f}%" if c in prof else f"{'-':>17}" for c in cols[2:]]
+        lines.append(f"{n:<16}" + "".join(cells))
+    lines.append(f"trainer / best plain PPO on the same env: {res['harness_vs_best_plain_ppo']:.3f}; "
+                 f"trainer / first-script reference: {res['speedup_vs_reference']:.2f}x")
+    return "\n".join(lines)
