@@ -42,8 +42,9 @@ class SectionTimer:
     and subtracted from the enclosing one.
     """
 
-    def __init__(self, clock: Callable[[], float] = time.perf_counter,
-                 cpu_clock: Callable[[], float] = time.process_time) -> None:
+    def __init__(
+        self, clock: Callable[[], float] = time.perf_counter, cpu_clock: Callable[[], float] = time.process_time
+    ) -> None:
         self.clock, self.cpu_clock = clock, cpu_clock
         self.wall_s: dict[str, float] = {s: 0.0 for s in SECTIONS}
         self.cpu_s: dict[str, float] = {s: 0.0 for s in SECTIONS}
@@ -120,8 +121,12 @@ def _timed_learning(model: Any, steps_per_iter: int, seconds: float, timer: Sect
     return out
 
 
-def bench_train(seconds: float = 10.0, plain_envs: int = 16, threads: tuple[int, ...] = (1, 2),
-                config: str | os.PathLike | None = None) -> dict:
+def bench_train(
+    seconds: float = 10.0,
+    plain_envs: int = 16,
+    threads: tuple[int, ...] = (1, 2),
+    config: str | os.PathLike | None = None,
+) -> dict:
     """The measurements of the module docstring as one JSON-friendly dict (steps/s, profiles, ratios)."""
     import torch
     from stable_baselines3 import PPO
@@ -140,24 +145,56 @@ def bench_train(seconds: float = 10.0, plain_envs: int = 16, threads: tuple[int,
     sampler = StageSampler(cfg.curriculum.stages[0], cfg.curriculum.candidates)
     env_cfg = make_env_config(cfg.env, max_episode_steps=cfg.curriculum.stages[0].max_episode_steps)
     default_threads = torch.get_num_threads()
-    ppo_kwargs = dict(n_steps=a.n_steps, batch_size=a.batch_size, n_epochs=a.n_epochs, gamma=a.gamma,
-                      gae_lambda=a.gae_lambda, clip_range=a.clip_range, ent_coef=a.ent_coef, vf_coef=a.vf_coef,
-                      max_grad_norm=a.max_grad_norm, learning_rate=a.learning_rate, seed=0, device="cpu")
+    ppo_kwargs = dict(
+        n_steps=a.n_steps,
+        batch_size=a.batch_size,
+        n_epochs=a.n_epochs,
+        gamma=a.gamma,
+        gae_lambda=a.gae_lambda,
+        clip_range=a.clip_range,
+        ent_coef=a.ent_coef,
+        vf_coef=a.vf_coef,
+        max_grad_norm=a.max_grad_norm,
+        learning_rate=a.learning_rate,
+        seed=0,
+        device="cpu",
+    )
     from harness.algos.ppo import ACTIVATION_FNS
 
     policy_kwargs = {"net_arch": list(a.net_arch), "activation_fn": ACTIVATION_FNS[a.activation]}
-    res: dict[str, Any] = {"config": str(cfg_path.name), "n_envs": cfg.n_envs, "n_steps": a.n_steps,
-                           "batch_size": a.batch_size, "n_epochs": a.n_epochs, "net_arch": list(a.net_arch),
-                           "rnd": a.rnd, "sil": a.sil, "config_torch_threads": a.torch_threads,
-                           "cpu_count": os.cpu_count(), "seconds_per_measurement": seconds}
+    res: dict[str, Any] = {
+        "config": str(cfg_path.name),
+        "n_envs": cfg.n_envs,
+        "n_steps": a.n_steps,
+        "batch_size": a.batch_size,
+        "n_epochs": a.n_epochs,
+        "net_arch": list(a.net_arch),
+        "rnd": a.rnd,
+        "sil": a.sil,
+        "config_torch_threads": a.torch_threads,
+        "cpu_count": os.cpu_count(),
+        "seconds_per_measurement": seconds,
+    }
 
     # 1. the first script: DummyVecEnv of single envs, torch's default threads, a 128-step rollout
     torch.set_num_threads(default_threads)
     plain = DummyVecEnv([lambda: UAVGoalEnv(mission=sampler, config=env_cfg) for _ in range(plain_envs)])
-    ref = PPO("MlpPolicy", plain, n_steps=128, batch_size=512, n_epochs=4, seed=0, device="cpu",
-              policy_kwargs={"net_arch": list(a.net_arch)})
-    res["reference"] = {**_timed_learning(ref, 128 * plain_envs, seconds, None), "n_envs": plain_envs,
-                        "torch_threads": default_threads, "what": "PPO('MlpPolicy', DummyVecEnv([UAVGoalEnv]*16))"}
+    ref = PPO(
+        "MlpPolicy",
+        plain,
+        n_steps=128,
+        batch_size=512,
+        n_epochs=4,
+        seed=0,
+        device="cpu",
+        policy_kwargs={"net_arch": list(a.net_arch)},
+    )
+    res["reference"] = {
+        **_timed_learning(ref, 128 * plain_envs, seconds, None),
+        "n_envs": plain_envs,
+        "torch_threads": default_threads,
+        "what": "PPO('MlpPolicy', DummyVecEnv([UAVGoalEnv]*16))",
+    }
     steps_per_iter = a.n_steps * cfg.n_envs
     for n in threads:
         torch.set_num_threads(n)
@@ -179,12 +216,14 @@ def bench_train(seconds: float = 10.0, plain_envs: int = 16, threads: tuple[int,
     res["best_harness_steps_per_s"] = best_ours
     res["harness_vs_best_plain_ppo"] = best_ours / best_plain
     res["harness_at_config_threads_vs_best_plain_ppo"] = (
-        res[f"harness_t{a.torch_threads}"]["steps_per_s"] / best_plain if a.torch_threads in threads else None)
+        res[f"harness_t{a.torch_threads}"]["steps_per_s"] / best_plain if a.torch_threads in threads else None
+    )
     res["speedup_vs_reference"] = best_ours / res["reference"]["steps_per_s"]
     # flat keys kept from the first version of this benchmark
     res["plain_sb3_ppo_dummyvecenv_steps_per_s"] = res["reference"]["steps_per_s"]
-    res["harness_ppo_rnd_sil_steps_per_s"] = (res[f"harness_t{a.torch_threads}"]["steps_per_s"]
-                                              if a.torch_threads in threads else best_ours)
+    res["harness_ppo_rnd_sil_steps_per_s"] = (
+        res[f"harness_t{a.torch_threads}"]["steps_per_s"] if a.torch_threads in threads else best_ours
+    )
     return res
 
 
@@ -199,6 +238,8 @@ def format_bench_train(res: dict) -> str:
         cells = [f"{r['steps_per_s']:>17,.0f}", f"{r['cpu_per_wall']:>17.2f}"]
         cells += [f"{100 * prof[c]:>16.1f}%" if c in prof else f"{'-':>17}" for c in cols[2:]]
         lines.append(f"{n:<16}" + "".join(cells))
-    lines.append(f"trainer / best plain PPO on the same env: {res['harness_vs_best_plain_ppo']:.3f}; "
-                 f"trainer / first-script reference: {res['speedup_vs_reference']:.2f}x")
+    lines.append(
+        f"trainer / best plain PPO on the same env: {res['harness_vs_best_plain_ppo']:.3f}; "
+        f"trainer / first-script reference: {res['speedup_vs_reference']:.2f}x"
+    )
     return "\n".join(lines)

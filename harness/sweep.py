@@ -56,7 +56,7 @@ import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any, Callable, Iterator
 
 from harness.atomic import atomic_path, atomic_write_text
 from harness.config import ConfigError, data_dir, dump_toml, load_toml, require
@@ -68,9 +68,26 @@ STALE_AFTER_S = 30.0
 #: Axes with a meaning of their own; every other axis is a dotted key of the training config.
 SPECIAL_AXES = ("seed", "budget", "curriculum")
 #: Columns of ``results.parquet`` besides the axis columns (an axis may not use these names).
-RESULT_COLUMNS = ["sweep", "cell", "config", "evaluation", "backend", "policy_stage", "scenario", "case",
-                  "n_subgoals", "trials", "successes", "success_rate", "ci_low", "ci_high", "train_wall_s",
-                  "train_timesteps", "train_episodes", "eval_wall_s"]
+RESULT_COLUMNS = [
+    "sweep",
+    "cell",
+    "config",
+    "evaluation",
+    "backend",
+    "policy_stage",
+    "scenario",
+    "case",
+    "n_subgoals",
+    "trials",
+    "successes",
+    "success_rate",
+    "ci_low",
+    "ci_high",
+    "train_wall_s",
+    "train_timesteps",
+    "train_episodes",
+    "eval_wall_s",
+]
 STATES = ("done", "running", "failed", "pending")
 #: Tries to start the embedded Ray instance (its agents can miss Ray's fixed start-up deadline on a busy machine).
 STARTUP_ATTEMPTS = 3
@@ -97,19 +114,27 @@ class EvaluationSpec:
     trajectories: bool = False  #: also write trajectories.parquet (large; the sweep report does not need it)
 
     def validate(self) -> None:
-        require(re.fullmatch(r"[A-Za-z0-9_.-]+", self.name) is not None,
-                f"evaluations.name={self.name!r} must be letters, digits, '_', '.', '-' (it names a folder)")
-        require(len(self.scenarios) + len(self.random_missions) >= 1,
-                f"evaluation {self.name!r} flies nothing: give scenarios = [\"scenario1\", \"scenario2\"] "
-                "and/or random_missions = [\"paper\"]")
-        require(self.random_n >= 1 and self.random_trials >= 0,
-                f"evaluation {self.name!r}: random_n must be >= 1 and random_trials >= 0 (0: trials)")
+        require(
+            re.fullmatch(r"[A-Za-z0-9_.-]+", self.name) is not None,
+            f"evaluations.name={self.name!r} must be letters, digits, '_', '.', '-' (it names a folder)",
+        )
+        require(
+            len(self.scenarios) + len(self.random_missions) >= 1,
+            f'evaluation {self.name!r} flies nothing: give scenarios = ["scenario1", "scenario2"] '
+            'and/or random_missions = ["paper"]',
+        )
+        require(
+            self.random_n >= 1 and self.random_trials >= 0,
+            f"evaluation {self.name!r}: random_n must be >= 1 and random_trials >= 0 (0: trials)",
+        )
         require(self.trials >= 1, f"evaluation {self.name!r}: trials={self.trials} must be >= 1 (the paper used 30)")
         for b in self.backends:
-            require(b in ("pointmass", "jsbsim"), f"evaluation {self.name!r}: backend {b!r} is not allowed; "
-                                                  "use \"pointmass\" or \"jsbsim\"")
-        require(len(self.backends) >= 1, f"evaluation {self.name!r}: backends is empty; use [\"pointmass\"]")
-        require(len(self.stages) >= 1, f"evaluation {self.name!r}: stages is empty; use [\"final\"]")
+            require(
+                b in ("pointmass", "jsbsim"),
+                f'evaluation {self.name!r}: backend {b!r} is not allowed; use "pointmass" or "jsbsim"',
+            )
+        require(len(self.backends) >= 1, f'evaluation {self.name!r}: backends is empty; use ["pointmass"]')
+        require(len(self.stages) >= 1, f'evaluation {self.name!r}: stages is empty; use ["final"]')
         require(self.workers >= 1, f"evaluation {self.name!r}: workers={self.workers} must be >= 1")
         require(self.max_episode_steps >= 1, f"evaluation {self.name!r}: max_episode_steps must be >= 1")
 
@@ -172,25 +197,35 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
     require(bool(axes_raw), f"sweep file {str(p)!r} has no [axes]; add e.g. seed = [0, 1, 2]")
     axes = []
     for key, values in axes_raw.items():
-        require(isinstance(values, list) and len(values) >= 1 and all(_scalar(v) for v in values),
-                f"axis {key!r} = {values!r} must be a non-empty list of values; write e.g. {key} = [true, false]")
+        require(
+            isinstance(values, list) and len(values) >= 1 and all(_scalar(v) for v in values),
+            f"axis {key!r} = {values!r} must be a non-empty list of values; write e.g. {key} = [true, false]",
+        )
         shown = [json.dumps(v) for v in values]
         require(len(set(shown)) == len(shown), f"axis {key!r} = {values!r} repeats a value; list each once")
         require(key not in RESULT_COLUMNS, f"axis {key!r} clashes with a results column; rename it")
         if key == "seed":
-            require(all(isinstance(v, int) and not isinstance(v, bool) for v in values),
-                    f"axis seed = {values!r} must list integers")
+            require(
+                all(isinstance(v, int) and not isinstance(v, bool) for v in values),
+                f"axis seed = {values!r} must list integers",
+            )
         if key == "curriculum":
-            require(all(isinstance(v, str) for v in values),
-                    f"axis curriculum = {values!r} must list config names (curriculum/<name>.toml) or .toml paths")
+            require(
+                all(isinstance(v, str) for v in values),
+                f"axis curriculum = {values!r} must list config names (curriculum/<name>.toml) or .toml paths",
+            )
         axes.append((key, tuple(values)))
     base = data.get("base", "")
     has_cur = any(k == "curriculum" for k, _ in axes)
-    require(isinstance(base, str) and (bool(base) or has_cur),
-            f"sweep file {str(p)!r} needs base = \"paper\" (a curriculum/<name>.toml) or a curriculum axis")
+    require(
+        isinstance(base, str) and (bool(base) or has_cur),
+        f'sweep file {str(p)!r} needs base = "paper" (a curriculum/<name>.toml) or a curriculum axis',
+    )
     budget = data.get("budget", "paper")
-    require(isinstance(budget, (str, int, float)) and not isinstance(budget, bool),
-            f"budget = {budget!r} must be a budget name (paper, quick) or a factor")
+    require(
+        isinstance(budget, (str, int, float)) and not isinstance(budget, bool),
+        f"budget = {budget!r} must be a budget name (paper, quick) or a factor",
+    )
     evals_raw = data.get("evaluations", [])
     require(isinstance(evals_raw, list), "evaluations must be an array of tables: [[evaluations]]")
     evals = tuple(from_mapping(EvaluationSpec, e, where="evaluations") for e in evals_raw)
@@ -199,19 +234,31 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
     resources = from_mapping(ResourceSpec, data.get("resources", {}), where="resources")
     name = str(data.get("name", p.stem))
     require(re.fullmatch(r"[A-Za-z0-9_.-]+", name) is not None, f"name={name!r} must be letters, digits, '_.-'")
-    spec = SweepSpec(name=name, path=p.resolve(), base=base, budget=str(budget), axes=tuple(axes),
-                     overrides=_flatten(data.get("overrides", {})), evaluations=evals, resources=resources,
-                     description=str(data.get("description", "")))
+    spec = SweepSpec(
+        name=name,
+        path=p.resolve(),
+        base=base,
+        budget=str(budget),
+        axes=tuple(axes),
+        overrides=_flatten(data.get("overrides", {})),
+        evaluations=evals,
+        resources=resources,
+        description=str(data.get("description", "")),
+    )
     expand_cells(spec)  # every cell's config must build: errors now, not hours into the sweep
     return spec
 
 
-def scaled_sweep(spec: SweepSpec, budget: str | None = None, trials: int | None = None,
-                 random_n: int | None = None) -> SweepSpec:
+def scaled_sweep(
+    spec: SweepSpec, budget: str | None = None, trials: int | None = None, random_n: int | None = None
+) -> SweepSpec:
     """The same sweep with another budget and fewer trials / random missions (a smoke test of a big study)."""
-    evals = tuple(dataclasses.replace(e, trials=e.trials if trials is None else trials,
-                                      random_n=e.random_n if random_n is None else random_n)
-                  for e in spec.evaluations)
+    evals = tuple(
+        dataclasses.replace(
+            e, trials=e.trials if trials is None else trials, random_n=e.random_n if random_n is None else random_n
+        )
+        for e in spec.evaluations
+    )
     for e in evals:
         e.validate()
     out = dataclasses.replace(spec, budget=str(budget) if budget is not None else spec.budget, evaluations=evals)
@@ -251,16 +298,12 @@ def _resolve_base(name: str, sweep_dir: Path) -> Path:
     return p
 
 
-def load_config_data(path: Path) -> dict:
-    """A training TOML with its ``extends`` chain merged in (base first), ``extends`` removed."""
-    from harness.train import _merge
+def load_config_data(path: Path) -> tuple[dict, list[str]]:
+    """A training TOML with its ``extends`` chain merged in (no ``extends`` left), and that chain of files."""
+    from harness.train import _load_with_extends
 
-    data = load_toml(path)
-    if "extends" in data:
-        base = load_config_data((path.parent / data["extends"]).resolve())
-        data = _merge(base, {k: v for k, v in data.items() if k != "extends"})
-    data.pop("extends", None)
-    return data
+    data, chain = _load_with_extends(path)
+    return data, [str(c) for c in chain]
 
 
 def _set_dotted(data: dict, key: str, value: Any, what: str) -> None:
@@ -272,8 +315,9 @@ def _set_dotted(data: dict, key: str, value: Any, what: str) -> None:
             nxt = node[part] = {}
         if not isinstance(nxt, dict):
             bad = ".".join(parts[: i + 1])
-            raise ConfigError(f"{what} {key!r}: {bad} is a value ({nxt!r}), not a table; set {bad} itself, "
-                              f"e.g. {bad} = [true, false]")
+            raise ConfigError(
+                f"{what} {key!r}: {bad} is a value ({nxt!r}), not a table; set {bad} itself, e.g. {bad} = [true, false]"
+            )
         node = nxt
     node[parts[-1]] = copy.deepcopy(value)
 
@@ -302,7 +346,8 @@ def expand_cells(spec: SweepSpec) -> list[Cell]:
     for combo in itertools.product(*(v for _, v in spec.axes)):
         axes = dict(zip(keys, combo))
         base_name = str(axes.get("curriculum", spec.base))
-        data = load_config_data(_resolve_base(base_name, sweep_dir))
+        data, chain = load_config_data(_resolve_base(base_name, sweep_dir))
+        data["derived_from"] = [str(spec.path), *chain]  # the same for every run of this cell, wherever it runs
         for k, v in spec.overrides.items():
             _set_dotted(data, k, v, "override")
         for k, v in axes.items():
@@ -316,8 +361,9 @@ def expand_cells(spec: SweepSpec) -> list[Cell]:
             try:
                 cfg = load_train_config(tmp, seed=seed, budget=budget)
             except ConfigError as e:
-                raise ConfigError(f"sweep {spec.name!r}, cell {cid}: {e}".replace(f"config {str(tmp)!r}: ", "")) \
-                    from None
+                raise ConfigError(
+                    f"sweep {spec.name!r}, cell {cid}: {e}".replace(f"config {str(tmp)!r}: ", "")
+                ) from None
         stages = [s.name for s in cfg.curriculum.stages]
         evals = []
         for ev in spec.evaluations:
@@ -467,29 +513,44 @@ def train_cell(cell_dir: str, seed: int | None, budget: str) -> dict:
         lock.__enter__()
     except ConfigError as e:  # another process trains this cell: leave its status file alone
         return {"ok": False, "error": str(e)}
-    status = _StatusFile(run / "train.json", {**prev, "state": "running", "error": None, "starts": starts,
-                                              "host": os.uname().nodename, "pid": os.getpid()})
+    status = _StatusFile(
+        run / "train.json",
+        {**prev, "state": "running", "error": None, "starts": starts, "host": os.uname().nodename, "pid": os.getpid()},
+    )
     try:
         with contextlib.ExitStack() as stack:
             stack.callback(lock.__exit__, None, None, None)
             stack.enter_context(status)
             stack.enter_context(_log_to(run / "train.log"))
             cfg = load_train_config(run / "cell.toml", seed=seed, budget=budget)
-            latest = run / "checkpoints" / "latest.json"
-            if latest.is_file():
+            if (run / "config.resolved.toml").is_file():  # resumes from the newest intact checkpoint, if any
                 trainer = Trainer.resume(run, progress=False)
-                starts.append({"mode": "resume", "from_timesteps": trainer.timesteps, "utc": _utc()})
             else:
                 trainer = Trainer.create(cfg, run, progress=False)
-                starts.append({"mode": "new", "from_timesteps": 0, "utc": _utc()})
+            starts.append(
+                {
+                    "mode": "resume" if trainer.timesteps > 0 else "new",
+                    "from_timesteps": trainer.timesteps,
+                    "utc": _utc(),
+                }
+            )
             status.update(starts=starts, started_utc=_utc())
             trainer.run()
-            status.update(state="done", finished_utc=_utc(), timesteps=trainer.timesteps,
-                          episodes=trainer.state.total_episodes, wall_s=round(trainer.wall_s, 2))
+            status.update(
+                state="done",
+                finished_utc=_utc(),
+                timesteps=trainer.timesteps,
+                episodes=trainer.state.total_episodes,
+                wall_s=round(trainer.wall_s, 2),
+            )
         return {"ok": True, "skipped": False, **status.data}
     except BaseException as e:  # noqa: BLE001 - recorded, never lost; KeyboardInterrupt re-raised
-        status.update(state="failed", error=f"{type(e).__name__}: {e}", traceback=traceback.format_exc()[-4000:],
-                      finished_utc=_utc())
+        status.update(
+            state="failed",
+            error=f"{type(e).__name__}: {e}",
+            traceback=traceback.format_exc()[-4000:],
+            finished_utc=_utc(),
+        )
         if isinstance(e, KeyboardInterrupt):
             raise
         return {"ok": False, "error": status.data["error"]}
@@ -501,42 +562,34 @@ def policy_file(cell_dir: Path, stage: str) -> Path:
 
 
 def evaluate_policy(out: Path, policy_path: Path, label: str, stage: str, backend: str, ev: EvaluationSpec) -> Path:
-    """Fly ``ev``'s cases with one policy on one backend; write an evaluation results folder.
+    """Fly ``ev``'s cases with one policy on one backend into an evaluation results folder.
 
-    Uses the project's one evaluation entry point (``harness.evaluate.evaluate_policy_to``,
-    which also draws random-mission presets) where this checkout has it, else the
-    ``evaluate`` / ``write_results`` pair (fixed scenarios and the legacy ``random`` missions).
+    Through the project's one evaluation entry point, ``harness.evaluate.evaluate_policy_to``
+    (fixed scenarios, the legacy ``random`` missions and random-mission presets).
     """
-    from harness import evaluate as E
+    from harness.evaluate import evaluate_policy_to
 
-    subgoals = list(ev.random_subgoals) or None
-    if hasattr(E, "evaluate_policy_to"):
-        E.evaluate_policy_to(out, str(policy_path), backend, scenarios=list(ev.scenarios),
-                             random_missions=list(ev.random_missions), random_subgoals=subgoals,
-                             random_n=ev.random_n, random_trials=ev.random_trials or None, trials=ev.trials,
-                             seed=ev.seed, label=label, policy_stage=stage, deterministic=ev.deterministic,
-                             max_episode_steps=ev.max_episode_steps, workers=ev.workers,
-                             record_trajectories=ev.trajectories, extra_meta={"evaluation": ev.name}, progress=False)
-        return out
-    if ev.random_missions:
-        raise ConfigError(f"evaluation {ev.name!r}: random_missions needs harness.evaluate.evaluate_policy_to, "
-                          "which this checkout lacks; use scenarios = [\"random\"] instead")
-    from harness.envs.goal_env import make_env_config
-    from harness.policies import make_policy
-
-    policy = make_policy(str(policy_path), deterministic=ev.deterministic)
-    policy.name = label
-    card = getattr(policy, "card", None) or {}
-    options = {"n_workers": max(1, min(ev.workers, ev.trials))} if backend == "jsbsim" else {}
-    cfg = make_env_config(dynamics=backend, aircraft=card.get("aircraft", "f16"), obs_mode=card.get("obs_mode", "full"),
-                          max_episode_steps=ev.max_episode_steps, backend_options=options)
-    cases = E.cases_from_args(list(ev.scenarios), None, subgoals or (1, 2, 3), ev.seed)
-    t0 = time.perf_counter()
-    trials_df, traj_df, missions_df = E.evaluate(policy, cases, ev.trials, cfg, seed=ev.seed, policy_stage=stage,
-                                                 record_trajectories=ev.trajectories)
-    meta = E.make_meta(policy, cfg, ev.trials, ev.seed, "curriculum/scenarios.toml",
-                       {"wall_s": time.perf_counter() - t0, "evaluation": ev.name})
-    return E.write_results(out, trials_df, traj_df, missions_df, meta)
+    evaluate_policy_to(
+        out,
+        str(policy_path),
+        backend,
+        scenarios=list(ev.scenarios),
+        random_missions=list(ev.random_missions),
+        random_subgoals=list(ev.random_subgoals) or None,
+        random_n=ev.random_n,
+        random_trials=ev.random_trials or None,
+        trials=ev.trials,
+        seed=ev.seed,
+        label=label,
+        policy_stage=stage,
+        deterministic=ev.deterministic,
+        max_episode_steps=ev.max_episode_steps,
+        workers=ev.workers,
+        record_trajectories=ev.trajectories,
+        extra_meta={"evaluation": ev.name},
+        progress=False,
+    )
+    return out
 
 
 def eval_cell(cell_dir: str, key: str, ev: EvaluationSpec, backend: str, stage: str, label: str) -> dict:
@@ -550,10 +603,19 @@ def eval_cell(cell_dir: str, key: str, ev: EvaluationSpec, backend: str, stage: 
     if prev.get("state") == "done" and (out / "trials.parquet").is_file():
         return {"ok": True, "skipped": True, **prev}
     out.mkdir(parents=True, exist_ok=True)
-    status = _StatusFile(out / "eval.json", {"state": "running", "error": None, "evaluation": ev.name,
-                                             "backend": backend, "policy_stage": stage,
-                                             "attempts": int(prev.get("attempts", 0)) + 1,
-                                             "host": os.uname().nodename, "pid": os.getpid()})
+    status = _StatusFile(
+        out / "eval.json",
+        {
+            "state": "running",
+            "error": None,
+            "evaluation": ev.name,
+            "backend": backend,
+            "policy_stage": stage,
+            "attempts": int(prev.get("attempts", 0)) + 1,
+            "host": os.uname().nodename,
+            "pid": os.getpid(),
+        },
+    )
     try:
         with status, _log_to(out / "eval.log"):
             t0 = time.perf_counter()
@@ -561,8 +623,12 @@ def eval_cell(cell_dir: str, key: str, ev: EvaluationSpec, backend: str, stage: 
             status.update(state="done", wall_s=round(time.perf_counter() - t0, 2), finished_utc=_utc())
         return {"ok": True, "skipped": False, **status.data}
     except BaseException as e:  # noqa: BLE001
-        status.update(state="failed", error=f"{type(e).__name__}: {e}", traceback=traceback.format_exc()[-4000:],
-                      finished_utc=_utc())
+        status.update(
+            state="failed",
+            error=f"{type(e).__name__}: {e}",
+            traceback=traceback.format_exc()[-4000:],
+            finished_utc=_utc(),
+        )
         if isinstance(e, KeyboardInterrupt):
             raise
         return {"ok": False, "error": status.data["error"]}
@@ -572,7 +638,9 @@ def eval_cell(cell_dir: str, key: str, ev: EvaluationSpec, backend: str, stage: 
 def _sweep_json(out: Path) -> dict:
     meta = _read_json(out / "sweep.json")
     if meta is None:
-        raise ConfigError(f"{out} is not a sweep folder (no sweep.json); run `uav-harness sweep SWEEP.toml --out {out}`")
+        raise ConfigError(
+            f"{out} is not a sweep folder (no sweep.json); run `uav-harness sweep SWEEP.toml --out {out}`"
+        )
     return meta
 
 
@@ -660,10 +728,15 @@ def merge_results(out: str | os.PathLike) -> tuple["Any", "Any"]:
         run = o / "cells" / cell["id"]
         train = _read_json(run / "train.json") or {}
         card = _read_json(run / "final_policy.card.json") or {}
-        common = {"sweep": meta["name"], "cell": cell["id"], **{k: cell["axes"][k] for k in axis_keys},
-                  "config": cell["config"], "train_wall_s": float(card.get("train_wall_s", train.get("wall_s", "nan"))),
-                  "train_timesteps": int(card.get("timesteps", train.get("timesteps", 0))),
-                  "train_episodes": int(card.get("episodes", train.get("episodes", 0)))}
+        common = {
+            "sweep": meta["name"],
+            "cell": cell["id"],
+            **{k: cell["axes"][k] for k in axis_keys},
+            "config": cell["config"],
+            "train_wall_s": float(card.get("train_wall_s", train.get("wall_s", "nan"))),
+            "train_timesteps": int(card.get("timesteps", train.get("timesteps", 0))),
+            "train_episodes": int(card.get("episodes", train.get("episodes", 0))),
+        }
         if "seed" not in common:
             common["seed"] = cell.get("seed")
         for key in cell["evaluations"]:
@@ -672,21 +745,36 @@ def merge_results(out: str | os.PathLike) -> tuple["Any", "Any"]:
             if st.get("state") != "done" or not (folder / "trials.parquet").is_file():
                 continue
             t = pd.read_parquet(folder / "trials.parquet")
-            g = (t.groupby(["backend", "policy_stage", "scenario", "case"], sort=True)
-                 .agg(n_subgoals=("n_subgoals", "max"), trials=("success", "size"), successes=("success", "sum"))
-                 .reset_index())
+            g = (
+                t.groupby(["backend", "policy_stage", "scenario", "case"], sort=True)
+                .agg(n_subgoals=("n_subgoals", "max"), trials=("success", "size"), successes=("success", "sum"))
+                .reset_index()
+            )
             for r in g.itertuples(index=False):
-                rows.append({**common, "evaluation": st.get("evaluation", key), "backend": r.backend,
-                             "policy_stage": r.policy_stage, "scenario": r.scenario, "case": r.case,
-                             "n_subgoals": int(r.n_subgoals), "trials": int(r.trials), "successes": int(r.successes),
-                             "eval_wall_s": float(st.get("wall_s", float("nan")))})
+                rows.append(
+                    {
+                        **common,
+                        "evaluation": st.get("evaluation", key),
+                        "backend": r.backend,
+                        "policy_stage": r.policy_stage,
+                        "scenario": r.scenario,
+                        "case": r.case,
+                        "n_subgoals": int(r.n_subgoals),
+                        "trials": int(r.trials),
+                        "successes": int(r.successes),
+                        "eval_wall_s": float(st.get("wall_s", float("nan"))),
+                    }
+                )
         if (run / "episodes.csv").is_file() and train.get("state") == "done":
             e = pd.read_csv(run / "episodes.csv")
             for k in reversed(["cell", *axis_keys] + ([] if "seed" in axis_keys else ["seed"])):
                 e.insert(0, k, common[k])
             eps.append(e)
-    cols = ["sweep", "cell", *axis_keys] + ([] if "seed" in axis_keys else ["seed"]) + \
-        [c for c in RESULT_COLUMNS if c not in ("sweep", "cell")]
+    cols = (
+        ["sweep", "cell", *axis_keys]
+        + ([] if "seed" in axis_keys else ["seed"])
+        + [c for c in RESULT_COLUMNS if c not in ("sweep", "cell")]
+    )
     res = pd.DataFrame(rows, columns=[c for c in cols if c not in ("success_rate", "ci_low", "ci_high")])
     if len(res):
         for k in axis_keys:
@@ -695,8 +783,9 @@ def merge_results(out: str | os.PathLike) -> tuple["Any", "Any"]:
         lo, hi = wilson_interval(res["successes"].to_numpy(), res["trials"].to_numpy())
         res["ci_low"], res["ci_high"] = lo, hi
     else:
-        res = res.assign(success_rate=pd.Series(dtype=float), ci_low=pd.Series(dtype=float),
-                         ci_high=pd.Series(dtype=float))
+        res = res.assign(
+            success_rate=pd.Series(dtype=float), ci_low=pd.Series(dtype=float), ci_high=pd.Series(dtype=float)
+        )
     res = res[cols]
     episodes = pd.concat(eps, ignore_index=True) if eps else pd.DataFrame(columns=["cell", *axis_keys])
     for k in axis_keys:
@@ -724,20 +813,24 @@ class SweepPlan:
     states: dict[str, dict] = dataclasses.field(default_factory=dict)
 
     def describe(self) -> str:
-        lines = [f"sweep {self.spec.name}: {len(self.cells)} cells -> {self.out}",
-                 "axes: " + "; ".join(f"{k} = {json.dumps(list(v))}" for k, v in self.spec.axes)]
+        lines = [
+            f"sweep {self.spec.name}: {len(self.cells)} cells -> {self.out}",
+            "axes: " + "; ".join(f"{k} = {json.dumps(list(v))}" for k, v in self.spec.axes),
+        ]
         for c in self.cells:
             st = self.states.get(c.id, {})
             evals = ", ".join(k for k, *_ in c.evaluations) or "none"
-            lines.append(f"  [{st.get('state', 'pending'):<7}] {c.id}: {c.config_name} seed={c.seed} "
-                         f"budget={c.budget}, train {c.train_cpus} CPU(s); evaluations: {evals}")
+            lines.append(
+                f"  [{st.get('state', 'pending'):<7}] {c.id}: {c.config_name} seed={c.seed} "
+                f"budget={c.budget}, train {c.train_cpus} CPU(s); evaluations: {evals}"
+            )
         return "\n".join(lines)
 
 
 def _write_cell_sources(spec: SweepSpec, out: Path, cells: list[Cell]) -> None:
     """sweep.toml, sweep.json and each cell's cell.toml; refuses cells whose finished config differs."""
     from harness.config import to_dict
-    from harness.train import load_train_config
+    from harness.train import load_resolved_config, load_train_config
 
     for c in cells:
         run = out / "cells" / c.id
@@ -745,26 +838,44 @@ def _write_cell_sources(spec: SweepSpec, out: Path, cells: list[Cell]) -> None:
         if resolved.is_file():
             with _temporary_toml(c.data) as tmp:
                 new = load_train_config(tmp, seed=c.seed, budget=c.budget)
-            old = load_train_config(resolved)
+            old = load_resolved_config(resolved)
             if old != new:
                 a, b = _flatten(to_dict(old)), _flatten(to_dict(new))
                 diff = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)][:4]
-                raise ConfigError(f"cell {c.id} in {out} was trained with another config (differs in {diff}); "
-                                  f"use a new --out, or delete {run} to retrain it")
+                raise ConfigError(
+                    f"cell {c.id} in {out} was trained with another config (differs in {diff}); "
+                    f"use a new --out, or delete {run} to retrain it"
+                )
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "sweep.toml", spec.path.read_text())
-    _write_json(out / "sweep.json", {
-        "name": spec.name, "description": spec.description, "sweep_file": str(spec.path), "budget": spec.budget,
-        "axes": [{"key": k, "values": list(v)} for k, v in spec.axes],
-        "evaluations": [dataclasses.asdict(e) for e in spec.evaluations],
-        "cells": [{"id": c.id, "axes": c.axes, "config": c.config_name, "seed": c.seed, "budget": c.budget,
-                   "evaluations": [k for k, *_ in c.evaluations]} for c in cells],
-    })
+    _write_json(
+        out / "sweep.json",
+        {
+            "name": spec.name,
+            "description": spec.description,
+            "sweep_file": str(spec.path),
+            "budget": spec.budget,
+            "axes": [{"key": k, "values": list(v)} for k, v in spec.axes],
+            "evaluations": [dataclasses.asdict(e) for e in spec.evaluations],
+            "cells": [
+                {
+                    "id": c.id,
+                    "axes": c.axes,
+                    "config": c.config_name,
+                    "seed": c.seed,
+                    "budget": c.budget,
+                    "evaluations": [k for k, *_ in c.evaluations],
+                }
+                for c in cells
+            ],
+        },
+    )
     for c in cells:
         run = out / "cells" / c.id
         run.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(run / "cell.toml", f"# sweep {spec.name}, cell {c.id}: {json.dumps(c.axes)}\n"
-                          + dump_toml(c.data))
+        atomic_write_text(
+            run / "cell.toml", f"# sweep {spec.name}, cell {c.id}: {json.dumps(c.axes)}\n" + dump_toml(c.data)
+        )
 
 
 def plan_sweep(spec: SweepSpec, out: str | os.PathLike) -> SweepPlan:
@@ -775,19 +886,25 @@ def plan_sweep(spec: SweepSpec, out: str | os.PathLike) -> SweepPlan:
     if (o / "sweep.json").is_file():
         now = time.time()
         for c in cells:
-            plan.states[c.id] = cell_status(o, {"id": c.id, "axes": c.axes,
-                                                "evaluations": [k for k, *_ in c.evaluations]}, now)
+            plan.states[c.id] = cell_status(
+                o, {"id": c.id, "axes": c.axes, "evaluations": [k for k, *_ in c.evaluations]}, now
+            )
     return plan
 
 
 def _init_ray(address: str | None, num_cpus: int | None) -> bool:
     """Connect to ``address`` or start the embedded local instance; True if this call started Ray."""
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no usage reports (and no network) from a sweep
     import ray
 
     if ray.is_initialized():
         return False
-    kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
-                          "logging_level": "WARNING", "configure_logging": True}
+    kw: dict[str, Any] = {
+        "include_dashboard": False,
+        "log_to_driver": False,
+        "logging_level": "WARNING",
+        "configure_logging": True,
+    }
     if address:
         ray.init(address=address, **kw)
         return True
@@ -799,14 +916,24 @@ def _init_ray(address: str | None, num_cpus: int | None) -> bool:
             ray.shutdown()
             if "during startup" not in str(e) or attempt == STARTUP_ATTEMPTS:
                 raise
-            print(f"[sweep] the local Ray instance did not start in time (busy machine?); retry {attempt + 1} of "
-                  f"{STARTUP_ATTEMPTS}", file=sys.stderr)
+            print(
+                f"[sweep] the local Ray instance did not start in time (busy machine?); retry {attempt + 1} of "
+                f"{STARTUP_ATTEMPTS}",
+                file=sys.stderr,
+            )
     return True
 
 
-def run_sweep(spec: SweepSpec, out: str | os.PathLike, *, address: str | None = None, num_cpus: int | None = None,
-              max_parallel: int | None = None, retry_failed: bool = True,
-              log: Callable[[str], None] = lambda s: print(s, file=sys.stderr)) -> "Any":
+def run_sweep(
+    spec: SweepSpec,
+    out: str | os.PathLike,
+    *,
+    address: str | None = None,
+    num_cpus: int | None = None,
+    max_parallel: int | None = None,
+    retry_failed: bool = True,
+    log: Callable[[str], None] = lambda s: print(s, file=sys.stderr),
+) -> "Any":
     """Run (or continue) the sweep into ``out`` on Ray; returns the merged results table.
 
     Training tasks declare ``train_cpus`` CPUs, point-mass evaluations ``eval_cpus`` and
@@ -828,19 +955,25 @@ def run_sweep(spec: SweepSpec, out: str | os.PathLike, *, address: str | None = 
         try:
             total_cpus = int(ray.cluster_resources().get("CPU", 0))
             if not address:
-                biggest = max([c.train_cpus for c in plan.cells]
-                              + [c.eval_cpus(ev, b, spec.resources) for c in plan.cells for _, ev, b, _ in c.evaluations])
-                require(biggest <= total_cpus, f"a task needs {biggest} CPUs but the local Ray instance has "
-                                               f"{total_cpus}; lower resources.train_cpus / evaluation workers "
-                                               f"or raise --num-cpus")
+                biggest = max(
+                    [c.train_cpus for c in plan.cells]
+                    + [c.eval_cpus(ev, b, spec.resources) for c in plan.cells for _, ev, b, _ in c.evaluations]
+                )
+                require(
+                    biggest <= total_cpus,
+                    f"a task needs {biggest} CPUs but the local Ray instance has "
+                    f"{total_cpus}; lower resources.train_cpus / evaluation workers "
+                    f"or raise --num-cpus",
+                )
             return _drive(spec, o, plan, max_parallel, retry_failed, log)
         finally:
             if started:
                 ray.shutdown()
 
 
-def _drive(spec: SweepSpec, o: Path, plan: SweepPlan, max_parallel: int | None, retry_failed: bool,
-           log: Callable[[str], None]) -> "Any":
+def _drive(
+    spec: SweepSpec, o: Path, plan: SweepPlan, max_parallel: int | None, retry_failed: bool, log: Callable[[str], None]
+) -> "Any":
     import ray
 
     train_task = ray.remote(max_retries=0)(train_cell)
@@ -862,8 +995,10 @@ def _drive(spec: SweepSpec, o: Path, plan: SweepPlan, max_parallel: int | None, 
         else:
             todo_train.append(c)
     n_cells = len(plan.cells)
-    log(f"[sweep {spec.name}] {n_cells} cells: {n_cells - len(todo_train)} trained, "
-        f"{len(todo_train)} to train, {len(todo_eval)} evaluations of trained cells to run")
+    log(
+        f"[sweep {spec.name}] {n_cells} cells: {n_cells - len(todo_train)} trained, "
+        f"{len(todo_train)} to train, {len(todo_eval)} evaluations of trained cells to run"
+    )
     inflight: dict[Any, tuple[str, Cell, tuple | None]] = {}
     limit = max_parallel or 10**9
 
@@ -871,14 +1006,15 @@ def _drive(spec: SweepSpec, o: Path, plan: SweepPlan, max_parallel: int | None, 
         while len(inflight) < limit and (todo_eval or todo_train):
             if todo_eval:  # finish cells before starting new ones
                 c, (key, ev, backend, stage) = todo_eval.pop(0)
-                ref = eval_task.options(num_cpus=c.eval_cpus(ev, backend, spec.resources),
-                                        name=f"eval:{c.id}:{key}").remote(
-                    str(o / "cells" / c.id), key, ev, backend, stage, c.id)
+                ref = eval_task.options(
+                    num_cpus=c.eval_cpus(ev, backend, spec.resources), name=f"eval:{c.id}:{key}"
+                ).remote(str(o / "cells" / c.id), key, ev, backend, stage, c.id)
                 inflight[ref] = ("eval", c, (key, ev, backend, stage))
             else:
                 c = todo_train.pop(0)
                 ref = train_task.options(num_cpus=c.train_cpus, name=f"train:{c.id}").remote(
-                    str(o / "cells" / c.id), c.seed, c.budget)
+                    str(o / "cells" / c.id), c.seed, c.budget
+                )
                 inflight[ref] = ("train", c, None)
                 log(f"[sweep {spec.name}] training {c.id} ({c.train_cpus} CPU)")
 
@@ -893,8 +1029,15 @@ def _drive(spec: SweepSpec, o: Path, plan: SweepPlan, max_parallel: int | None, 
             except Exception as exc:  # noqa: BLE001 - the worker died (OOM kill, node lost): record it
                 path = run / "train.json" if kind == "train" else run / "eval" / e[0] / "eval.json"
                 prev = _read_json(path) or {}
-                _write_json(path, {**prev, "state": "failed", "error": f"worker lost: {type(exc).__name__}: {exc}"[:2000],
-                                   "finished_utc": _utc()})
+                _write_json(
+                    path,
+                    {
+                        **prev,
+                        "state": "failed",
+                        "error": f"worker lost: {type(exc).__name__}: {exc}"[:2000],
+                        "finished_utc": _utc(),
+                    },
+                )
                 res = {"ok": False, "error": str(exc)}
             what = c.id if kind == "train" else f"{c.id} {e[0]}"
             if res.get("ok"):

@@ -78,6 +78,7 @@ def test_bench_train_measures_plain_ppo_and_the_trainer_on_the_same_env(tmp_path
     assert plain["rnd_rollout"] == plain["sil_store"] == plain["sil_update"] == 0
     assert plain["env_step"] > 0 and plain["ppo_update"] > 0 and plain["policy_inference"] > 0
     assert res["harness_vs_best_plain_ppo"] == pytest.approx(
-        res["best_harness_steps_per_s"] / res["best_plain_ppo_steps_per_s"])
+        res["best_harness_steps_per_s"] / res["best_plain_ppo_steps_per_s"]
+    )
     assert res["harness_at_config_threads_vs_best_plain_ppo"] == pytest.approx(res["harness_vs_best_plain_ppo"])
     assert "trainer / best plain PPO" in format_bench_train(res)

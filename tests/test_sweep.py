@@ -60,8 +60,9 @@ max_episode_steps = 200
 
 
 def _write(tmp_path: Path, batch_sizes=(128, 64), e1: int = 60, e2: int = 20) -> Path:
-    (tmp_path / "tiny.toml").write_text(TINY_BASE.format(paper=(REPO_ROOT / "curriculum" / "paper.toml").as_posix(),
-                                                         e1=e1, e2=e2))
+    (tmp_path / "tiny.toml").write_text(
+        TINY_BASE.format(paper=(REPO_ROOT / "curriculum" / "paper.toml").as_posix(), e1=e1, e2=e2)
+    )
     p = tmp_path / "sweep.toml"
     p.write_text(SWEEP.format(batch_sizes=json.dumps(list(batch_sizes))))
     return p
@@ -69,8 +70,10 @@ def _write(tmp_path: Path, batch_sizes=(128, 64), e1: int = 60, e2: int = 20) ->
 
 def test_cells_expand_in_file_order_with_dotted_and_special_axes(tmp_path):
     p = tmp_path / "s.toml"
-    p.write_text('base = "paper"\n[axes]\ncurriculum = ["baseline", "paper"]\nenv.obs_mode = ["paper", "full"]\n'
-                 'seed = [0, 1]\n[[evaluations]]\nname = "t"\nscenarios = ["scenario2"]\nstages = ["final", "stage1"]\n')
+    p.write_text(
+        'base = "paper"\n[axes]\ncurriculum = ["baseline", "paper"]\nenv.obs_mode = ["paper", "full"]\n'
+        'seed = [0, 1]\n[[evaluations]]\nname = "t"\nscenarios = ["scenario2"]\nstages = ["final", "stage1"]\n'
+    )
     spec = load_sweep(p)
     cells = expand_cells(spec)
     assert len(cells) == 8
@@ -82,14 +85,20 @@ def test_cells_expand_in_file_order_with_dotted_and_special_axes(tmp_path):
     assert cell_id({"algo.rnd": True, "env.rnd": 1}) == "algo-rnd-true_env-rnd-1"
 
 
-@pytest.mark.parametrize("body, match", [
-    ('base = "paper"\n[axes]\n"algo.rnd.enabled" = [true, false]\n', r"algo\.rnd is a value .* not a table"),
-    ('base = "paper"\n[axes]\n"algo.rnd_typo" = [true]\n', r"unknown key\(s\) \['algo\.rnd_typo'\]"),
-    ('base = "paper"\n[axes]\nseed = []\n', r"axis 'seed' = \[\] must be a non-empty list"),
-    ('base = "nope"\n[axes]\nseed = [0]\n', r"base config 'nope': no .*nope\.toml; use one of"),
-    ('base = "paper"\n[axes]\nseed = [0]\n[[evaluations]]\nname = "x"\nscenarios = ["scenario1"]\n'
-     'backends = ["xplane"]\n', r"backend 'xplane' is not allowed"),
-])
+@pytest.mark.parametrize(
+    "body, match",
+    [
+        ('base = "paper"\n[axes]\n"algo.rnd.enabled" = [true, false]\n', r"algo\.rnd is a value .* not a table"),
+        ('base = "paper"\n[axes]\n"algo.rnd_typo" = [true]\n', r"unknown key\(s\) \['algo\.rnd_typo'\]"),
+        ('base = "paper"\n[axes]\nseed = []\n', r"axis 'seed' = \[\] must be a non-empty list"),
+        ('base = "nope"\n[axes]\nseed = [0]\n', r"base config 'nope': no .*nope\.toml; use one of"),
+        (
+            'base = "paper"\n[axes]\nseed = [0]\n[[evaluations]]\nname = "x"\nscenarios = ["scenario1"]\n'
+            'backends = ["xplane"]\n',
+            r"backend 'xplane' is not allowed",
+        ),
+    ],
+)
 def test_bad_sweep_files_fail_with_one_line(tmp_path, body, match):
     p = tmp_path / "bad.toml"
     p.write_text(body)
@@ -109,8 +118,19 @@ def test_failed_training_is_recorded_with_its_error(tmp_path):
 
 
 def _sweep_cmd(sweep: Path, out: Path) -> list[str]:
-    return [sys.executable, "-m", "harness.cli", "sweep", str(sweep), "--out", str(out), "--num-cpus", "2",
-            "--max-parallel", "1"]
+    return [
+        sys.executable,
+        "-m",
+        "harness.cli",
+        "sweep",
+        str(sweep),
+        "--out",
+        str(out),
+        "--num-cpus",
+        "2",
+        "--max-parallel",
+        "1",
+    ]
 
 
 def _killpg(proc: subprocess.Popen) -> None:
@@ -127,12 +147,13 @@ def test_sweep_killed_midway_and_rerun_trains_no_cell_twice(tmp_path):
     sweep = _write(tmp_path, batch_sizes=(128, 4096, 64))
     out = tmp_path / "out"
     first, failing, third = (out / "cells" / f"batch_size-{b}" for b in (128, 4096, 64))
-    proc = subprocess.Popen(_sweep_cmd(sweep, out), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            cwd=REPO_ROOT, start_new_session=True)
+    proc = subprocess.Popen(
+        _sweep_cmd(sweep, out), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=REPO_ROOT, start_new_session=True
+    )
     killed_at = None
     try:
         t0 = time.time()
-        while time.time() - t0 < 150:
+        while time.time() - t0 < 900:  # a guard against a hang; seconds on an idle machine
             ev = first / "eval" / "smoke-pointmass-final" / "eval.json"
             latest = third / "checkpoints" / "latest.json"
             if ev.is_file() and json.loads(ev.read_text())["state"] == "done" and latest.is_file():
@@ -145,7 +166,7 @@ def test_sweep_killed_midway_and_rerun_trains_no_cell_twice(tmp_path):
                 pytest.fail(f"sweep ended before the kill: {proc.stderr.read().decode()[-3000:]}")
             time.sleep(0.05)
         else:
-            pytest.fail("the third cell never checkpointed within 150 s")
+            pytest.fail("the third cell never checkpointed within 900 s")
     finally:
         _killpg(proc)
     assert not (third / "final_policy.zip").exists(), "the kill came too late to interrupt the third cell"
@@ -153,12 +174,18 @@ def test_sweep_killed_midway_and_rerun_trains_no_cell_twice(tmp_path):
     assert status.loc["batch_size-128", "state"] == "done"
     assert status.loc["batch_size-4096", "state"] == "failed"
     assert "batch_size=4096 exceeds the rollout size" in status.loc["batch_size-4096", "error"]
-    assert status.loc["batch_size-64", "state"] == "pending"  # stale heartbeat or none: interrupted
+    # interrupted: its heartbeat is fresh for up to STALE_AFTER_S (running), then it counts as pending
+    assert status.loc["batch_size-64", "state"] in ("running", "pending")
     first_policy_mtime = (first / "final_policy.zip").stat().st_mtime_ns
 
-    rerun = subprocess.run(_sweep_cmd(sweep, out), capture_output=True, text=True, cwd=REPO_ROOT, timeout=240,
-                           start_new_session=True)
-    assert rerun.returncode == 1, rerun.stderr[-3000:]  # 1: a cell failed (the others still ran)
+    rerun = subprocess.Popen(
+        _sweep_cmd(sweep, out), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=REPO_ROOT, start_new_session=True
+    )
+    try:
+        _, err = rerun.communicate(timeout=900)
+    finally:
+        _killpg(rerun)  # and whatever of the embedded Ray outlived it
+    assert rerun.returncode == 1, err.decode()[-3000:]  # 1: a cell failed (the others still ran)
     status = sweep_status(out).set_index("cell")
     assert list(status["state"]) == ["done", "failed", "done"]
     assert "done 2, running 0, failed 1, pending 0" in format_status(sweep_status(out))

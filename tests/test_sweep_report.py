@@ -15,15 +15,22 @@ from harness.reporting.build import add_report_arguments, run_report
 from harness.reporting.sweep import build_sweep_report
 
 #: successes out of 10 trials per case, by (obs_mode, curriculum, seed): full + paper is best, seeds differ
-RATES = {("paper", "baseline"): (1, 3), ("paper", "paper"): (2, 8), ("full", "baseline"): (9, 9),
-         ("full", "paper"): (10, 7)}
+RATES = {
+    ("paper", "baseline"): (1, 3),
+    ("paper", "paper"): (2, 8),
+    ("full", "baseline"): (9, 9),
+    ("full", "paper"): (10, 7),
+}
 
 
 def make_sweep_folder(root: Path) -> Path:
     out = root / "sw"
     (out / "cells").mkdir(parents=True)
-    axes = [{"key": "env.obs_mode", "values": ["paper", "full"]}, {"key": "curriculum", "values": ["baseline", "paper"]},
-            {"key": "seed", "values": [0, 1]}]
+    axes = [
+        {"key": "env.obs_mode", "values": ["paper", "full"]},
+        {"key": "curriculum", "values": ["baseline", "paper"]},
+        {"key": "seed", "values": [0, 1]},
+    ]
     cells, rows, eps, states = [], [], [], []
     for obs, cur, seed in itertools.product(["paper", "full"], ["baseline", "paper"], [0, 1]):
         cid = f"obs_mode-{obs}_curriculum-{cur}_seed-{seed}"
@@ -31,20 +38,66 @@ def make_sweep_folder(root: Path) -> Path:
         cells.append({"id": cid, "axes": ax, "config": cur, "seed": seed, "budget": "paper", "evaluations": ["t"]})
         k = RATES[(obs, cur)][seed]
         for scen, case, n_sub in [("scenario2", "a", 3), ("scenario2", "b", 3), ("random", "n1_0", 1)]:
-            rows.append({"sweep": "sw", "cell": cid, **ax, "config": cur, "evaluation": "t", "backend": "pointmass",
-                         "policy_stage": "final", "scenario": scen, "case": case, "n_subgoals": n_sub, "trials": 10,
-                         "successes": k, "success_rate": k / 10, "ci_low": 0.0, "ci_high": 1.0,
-                         "train_wall_s": 100.0, "train_timesteps": 1000, "train_episodes": 50, "eval_wall_s": 1.0})
+            rows.append(
+                {
+                    "sweep": "sw",
+                    "cell": cid,
+                    **ax,
+                    "config": cur,
+                    "evaluation": "t",
+                    "backend": "pointmass",
+                    "policy_stage": "final",
+                    "scenario": scen,
+                    "case": case,
+                    "n_subgoals": n_sub,
+                    "trials": 10,
+                    "successes": k,
+                    "success_rate": k / 10,
+                    "ci_low": 0.0,
+                    "ci_high": 1.0,
+                    "train_wall_s": 100.0,
+                    "train_timesteps": 1000,
+                    "train_episodes": 50,
+                    "eval_wall_s": 1.0,
+                }
+            )
         n = 200
-        eps.append(pd.DataFrame({"cell": cid, "env.obs_mode": obs, "curriculum": cur, "seed": seed,
-                                 "episode": np.arange(n), "timesteps": np.arange(n) * 100, "wall_s": np.arange(n) * 0.1,
-                                 "stage": "stage1", "stage_index": 0, "success": np.arange(n) % 10 < k,
-                                 "subgoals_reached": 1, "n_goals": 1, "return": 1.0, "length": 100,
-                                 "termination_reason": "goal_reached"}))
-        states.append({"cell": cid, **ax, "state": "done", "timesteps": 20000, "train_wall_s": 100.0,
-                       "evals_done": 1, "evals_total": 1, "error": ""})
-    (out / "sweep.json").write_text(json.dumps({"name": "sw", "description": "test", "axes": axes, "cells": cells,
-                                                "evaluations": []}))
+        eps.append(
+            pd.DataFrame(
+                {
+                    "cell": cid,
+                    "env.obs_mode": obs,
+                    "curriculum": cur,
+                    "seed": seed,
+                    "episode": np.arange(n),
+                    "timesteps": np.arange(n) * 100,
+                    "wall_s": np.arange(n) * 0.1,
+                    "stage": "stage1",
+                    "stage_index": 0,
+                    "success": np.arange(n) % 10 < k,
+                    "subgoals_reached": 1,
+                    "n_goals": 1,
+                    "return": 1.0,
+                    "length": 100,
+                    "termination_reason": "goal_reached",
+                }
+            )
+        )
+        states.append(
+            {
+                "cell": cid,
+                **ax,
+                "state": "done",
+                "timesteps": 20000,
+                "train_wall_s": 100.0,
+                "evals_done": 1,
+                "evals_total": 1,
+                "error": "",
+            }
+        )
+    (out / "sweep.json").write_text(
+        json.dumps({"name": "sw", "description": "test", "axes": axes, "cells": cells, "evaluations": []})
+    )
     pd.DataFrame(rows).to_parquet(out / "results.parquet", index=False)
     pd.concat(eps, ignore_index=True).to_parquet(out / "episodes.parquet", index=False)
     pd.DataFrame(states).to_csv(out / "cells.csv", index=False)
@@ -55,8 +108,13 @@ def test_sweep_pages_pool_per_axis_value_and_show_the_seed_spread(tmp_path):
     sweep = make_sweep_folder(tmp_path)
     summary = build_sweep_report(sweep, tmp_path / "rep")
     names = [r.name for r in summary.figures]
-    assert names == ["10_sweep_title", "11_success_by_env.obs_mode", "11_success_by_curriculum",
-                     "12_success_by_combination", "13_learning_curves"]
+    assert names == [
+        "10_sweep_title",
+        "11_success_by_env.obs_mode",
+        "11_success_by_curriculum",
+        "12_success_by_combination",
+        "13_learning_curves",
+    ]
     assert all(r.png.stat().st_size > 10_000 for r in summary.figures) and summary.pdf.is_file()
     obs = pd.read_csv(tmp_path / "rep" / "11_success_by_env.obs_mode.csv")
     s2 = obs[obs["column"] == "scenario2"].set_index("env.obs_mode")

@@ -19,19 +19,28 @@ from harness.config import ConfigError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("sweep", metavar="SWEEP.toml|status|merge",
-                   help="the sweep file to run, or `status` / `merge` followed by a sweep folder")
+    p.add_argument(
+        "sweep",
+        metavar="SWEEP.toml|status|merge",
+        help="the sweep file to run, or `status` / `merge` followed by a sweep folder",
+    )
     p.add_argument("folder", nargs="?", default=None, help="sweep folder (with status / merge)")
     p.add_argument("--out", default=None, help="sweep folder to write (default: sweeps/<name from the file>)")
-    p.add_argument("--address", default=None,
-                   help="Ray cluster to use: `auto` (this machine's running cluster) or ray://HOST:10001; "
-                        "default: start an embedded local Ray instance")
+    p.add_argument(
+        "--address",
+        default=None,
+        help="Ray cluster to use: `auto` (this machine's running cluster) or ray://HOST:10001; "
+        "default: start an embedded local Ray instance",
+    )
     p.add_argument("--num-cpus", type=int, default=None, help="CPUs of the embedded Ray instance (default: all)")
     p.add_argument("--max-parallel", type=int, default=None, help="at most this many Ray tasks at once")
     p.add_argument("--no-retry-failed", action="store_true", help="leave failed cells failed instead of retrying")
     p.add_argument("--dry-run", action="store_true", help="print the cells and their states; run nothing")
-    p.add_argument("--budget", default=None,
-                   help="replace the file's budget (a name or factor, e.g. 0.001 for a smoke test of a big study)")
+    p.add_argument(
+        "--budget",
+        default=None,
+        help="replace the file's budget (a name or factor, e.g. 0.001 for a smoke test of a big study)",
+    )
     p.add_argument("--trials", type=int, default=None, help="replace every evaluation's trials per case")
     p.add_argument("--random-n", type=int, default=None, help="replace every evaluation's random missions per count")
 
@@ -46,8 +55,10 @@ def run(args: argparse.Namespace) -> int:
             print(S.format_status(S.sweep_status(args.folder)))
         else:
             res, eps = S.merge_results(args.folder)
-            print(f"merged {len(res)} result rows and {len(eps)} episodes into {Path(args.folder)}/results.parquet, "
-                  f"results.csv, episodes.parquet")
+            print(
+                f"merged {len(res)} result rows and {len(eps)} episodes into {Path(args.folder)}/results.parquet, "
+                f"results.csv, episodes.parquet"
+            )
         return 0
     if args.folder:
         raise ConfigError(f"unexpected argument {args.folder!r}; give the output folder with --out")
@@ -59,9 +70,17 @@ def run(args: argparse.Namespace) -> int:
         print(S.plan_sweep(spec, out).describe())
         return 0
     if args.num_cpus is not None and args.address:
-        raise ConfigError("--num-cpus sizes the embedded Ray instance; drop it with --address (the cluster has its own)")
-    res = S.run_sweep(spec, out, address=args.address, num_cpus=args.num_cpus, max_parallel=args.max_parallel,
-                      retry_failed=not args.no_retry_failed)
+        raise ConfigError(
+            "--num-cpus sizes the embedded Ray instance; drop it with --address (the cluster has its own)"
+        )
+    res = S.run_sweep(
+        spec,
+        out,
+        address=args.address,
+        num_cpus=args.num_cpus,
+        max_parallel=args.max_parallel,
+        retry_failed=not args.no_retry_failed,
+    )
     status = S.sweep_status(out)
     print(S.format_status(status))
     print(f"results: {out}/results.parquet ({len(res)} rows), {out}/results.csv")

@@ -38,11 +38,28 @@ from harness.reporting import figures as F
 from harness.reporting import tables as T
 from harness.reporting.io import SchemaError, atomic_path
 
-__all__ = ["SweepTables", "load_sweep_tables", "add_columns", "axis_table", "cell_points", "combination_table",
-           "curves_table", "build_sweep_report"]
+__all__ = [
+    "SweepTables",
+    "load_sweep_tables",
+    "add_columns",
+    "axis_table",
+    "cell_points",
+    "combination_table",
+    "curves_table",
+    "build_sweep_report",
+]
 
-RESULTS_REQUIRED = ["cell", "evaluation", "backend", "policy_stage", "scenario", "case", "n_subgoals", "trials",
-                    "successes"]
+RESULTS_REQUIRED = [
+    "cell",
+    "evaluation",
+    "backend",
+    "policy_stage",
+    "scenario",
+    "case",
+    "n_subgoals",
+    "trials",
+    "successes",
+]
 _SEED_COLORS = ["#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442"]
 _VALUE_COLORS = ["#0072B2", "#E69F00", "#009E73", "#CC79A7", "#56B4E9", "#D55E00", "#7F7F7F", "#F0E442"]
 MAX_CURVE_POINTS = 250
@@ -80,11 +97,14 @@ def load_sweep_tables(folder: str | Path) -> SweepTables:
     need = RESULTS_REQUIRED + [a["key"] for a in meta["axes"]]
     missing = [c for c in need if c not in res.columns]
     if missing:
-        raise SchemaError(f"{p / 'results.parquet'}: missing columns {missing}; rebuild it with "
-                          f"`uav-harness sweep merge {p}`")
+        raise SchemaError(
+            f"{p / 'results.parquet'}: missing columns {missing}; rebuild it with `uav-harness sweep merge {p}`"
+        )
     if res.empty:
-        raise SchemaError(f"{p / 'results.parquet'} has no rows: no cell has finished an evaluation yet "
-                          f"(`uav-harness sweep status {p}`)")
+        raise SchemaError(
+            f"{p / 'results.parquet'} has no rows: no cell has finished an evaluation yet "
+            f"(`uav-harness sweep status {p}`)"
+        )
     eps = pd.read_parquet(p / "episodes.parquet") if (p / "episodes.parquet").is_file() else pd.DataFrame()
     cells = pd.read_csv(p / "cells.csv") if (p / "cells.csv").is_file() else None
     return SweepTables(p, meta, res, eps, cells)
@@ -108,16 +128,30 @@ def add_columns(results: pd.DataFrame) -> pd.DataFrame:
     rnd = r["scenario"].astype(str).str.startswith("random")
     base = np.where(rnd, r["scenario"].astype(str) + " " + r["n_subgoals"].astype(str) + " sg", r["scenario"])
     label = pd.Series(base, index=r.index)
-    order = [tuple(T.case_key("random" if str(s).startswith("random") else s, f"{s}{n:03d}" if str(s).startswith("random")
-                              else "")) for s, n in zip(r["scenario"], r["n_subgoals"])]
+    order = [
+        tuple(
+            T.case_key(
+                "random" if str(s).startswith("random") else s, f"{s}{n:03d}" if str(s).startswith("random") else ""
+            )
+        )
+        for s, n in zip(r["scenario"], r["n_subgoals"])
+    ]
     extra = pd.Series("", index=r.index)
-    for col, fmt in (("backend", lambda v: F.backend_label(v)), ("policy_stage", lambda v: f"@{v}"),
-                     ("evaluation", lambda v: f"[{v}]")):
+    for col, fmt in (
+        ("backend", lambda v: F.backend_label(v)),
+        ("policy_stage", lambda v: f"@{v}"),
+        ("evaluation", lambda v: f"[{v}]"),
+    ):
         if r[col].nunique() > 1:
             extra = extra + " " + r[col].map(fmt)
     r["column"] = (label + extra).str.strip()
-    keys = sorted(set(zip(order, r["backend"].map(T.backend_key), r["policy_stage"].map(T.stage_key),
-                          r["evaluation"], r["column"])))
+    keys = sorted(
+        set(
+            zip(
+                order, r["backend"].map(T.backend_key), r["policy_stage"].map(T.stage_key), r["evaluation"], r["column"]
+            )
+        )
+    )
     rank = {k[-1]: i for i, k in enumerate(keys)}
     r["column_order"] = r["column"].map(rank)
     return r
@@ -125,12 +159,15 @@ def add_columns(results: pd.DataFrame) -> pd.DataFrame:
 
 def _pool(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
     """Pooled successes / trials per group with the Wilson interval, plus the per-cell spread."""
-    per_cell = (df.groupby(by + ["cell"], sort=False, dropna=False)[["successes", "trials"]].sum().reset_index())
+    per_cell = df.groupby(by + ["cell"], sort=False, dropna=False)[["successes", "trials"]].sum().reset_index()
     per_cell["cell_rate"] = per_cell["successes"] / per_cell["trials"]
     g = per_cell.groupby(by, sort=False, dropna=False)
     out = g[["successes", "trials"]].sum().reset_index()
-    spread = g["cell_rate"].agg(n_cells="size", cell_rate_mean="mean", cell_rate_min="min", cell_rate_max="max",
-                                cell_rate_std="std").reset_index()
+    spread = (
+        g["cell_rate"]
+        .agg(n_cells="size", cell_rate_mean="mean", cell_rate_min="min", cell_rate_max="max", cell_rate_std="std")
+        .reset_index()
+    )
     out = T.add_rates(out.merge(spread, on=by))
     return out
 
@@ -170,8 +207,9 @@ def combination_table(results: pd.DataFrame, factors: list[str], meta: dict) -> 
         by = [*factors, "combination"]
     out = _pool(r, by + ["column", "column_order"]).rename(columns={"n_cells": "n_seeds"})
     orders = [{_fmt(v): i for i, v in enumerate(_value_order(meta, f))} for f in factors]
-    out["combination_order"] = [tuple(o.get(_fmt(row[f]), 99) for f, o in zip(factors, orders))
-                                for _, row in out.iterrows()]
+    out["combination_order"] = [
+        tuple(o.get(_fmt(row[f]), 99) for f, o in zip(factors, orders)) for _, row in out.iterrows()
+    ]
     out = out.sort_values(["column_order", "combination_order"], kind="stable").reset_index(drop=True)
     return out.drop(columns="combination_order")
 
@@ -201,12 +239,17 @@ def _jitter(n: int, width: float) -> np.ndarray:
 
 
 def _seed_handles(seeds: list) -> list:
-    return [Line2D([], [], ls="", marker="o", mfc=_SEED_COLORS[i % len(_SEED_COLORS)], mec="0.15", mew=0.5,
-                   label=f"seed {s}") for i, s in enumerate(seeds)]
+    return [
+        Line2D(
+            [], [], ls="", marker="o", mfc=_SEED_COLORS[i % len(_SEED_COLORS)], mec="0.15", mew=0.5, label=f"seed {s}"
+        )
+        for i, s in enumerate(seeds)
+    ]
 
 
-def draw_grouped(pooled: pd.DataFrame, points: pd.DataFrame, group: str, groups: list, title: str,
-                 subtitle: str, legend_title: str) -> Figure:
+def draw_grouped(
+    pooled: pd.DataFrame, points: pd.DataFrame, group: str, groups: list, title: str, subtitle: str, legend_title: str
+) -> Figure:
     """Bars per group value within each figure column (pooled rate, Wilson whiskers), cells as seed-coloured points."""
     fig = F.new_figure(title, subtitle)
     ax = fig.subplots()
@@ -225,8 +268,10 @@ def draw_grouped(pooled: pd.DataFrame, points: pd.DataFrame, group: str, groups:
         for i, c in enumerate(cols):
             pc = pts[pts["column"] == c].sort_values("seed" if "seed" in pts else "cell")
             xs = x[i] + _jitter(len(pc), width * 0.5)
-            colors = [_SEED_COLORS[seeds.index(s) % len(_SEED_COLORS)] if seeds else "0.2" for s in
-                      (pc["seed"] if "seed" in pc else [None] * len(pc))]
+            colors = [
+                _SEED_COLORS[seeds.index(s) % len(_SEED_COLORS)] if seeds else "0.2"
+                for s in (pc["seed"] if "seed" in pc else [None] * len(pc))
+            ]
             ax.scatter(xs, F._pct(pc["success_rate"]), s=16, c=colors, edgecolors="0.15", linewidths=0.5, zorder=4)
     ax.set_xticks(range(len(cols)), cols)
     ax.set_xlim(-0.6, len(cols) - 0.4)
@@ -238,9 +283,11 @@ def draw_grouped(pooled: pd.DataFrame, points: pd.DataFrame, group: str, groups:
 
 def draw_curves(curves: pd.DataFrame, factors: list[str], meta: dict) -> Figure:
     """One panel per combination of the non-seed axes, one line per seed: rolling training success vs env steps."""
-    fig = F.new_figure(f"Learning curves of sweep {meta['name']}",
-                       "Rolling training success (trailing mean over the window in the CSV, restarted at each "
-                       "stage) against env steps, one line per cell; colours are seeds. Source: episodes.parquet.")
+    fig = F.new_figure(
+        f"Learning curves of sweep {meta['name']}",
+        "Rolling training success (trailing mean over the window in the CSV, restarted at each "
+        "stage) against env steps, one line per cell; colours are seeds. Source: episodes.parquet.",
+    )
     if factors:
         combos = curves.drop_duplicates(factors)[factors].values.tolist()
         orders = [{_fmt(v): i for i, v in enumerate(_value_order(meta, f))} for f in factors]
@@ -261,15 +308,24 @@ def draw_curves(curves: pd.DataFrame, factors: list[str], meta: dict) -> Figure:
             s = c["seed"].iloc[0] if "seed" in c else None
             color = _SEED_COLORS[seeds.index(s) % len(_SEED_COLORS)] if seeds else "0.2"
             ax.plot(c["timesteps"] / 1e6, F._pct(c["success_rate_rolling"]), color=color, lw=1.1)
-        ax.set_title(", ".join(f"{f.split('.')[-1]}={_fmt(v)}" for f, v in zip(factors, combo)) or "all cells",
-                     fontsize=9, loc="left")
+        ax.set_title(
+            ", ".join(f"{f.split('.')[-1]}={_fmt(v)}" for f, v in zip(factors, combo)) or "all cells",
+            fontsize=9,
+            loc="left",
+        )
         F._percent_axis(ax, "rolling success (%)" if k % ncols == 0 else "")
         ax.set_xlabel("env steps (millions)" if k >= n - ncols else "")
     for ax in axs[n:]:
         ax.set_visible(False)
     if seeds:
-        fig.legend(handles=[Line2D([], [], color=_SEED_COLORS[i % len(_SEED_COLORS)], label=f"seed {s}")
-                            for i, s in enumerate(seeds)], loc="outside right upper", title="seed")
+        fig.legend(
+            handles=[
+                Line2D([], [], color=_SEED_COLORS[i % len(_SEED_COLORS)], label=f"seed {s}")
+                for i, s in enumerate(seeds)
+            ],
+            loc="outside right upper",
+            title="seed",
+        )
     return fig
 
 
@@ -278,8 +334,9 @@ def draw_sweep_title(meta: dict, cells: pd.DataFrame, created: str, missing: lis
     fig = F.new_figure(f"Sweep {meta['name']}", layout=None)
     y = 0.90
 
-    def line(text: str, size: float = 8.5, weight: str = "normal", family: str = "sans-serif",
-             color: str = "black") -> None:
+    def line(
+        text: str, size: float = 8.5, weight: str = "normal", family: str = "sans-serif", color: str = "black"
+    ) -> None:
         nonlocal y
         if y < 0.04:
             return
@@ -295,15 +352,21 @@ def draw_sweep_title(meta: dict, cells: pd.DataFrame, created: str, missing: lis
         line(f"{a['key']} = {json.dumps(a['values'])}", 8.5, family="monospace")
     line("Evaluations", 11, "bold")
     for e in meta.get("evaluations", []):
-        line(f"{e['name']}: scenarios {e['scenarios']}, random subgoals {e['random_subgoals']}, backends "
-             f"{e['backends']}, {e['trials']} trials per case, seed {e['seed']}, stages {e['stages']}", 8.5)
+        line(
+            f"{e['name']}: scenarios {e['scenarios']}, random subgoals {e['random_subgoals']}, backends "
+            f"{e['backends']}, {e['trials']} trials per case, seed {e['seed']}, stages {e['stages']}",
+            8.5,
+        )
     line(f"Cells ({len(cells)})", 11, "bold")
     for _, r in cells.iterrows():
         steps = f"{int(r['timesteps']):,} steps" if pd.notna(r.get("timesteps")) else ""
         wall = f", {float(r['train_wall_s']):.0f} s" if pd.notna(r.get("train_wall_s")) else ""
-        line(f"{r['state']:<8} {r['cell']}: {steps}{wall}, evaluations {r['evals_done']}/{r['evals_total']}"
-             + (f"; error: {r['error']}" if isinstance(r.get("error"), str) and r["error"] else ""),
-             8, family="monospace")
+        line(
+            f"{r['state']:<8} {r['cell']}: {steps}{wall}, evaluations {r['evals_done']}/{r['evals_total']}"
+            + (f"; error: {r['error']}" if isinstance(r.get("error"), str) and r["error"] else ""),
+            8,
+            family="monospace",
+        )
     y -= 0.01
     line("Missing or incomplete", 11, "bold", color="#B00000" if missing else "black")
     for m in missing or ["nothing: every cell is done"]:
@@ -325,46 +388,79 @@ def build_sweep_report(folder: str | Path, out_dir: str | Path, title: str | Non
 
     st = load_sweep_tables(folder)
     meta, res, factors = st.meta, st.results, st.factors
-    cells = st.cells if st.cells is not None else pd.DataFrame(
-        {"cell": [c["id"] for c in meta["cells"]], "state": "unknown", "timesteps": np.nan, "train_wall_s": np.nan,
-         "evals_done": 0, "evals_total": 0, "error": ""})
+    cells = (
+        st.cells
+        if st.cells is not None
+        else pd.DataFrame(
+            {
+                "cell": [c["id"] for c in meta["cells"]],
+                "state": "unknown",
+                "timesteps": np.nan,
+                "train_wall_s": np.nan,
+                "evals_done": 0,
+                "evals_total": 0,
+                "error": "",
+            }
+        )
+    )
     missing = []
     not_done = cells[cells["state"] != "done"]
     if len(not_done):
-        missing.append(f"{len(not_done)} of {len(cells)} cells are not done ({', '.join(not_done['cell'][:6])}"
-                       f"{', ...' if len(not_done) > 6 else ''}): their results are absent from the pages")
+        missing.append(
+            f"{len(not_done)} of {len(cells)} cells are not done ({', '.join(not_done['cell'][:6])}"
+            f"{', ...' if len(not_done) > 6 else ''}): their results are absent from the pages"
+        )
     points = cell_points(res, st.axes)
     pages: list[_Page] = []
     created = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
-    pages.append(_Page("10_sweep_title", "Sweep title page", cells,
-                            lambda: draw_sweep_title(meta, cells, created, missing)))
-    sub = ("Bars: success pooled over every cell with that value (all trials of the other axes and seeds), Wilson "
-           "95% whiskers; points: one per cell, coloured by training seed (the spread over seeds).")
+    pages.append(
+        _Page("10_sweep_title", "Sweep title page", cells, lambda: draw_sweep_title(meta, cells, created, missing))
+    )
+    sub = (
+        "Bars: success pooled over every cell with that value (all trials of the other axes and seeds), Wilson "
+        "95% whiskers; points: one per cell, coloured by training seed (the spread over seeds)."
+    )
     for axis in factors or ["seed"]:
         tab = axis_table(res, axis, meta)
         values = [v for v in _value_order(meta, axis) if _fmt(v) in set(tab[axis].map(_fmt))]
-        pages.append(_Page(f"11_success_by_{_safe(axis)}", f"Success by {axis}", tab,
-                                lambda t=tab, a=axis, v=values: draw_grouped(
-                                    t, points, a, v, f"Success by {a} (sweep {meta['name']})", sub, a)))
+        pages.append(
+            _Page(
+                f"11_success_by_{_safe(axis)}",
+                f"Success by {axis}",
+                tab,
+                lambda t=tab, a=axis, v=values: draw_grouped(
+                    t, points, a, v, f"Success by {a} (sweep {meta['name']})", sub, a
+                ),
+            )
+        )
     if len(factors) >= 2:
         combo = combination_table(res, factors, meta)
         pts = points.copy()
         pts["combination"] = pts.apply(lambda row: _combo_label(row, factors), axis=1)
         order = combo["combination"].drop_duplicates().tolist()
-        pages.append(_Page("12_success_by_combination", "Success by combination of the axes", combo,
-                                lambda: draw_grouped(combo, pts, "combination", order,
-                                                     f"Success by combination of {', '.join(factors)} "
-                                                     f"(sweep {meta['name']})",
-                                                     sub + " The CSV lists min / max / std over seeds.",
-                                                     "combination")))
+        pages.append(
+            _Page(
+                "12_success_by_combination",
+                "Success by combination of the axes",
+                combo,
+                lambda: draw_grouped(
+                    combo,
+                    pts,
+                    "combination",
+                    order,
+                    f"Success by combination of {', '.join(factors)} (sweep {meta['name']})",
+                    sub + " The CSV lists min / max / std over seeds.",
+                    "combination",
+                ),
+            )
+        )
     curves = curves_table(st.episodes, st.axes)
     if curves.empty:
         reason = "no training episodes in episodes.parquet (no cell has finished training)"
         missing.append(reason)
         pages.append(_Page("13_learning_curves", "Learning curves", None, None, reason))
     else:
-        pages.append(_Page("13_learning_curves", "Learning curves", curves,
-                                lambda: draw_curves(curves, factors, meta)))
+        pages.append(_Page("13_learning_curves", "Learning curves", curves, lambda: draw_curves(curves, factors, meta)))
 
     out = Path(out_dir)
     head = title or f"uav-harness sweep report: {meta['name']}"
