@@ -1,4 +1,4 @@
-# The README's two commands: `make demo` (main job) and `make test` (test suite).
+# The README's two commands: `make demo` (main job) and `make test` (lint, types, test suite).
 # Each sets up .venv on first use (pip with constraints.txt pinning the CPU torch build);
 # reruns skip the install while pyproject.toml and constraints.txt are unchanged.
 PYTHON ?= python3
@@ -20,6 +20,9 @@ demo: $(STAMP)
 	$(VENV)/bin/uav-harness demo
 
 test: $(STAMP)
+	$(VENV)/bin/ruff format --check harness tests
+	$(VENV)/bin/ruff check harness tests
+	$(VENV)/bin/mypy
 	$(PY) -m pytest -q
 
 bench: $(STAMP)
