@@ -181,7 +181,7 @@ def _trial_row(core: GoalCore, i: int, spec: TrialSpec, flown: Mission, policy_n
         "return": float(core.ep_return[i]), "termination_reason": REASONS[int(core.reason[i])],
         "max_turn_deg": max_turn_deg(goals, start), "polyline_length_m": poly,
         "path_efficiency": path / poly if poly > 0 else float("nan"),
-        **env_config.disturbance.columns(),
+        **env_config.disturbance.describe(),
     }
 
 

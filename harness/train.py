@@ -90,6 +90,8 @@ class TrainConfig:
     #: the config files this one was resolved from, most derived first (informational: a resolved
     #: config is complete and never follows them again)
     derived_from: tuple[str, ...] = ()
+    #: policy file the networks start from (``--init``, fine-tuning; empty: fresh networks)
+    init_policy: str = ""
 
     def validate(self) -> None:
         require(self.n_envs >= 1, f"n_envs={self.n_envs} must be >= 1")
@@ -342,6 +344,10 @@ class Trainer:
         self.venv = self._build_env(self.config.seed)
         self.model = build_model(self.venv, self.config.algo, seed=self.config.seed,
                                  tensorboard_log=str(self.run_dir / "tb"))
+        if self.config.init_policy:  # fine-tuning: start from a trained policy's actor-critic
+            from harness.finetune import load_init_weights
+
+            load_init_weights(self.model, self.config.init_policy)
 
     def _restore_counters(self, tstate: dict) -> None:
         self.timesteps, self.wall_s = int(tstate["timesteps"]), float(tstate["wall_s"])
@@ -610,14 +616,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="batched aircraft per rollout (default: the config's n_envs)")
     p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue an interrupted run")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--init", default=None, metavar="POLICY",
+                   help="start from this trained policy ('shipped' or a .zip; fine-tuning, e.g. with --dynamics jsbsim)")
+    p.add_argument("--dynamics", default=None, help="backend to train on: pointmass or jsbsim (default: the config's)")
 
 
 def run(args: argparse.Namespace) -> int:
     """``uav-harness train``: exit 0 when finished (or already finished), 128 + signal when stopped by one."""
     if args.resume:
-        if args.config or args.run_dir or args.seed is not None or args.budget or args.n_envs:
+        if args.config or args.run_dir or args.seed is not None or args.budget or args.n_envs or args.init or args.dynamics:
             raise ConfigError("--resume continues a run with its own config.resolved.toml; drop "
-                              "--config/--run-dir/--seed/--budget/--n-envs")
+                              "--config/--run-dir/--seed/--budget/--n-envs/--init/--dynamics")
         trainer = Trainer.resume(args.resume, progress=not args.no_progress)
         if trainer.already_finished:
             trainer.close()
@@ -630,6 +639,14 @@ def run(args: argparse.Namespace) -> int:
         cfg = load_train_config(args.config, seed=args.seed, budget=args.budget or "paper")
         if args.n_envs is not None:
             cfg = replace(cfg, n_envs=args.n_envs)
+        if args.dynamics or args.init:
+            from harness.finetune import with_dynamics
+
+            if args.dynamics:
+                cfg = replace(cfg, env=with_dynamics(cfg.env, args.dynamics))
+            if args.init:
+                cfg = replace(cfg, init_policy=args.init if args.init == "shipped" else str(Path(args.init).resolve()))
+            cfg.validate()
         trainer = Trainer.create(cfg, args.run_dir, progress=not args.no_progress)
     final = trainer.run()
     print(f"final policy: {final} ({trainer.state.total_episodes} episodes, {trainer.timesteps} steps, "

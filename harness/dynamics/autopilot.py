@@ -77,7 +77,7 @@ class AutopilotParams:
 
     bank_kp_per_s: float = 3.0  #: roll-rate command per bank error (rad/s per rad)
     bank_ki_per_s2: float = 1.5  #: integral gain on bank error (rad/s per rad s)
-    bank_integrate_within_rad: float = 0.05  #: integrate the bank error only when it is smaller (no staircase overshoot)
+    bank_integrate_within_rad: float = 0.05  #: integrate the bank error only below this (no staircase overshoot)
     roll_rate_max_radps: float = 0.5  #: roll-rate command limit (29 deg/s; the env's bank steps are 10 deg/s)
     roll_accel_max_radps2: float = 1.0  #: rate limit of the roll-rate command (softens aileron kicks)
     nz_kp: float = 1.0  #: proportional gain on load-factor error (normalised by G qbar)
@@ -319,13 +319,17 @@ def system_xml(ap: AutopilotParams, limits: MonitorLimits, thrust_mil_lbf: float
         raise ValueError("autopilot.fcs = \"f16\" needs the engine's <milthrust> (a turbine); "
                          "use fcs = \"direct\" for a piston engine")
     t_idle = f"<product>{_v(thrust_mil_lbf)}{_p('propulsion/engine/IdleThrust')}</product>"
+    limiter = "fcs/elevator-cmd-limiter"
+    nz_hold = _pi_hold("ap/nz", "ap/nz-error-scaled", ap.nz_kp, ap.nz_ki_per_s,
+                       ((limiter, "le", "-0.999", "gt"), (limiter, "ge", "0.439", "lt")))
+    rudder_clip = f"<max>{_v(-c * (1 + kp))}<min>{_v(c * (1 + kp))}{_p('ap/rudder-x')}</min></max>"
     return head + f"""  <pure_gain name="ap/aileron-cmd">
    <input>ap/roll-rate-cmd-smooth-radps</input> <gain>{1.0 / F16_ROLL_RATE_PER_CMD_RADPS!r}</gain>
    <output>fcs/aileron-cmd-norm</output>
   </pure_gain>
  </channel>
 
-{nz_error}{_pi_hold("ap/nz", "ap/nz-error-scaled", ap.nz_kp, ap.nz_ki_per_s, (("fcs/elevator-cmd-limiter", "le", "-0.999", "gt"), ("fcs/elevator-cmd-limiter", "ge", "0.439", "lt")))}  <fcs_function name="ap/flap-lift-ff">
+{nz_error}{nz_hold}  <fcs_function name="ap/flap-lift-ff">
    <function><product>{_v(ap.flap_lift_ff_gain)}<quotient>
     <quotient>{_p('aero/coefficient/CLDflaps')}{_p('inertia/weight-lbs')}</quotient>
     {qbar_gain}
@@ -346,8 +350,8 @@ def system_xml(ap: AutopilotParams, limits: MonitorLimits, thrust_mil_lbf: float
   </fcs_function>
   <fcs_function name="ap/rudder-cmd">
    <function><sum>
-    <quotient><max>{_v(-c * (1 + kp))}<min>{_v(c * (1 + kp))}{_p('ap/rudder-x')}</min></max>{_v(1 + kp)}</quotient>
-    <quotient><difference>{_p('ap/rudder-x')}<max>{_v(-c * (1 + kp))}<min>{_v(c * (1 + kp))}{_p('ap/rudder-x')}</min></max></difference>{_v(kp)}</quotient>
+    <quotient>{rudder_clip}{_v(1 + kp)}</quotient>
+    <quotient><difference>{_p('ap/rudder-x')}{rudder_clip}</difference>{_v(kp)}</quotient>
    </sum></function>
    <output>fcs/rudder-cmd-norm</output>
   </fcs_function>
@@ -391,6 +395,12 @@ def _direct_tail_xml(ap: AutopilotParams, nz_error: str, yaw_target: str) -> str
   </fcs_function>
  </channel>
 """
+    nz_hold = _pi_hold("ap/nz", "ap/nz-error-scaled", ap.nz_kp, ap.nz_ki_per_s,
+                       (("ap/elevator-cmd", "le", "-0.999", "gt"), ("ap/elevator-cmd", "ge", "0.999", "lt")))
+    throttle_floor = repr(ap.throttle_min_norm + 1e-6)
+    throttle_holds = (("ap/throttle-cmd", "ge", "0.999999", "gt"), ("ap/throttle-cmd", "le", throttle_floor, "lt"))
+    thrust_hold = _pi_hold("ap/thrust", "ap/thrust-error-lbs", ap.thrust_kp_per_lbf, ap.thrust_ki_per_lbf_s,
+                           throttle_holds)
     return f"""  <fcs_function name="ap/roll-rate-error-radps">
    <function><difference>{_p('ap/roll-rate-cmd-smooth-radps')}{_p('velocities/p-aero-rad_sec')}</difference></function>
   </fcs_function>
@@ -401,7 +411,7 @@ def _direct_tail_xml(ap: AutopilotParams, nz_error: str, yaw_target: str) -> str
   </pure_gain>
  </channel>
 
-{nz_error}{_pi_hold("ap/nz", "ap/nz-error-scaled", ap.nz_kp, ap.nz_ki_per_s, (("ap/elevator-cmd", "le", "-0.999", "gt"), ("ap/elevator-cmd", "ge", "0.999", "lt")))}  <fcs_function name="ap/elevator-cmd">
+{nz_error}{nz_hold}  <fcs_function name="ap/elevator-cmd">
    <function><difference><product>{_v(ap.pitch_rate_damping_per_radps)}{_p('velocities/q-aero-rad_sec')}</product>{_p('ap/nz-pid')}</difference></function>
    <clipto><min>-1</min><max>1</max></clipto>
    <output>fcs/elevator-cmd-norm</output>
@@ -418,7 +428,7 @@ def _direct_tail_xml(ap: AutopilotParams, nz_error: str, yaw_target: str) -> str
   <fcs_function name="ap/thrust-error-lbs">
    <function><difference>{_p('ap/thrust-cmd-lbs')}{_p('propulsion/engine/thrust-lbs')}</difference></function>
   </fcs_function>
-{_pi_hold("ap/thrust", "ap/thrust-error-lbs", ap.thrust_kp_per_lbf, ap.thrust_ki_per_lbf_s, (("ap/throttle-cmd", "ge", "0.999999", "gt"), ("ap/throttle-cmd", "le", repr(ap.throttle_min_norm + 1e-6), "lt")))}  <summer name="ap/throttle-cmd">
+{thrust_hold}  <summer name="ap/throttle-cmd">
    <input>ap/throttle-trim-norm</input> <input>ap/thrust-pid</input>
    <clipto><min>{ap.throttle_min_norm!r}</min><max>1</max></clipto>
    <output>fcs/throttle-cmd-norm</output>
