@@ -76,3 +76,19 @@ def test_autopilot_holds_level_flight_and_delivers_thrust():
         assert abs(got - 300.0) <= 30.0, f"thrust step +300 N after 5 s: expected 300 +- 30 N, actual {got:+.0f} N"
     finally:
         be.close()
+
+
+def test_scripted_pilot_flies_scaled_scenarios_on_jsbsim():
+    """The same env, actions and evaluation as the f16: scenario 1/a (forward, 3 subgoals) and 2/a (round trip)
+    scaled by the c172p's [missions] (x 0.22, 2 km), flown on JSBSim by the scripted pilot."""
+    from harness.envs.goal_env import make_env_config
+    from harness.evaluate import evaluate
+    from harness.missionscale import scale_cases, scale_env_config
+    from harness.policies import make_policy
+    from harness.scenarios import load_scenarios, select_cases
+
+    cfg = scale_env_config(make_env_config(dynamics="jsbsim", aircraft="c172p", max_episode_steps=2000))
+    cases = scale_cases(select_cases(load_scenarios(), ["scenario1/a", "scenario2/a"]), "c172p")
+    trials, _, _ = evaluate(make_policy("scripted"), cases, 1, cfg, record_trajectories=False)
+    assert trials["success"].all(), trials[["scenario", "case", "termination_reason", "time_s"]].to_string()
+    assert set(trials["aircraft"]) == {"c172p"} and set(trials["backend"]) == {"jsbsim"}

@@ -1,0 +1,110 @@
+"""Fine-tuning pieces: starting a model from a trained policy (train --init), switching the backend
+(train --dynamics), and the gap figure drawn from its table."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from harness.config import REPO_ROOT, ConfigError
+from harness.finetune import GAP_COLUMNS, load_init_weights, with_dynamics
+from harness.train import load_train_config
+
+TINY = """
+extends = "paper.toml"
+name = "tiny"
+n_envs = 4
+[algo]
+n_steps = 16
+batch_size = 64
+n_epochs = 1
+net_arch = [{width}, {width}]
+rnd_net_arch = [8]
+rnd_output_dim = 4
+rnd_obs_warmup_steps = 0
+torch_threads = 1
+"""
+
+
+def _model(tmp_path, width: int, seed: int):
+    from harness.algos import build_model
+    from harness.curriculum import StageSampler
+    from harness.envs.vec_env import UAVGoalVecEnv
+
+    shutil.copy(REPO_ROOT / "curriculum" / "paper.toml", tmp_path / "paper.toml")
+    (tmp_path / f"tiny{width}.toml").write_text(TINY.format(width=width))
+    cfg = load_train_config(tmp_path / f"tiny{width}.toml", seed=seed)
+    venv = UAVGoalVecEnv(cfg.n_envs, mission=StageSampler(cfg.curriculum.stages[0], cfg.curriculum.candidates), seed=seed)
+    return build_model(venv, cfg.algo, seed=seed), venv
+
+
+def test_init_copies_the_actor_critic_and_keeps_fresh_rnd(tmp_path):
+    from harness.algos import export_policy
+
+    src, v1 = _model(tmp_path, 16, seed=1)
+    dst, v2 = _model(tmp_path, 16, seed=2)
+    rnd_before = {k: t.clone() for k, t in dst.policy.state_dict().items() if k.startswith("rnd.")}
+    path = export_policy(src, tmp_path / "p.zip")
+    load_init_weights(dst, path)
+    s, d = src.policy.state_dict(), dst.policy.state_dict()
+    ac = [k for k in s if not k.startswith(("rnd.", "value_net_int."))]
+    assert ac and all(np.array_equal(s[k].numpy(), d[k].numpy()) for k in ac), "every actor-critic weight copied"
+    assert all(np.array_equal(t.numpy(), d[k].numpy()) for k, t in rnd_before.items()), "RND untouched"
+    obs = v2.reset()
+    assert np.array_equal(src.policy.predict(obs, deterministic=True)[0], dst.policy.predict(obs, deterministic=True)[0])
+    other, v3 = _model(tmp_path, 8, seed=3)
+    with pytest.raises(ConfigError, match="does not fit this config's network"):
+        load_init_weights(other, path)
+    with pytest.raises(ConfigError, match="is not a policy file"):
+        load_init_weights(other, tmp_path / "missing.zip")
+    for v in (v1, v2, v3):
+        v.close()
+
+
+def test_with_dynamics_gives_jsbsim_two_workers_unless_set():
+    assert with_dynamics({"obs_mode": "full"}, "jsbsim") == {"obs_mode": "full", "dynamics": "jsbsim",
+                                                             "backend_options": {"n_workers": 2}}
+    assert with_dynamics({"backend_options": {"n_workers": 4}}, "jsbsim")["backend_options"] == {"n_workers": 4}
+    assert with_dynamics({"dynamics": "jsbsim", "backend_options": {"n_workers": 2}}, "pointmass") == {"dynamics": "pointmass"}
+
+
+def test_train_cli_records_init_and_dynamics(tmp_path, monkeypatch):
+    """`train --init P --dynamics jsbsim` resolves into the run's config (checked before any env is built)."""
+    from harness import train as train_mod
+
+    seen = {}
+
+    def fake_create(cfg, run_dir, progress=True):
+        seen["cfg"] = cfg
+        raise SystemExit(0)
+
+    monkeypatch.setattr(train_mod.Trainer, "create", staticmethod(fake_create))
+    policy = tmp_path / "p.zip"
+    policy.write_bytes(b"")
+    args = type("A", (), dict(resume=None, config=str(REPO_ROOT / "curriculum" / "finetune.toml"), run_dir=str(tmp_path / "r"),
+                              seed=None, budget="finetune", n_envs=None, init=str(policy), dynamics="jsbsim",
+                              no_progress=True))()
+    with pytest.raises(SystemExit):
+        train_mod.run(args)
+    cfg = seen["cfg"]
+    assert cfg.init_policy == str(policy.resolve()) and cfg.env["dynamics"] == "jsbsim"
+    assert cfg.env["backend_options"] == {"n_workers": 2} and [s.name for s in cfg.curriculum.stages] == ["stage2_step3"]
+
+
+def test_gap_figure_from_its_table(tmp_path):
+    from harness.reporting.finetune import draw_gap, plot_gap
+
+    rows = [dict(zip(GAP_COLUMNS, [s, f"p{s}", 70, 60, pm, pm - 0.05, pm + 0.03, 40, js, js - 0.1, js + 0.1,
+                                   100 * (pm - js), 0.0, 1.0]))
+            for s, pm, js in ((0, 0.86, 0.57), (100_000, 0.87, 0.70), (200_000, 0.86, 0.80))]
+    pd.DataFrame(rows).to_csv(tmp_path / "gap.csv", index=False)
+    out = plot_gap(tmp_path / "gap.csv", tmp_path / "gap.png")
+    assert out.is_file() and out.stat().st_size > 5_000
+    fig = draw_gap(pd.read_csv(tmp_path / "gap.csv"))
+    gap_line = fig.axes[1].get_lines()[-1]
+    assert np.allclose(gap_line.get_ydata(), [29.0, 17.0, 6.0]) and np.allclose(gap_line.get_xdata(), [0, 1, 2])
+    with pytest.raises(ValueError, match="lacks columns"):
+        draw_gap(pd.DataFrame({"jsbsim_steps": [0]}))
