@@ -30,6 +30,7 @@ COMMANDS: dict[str, tuple[str, str, str, str]] = {
     "fly": ("harness.commands.fly", "add_arguments", "run", "fly your own waypoints (timed goal changes, several copies)"),
     "missions": ("harness.commands.missions", "add_arguments", "run", "show missions: legs, signed turns, altitudes (--json, --plot)"),
     "sweep": ("harness.commands.sweep", "add_arguments", "run", "grid of training runs + evaluations on Ray -> one table"),
+    "finetune-gap": ("harness.commands.finetune_gap", "add_arguments", "run", "fine-tune on JSBSim in chunks; gap per 1e5 steps"),
 }
 
 
