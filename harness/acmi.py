@@ -160,7 +160,8 @@ def export_acmi(
                          else f"subgoal {int(r['goal_index']) + 1} of {n_sub}")
                 color = {"start": "White", "final": "Yellow"}.get(kind, "Green")
                 goal_lines.append(
-                    f"{gid:x},T={_f(lon - reference_lon_deg, 7)}|{_f(lat - reference_lat_deg, 7)}|{_f(r['altitude_m'], 1)},"
+                    f"{gid:x},T={_f(lon - reference_lon_deg, 7)}|{_f(lat - reference_lat_deg, 7)}|"
+                    f"{_f(r['altitude_m'], 1)},"
                     f"Type=Navaid+Static+Waypoint,Name={_text(f'{scen} {case} {label}')},"
                     f"Radius={_f(r['radius_m'], 1)},Color={color}")
                 gid += 1

@@ -486,7 +486,8 @@ def write_calibration(result: dict[str, Any], path: str | Path | None = None) ->
     text = _replace_key(text, "commands", "thrust_step_n", f"{cmd['thrust_step_n']:_.1f}",
                         "10 % of the range per 1 s step: idle to full in 10 s (spool-up time scale)")
     lines = ["[pointmass.calibration]",
-             "# Written by `uav-harness calibrate --aircraft <name> --write` (harness/calibrate.py). Keys marked [calibrated]",
+             "# Written by `uav-harness calibrate --aircraft <name> --write` (harness/calibrate.py). "
+             "Keys marked [calibrated]",
              "# in [pointmass] come from this fit; residuals are (model - JSBSim)/JSBSim in percent; twin_check is",
              "# JSBSim minus point mass after the same 60 s command sequence (harness.calibrate.twin_sequence)."]
     for k, v in cal.items():

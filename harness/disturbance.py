@@ -30,13 +30,13 @@ from __future__ import annotations
 
 import functools
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
 import numba
 import numpy as np
+import tomllib
 
 from harness.config import require
 from harness.units import KT_TO_MPS, MPS_TO_FPS

@@ -125,9 +125,9 @@ def evaluation_json(trials: pd.DataFrame, policy: str, dynamics: str) -> dict[st
 
     ``cases``: per fixed ``scenario/case`` the success rate, trials, successes, Wilson
     interval and the median ``path_efficiency`` (flown distance / polyline start -> goals)
-    of its successful trials (null when none succeeded); ``random``: per preset and subgoal count (string keys) the same without the
-    median; ``random_by_max_turn``: per preset and max-turn bin; ``termination_reasons``:
-    trials per reason over everything evaluated.
+    of its successful trials (null when none succeeded); ``random``: per preset and subgoal count
+    (string keys) the same without the median; ``random_by_max_turn``: per preset and max-turn bin;
+    ``termination_reasons``: trials per reason over everything evaluated.
     """
     fixed = trials[~trials["scenario"].map(is_random_scenario)]
     cases: dict[str, Any] = {}

@@ -6,7 +6,6 @@ import csv
 import io
 import sys
 import time
-
 from pathlib import Path
 from typing import Any, Protocol
 

@@ -19,10 +19,10 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from toy_envs import GoalLineVecEnv
 
 from harness.algos import (
+    PPORNDSIL,
     RND,
     ActorCriticRNDPolicy,
     AlgoConfig,
-    PPORNDSIL,
     SILReplay,
     build_model,
     discounted_returns,

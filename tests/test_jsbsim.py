@@ -16,7 +16,7 @@ import pytest
 from harness.atmosphere import G0_MPS2
 from harness.calibrate import twin_check
 from harness.config import load_aircraft
-from harness.dynamics import Divergence, STATE_FIELDS, make_backend
+from harness.dynamics import STATE_FIELDS, Divergence, make_backend
 from harness.dynamics.jsbsim_backend import JSBSimBackend
 
 pytestmark = pytest.mark.jsbsim

@@ -8,7 +8,6 @@ import pytest
 from harness.envs.missions import WorldBox
 from harness.envs.observation import MODE_CODE, OBS_DIM, encode_one, observation_bounds, wall_distance_m
 
-
 BOX = WorldBox().as_array()
 
 

@@ -54,7 +54,6 @@ def _crash(dynamics: str, steps: int = 60) -> tuple[dict, float, int]:
         if core.terminated[0] or core.truncated[0]:
             break
     info = core.episode_info(0)
-    alt = float(core.backend.get("altitude_m")[0])
     core.backend.close()
     return info, float(core.reward[0]), k
 

@@ -12,8 +12,16 @@ from harness.config import data_dir
 from harness.envs.goal_env import make_env_config
 from harness.envs.missions import Mission, StartState
 from harness.evaluate import evaluate
-from harness.missiongeom import (final_to_start_m, leg_lengths_m, max_turn_deg, mission_geometry, start_turn_deg,
-                                 turn_sign_changes, turns_deg, wrap_deg)
+from harness.missiongeom import (
+    final_to_start_m,
+    leg_lengths_m,
+    max_turn_deg,
+    mission_geometry,
+    start_turn_deg,
+    turn_sign_changes,
+    turns_deg,
+    wrap_deg,
+)
 from harness.policies import make_policy
 from harness.scenarios import load_scenarios, select_cases
 from harness.train import load_train_config

@@ -32,7 +32,6 @@ from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 
 from harness.atomic import atomic_path
 
-
 #: Constructor arguments only ActorCriticRNDPolicy knows; dropped when exporting.
 _RND_KWARGS = ("rnd_net_arch", "rnd_output_dim", "rnd_learning_rate", "rnd_obs_clip")
 

@@ -466,7 +466,8 @@ def build_model(env: VecEnv, cfg: AlgoConfig, seed: int, tensorboard_log: str | 
     if cfg.batch_size > rollout:
         raise ConfigError(
             f"algo.batch_size={cfg.batch_size} exceeds the rollout size n_steps * n_envs = "
-            f"{cfg.n_steps} * {getattr(env, 'num_envs', 1)} = {rollout}; lower batch_size or raise n_steps / the env count"
+            f"{cfg.n_steps} * {getattr(env, 'num_envs', 1)} = {rollout}; "
+            "lower batch_size or raise n_steps / the env count"
         )
     th.set_num_threads(cfg.torch_threads)
     return PPORNDSIL(ActorCriticRNDPolicy, env, algo_config=cfg, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose)

@@ -37,9 +37,9 @@ import numpy as np
 
 from harness.config import ConfigError, load_aircraft
 from harness.dynamics import Divergence, make_backend
+from harness.envs.actions import HOLD
 from harness.envs.config import EnvConfig
 from harness.envs.missions import Mission, parse_goals
-from harness.envs.actions import HOLD
 from harness.envs.observation import MODE_CODE, OBS_DIM, encode_one
 from harness.reasons import DIVERGED, FUEL, GROUND, LABELS, OUT_OF_BOUNDS, RUNNING, SUCCESS, TIME_LIMIT, mission_success
 

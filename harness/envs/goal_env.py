@@ -9,8 +9,8 @@ import gymnasium as gym
 import numpy as np
 
 from harness.config import from_mapping
-from harness.envs.config import EnvConfig
 from harness.envs.actions import N_ACTIONS, decode_action
+from harness.envs.config import EnvConfig
 from harness.envs.core import GoalCore
 from harness.envs.missions import Mission, MissionSampler, UniformGoalSampler, as_sampler
 from harness.envs.observation import observation_bounds

@@ -27,8 +27,8 @@ from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepReturn
 
 from harness.config import ConfigError
-from harness.envs.config import EnvConfig
 from harness.envs.actions import N_ACTIONS, decode_actions
+from harness.envs.config import EnvConfig
 from harness.envs.core import GoalCore
 from harness.envs.goal_env import make_env_config
 from harness.envs.missions import Mission, MissionSampler, UniformGoalSampler, as_sampler

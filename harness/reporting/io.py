@@ -96,7 +96,7 @@ def _coerce(col: pd.Series, kind: str) -> tuple[pd.Series | None, Any]:
         if pd.api.types.is_bool_dtype(dt):
             return col.astype(bool), None
         words = {True: True, False: False, "True": True, "False": False, "true": True, "false": False,
-                 "1": True, "0": False, 1: True, 0: False}
+                 "1": True, "0": False}  # 1 and 0 match the True/False keys
         ok = col.map(lambda v: isinstance(v, (bool, np.bool_, str, int, np.integer)) and v in words)
         return (col.map(words).astype(bool), None) if ok.all() else (None, _first_bad(col, ok))
     if kind == "int":

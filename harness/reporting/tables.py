@@ -8,12 +8,12 @@ are fractions in [0, 1]; intervals are Wilson 95% (Newcombe's method for differe
 from __future__ import annotations
 
 import re
-import tomllib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
+import tomllib
 
 from harness.reasons import SUBGOAL_MISSED, Reason
 from harness.stats import newcombe_interval, wilson_interval
