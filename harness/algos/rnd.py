@@ -67,6 +67,14 @@ class RND(nn.Module):
     :param obs_clip: normalised observations are clipped to ``[-obs_clip, obs_clip]``.
     """
 
+    # Buffers registered in __init__ (declared so that type checkers see tensors, not ``Tensor | Module``).
+    obs_mean: th.Tensor
+    obs_var: th.Tensor
+    obs_count: th.Tensor
+    ret_mean: th.Tensor
+    ret_var: th.Tensor
+    ret_count: th.Tensor
+
     def __init__(self, obs_dim: int, net_arch: tuple[int, ...], output_dim: int, obs_clip: float = 5.0):
         super().__init__()
         self.obs_clip = float(obs_clip)
