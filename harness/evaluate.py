@@ -36,6 +36,7 @@ from harness.argtypes import out_dir
 from harness.atomic import atomic_path
 from harness.config import REPO_ROOT, ConfigError
 from harness.disturbance import Disturbance
+from harness.envs.actions import HOLD_ALL
 from harness.envs.config import EnvConfig
 from harness.envs.core import REASONS, GoalCore
 from harness.envs.goal_env import make_env_config
@@ -117,6 +118,9 @@ def run_trials(policy, specs: Sequence[TrialSpec], env_config: EnvConfig, *, pol
     traj: list[np.ndarray] = []
     b = core.backend
     act3 = np.zeros((n, 3), np.int64)
+    # Policies with ``probabilities(obs)`` (learned ones) act from observations alone, so aircraft whose
+    # episode ended are left out: a trial's draws from its own generator are those it makes alone.
+    obs_only = hasattr(policy, "probabilities")
 
     def snapshot(mask: np.ndarray) -> None:
         idx = np.flatnonzero(mask)
@@ -131,7 +135,12 @@ def run_trials(policy, specs: Sequence[TrialSpec], env_config: EnvConfig, *, pol
         on_step(core, done)
     fuel0 = core.fuel0.copy()
     for _ in range(env_config.max_episode_steps):
-        actions = np.asarray(policy.act(core.obs, core, rngs)).reshape(n)
+        if obs_only:  # a learned policy: only the running aircraft need an action (and a random draw)
+            alive = np.flatnonzero(~done)
+            actions = np.full(n, HOLD_ALL, np.int64)
+            actions[alive] = np.asarray(policy.act(core.obs[alive], core, [rngs[i] for i in alive])).reshape(-1)
+        else:
+            actions = np.asarray(policy.act(core.obs, core, rngs)).reshape(n)
         act3[:, 0], act3[:, 1], act3[:, 2] = actions // 9, (actions // 3) % 3, actions % 3
         core.step(act3)
         ended = (core.terminated | core.truncated) & ~done

@@ -16,7 +16,7 @@ from harness.envs.goal_env import make_env_config
 from harness.envs.missions import StartState, WorldBox
 from harness.evaluate import evaluate, evaluate_policy_to, perturbed_start
 from harness.missiongeom import max_turn_deg, polyline_length_m, turns_deg
-from harness.policies import ScriptedPolicy
+from harness.policies import ScriptedPolicy, make_policy, shipped_policy_path
 from harness.results import random_by_max_turn, turn_bin_label
 from harness.scenarios import RandomMissionGenerator, draw_random_cases, load_random_presets, random_preset
 
@@ -73,6 +73,18 @@ def test_random_missions_batch_like_single_runs():
     single, _, _ = evaluate(pol, [], 1, cfg, random_cases=rnd, record_trajectories=False, batch_size=1)
     pd.testing.assert_frame_equal(batched, single)
     assert batched["case"].nunique() == 6 and len(set(batched["path_length_m"])) == 6
+
+
+@pytest.mark.skipif(not shipped_policy_path().is_file(), reason="no shipped policy in this checkout")
+def test_learned_policy_batches_like_single_runs():
+    """A learned policy acts only for running aircraft; each trial still draws what it draws alone."""
+    pol = make_policy("shipped")
+    cfg = make_env_config(obs_mode=pol.card["obs_mode"], max_episode_steps=2000)
+    rnd = draw_random_cases(random_preset("hard"), [1, 3], 2, 2, cfg.start, cfg.world)
+    batched, _, _ = evaluate(pol, [], 1, cfg, random_cases=rnd, record_trajectories=False)
+    single, _, _ = evaluate(pol, [], 1, cfg, random_cases=rnd, record_trajectories=False, batch_size=1)
+    pd.testing.assert_frame_equal(batched, single)
+    assert batched["time_s"].nunique() > 1  # trials end at different steps: finished ones sit out
 
 
 def test_trial_max_turn_and_path_efficiency_use_the_trial_start():
