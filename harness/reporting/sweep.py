@@ -21,6 +21,7 @@ several.
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import json
 import re
 import textwrap
@@ -277,7 +278,7 @@ def draw_grouped(
     ax.set_xlim(-0.6, len(cols) - 0.4)
     ax.set_xlabel("evaluation column (cases pooled; random missions by number of subgoals)")
     F._percent_axis(ax)
-    fig.legend(handles=handles + _seed_handles(seeds), loc="outside right upper", title=legend_title)
+    fig.legend(handles=handles + _seed_handles(seeds), loc="outside right center", title=legend_title)
     return fig
 
 
@@ -428,8 +429,8 @@ def build_sweep_report(folder: str | Path, out_dir: str | Path, title: str | Non
                 f"11_success_by_{_safe(axis)}",
                 f"Success by {axis}",
                 tab,
-                lambda t=tab, a=axis, v=values: draw_grouped(
-                    t, points, a, v, f"Success by {a} (sweep {meta['name']})", sub, a
+                functools.partial(
+                    draw_grouped, tab, points, axis, values, f"Success by {axis} (sweep {meta['name']})", sub, axis
                 ),
             )
         )
