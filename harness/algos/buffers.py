@@ -81,6 +81,8 @@ class HarnessRolloutBuffer(RolloutBuffer):
         self.dones[self.pos] = dones
         self.positive[self.pos] = positive
         if self.with_rnd:
+            if values_int is None:
+                raise ValueError("add_extras: values_int is required when the buffer holds RND extras")
             self.next_observations[self.pos] = next_observations
             self.values_int[self.pos] = values_int.cpu().numpy().reshape(-1)
 

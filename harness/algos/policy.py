@@ -69,7 +69,7 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
         if self.ortho_init:
             self.value_net_int.apply(partial(self.init_weights, gain=1))
         self.rnd = RND(get_flattened_obs_dim(self.observation_space), self.rnd_net_arch, self.rnd_output_dim, self.rnd_obs_clip)
-        groups = [
+        groups: list[dict[str, Any]] = [
             {"params": self.actor_critic_parameters()},
             {"params": list(self.rnd.predictor.parameters()), "lr": self.rnd_learning_rate, "name": "rnd"},
         ]

@@ -41,6 +41,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 import torch as th
 
 #: Lower bound of the SIL loss normaliser ``max(#valid, MIN_NORMALISER)`` (reference: 64).
@@ -147,8 +148,8 @@ class SILReplay:
         n_envs: int,
         gamma: float,
         alpha: float,
-        obs_dtype: np.dtype = np.float32,
-        action_dtype: np.dtype = np.int64,
+        obs_dtype: npt.DTypeLike = np.float32,
+        action_dtype: npt.DTypeLike = np.int64,
     ):
         self.capacity = int(capacity)
         self.obs_shape = tuple(obs_shape)
