@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# The commands that produced reports/full-curriculum/ (issue 9), run from the repo root.
+# Training (one run per seed; wall-clock in each run's final_policy.card.json, `train_wall_s`):
+#   uav-harness train --config curriculum/full.toml --run-dir runs/full_s$S --seed $S            # S = 0 1 2
+#   uav-harness train --config curriculum/paper_ecv.toml --run-dir runs/paper_ecv_s0 --seed 0    # paper-faithful
+# runs/paper_full_s0 holds the policy shipped before issue 9 (curriculum/paper.toml with the `full`
+# observation, `reproduce --budget paper` seed 0); runs/full_nofence_s$S are full.toml seeds 0, 1
+# trained with the `extended` observation (no wall distances) at commit d1f8379.
+# Usage: bash reports/full-curriculum/commands.sh [LABEL ...]   (default: every row below)
+set -euo pipefail
+OUT=reports/full-curriculum/results
+UH="${UH:-uav-harness}"
+mkdir -p "$OUT"
+
+scen() {  # label policy: Table 1 missions, 100 trials per case
+  $UH evaluate --policy "$2" --label "$1" --scenarios scenario1 scenario2 scenario2_gentle --trials 100 \
+    --no-trajectories --out "$OUT/${1%%:*}" --json > "$OUT/${1%%:*}.json"
+}
+hard() {  # label policy: the `hard` random preset, 300 missions per subgoal count 1-5, one trial each
+  $UH evaluate --policy "$2" --label "$1" --random-missions hard --random-n 300 --trials 1 \
+    --out "$OUT/${1%%:*}-hard" --json > "$OUT/${1%%:*}-hard.json"
+}
+validation() {  # label policy: 100 other `hard` missions per count (seed 5000), used to choose the shipped seed
+  $UH evaluate --policy "$2" --label "$1" --random-missions hard --random-n 100 --trials 1 --seed 5000 \
+    --out "$OUT/validation/${1%%:*}" --json > "$OUT/validation/${1%%:*}.json"
+}
+
+row() {
+  case "$1" in
+    full-s0|full-s1|full-s2)
+      p="runs/full_s${1#full-s}/final_policy.zip"; scen "$1:curriculum" "$p"; hard "$1:curriculum" "$p"
+      mkdir -p "$OUT/validation"; validation "$1:curriculum" "$p" ;;
+    scripted) scen scripted scripted; hard scripted scripted ;;
+    paper-full-s0) scen "$1:curriculum" runs/paper_full_s0/final_policy.zip
+                   hard "$1:curriculum" runs/paper_full_s0/final_policy.zip ;;
+    paper-ecv-s0) scen "$1:curriculum" runs/paper_ecv_s0/final_policy.zip
+                  hard "$1:curriculum" runs/paper_ecv_s0/final_policy.zip ;;
+    full-nofence-s0|full-nofence-s1)
+      hard "$1:curriculum" "runs/full_nofence_s${1#full-nofence-s}/final_policy.zip" ;;
+    *) echo "unknown row $1" >&2; exit 2 ;;
+  esac
+}
+
+rows=("$@")
+[ ${#rows[@]} -gt 0 ] || rows=(full-s0 full-s1 full-s2 scripted paper-full-s0 paper-ecv-s0 full-nofence-s0 full-nofence-s1)
+for r in "${rows[@]}"; do row "$r"; done
