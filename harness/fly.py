@@ -91,18 +91,19 @@ def _numbers(text: str, names: Sequence[str], source: str, example: str) -> list
     """Split ``a,b,c`` into floats; ConfigError naming the bad item and the expected form."""
     parts = [p.strip() for p in str(text).split(",")]
     if len(parts) != len(names):
-        raise ConfigError(f"{source}: {text!r} has {len(parts)} values; write {','.join(names)} "
-                          f"(e.g. {example})")
+        raise ConfigError(f"{source}: {text!r} has {len(parts)} values; write {','.join(names)} (e.g. {example})")
     out = []
     for name, p in zip(names, parts):
         try:
             v = float(p)
         except ValueError:
-            raise ConfigError(f"{source}: {name} {p!r} is not a number; write {','.join(names)} "
-                              f"(e.g. {example})") from None
+            raise ConfigError(
+                f"{source}: {name} {p!r} is not a number; write {','.join(names)} (e.g. {example})"
+            ) from None
         if not math.isfinite(v):
-            raise ConfigError(f"{source}: {name} {p!r} is not a finite number; write {','.join(names)} "
-                              f"(e.g. {example})")
+            raise ConfigError(
+                f"{source}: {name} {p!r} is not a finite number; write {','.join(names)} (e.g. {example})"
+            )
         out.append(v)
     return out
 
@@ -117,15 +118,22 @@ def parse_goal(text: str, source: str | None = None) -> Waypoint:
 def check_reference(ref_lat_deg: float, ref_lon_deg: float) -> None:
     """Refuse a reference point the flat-earth conversion cannot use (one-line ConfigError)."""
     if not (math.isfinite(ref_lat_deg) and abs(ref_lat_deg) <= REFERENCE_LAT_LIMIT_DEG):
-        raise ConfigError(f"--ref-lat {ref_lat_deg!r} is outside the allowed -{REFERENCE_LAT_LIMIT_DEG:g}.."
-                          f"{REFERENCE_LAT_LIMIT_DEG:g} deg (the flat-earth conversion degrades towards the poles)")
+        raise ConfigError(
+            f"--ref-lat {ref_lat_deg!r} is outside the allowed -{REFERENCE_LAT_LIMIT_DEG:g}.."
+            f"{REFERENCE_LAT_LIMIT_DEG:g} deg (the flat-earth conversion degrades towards the poles)"
+        )
     if not (math.isfinite(ref_lon_deg) and -180.0 <= ref_lon_deg <= 180.0):
         raise ConfigError(f"--ref-lon {ref_lon_deg!r} is outside the allowed -180..180 deg")
 
 
-def latlon_waypoint(lat_deg: float, lon_deg: float, altitude_m: float, source: str,
-                    ref_lat_deg: float = DEFAULT_REFERENCE_LAT_DEG,
-                    ref_lon_deg: float = DEFAULT_REFERENCE_LON_DEG) -> Waypoint:
+def latlon_waypoint(
+    lat_deg: float,
+    lon_deg: float,
+    altitude_m: float,
+    source: str,
+    ref_lat_deg: float = DEFAULT_REFERENCE_LAT_DEG,
+    ref_lon_deg: float = DEFAULT_REFERENCE_LON_DEG,
+) -> Waypoint:
     """A latitude/longitude/altitude point -> :class:`Waypoint` about the reference point.
 
     The reference point is the env frame's origin (``north_m = east_m = 0``), as in the
@@ -141,8 +149,12 @@ def latlon_waypoint(lat_deg: float, lon_deg: float, altitude_m: float, source: s
     return Waypoint(float(north), float(east), float(altitude_m), source)
 
 
-def parse_latlon(text: str, ref_lat_deg: float = DEFAULT_REFERENCE_LAT_DEG,
-                 ref_lon_deg: float = DEFAULT_REFERENCE_LON_DEG, source: str | None = None) -> Waypoint:
+def parse_latlon(
+    text: str,
+    ref_lat_deg: float = DEFAULT_REFERENCE_LAT_DEG,
+    ref_lon_deg: float = DEFAULT_REFERENCE_LON_DEG,
+    source: str | None = None,
+) -> Waypoint:
     """``"LAT,LON,ALT"`` (degrees, degrees, metres above sea level) -> :class:`Waypoint`."""
     src = source or f"--latlon {text!r}"
     lat, lon, h = _numbers(text, ("LAT", "LON", "ALT"), src, "36.3,125.0,5000")
@@ -154,8 +166,9 @@ def _triple(value: Any, source: str) -> Point:
     return parse_goals([value], source)[0]
 
 
-def load_waypoints(path: str | Path, ref_lat_deg: float = DEFAULT_REFERENCE_LAT_DEG,
-                   ref_lon_deg: float = DEFAULT_REFERENCE_LON_DEG) -> list[Waypoint]:
+def load_waypoints(
+    path: str | Path, ref_lat_deg: float = DEFAULT_REFERENCE_LAT_DEG, ref_lon_deg: float = DEFAULT_REFERENCE_LON_DEG
+) -> list[Waypoint]:
     """Waypoints from a ``.toml`` (``goals = [[N, E, ALT], ...]``) or ``.csv`` file.
 
     CSV: a header row naming ``north_m,east_m,altitude_m`` or ``lat_deg,lon_deg,altitude_m``
@@ -183,8 +196,10 @@ def load_waypoints(path: str | Path, ref_lat_deg: float = DEFAULT_REFERENCE_LAT_
             if all(c in header for c in cols):
                 break
         else:
-            raise ConfigError(f"{p} line 1: header {header} lacks north_m,east_m,altitude_m (or "
-                              f"lat_deg,lon_deg,altitude_m); write one of these column sets")
+            raise ConfigError(
+                f"{p} line 1: header {header} lacks north_m,east_m,altitude_m (or "
+                f"lat_deg,lon_deg,altitude_m); write one of these column sets"
+            )
         pos = [header.index(c) for c in cols]
         out = []
         for line_no, row in enumerate(rows[1:], start=2):
@@ -200,8 +215,10 @@ def load_waypoints(path: str | Path, ref_lat_deg: float = DEFAULT_REFERENCE_LAT_
 def check_waypoints(waypoints: Sequence[Waypoint], world: WorldBox) -> None:
     """Refuse an empty list or a waypoint outside ``world`` (below the ground limit included)."""
     if not waypoints:
-        raise ConfigError("no waypoints given; add --goal N,E,ALT (metres), --latlon LAT,LON,ALT or "
-                          "--waypoints FILE (at least one goal)")
+        raise ConfigError(
+            "no waypoints given; add --goal N,E,ALT (metres), --latlon LAT,LON,ALT or "
+            "--waypoints FILE (at least one goal)"
+        )
     for w in waypoints:
         why = world.violation(w.point)
         if why is not None:
@@ -214,8 +231,9 @@ def load_script(path: str | Path, world: WorldBox, max_time_s: float) -> list[Go
     data = load_toml(p)
     unknown = sorted(set(data) - {"event"})
     if unknown:
-        raise ConfigError(f"{p}: unknown key(s) {unknown}; a script holds [[event]] tables "
-                          f"(at_s = 300, append = [N, E, ALT])")
+        raise ConfigError(
+            f"{p}: unknown key(s) {unknown}; a script holds [[event]] tables (at_s = 300, append = [N, E, ALT])"
+        )
     raw = data.get("event")
     if not isinstance(raw, list) or not raw:
         raise ConfigError(f"{p}: no [[event]] tables; add one, e.g. [[event]] at_s = 300, append = [N, E, ALT]")
@@ -228,10 +246,15 @@ def load_script(path: str | Path, world: WorldBox, max_time_s: float) -> list[Go
         if extra:
             raise ConfigError(f"{src}: unknown key(s) {extra}; allowed: at_s and one of {list(EVENT_ACTIONS)}")
         at = ev.get("at_s")
-        if isinstance(at, bool) or not isinstance(at, (int, float)) or not math.isfinite(at) \
-                or not 0 <= at < max_time_s:
-            raise ConfigError(f"{src}: at_s = {at!r} must be a number of seconds in 0..{max_time_s:g} "
-                              f"(before --max-time-s)")
+        if (
+            isinstance(at, bool)
+            or not isinstance(at, (int, float))
+            or not math.isfinite(at)
+            or not 0 <= at < max_time_s
+        ):
+            raise ConfigError(
+                f"{src}: at_s = {at!r} must be a number of seconds in 0..{max_time_s:g} (before --max-time-s)"
+            )
         actions = [a for a in EVENT_ACTIONS if a in ev]
         if len(actions) != 1:
             raise ConfigError(f"{src}: give exactly one of {list(EVENT_ACTIONS)} (found {actions or 'none'})")
@@ -246,8 +269,13 @@ def load_script(path: str | Path, world: WorldBox, max_time_s: float) -> list[Go
     return sorted(events, key=lambda e: e.at_s)
 
 
-def check_reachable(start: StartState, waypoints: Sequence[Waypoint], events: Sequence[GoalEvent],
-                    airspeed_max_mps: float, max_time_s: float) -> None:
+def check_reachable(
+    start: StartState,
+    waypoints: Sequence[Waypoint],
+    events: Sequence[GoalEvent],
+    airspeed_max_mps: float,
+    max_time_s: float,
+) -> None:
     """Refuse a mission that cannot be flown within ``max_time_s`` even at the top airspeed.
 
     The bound is the polyline start -> waypoints -> appended goals flown at the aircraft's
@@ -257,9 +285,11 @@ def check_reachable(start: StartState, waypoints: Sequence[Waypoint], events: Se
     length_m = polyline_length_m(np.asarray(pts), start)
     need_s = length_m / airspeed_max_mps
     if need_s > max_time_s:
-        raise ConfigError(f"the mission is {length_m / 1000:.0f} km of legs from the start; even at the top airspeed "
-                          f"{airspeed_max_mps:g} m/s that takes {need_s:.0f} s > --max-time-s {max_time_s:g}; "
-                          f"raise --max-time-s (allowed range: >= {math.ceil(need_s)} s) or shorten the mission")
+        raise ConfigError(
+            f"the mission is {length_m / 1000:.0f} km of legs from the start; even at the top airspeed "
+            f"{airspeed_max_mps:g} m/s that takes {need_s:.0f} s > --max-time-s {max_time_s:g}; "
+            f"raise --max-time-s (allowed range: >= {math.ceil(need_s)} s) or shorten the mission"
+        )
 
 
 # ----------------------------------------------------------------------------- flying
@@ -284,8 +314,10 @@ def format_progress(s: ProgressState) -> str:
     """One line: sim time, active goal, distance to it, altitude, speed, fuel (and copies flying)."""
     if s.running == 0:
         return f"t {s.t_s:5.0f} s | finished: {s.successes}/{s.trials} reached every goal"
-    line = (f"t {s.t_s:5.0f} s | goal {min(s.goal, s.n_goals)}/{s.n_goals} | {s.distance_m / 1000:6.1f} km to go | "
-            f"alt {s.altitude_m:6.0f} m | {s.airspeed_mps:4.0f} m/s | fuel {s.fuel_kg:5.0f} kg")
+    line = (
+        f"t {s.t_s:5.0f} s | goal {min(s.goal, s.n_goals)}/{s.n_goals} | {s.distance_m / 1000:6.1f} km to go | "
+        f"alt {s.altitude_m:6.0f} m | {s.airspeed_mps:4.0f} m/s | fuel {s.fuel_kg:5.0f} kg"
+    )
     if s.trials > 1:
         line += f" | copy {s.copy}; {s.running}/{s.trials} flying, {s.successes} succeeded"
     return line
@@ -299,8 +331,13 @@ class ProgressPrinter:
     sim time. ``note`` prints a message on its own line (goal reached, event applied).
     """
 
-    def __init__(self, stream: TextIO | None = None, tty: bool | None = None, plain_every_s: float = 60.0,
-                 tty_interval_s: float = 0.1) -> None:
+    def __init__(
+        self,
+        stream: TextIO | None = None,
+        tty: bool | None = None,
+        plain_every_s: float = 60.0,
+        tty_interval_s: float = 0.1,
+    ) -> None:
         self.stream = stream or sys.stderr
         self.tty = bool(tty if tty is not None else getattr(self.stream, "isatty", lambda: False)())
         self.plain_every_s = plain_every_s
@@ -374,15 +411,24 @@ class FlightRecorder:
 
     def finish(self) -> None:
         """Log the events the flight never got to (every copy had ended before their time)."""
-        for ev in self.events[self._next_event:]:
+        for ev in self.events[self._next_event :]:
             for i in range(self.core.n if self.core is not None else 0):
                 self._log(i, ev, None, f"flight ended at {self.end_time_s.get(i, 0.0):g} s")
         self._next_event = len(self.events)
 
     def _log(self, trial: int, ev: GoalEvent, applied_at_s: float | None, note: str) -> None:
         """One row of the event log: applied at ``applied_at_s`` (None: not applied, ``note`` says why)."""
-        self.event_log.append(dict(trial=trial, event=ev.source, action=ev.action, at_s=ev.at_s,
-                                   applied=applied_at_s is not None, applied_at_s=applied_at_s, note=note))
+        self.event_log.append(
+            dict(
+                trial=trial,
+                event=ev.source,
+                action=ev.action,
+                at_s=ev.at_s,
+                applied=applied_at_s is not None,
+                applied_at_s=applied_at_s,
+                note=note,
+            )
+        )
 
     def _record_reaches(self, core: GoalCore, was_done: np.ndarray, t_s: float) -> None:
         prev = self._reached
@@ -418,9 +464,17 @@ class FlightRecorder:
                 gone = range(k, k + 1) if ev.action == "replace_next" else range(k, n)
                 for j in gone:
                     g = core.goals[i, j]
-                    self.removed.append(dict(trial=i, goal_index=j, north_m=float(g[0]), east_m=float(g[1]),
-                                             altitude_m=float(g[2]), removed_at_s=t_s,
-                                             added_at_s=self.added_at_s.pop((i, j), math.nan)))
+                    self.removed.append(
+                        dict(
+                            trial=i,
+                            goal_index=j,
+                            north_m=float(g[0]),
+                            east_m=float(g[1]),
+                            altitude_m=float(g[2]),
+                            removed_at_s=t_s,
+                            added_at_s=self.added_at_s.pop((i, j), math.nan),
+                        )
+                    )
                 if ev.action == "replace_next":
                     core.replace_next(i, ev.goals[0])
                 else:
@@ -438,10 +492,18 @@ class FlightRecorder:
         i = int(flying[0]) if len(flying) else 0
         ok = sum(bool(core.reached[j, : core.n_goals[j]].all()) for j in np.flatnonzero(done))
         return ProgressState(
-            t_s=t_s, goal=int(core.active[i]) + 1, n_goals=int(core.n_goals[i]),
-            distance_m=core.distance_to_active_m(i), altitude_m=float(b.get("altitude_m")[i]),
-            airspeed_mps=float(b.get("airspeed_mps")[i]), fuel_kg=float(b.get("fuel_kg")[i]),
-            running=len(flying), trials=core.n, successes=ok, copy=i)
+            t_s=t_s,
+            goal=int(core.active[i]) + 1,
+            n_goals=int(core.n_goals[i]),
+            distance_m=core.distance_to_active_m(i),
+            altitude_m=float(b.get("altitude_m")[i]),
+            airspeed_mps=float(b.get("airspeed_mps")[i]),
+            fuel_kg=float(b.get("fuel_kg")[i]),
+            running=len(flying),
+            trials=core.n,
+            successes=ok,
+            copy=i,
+        )
 
 
 @dataclass
@@ -463,9 +525,18 @@ class FlightResult:
     summary: dict
 
 
-def fly(policy, waypoints: Sequence[Waypoint], env_config: EnvConfig, *, trials: int = 1, seed: int = 0,
-        events: Sequence[GoalEvent] = (), name: str = "mission", progress: ProgressPrinter | None = None,
-        policy_stage: str = "final") -> FlightResult:
+def fly(
+    policy,
+    waypoints: Sequence[Waypoint],
+    env_config: EnvConfig,
+    *,
+    trials: int = 1,
+    seed: int = 0,
+    events: Sequence[GoalEvent] = (),
+    name: str = "mission",
+    progress: ProgressPrinter | None = None,
+    policy_stage: str = "final",
+) -> FlightResult:
     """Fly ``waypoints`` with ``policy``: ``trials`` seeded copies together, events applied in flight.
 
     Validates everything first (:func:`check_waypoints`, :func:`check_reachable`; ConfigError
@@ -482,8 +553,16 @@ def fly(policy, waypoints: Sequence[Waypoint], env_config: EnvConfig, *, trials:
     seeds = [seed + t for t in range(trials)]
     recorder = FlightRecorder(events=list(events), agent_dt_s=env_config.agent_dt_s, progress=progress)
     try:
-        rows, traj = run_case(policy, mission, seeds, env_config, scenario=SCENARIO, case=name,
-                              policy_stage=policy_stage, on_step=recorder)
+        rows, traj = run_case(
+            policy,
+            mission,
+            seeds,
+            env_config,
+            scenario=SCENARIO,
+            case=name,
+            policy_stage=policy_stage,
+            on_step=recorder,
+        )
     finally:
         if progress is not None:
             progress.close()
@@ -491,8 +570,9 @@ def fly(policy, waypoints: Sequence[Waypoint], env_config: EnvConfig, *, trials:
     recorder.finish()
     trials_df = pd.DataFrame(rows).sort_values("trial").reset_index(drop=True)
     goals = goals_table(recorder, traj, env_config, name)
-    events_df = pd.DataFrame(recorder.event_log, columns=["trial", "event", "action", "at_s", "applied",
-                                                          "applied_at_s", "note"])
+    events_df = pd.DataFrame(
+        recorder.event_log, columns=["trial", "event", "action", "at_s", "applied", "applied_at_s", "note"]
+    )
     summary = summarize_flight(trials_df, goals, events_df, events)
     return FlightResult(trials_df, traj, goals, events_df, summary)
 
@@ -507,22 +587,54 @@ def goals_table(recorder: FlightRecorder, traj: pd.DataFrame, env_config: EnvCon
     for i in range(core.n):
         s = first.loc[i]
         base = dict(scenario=SCENARIO, case=case, trial=i, seed=int(s["seed"]))
-        rows.append(dict(base, goal_index=-1, kind="start", north_m=float(s["north_m"]), east_m=float(s["east_m"]),
-                         altitude_m=float(s["altitude_m"]), radius_m=0.0, reach_time_s=math.nan,
-                         added_at_s=math.nan, removed_at_s=math.nan))
+        rows.append(
+            dict(
+                base,
+                goal_index=-1,
+                kind="start",
+                north_m=float(s["north_m"]),
+                east_m=float(s["east_m"]),
+                altitude_m=float(s["altitude_m"]),
+                radius_m=0.0,
+                reach_time_s=math.nan,
+                added_at_s=math.nan,
+                removed_at_s=math.nan,
+            )
+        )
         mission = core.missions[i]
         assert mission is not None
         n = mission.n_goals
         for k, g in enumerate(mission.goals_m):
-            rows.append(dict(base, goal_index=k, kind="final" if k == n - 1 else "subgoal", north_m=g[0],
-                             east_m=g[1], altitude_m=g[2], radius_m=radius,
-                             reach_time_s=recorder.reach_time_s.get((i, k), math.nan),
-                             added_at_s=recorder.added_at_s.get((i, k), math.nan), removed_at_s=math.nan))
+            rows.append(
+                dict(
+                    base,
+                    goal_index=k,
+                    kind="final" if k == n - 1 else "subgoal",
+                    north_m=g[0],
+                    east_m=g[1],
+                    altitude_m=g[2],
+                    radius_m=radius,
+                    reach_time_s=recorder.reach_time_s.get((i, k), math.nan),
+                    added_at_s=recorder.added_at_s.get((i, k), math.nan),
+                    removed_at_s=math.nan,
+                )
+            )
         for r in recorder.removed:
             if r["trial"] == i:
-                rows.append(dict(base, goal_index=r["goal_index"], kind="removed", north_m=r["north_m"],
-                                 east_m=r["east_m"], altitude_m=r["altitude_m"], radius_m=radius,
-                                 reach_time_s=math.nan, added_at_s=r["added_at_s"], removed_at_s=r["removed_at_s"]))
+                rows.append(
+                    dict(
+                        base,
+                        goal_index=r["goal_index"],
+                        kind="removed",
+                        north_m=r["north_m"],
+                        east_m=r["east_m"],
+                        altitude_m=r["altitude_m"],
+                        radius_m=radius,
+                        reach_time_s=math.nan,
+                        added_at_s=r["added_at_s"],
+                        removed_at_s=r["removed_at_s"],
+                    )
+                )
     return pd.DataFrame(rows)
 
 
@@ -531,8 +643,9 @@ def _num(x: Any) -> float | None:
     return None if x is None or (isinstance(x, float) and math.isnan(x)) else float(x)
 
 
-def summarize_flight(trials: pd.DataFrame, goals: pd.DataFrame, events_df: pd.DataFrame,
-                     events: Sequence[GoalEvent]) -> dict:
+def summarize_flight(
+    trials: pd.DataFrame, goals: pd.DataFrame, events_df: pd.DataFrame, events: Sequence[GoalEvent]
+) -> dict:
     """The summary JSON's content.
 
     Top level: ``success`` (every copy succeeded), ``successes``, ``trials``,
@@ -545,19 +658,36 @@ def summarize_flight(trials: pd.DataFrame, goals: pd.DataFrame, events_df: pd.Da
     """
     per_trial = []
     for _, r in trials.iterrows():
-        g = goals[(goals["trial"] == r["trial"]) & (goals["kind"] != "start")].sort_values(["removed_at_s",
-                                                                                            "goal_index"])
-        per_trial.append({
-            "trial": int(r["trial"]), "seed": int(r["seed"]), "success": bool(r["success"]),
-            "termination_reason": r["termination_reason"], "time_s": float(r["time_s"]),
-            "path_length_m": float(r["path_length_m"]), "polyline_length_m": float(r["polyline_length_m"]),
-            "path_efficiency": float(r["path_efficiency"]), "fuel_used_kg": float(r["fuel_used_kg"]),
-            "goals": [{"index": int(x["goal_index"]), "kind": x["kind"], "north_m": float(x["north_m"]),
-                       "east_m": float(x["east_m"]), "altitude_m": float(x["altitude_m"]),
-                       "reached": not math.isnan(x["reach_time_s"]), "reach_time_s": _num(x["reach_time_s"]),
-                       "added_at_s": _num(x["added_at_s"]), "removed_at_s": _num(x["removed_at_s"])}
-                      for _, x in g.iterrows()],
-        })
+        g = goals[(goals["trial"] == r["trial"]) & (goals["kind"] != "start")].sort_values(
+            ["removed_at_s", "goal_index"]
+        )
+        per_trial.append(
+            {
+                "trial": int(r["trial"]),
+                "seed": int(r["seed"]),
+                "success": bool(r["success"]),
+                "termination_reason": r["termination_reason"],
+                "time_s": float(r["time_s"]),
+                "path_length_m": float(r["path_length_m"]),
+                "polyline_length_m": float(r["polyline_length_m"]),
+                "path_efficiency": float(r["path_efficiency"]),
+                "fuel_used_kg": float(r["fuel_used_kg"]),
+                "goals": [
+                    {
+                        "index": int(x["goal_index"]),
+                        "kind": x["kind"],
+                        "north_m": float(x["north_m"]),
+                        "east_m": float(x["east_m"]),
+                        "altitude_m": float(x["altitude_m"]),
+                        "reached": not math.isnan(x["reach_time_s"]),
+                        "reach_time_s": _num(x["reach_time_s"]),
+                        "added_at_s": _num(x["added_at_s"]),
+                        "removed_at_s": _num(x["removed_at_s"]),
+                    }
+                    for _, x in g.iterrows()
+                ],
+            }
+        )
     first = per_trial[0]
     applied = events_df.groupby("event")["applied"].sum() if len(events_df) else pd.Series(dtype=int)
     return {
@@ -580,4 +710,3 @@ def flight_config(base: EnvConfig, max_time_s: float) -> EnvConfig:
         raise ConfigError(f"--max-time-s {max_time_s!r} must be a positive number of seconds")
     steps = max(1, math.ceil(max_time_s / base.agent_dt_s - 1e-9))
     return dataclasses.replace(base, max_episode_steps=steps)
-

@@ -17,8 +17,18 @@ from harness.cli import main
 from harness.config import ConfigError
 from harness.envs.goal_env import UAVGoalEnv
 from harness.envs.missions import StartState, WorldBox
-from harness.fly import (GoalEvent, ProgressPrinter, ProgressState, Waypoint, check_reachable, check_waypoints,
-                         load_script, load_waypoints, parse_goal, parse_latlon)
+from harness.fly import (
+    GoalEvent,
+    ProgressPrinter,
+    ProgressState,
+    Waypoint,
+    check_reachable,
+    check_waypoints,
+    load_script,
+    load_waypoints,
+    parse_goal,
+    parse_latlon,
+)
 from harness.reporting.io import TRAJECTORIES_SCHEMA
 
 ACCEPTANCE_GOALS = ["55000,0,5000", "70000,20000,6000", "26000,8000,5000"]
@@ -39,54 +49,113 @@ def _write(tmp_path: Path, name: str, text: str) -> Path:
 
 BAD_INPUT = [
     # (id, callable(tmp_path), message pattern: names the value and the allowed range or form)
-    ("non-numeric", lambda t: parse_goal("55000,abc,5000"), r"--goal '55000,abc,5000': E 'abc' is not a number; "
-                                                            r"write N,E,ALT"),
+    (
+        "non-numeric",
+        lambda t: parse_goal("55000,abc,5000"),
+        r"--goal '55000,abc,5000': E 'abc' is not a number; "
+        r"write N,E,ALT",
+    ),
     ("two values", lambda t: parse_goal("55000,0"), r"'55000,0' has 2 values; write N,E,ALT"),
     ("nan", lambda t: parse_goal("nan,0,5000"), r"N 'nan' is not a finite number"),
-    ("north outside", lambda t: check_waypoints([parse_goal("250000,0,5000")], WORLD),
-     r"north_m 250000 is above the limit 200000 m \(allowed north_m 0\.\.200000 m\)"),
-    ("east outside", lambda t: check_waypoints([parse_goal("50000,-60000,5000")], WORLD),
-     r"east_m -60000 is below the limit -50000 m \(allowed east_m -50000\.\.50000 m\)"),
-    ("below ground", lambda t: check_waypoints([parse_goal("50000,0,-100")], WORLD),
-     r"--goal '50000,0,-100': altitude_m -100 is below the ground limit 0 m \(allowed altitude_m 0\.\.30000 m\)"),
-    ("above ceiling", lambda t: check_waypoints([parse_goal("50000,0,31000")], WORLD),
-     r"altitude_m 31000 is above the limit 30000 m"),
+    (
+        "north outside",
+        lambda t: check_waypoints([parse_goal("250000,0,5000")], WORLD),
+        r"north_m 250000 is above the limit 200000 m \(allowed north_m 0\.\.200000 m\)",
+    ),
+    (
+        "east outside",
+        lambda t: check_waypoints([parse_goal("50000,-60000,5000")], WORLD),
+        r"east_m -60000 is below the limit -50000 m \(allowed east_m -50000\.\.50000 m\)",
+    ),
+    (
+        "below ground",
+        lambda t: check_waypoints([parse_goal("50000,0,-100")], WORLD),
+        r"--goal '50000,0,-100': altitude_m -100 is below the ground limit 0 m \(allowed altitude_m 0\.\.30000 m\)",
+    ),
+    (
+        "above ceiling",
+        lambda t: check_waypoints([parse_goal("50000,0,31000")], WORLD),
+        r"altitude_m 31000 is above the limit 30000 m",
+    ),
     ("empty list", lambda t: check_waypoints([], WORLD), r"no waypoints given; add --goal N,E,ALT"),
     ("latitude range", lambda t: parse_latlon("95,125,5000"), r"latitude 95 is outside the allowed -90\.\.90 deg"),
-    ("reference latitude", lambda t: parse_latlon("36,125,5000", ref_lat_deg=89.0),
-     r"--ref-lat 89\.0 is outside the allowed -85\.\.85 deg"),
-    ("latlon outside box", lambda t: check_waypoints([parse_latlon("38,125,5000")], WORLD),
-     r"--latlon '38,125,5000': north_m 22\d{4} is above the limit 200000 m"),
+    (
+        "reference latitude",
+        lambda t: parse_latlon("36,125,5000", ref_lat_deg=89.0),
+        r"--ref-lat 89\.0 is outside the allowed -85\.\.85 deg",
+    ),
+    (
+        "latlon outside box",
+        lambda t: check_waypoints([parse_latlon("38,125,5000")], WORLD),
+        r"--latlon '38,125,5000': north_m 22\d{4} is above the limit 200000 m",
+    ),
     ("toml not valid", lambda t: load_waypoints(_write(t, "w.toml", "goals = [[1, 2")), r"is not valid TOML"),
-    ("toml no goals", lambda t: load_waypoints(_write(t, "w.toml", "points = [[1, 2, 3]]")),
-     r"unknown key\(s\) \['points'\]"),
-    ("toml empty goals", lambda t: load_waypoints(_write(t, "w.toml", "goals = []")),
-     r"goals = \[\] is not a non-empty list of waypoints"),
-    ("toml text value", lambda t: load_waypoints(_write(t, "w.toml", 'goals = [[55000, "x", 5000]]')),
-     r"waypoint 0 east_m = 'x' is not a finite number"),
-    ("csv header", lambda t: load_waypoints(_write(t, "w.csv", "n,e,h\n1,2,3\n")),
-     r"w\.csv line 1: header \['n', 'e', 'h'\] lacks north_m,east_m,altitude_m"),
-    ("csv cell", lambda t: load_waypoints(_write(t, "w.csv", "north_m,east_m,altitude_m\n55000,0,5000\n6e4,?,5000\n")),
-     r"w\.csv line 3: E '\?' is not a number"),
+    (
+        "toml no goals",
+        lambda t: load_waypoints(_write(t, "w.toml", "points = [[1, 2, 3]]")),
+        r"unknown key\(s\) \['points'\]",
+    ),
+    (
+        "toml empty goals",
+        lambda t: load_waypoints(_write(t, "w.toml", "goals = []")),
+        r"goals = \[\] is not a non-empty list of waypoints",
+    ),
+    (
+        "toml text value",
+        lambda t: load_waypoints(_write(t, "w.toml", 'goals = [[55000, "x", 5000]]')),
+        r"waypoint 0 east_m = 'x' is not a finite number",
+    ),
+    (
+        "csv header",
+        lambda t: load_waypoints(_write(t, "w.csv", "n,e,h\n1,2,3\n")),
+        r"w\.csv line 1: header \['n', 'e', 'h'\] lacks north_m,east_m,altitude_m",
+    ),
+    (
+        "csv cell",
+        lambda t: load_waypoints(_write(t, "w.csv", "north_m,east_m,altitude_m\n55000,0,5000\n6e4,?,5000\n")),
+        r"w\.csv line 3: E '\?' is not a number",
+    ),
     ("csv empty", lambda t: load_waypoints(_write(t, "w.csv", "")), r"empty file"),
     ("file suffix", lambda t: load_waypoints(_write(t, "w.txt", "")), r"must end in \.toml or \.csv"),
-    ("script time", lambda t: load_script(_write(t, "s.toml", "[[event]]\nat_s = -5\nappend = [6e4, 0, 5e3]\n"),
-                                          WORLD, 2000), r"event 1: at_s = -5 must be a number of seconds in 0\.\.2000"),
-    ("script after limit",
-     lambda t: load_script(_write(t, "s.toml", "[[event]]\nat_s = 2500\nappend = [6e4, 0, 5e3]\n"), WORLD, 2000),
-     r"at_s = 2500 must be .* in 0\.\.2000"),
-    ("script two actions", lambda t: load_script(_write(t, "s.toml", "[[event]]\nat_s = 5\nappend = [6e4, 0, 5e3]\n"
-                                                                    "replace_next = [6e4, 0, 5e3]\n"), WORLD, 2000),
-     r"give exactly one of \['append', 'replace_next', 'set_goals'\]"),
-    ("script unknown key", lambda t: load_script(_write(t, "s.toml", "[[event]]\nat = 5\n"), WORLD, 2000),
-     r"unknown key\(s\) \['at'\]"),
-    ("script goal outside",
-     lambda t: load_script(_write(t, "s.toml", "[[event]]\nat_s = 300\nappend = [6e4, 0, -50]\n"), WORLD, 2000),
-     r"s\.toml event 1 append: altitude_m -50 is below the ground limit 0 m"),
-    ("script no events", lambda t: load_script(_write(t, "s.toml", "title = 'x'\n"), WORLD, 2000),
-     r"unknown key\(s\) \['title'\]"),
-    ("unreachable in time", lambda t: check_reachable(StartState(), [parse_goal("190000,0,5000")], [], 600.0, 100.0),
-     r"170 km of legs .* takes 283 s > --max-time-s 100; raise --max-time-s \(allowed range: >= 284 s\)"),
+    (
+        "script time",
+        lambda t: load_script(_write(t, "s.toml", "[[event]]\nat_s = -5\nappend = [6e4, 0, 5e3]\n"), WORLD, 2000),
+        r"event 1: at_s = -5 must be a number of seconds in 0\.\.2000",
+    ),
+    (
+        "script after limit",
+        lambda t: load_script(_write(t, "s.toml", "[[event]]\nat_s = 2500\nappend = [6e4, 0, 5e3]\n"), WORLD, 2000),
+        r"at_s = 2500 must be .* in 0\.\.2000",
+    ),
+    (
+        "script two actions",
+        lambda t: load_script(
+            _write(t, "s.toml", "[[event]]\nat_s = 5\nappend = [6e4, 0, 5e3]\nreplace_next = [6e4, 0, 5e3]\n"),
+            WORLD,
+            2000,
+        ),
+        r"give exactly one of \['append', 'replace_next', 'set_goals'\]",
+    ),
+    (
+        "script unknown key",
+        lambda t: load_script(_write(t, "s.toml", "[[event]]\nat = 5\n"), WORLD, 2000),
+        r"unknown key\(s\) \['at'\]",
+    ),
+    (
+        "script goal outside",
+        lambda t: load_script(_write(t, "s.toml", "[[event]]\nat_s = 300\nappend = [6e4, 0, -50]\n"), WORLD, 2000),
+        r"s\.toml event 1 append: altitude_m -50 is below the ground limit 0 m",
+    ),
+    (
+        "script no events",
+        lambda t: load_script(_write(t, "s.toml", "title = 'x'\n"), WORLD, 2000),
+        r"unknown key\(s\) \['title'\]",
+    ),
+    (
+        "unreachable in time",
+        lambda t: check_reachable(StartState(), [parse_goal("190000,0,5000")], [], 600.0, 100.0),
+        r"170 km of legs .* takes 283 s > --max-time-s 100; raise --max-time-s \(allowed range: >= 284 s\)",
+    ),
 ]
 
 
@@ -99,11 +168,14 @@ def test_bad_input_is_one_line_naming_value_and_range(tmp_path, make, pattern):
     assert re.search(pattern, msg), msg
 
 
-@pytest.mark.parametrize("goal, pattern", [
-    ("55000,abc,5000", r"E 'abc' is not a number"),
-    ("55000,0,-100", r"altitude_m -100 is below the ground limit 0 m \(allowed altitude_m 0\.\.30000 m\)"),
-    ("55000,99000,5000", r"east_m 99000 is above the limit 50000 m"),
-])
+@pytest.mark.parametrize(
+    "goal, pattern",
+    [
+        ("55000,abc,5000", r"E 'abc' is not a number"),
+        ("55000,0,-100", r"altitude_m -100 is below the ground limit 0 m \(allowed altitude_m 0\.\.30000 m\)"),
+        ("55000,99000,5000", r"east_m 99000 is above the limit 50000 m"),
+    ],
+)
 def test_cli_refuses_bad_waypoint_before_flight(tmp_path, capsys, goal, pattern):
     rc = main(["fly", "--goal", "30000,0,5000", "--goal", goal, "--out", str(tmp_path / "x"), "--quiet"])
     err = capsys.readouterr().err.strip()
@@ -111,6 +183,38 @@ def test_cli_refuses_bad_waypoint_before_flight(tmp_path, capsys, goal, pattern)
     assert len(err.splitlines()) == 1 and err.startswith("uav-harness fly: error: "), err
     assert re.search(pattern, err), err
     assert not (tmp_path / "x").exists()  # refused before anything was flown or written
+
+
+def test_cli_wind_flags_reach_the_env_config_and_are_validated(tmp_path, capsys):
+    import argparse
+
+    from harness.commands.fly import add_arguments, disturbance_from_args
+
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    calm = p.parse_args(["--goal", "30000,0,5000", "--out", "x"])
+    assert disturbance_from_args(calm) is None  # calm air: the default backend path
+    windy = p.parse_args(
+        [
+            "--goal",
+            "30000,0,5000",
+            "--out",
+            "x",
+            "--wind-mps",
+            "12",
+            "--wind-from-deg",
+            "270",
+            "--turbulence",
+            "light",
+            "--seed",
+            "3",
+        ]
+    )
+    d = disturbance_from_args(windy)
+    assert (d.wind_mps, d.wind_from_deg, d.turbulence, d.seed) == (12.0, 270.0, "light", 3)
+    rc = main(["fly", "--goal", "30000,0,5000", "--wind-mps", "200", "--out", str(tmp_path / "x"), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1 and "wind_mps=200.0" in err, err
 
 
 def test_geodesy_round_trip_and_latlon_waypoint():
@@ -147,14 +251,17 @@ def test_env_goal_changes_in_flight():
     assert not np.array_equal(obs, obs0)  # the observation shows the new active goal at once
     np.testing.assert_array_equal(obs, core.obs[0])
     before = env.mission
-    for bad, pattern in [((50_000.0, 0.0, -10.0), r"altitude_m -10 is below the ground limit 0 m"),
-                         ((50_000.0, "x", 5000.0), r"east_m = 'x' is not a finite number"),
-                         ((50_000.0, 0.0), r"is not three numbers")]:
+    for bad, pattern in [
+        ((50_000.0, 0.0, -10.0), r"altitude_m -10 is below the ground limit 0 m"),
+        ((50_000.0, "x", 5000.0), r"east_m = 'x' is not a finite number"),
+        ((50_000.0, 0.0), r"is not three numbers"),
+    ]:
         with pytest.raises(ConfigError, match=pattern):
             env.unwrapped.append_goal(bad)
     assert env.mission == before and core.n_goals[0] == 2  # a refused change leaves the mission as it was
     # fly until goal 0 is reached, then replace the rest keeping it
     from harness.pilots import ScriptedPilot
+
     pilot = ScriptedPilot()
     for _ in range(400):
         env.step(int(pilot.act(core)[0]))
@@ -171,8 +278,18 @@ def test_env_goal_changes_in_flight():
 
 # ----------------------------------------------------------------------------- progress display
 def _state(t_s: float, running: int = 1) -> ProgressState:
-    return ProgressState(t_s=t_s, goal=2, n_goals=3, distance_m=12_345.0, altitude_m=5012.0, airspeed_mps=251.0,
-                         fuel_kg=612.0, running=running, trials=1, successes=0)
+    return ProgressState(
+        t_s=t_s,
+        goal=2,
+        n_goals=3,
+        distance_m=12_345.0,
+        altitude_m=5012.0,
+        airspeed_mps=251.0,
+        fuel_kg=612.0,
+        running=running,
+        trials=1,
+        successes=0,
+    )
 
 
 def test_progress_plain_lines_when_not_a_tty():
@@ -208,14 +325,22 @@ def acceptance_flight(tmp_path_factory):
 
 def test_acceptance_mission_writes_every_output_and_reaches_every_goal(acceptance_flight):
     out = acceptance_flight
-    for name in ("trajectory.csv", "goals.csv", "trials.csv", "flight.png", "flight.pdf", "flight.acmi",
-                 "summary.json"):
+    for name in (
+        "trajectory.csv",
+        "goals.csv",
+        "trials.csv",
+        "flight.png",
+        "flight.pdf",
+        "flight.acmi",
+        "summary.json",
+    ):
         assert (out / name).stat().st_size > 0, name
     s = json.loads((out / "summary.json").read_text())
     assert s["success"] is True and s["successes"] == 1 and s["trials"] == 1
     goals = s["goals"]
     assert [(g["north_m"], g["east_m"], g["altitude_m"]) for g in goals] == [
-        tuple(float(x) for x in g.split(",")) for g in ACCEPTANCE_GOALS]
+        tuple(float(x) for x in g.split(",")) for g in ACCEPTANCE_GOALS
+    ]
     times = [g["reach_time_s"] for g in goals]
     assert all(g["reached"] for g in goals) and times == sorted(times) and times[-1] == s["time_s"]
     traj = pd.read_csv(out / "trajectory.csv")
@@ -224,8 +349,12 @@ def test_acceptance_mission_writes_every_output_and_reaches_every_goal(acceptanc
     # path efficiency = flown distance / polyline start -> goals
     steps = np.diff(traj[["north_m", "east_m", "altitude_m"]].to_numpy(), axis=0)
     flown = np.linalg.norm(steps, axis=1).sum()
-    pts = np.vstack([traj[["north_m", "east_m", "altitude_m"]].to_numpy()[:1],
-                     [[g["north_m"], g["east_m"], g["altitude_m"]] for g in goals]])
+    pts = np.vstack(
+        [
+            traj[["north_m", "east_m", "altitude_m"]].to_numpy()[:1],
+            [[g["north_m"], g["east_m"], g["altitude_m"]] for g in goals],
+        ]
+    )
     poly = np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()
     assert s["path_efficiency"] == pytest.approx(flown / poly, rel=1e-9) and s["path_efficiency"] >= 1.0
     acmi = (out / "flight.acmi").read_text().splitlines()
@@ -239,7 +368,10 @@ def scripted_flight(tmp_path_factory):
     script = d / "append.toml"
     script.write_text(f"[[event]]\nat_s = 300\nappend = {APPENDED}\n")
     out = d / "y"
-    assert main(["fly", *_goal_args(), "--script", str(script), "--trials", "2", "--out", str(out), "--quiet"]) == 0
+    # the scripted pilot (250 m/s) needs ~430 s for the three goals, so the flight is still on at 300 s
+    # whatever policy is shipped; the event mechanism does not depend on the policy
+    argv = ["fly", *_goal_args(), "--script", str(script), "--policy", "scripted", "--trials", "2", "--out", str(out)]
+    assert main([*argv, "--quiet"]) == 0
     return out
 
 
@@ -248,6 +380,7 @@ def test_goal_appended_at_300_s_is_flown_reached_and_drawn(scripted_flight):
     s = json.loads((out / "summary.json").read_text())
     assert s["trials"] == 2 and s["successes"] == 2 and s["success"] is True
     for trial in s["per_trial"]:
+        assert trial["goals"][2]["reach_time_s"] > 300.0  # the mission was still being flown when the event came
         last = trial["goals"][-1]
         assert [last["north_m"], last["east_m"], last["altitude_m"]] == APPENDED
         assert last["kind"] == "final" and last["added_at_s"] == 300.0 and last["reach_time_s"] > 300.0

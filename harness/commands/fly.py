@@ -41,28 +41,56 @@ class _WaypointAction(argparse.Action):
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.epilog = f"example: {EXAMPLE}"
     g = p.add_argument_group("waypoints (flown in the order given; at least one)")
-    g.add_argument("--goal", dest="waypoints", action=_WaypointAction, const="goal", metavar="N,E,ALT",
-                   help="a goal in metres: north, east, altitude above sea level (env frame; repeat for more)")
-    g.add_argument("--latlon", dest="waypoints", action=_WaypointAction, const="latlon", metavar="LAT,LON,ALT",
-                   help="a goal as latitude, longitude (degrees) and altitude (m) about --ref-lat/--ref-lon")
-    g.add_argument("--waypoints", dest="waypoints_file", metavar="FILE",
-                   help="goals from a .toml (goals = [[N, E, ALT], ...]) or .csv file (header north_m,east_m,"
-                        "altitude_m or lat_deg,lon_deg,altitude_m); flown before --goal/--latlon")
-    g.add_argument("--ref-lat", type=float, default=DEFAULT_REFERENCE_LAT_DEG,
-                   help=f"latitude (deg) of the env frame's origin for --latlon and the ACMI file "
-                        f"(default {DEFAULT_REFERENCE_LAT_DEG}, allowed -85..85)")
-    g.add_argument("--ref-lon", type=float, default=DEFAULT_REFERENCE_LON_DEG,
-                   help=f"longitude (deg) of the origin (default {DEFAULT_REFERENCE_LON_DEG}, allowed -180..180)")
-    p.add_argument("--script", metavar="FILE.toml",
-                   help="timed goal changes: [[event]] at_s = 300, append = [N, E, ALT] (or replace_next = "
-                        "[N, E, ALT], set_goals = [[N, E, ALT], ...])")
+    g.add_argument(
+        "--goal",
+        dest="waypoints",
+        action=_WaypointAction,
+        const="goal",
+        metavar="N,E,ALT",
+        help="a goal in metres: north, east, altitude above sea level (env frame; repeat for more)",
+    )
+    g.add_argument(
+        "--latlon",
+        dest="waypoints",
+        action=_WaypointAction,
+        const="latlon",
+        metavar="LAT,LON,ALT",
+        help="a goal as latitude, longitude (degrees) and altitude (m) about --ref-lat/--ref-lon",
+    )
+    g.add_argument(
+        "--waypoints",
+        dest="waypoints_file",
+        metavar="FILE",
+        help="goals from a .toml (goals = [[N, E, ALT], ...]) or .csv file (header north_m,east_m,"
+        "altitude_m or lat_deg,lon_deg,altitude_m); flown before --goal/--latlon",
+    )
+    g.add_argument(
+        "--ref-lat",
+        type=float,
+        default=DEFAULT_REFERENCE_LAT_DEG,
+        help=f"latitude (deg) of the env frame's origin for --latlon and the ACMI file "
+        f"(default {DEFAULT_REFERENCE_LAT_DEG}, allowed -85..85)",
+    )
+    g.add_argument(
+        "--ref-lon",
+        type=float,
+        default=DEFAULT_REFERENCE_LON_DEG,
+        help=f"longitude (deg) of the origin (default {DEFAULT_REFERENCE_LON_DEG}, allowed -180..180)",
+    )
+    p.add_argument(
+        "--script",
+        metavar="FILE.toml",
+        help="timed goal changes: [[event]] at_s = 300, append = [N, E, ALT] (or replace_next = "
+        "[N, E, ALT], set_goals = [[N, E, ALT], ...])",
+    )
     p.add_argument("--policy", default="shipped", help="'shipped' (default), 'scripted', or a policy file (.zip)")
     p.add_argument("--deterministic", action="store_true", help="greedy actions instead of sampling")
     p.add_argument("--dynamics", default="pointmass", choices=["pointmass", "jsbsim"], help="flight model")
     p.add_argument("--aircraft", default="f16", help="aircraft file in aircraft/ (default f16)")
     p.add_argument("--seed", type=int, default=0, help="seed of copy 0; copy t uses seed + t")
-    p.add_argument("--trials", type=int, default=1,
-                   help="seeded copies flown together (starts perturbed like evaluation trials)")
+    p.add_argument(
+        "--trials", type=int, default=1, help="seeded copies flown together (starts perturbed like evaluation trials)"
+    )
     p.add_argument("--workers", type=int, default=2, help="JSBSim worker processes for several copies")
     p.add_argument("--max-time-s", type=float, default=2000.0, help="sim-time limit of the flight (s)")
     p.add_argument("--obs-mode", default=None, help="observation mode (default: the policy card's, else full)")
@@ -71,10 +99,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     w = p.add_argument_group("wind and turbulence (harness.disturbance; default calm air, the paper's setting)")
     w.add_argument("--wind-mps", type=float, default=0.0, help="steady wind speed (m/s, 0..100)")
-    w.add_argument("--wind-from-deg", type=float, default=0.0,
-                   help="direction the wind blows from, degrees clockwise from north (270 = from the west)")
-    w.add_argument("--turbulence", default="none", choices=["none", "light", "moderate", "severe"],
-                   help="MIL-F-8785C Dryden turbulence level (seeded by --seed)")
+    w.add_argument(
+        "--wind-from-deg",
+        type=float,
+        default=0.0,
+        help="direction the wind blows from, degrees clockwise from north (270 = from the west)",
+    )
+    w.add_argument(
+        "--turbulence",
+        default="none",
+        choices=["none", "light", "moderate", "severe"],
+        help="MIL-F-8785C Dryden turbulence level (seeded by --seed)",
+    )
 
 
 def collect_waypoints(args: argparse.Namespace) -> list:
@@ -92,8 +128,14 @@ def disturbance_from_args(args: argparse.Namespace):
     """The :class:`~harness.disturbance.Disturbance` of the wind flags, or None for calm air (the default path)."""
     from harness.disturbance import as_disturbance
 
-    d = as_disturbance({"wind_mps": args.wind_mps, "wind_from_deg": args.wind_from_deg,
-                        "turbulence": args.turbulence, "seed": args.seed})
+    d = as_disturbance(
+        {
+            "wind_mps": args.wind_mps,
+            "wind_from_deg": args.wind_from_deg,
+            "turbulence": args.turbulence,
+            "seed": args.seed,
+        }
+    )
     return d if d.active else None
 
 
@@ -116,16 +158,19 @@ def run(args: argparse.Namespace) -> int:
     options = {"n_workers": max(1, min(args.workers, args.trials))} if args.dynamics == "jsbsim" else {}
     cfg = flight_config(make_env_config(base, obs_mode=obs_mode, backend_options=options), args.max_time_s)
     progress = None if args.quiet else ProgressPrinter(sys.stderr)
-    result = fly(policy, waypoints, cfg, trials=args.trials, seed=args.seed, events=events, name=args.name,
-                 progress=progress)
+    result = fly(
+        policy, waypoints, cfg, trials=args.trials, seed=args.seed, events=events, name=args.name, progress=progress
+    )
     out = Path(args.out)
     written = write_flight(result, out, args, cfg, policy, time.perf_counter() - t0)
     s = result.summary
     reached = sum(g["reached"] for g in s["goals"] if g["kind"] != "removed")
     n_goals = sum(1 for g in s["goals"] if g["kind"] != "removed")
-    print(f"{'success' if s['success'] else 'FAILED'}: {s['successes']}/{s['trials']} copies reached every goal; "
-          f"copy 0: {reached}/{n_goals} goals, {s['termination_reason']} at {s['time_s']:.0f} s, "
-          f"path efficiency {s['path_efficiency']:.3f}")
+    print(
+        f"{'success' if s['success'] else 'FAILED'}: {s['successes']}/{s['trials']} copies reached every goal; "
+        f"copy 0: {reached}/{n_goals} goals, {s['termination_reason']} at {s['time_s']:.0f} s, "
+        f"path efficiency {s['path_efficiency']:.3f}"
+    )
     print(f"wrote {out}/ ({', '.join(p.name for p in written)})")
     return 0
 
@@ -156,14 +201,29 @@ def write_flight(result, out: Path, args: argparse.Namespace, cfg, policy, wall_
     write("flight.pdf", lambda p: fig.savefig(p, format="pdf"))
     goals = result.goals
     acmi_goals = goals[(goals["trial"] == 0) & (goals["kind"] != "removed")]
-    export_acmi(result.trajectories, out / "flight.acmi", acmi_goals, reference_lat_deg=args.ref_lat,
-                reference_lon_deg=args.ref_lon, title=f"uav-harness fly: {args.name}")
+    export_acmi(
+        result.trajectories,
+        out / "flight.acmi",
+        acmi_goals,
+        reference_lat_deg=args.ref_lat,
+        reference_lon_deg=args.ref_lon,
+        title=f"uav-harness fly: {args.name}",
+    )
     written.append(out / "flight.acmi")
     meta = {
-        "command": " ".join(sys.argv), "policy": policy.name, "policy_card": getattr(policy, "card", None),
-        "backend": cfg.dynamics, "aircraft": cfg.aircraft, "obs_mode": cfg.obs_mode, "seed": args.seed,
-        "max_time_s": cfg.max_episode_steps * cfg.agent_dt_s, "reference_lat_deg": args.ref_lat,
-        "reference_lon_deg": args.ref_lon, "script": args.script, "wall_s": wall_s, **provenance(),
+        "command": " ".join(sys.argv),
+        "policy": policy.name,
+        "policy_card": getattr(policy, "card", None),
+        "backend": cfg.dynamics,
+        "aircraft": cfg.aircraft,
+        "obs_mode": cfg.obs_mode,
+        "seed": args.seed,
+        "max_time_s": cfg.max_episode_steps * cfg.agent_dt_s,
+        "reference_lat_deg": args.ref_lat,
+        "reference_lon_deg": args.ref_lon,
+        "script": args.script,
+        "wall_s": wall_s,
+        **provenance(),
         "disturbance": cfg.disturbance.columns(),
     }
     summary = dict(result.summary, inputs=meta, files=[p.name for p in written] + ["summary.json"])

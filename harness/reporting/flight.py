@@ -25,8 +25,14 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from harness.reporting.figures import (_draw_goals, backend_color, backend_label, new_figure, style_trajectory_axes,
-                                       trajectory_axes)
+from harness.reporting.figures import (
+    _draw_goals,
+    backend_color,
+    backend_label,
+    new_figure,
+    style_trajectory_axes,
+    trajectory_axes,
+)
 
 FLOWN_KINDS = ("subgoal", "final")
 FLIGHT_FIGSIZE_IN = (13.0, 6.2)
@@ -48,10 +54,19 @@ def unique_goals(goals: pd.DataFrame) -> pd.DataFrame:
     g = goals[goals["kind"] != "start"]
     if g.empty:
         return g.assign(n_trials=0, n_reached=0, reach_min_s=np.nan, reach_max_s=np.nan)
-    out = g.groupby(keys, sort=False, dropna=False).agg(
-        radius_m=("radius_m", "first"), n_trials=("trial", "nunique"), n_reached=("reach_time_s", "count"),
-        reach_min_s=("reach_time_s", "min"), reach_max_s=("reach_time_s", "max"),
-        added_at_s=("added_at_s", "min"), removed_at_s=("removed_at_s", "min")).reset_index()
+    out = (
+        g.groupby(keys, sort=False, dropna=False)
+        .agg(
+            radius_m=("radius_m", "first"),
+            n_trials=("trial", "nunique"),
+            n_reached=("reach_time_s", "count"),
+            reach_min_s=("reach_time_s", "min"),
+            reach_max_s=("reach_time_s", "max"),
+            added_at_s=("added_at_s", "min"),
+            removed_at_s=("removed_at_s", "min"),
+        )
+        .reset_index()
+    )
     out["_removed"] = out["kind"] == "removed"
     return out.sort_values(["_removed", "goal_index"], kind="stable").drop(columns="_removed").reset_index(drop=True)
 
@@ -81,13 +96,18 @@ def draw_flight(trajectories: pd.DataFrame, goals: pd.DataFrame, title: str | No
         flown = goals[(goals["trial"] == copies[0]) & goals["kind"].isin(FLOWN_KINDS)]
         if n == 1:
             t_end = float(trajectories["t_s"].max())
-            outcome = (f"all {len(flown)} goals reached in {t_end:.0f} s" if ok.iloc[0]
-                       else f"{int(flown['reach_time_s'].notna().sum())} of {len(flown)} goals reached")
+            outcome = (
+                f"all {len(flown)} goals reached in {t_end:.0f} s"
+                if ok.iloc[0]
+                else f"{int(flown['reach_time_s'].notna().sum())} of {len(flown)} goals reached"
+            )
         else:
             outcome = f"{int(ok.sum())}/{n} copies reached every goal"
         title = f"Flight '{case}': {policy} policy on {backend_label(backend)} - {outcome}"
-    note = ("numbers: goal order, F: final goal; a goal is reached within its radius; labels: reach time in sim "
-            "seconds" + (f"; {n} seeded copies (perturbed starts) drawn together" if n > 1 else ""))
+    note = (
+        "numbers: goal order, F: final goal; a goal is reached within its radius; labels: reach time in sim "
+        "seconds" + (f"; {n} seeded copies (perturbed starts) drawn together" if n > 1 else "")
+    )
     fig = new_figure(title, size=FLIGHT_FIGSIZE_IN)
     ax3, axt, axs = trajectory_axes(fig)
     color = backend_color(backend)
@@ -106,32 +126,50 @@ def draw_flight(trajectories: pd.DataFrame, goals: pd.DataFrame, title: str | No
     flown = ug[ug["kind"].isin(FLOWN_KINDS)]
     _draw_goals(ax3, axt, axs, pd.concat([starts[starts["trial"] == copies[0]], flown], ignore_index=True))
     for _, r in flown.iterrows():
-        axt.annotate(_reach_text(r, n), (r["east_m"] / 1000 + r["radius_m"] / 1000, r["north_m"] / 1000),
-                     xytext=(4, 0), textcoords="offset points", va="center", fontsize=7.5, color="0.15",
-                     bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.8", lw=0.5, alpha=0.75))
+        axt.annotate(
+            _reach_text(r, n),
+            (r["east_m"] / 1000 + r["radius_m"] / 1000, r["north_m"] / 1000),
+            xytext=(4, 0),
+            textcoords="offset points",
+            va="center",
+            fontsize=7.5,
+            color="0.15",
+            bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.8", lw=0.5, alpha=0.75),
+        )
     removed = ug[ug["kind"] == "removed"]
     for _, r in removed.iterrows():
         e, nn, h = r["east_m"] / 1000, r["north_m"] / 1000, r["altitude_m"]
         for ax, xy in ((axt, (e, nn)), (axs, (nn, h))):
             ax.plot(*xy, marker="x", color="#B00000", ms=7, mew=1.5, ls="none", zorder=6)
         ax3.plot([e], [nn], [h], marker="x", color="#B00000", ms=6, ls="none")
-        axt.annotate(f"removed at {r['removed_at_s']:.0f} s", (e, nn), xytext=(-5, -10), textcoords="offset points",
-                     ha="right", fontsize=7, color="#B00000")
+        axt.annotate(
+            f"removed at {r['removed_at_s']:.0f} s",
+            (e, nn),
+            xytext=(-5, -10),
+            textcoords="offset points",
+            ha="right",
+            fontsize=7,
+            color="#B00000",
+        )
     _mark_events(axt, trajectories[trajectories["trial"] == copies[0]], ug)
     style_trajectory_axes(ax3, axt, axs)
-    handles = [Line2D([], [], color=color, lw=1.5, label=f"flight ({backend_label(backend)})"),
-               Line2D([], [], marker="^", color="black", ls="none", label="start"),
-               Patch(fc="0.45", alpha=0.3, ec="0.45", label="subgoal and radius"),
-               Patch(fc="#222222", alpha=0.3, ec="#222222", label="final goal and radius"),
-               Line2D([], [], marker="o", color="0.5", mec="black", ls="none", label="end: every goal reached"),
-               Line2D([], [], marker="X", color="0.5", mec="black", ls="none", label="end: failure")]
+    handles = [
+        Line2D([], [], color=color, lw=1.5, label=f"flight ({backend_label(backend)})"),
+        Line2D([], [], marker="^", color="black", ls="none", label="start"),
+        Patch(fc="0.45", alpha=0.3, ec="0.45", label="subgoal and radius"),
+        Patch(fc="#222222", alpha=0.3, ec="#222222", label="final goal and radius"),
+        Line2D([], [], marker="o", color="0.5", mec="black", ls="none", label="end: every goal reached"),
+        Line2D([], [], marker="X", color="0.5", mec="black", ls="none", label="end: failure"),
+    ]
     if ug["added_at_s"].notna().any():
-        handles.append(Line2D([], [], marker="D", color="#E69F00", mec="black", ls="none",
-                              label="aircraft when goals changed"))
+        handles.append(
+            Line2D([], [], marker="D", color="#E69F00", mec="black", ls="none", label="aircraft when goals changed")
+        )
     if len(removed):
         handles.append(Line2D([], [], marker="x", color="#B00000", ls="none", label="goal removed in flight"))
-    fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8, title=note,
-               title_fontsize=8)
+    fig.legend(
+        handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8, title=note, title_fontsize=8
+    )
     return fig
 
 
@@ -147,5 +185,6 @@ def _mark_events(axt, traj: pd.DataFrame, ug: pd.DataFrame) -> None:
             continue
         e, nn = traj["east_m"].iloc[j] / 1000, traj["north_m"].iloc[j] / 1000
         axt.plot(e, nn, marker="D", color="#E69F00", mec="black", mew=0.5, ms=6, ls="none", zorder=5)
-        axt.annotate(f"{at:.0f} s", (e, nn), xytext=(-4, 5), textcoords="offset points", ha="right", fontsize=7,
-                     color="#8A5A00")
+        axt.annotate(
+            f"{at:.0f} s", (e, nn), xytext=(-4, 5), textcoords="offset points", ha="right", fontsize=7, color="#8A5A00"
+        )
