@@ -20,29 +20,29 @@ import argparse
 import dataclasses
 import hashlib
 import json
-import subprocess
 import sys
 import time
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 import pandas as pd
 
 from harness.argtypes import out_dir
-from harness.argtypes import out_dir
 from harness.atomic import atomic_path
-from harness.config import REPO_ROOT, ConfigError
+from harness.config import ConfigError
 from harness.disturbance import Disturbance
-from harness.envs.actions import HOLD_ALL
+from harness.envs.actions import HOLD_ALL, N_ACTIONS, decode_actions
 from harness.envs.config import EnvConfig
 from harness.envs.core import REASONS, GoalCore
 from harness.envs.goal_env import make_env_config
 from harness.envs.missions import Mission, StartState
 from harness.envs.observation import observation_bounds
 from harness.missiongeom import max_turn_deg, polyline_length_m
+from harness.provenance import git_commit, package_versions
+from harness.reasons import mission_success
 from harness.results import is_random_scenario, success_rates
 
 #: Half-widths of the uniform initial-state perturbation of a trial.
@@ -59,17 +59,6 @@ def perturbed_start(base: StartState, rng: np.random.Generator) -> StartState:
     """``base`` moved by a uniform draw within :data:`PERTURBATION`."""
     d = {k: getattr(base, k) + rng.uniform(-w, w) for k, w in PERTURBATION.items()}
     return dataclasses.replace(base, **d)
-
-
-def success_from_mask(reached: np.ndarray) -> bool:
-    """The paper's success rule on one trial's per-goal reached flags (subgoals..., final).
-
-    Goals can only be reached in order (the env activates them one at a time), so the
-    mission succeeded iff every flag is set: a skipped subgoal, or a final goal reached
-    after skipping, is a failure.
-    """
-    reached = np.asarray(reached, dtype=bool)
-    return bool(reached.size > 0 and reached.all())
 
 
 @dataclass(frozen=True)
@@ -107,7 +96,7 @@ def run_trials(policy, specs: Sequence[TrialSpec], env_config: EnvConfig, *, pol
     if hasattr(policy, "check_spaces"):
         import gymnasium as gym
 
-        policy.check_spaces(gym.spaces.Box(low, high, dtype=np.float32), gym.spaces.Discrete(27))
+        policy.check_spaces(gym.spaces.Box(low, high, dtype=np.float32), gym.spaces.Discrete(N_ACTIONS))
     rngs = [np.random.default_rng(sp.seed) for sp in specs]
     missions = [dataclasses.replace(sp.mission, start=perturbed_start(sp.mission.start or env_config.start, r))
                 for sp, r in zip(specs, rngs)]
@@ -141,7 +130,7 @@ def run_trials(policy, specs: Sequence[TrialSpec], env_config: EnvConfig, *, pol
             actions[alive] = np.asarray(policy.act(core.obs[alive], core, [rngs[i] for i in alive])).reshape(-1)
         else:
             actions = np.asarray(policy.act(core.obs, core, rngs)).reshape(n)
-        act3[:, 0], act3[:, 1], act3[:, 2] = actions // 9, (actions // 3) % 3, actions % 3
+        decode_actions(actions, out=act3)
         core.step(act3)
         ended = (core.terminated | core.truncated) & ~done
         if record.any():
@@ -183,14 +172,14 @@ def _trial_row(core: GoalCore, i: int, spec: TrialSpec, flown: Mission, policy_n
     return {
         "scenario": spec.scenario, "case": spec.case, "backend": env_config.dynamics, "aircraft": env_config.aircraft,
         "policy": policy_name, "policy_stage": policy_stage, "seed": int(spec.seed), "trial": int(spec.trial),
-        "success": success_from_mask(reached), "n_subgoals": ng - 1,
+        "success": mission_success(reached), "n_subgoals": ng - 1,
         "subgoals_reached": int(reached[:-1].sum()), "reached_mask": "".join("1" if r else "0" for r in reached),
         "final_reached": bool(reached[-1]), "time_s": float(core.steps[i] * env_config.agent_dt_s),
         "path_length_m": path, "fuel_used_kg": float(fuel0[i] - core.backend.get("fuel_kg")[i]),
         "return": float(core.ep_return[i]), "termination_reason": REASONS[int(core.reason[i])],
         "max_turn_deg": max_turn_deg(goals, start), "polyline_length_m": poly,
         "path_efficiency": path / poly if poly > 0 else float("nan"),
-        **env_config.disturbance.describe(),
+        **env_config.disturbance.columns(),
     }
 
 
@@ -284,22 +273,6 @@ def progress_lines(trials_df: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
-def git_commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True,
-                             timeout=5)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO_ROOT,
-                               capture_output=True, text=True, timeout=5).stdout.strip()
-        return (out.stdout.strip() or "unknown") + ("-dirty" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-
-
-def _atomic_write(path: Path, writer) -> None:
-    with atomic_path(path) as tmp:
-        writer(tmp)
-
-
 def write_results(out_dir: str | Path, trials_df: pd.DataFrame, traj_df: pd.DataFrame | None,
                   missions_df: pd.DataFrame, meta: dict) -> Path:
     """Write the evaluation folder of ``docs/data-contracts.md`` (each file atomically).
@@ -311,15 +284,20 @@ def write_results(out_dir: str | Path, trials_df: pd.DataFrame, traj_df: pd.Data
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {str(out)!r} is an existing file; give a folder for the results (created if needed)")
     out.mkdir(parents=True, exist_ok=True)
-    _atomic_write(out / "trials.parquet", lambda p: trials_df.to_parquet(p, index=False))
-    _atomic_write(out / "trials.csv", lambda p: trials_df.to_csv(p, index=False))
+    writers: dict[str, Callable[[Path], object]] = {
+        "trials.parquet": lambda p: trials_df.to_parquet(p, index=False),
+        "trials.csv": lambda p: trials_df.to_csv(p, index=False),
+        "missions.csv": lambda p: missions_df.to_csv(p, index=False),
+        "summary.csv": lambda p: summarize(trials_df).to_csv(p, index=False),
+        "meta.json": lambda p: p.write_text(json.dumps(meta, indent=2, sort_keys=True, default=str)),
+    }
     if traj_df is not None:
-        _atomic_write(out / "trajectories.parquet", lambda p: traj_df.to_parquet(p, index=False))
+        writers["trajectories.parquet"] = lambda p: traj_df.to_parquet(p, index=False)
     else:
         (out / "trajectories.parquet").unlink(missing_ok=True)
-    _atomic_write(out / "missions.csv", lambda p: missions_df.to_csv(p, index=False))
-    _atomic_write(out / "summary.csv", lambda p: summarize(trials_df).to_csv(p, index=False))
-    _atomic_write(out / "meta.json", lambda p: p.write_text(json.dumps(meta, indent=2, sort_keys=True, default=str)))
+    for name, write in writers.items():
+        with atomic_path(out / name) as tmp:
+            write(tmp)
     return out
 
 
@@ -327,6 +305,7 @@ def make_meta(policy, env_config: EnvConfig, trials: int, seed: int, scenarios_f
     meta = {
         "policy_card": getattr(policy, "card", None), "policy": policy.name, "backend": env_config.dynamics,
         "aircraft": env_config.aircraft, "trials": trials, "seeds": [seed, seed + trials - 1], "commit": git_commit(),
+        "versions": package_versions(),
         "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"), "scenarios_file": scenarios_file,
         "command": " ".join(sys.argv), "obs_mode": env_config.obs_mode,
     }
