@@ -324,9 +324,28 @@ def test_smoke_losses_finite_and_parameters_change(use_rnd, use_sil):
 
 
 def test_full_algorithm_with_multidiscrete_actions():
+    before = policy_state(build_model(GoalLineVecEnv(8, multi_discrete=True), tiny(), seed=0))
     model = train(tiny(), multi_discrete=True)
-    assert all(np.isfinite(v) for v in model.last_losses.values())
-    assert model.sil_buffer.actions.shape[1] == 2
+    losses = model.last_losses
+    assert all(np.isfinite(v) for v in losses.values()), losses
+    assert {"rnd/predictor_loss", "sil/policy_loss", "sil/value_loss"} <= set(losses)
+    assert losses["sil/valid_samples"] > 0, "SIL must train on multi-discrete episodes too"
+    after = model.policy.state_dict()
+    assert not th.equal(before["action_net.weight"], after["action_net.weight"])
+    # SIL stores one column per action dimension, each within its own range (MultiDiscrete([3, 2])), never a flat index
+    buf = model.sil_buffer
+    acts = buf.actions[: buf.size]
+    assert acts.shape[1] == 2 and buf.size > 0
+    assert set(np.unique(acts[:, 0])) <= {0, 1, 2} and set(np.unique(acts[:, 1])) <= {0, 1}
+    assert len(np.unique(acts[:, 0])) > 1 and len(np.unique(acts[:, 1])) > 1, "both dimensions must be recorded"
+    # the log-probability SIL imitates is the sum over the two dimensions' categorical log-probabilities
+    obs = th.as_tensor(buf.observations[:64])
+    a = th.as_tensor(acts[:64]).long()
+    with th.no_grad():
+        _, log_prob, _ = model.policy.evaluate_actions(obs, a)
+        dims = model.policy.get_distribution(obs).distribution
+        per_dim = sum(d.log_prob(a[:, j]) for j, d in enumerate(dims))
+    th.testing.assert_close(log_prob, per_dim)
 
 
 def test_switches_off_and_unit_reward_scale_is_exactly_sb3_ppo():
