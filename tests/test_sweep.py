@@ -142,10 +142,9 @@ def _killpg(proc: subprocess.Popen) -> None:
     proc.wait(timeout=30)
 
 
-# Meant for the default suite (about a minute on an idle 2-core machine: two embedded Ray start-ups and
-# three tiny cells). Marked slow until it has passed once on an idle machine: the session that wrote it
-# found the machine too loaded for Ray to start (`pytest -m slow tests/test_sweep.py -k killed`).
-@pytest.mark.slow
+# In the default suite: two embedded Ray start-ups and three tiny cells (117 s at nice 19 on the shared,
+# busy 2-core machine; less when idle). On a machine so loaded that Ray's agents miss its fixed start-up
+# deadline, the sweep command fails to start: run it again when the machine is quieter.
 def test_sweep_killed_midway_and_rerun_trains_no_cell_twice(tmp_path):
     """Cells 128 and 64 train; 4096 exceeds the 256-sample rollout and fails; SIGKILL mid-cell-3, rerun."""
     sweep = _write(tmp_path, batch_sizes=(128, 4096, 64))
