@@ -28,8 +28,25 @@ def test_check_env_passes(obs_mode):
 def test_multidiscrete_action_mode():
     env = UAVGoalEnv(action_mode="multidiscrete")
     check_env(env, skip_render_check=True)
+    assert isinstance(env.action_space, gym.spaces.MultiDiscrete) and env.action_space.nvec.tolist() == [3, 3, 3]
+    # the same choices flown as MultiDiscrete and as their Discrete(27) index give the same flight
+    disc = UAVGoalEnv()
     env.reset(seed=0)
-    env.step(np.array([1, 1, 1]))
+    disc.reset(seed=0)
+    inc = env.core.increments
+    choices = [(2, 1, 1), (2, 2, 0), (0, 0, 2), (1, 2, 1), (1, 1, 0)]
+    for t, b, n in choices:
+        before = env.core.cmd_t[0], env.core.cmd_b[0], env.core.cmd_n[0]
+        o_m, r_m, *_ = env.step(np.array([t, b, n]))
+        o_d, r_d, *_ = disc.step(encode_action(t, b, n))
+        np.testing.assert_array_equal(o_m, o_d, err_msg=f"choices {(t, b, n)}: observations differ")
+        assert r_m == r_d
+        # each held command moved one increment in the chosen direction (thrust/bank/load factor)
+        after = env.core.cmd_t[0], env.core.cmd_b[0], env.core.cmd_n[0]
+        for name, c, x0, x1, step in zip(("thrust", "bank", "load factor"), (t, b, n), before, after, inc):
+            assert x1 - x0 == pytest.approx((c - 1) * step), f"{name}: choice {c} moved {x0} -> {x1}"
+    with pytest.raises(ValueError, match="MultiDiscrete"):
+        env.step(np.array([3, 1, 1]))
 
 
 def _rollout(env, seed, n=200):

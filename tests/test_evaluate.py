@@ -1,18 +1,19 @@
 """Evaluation: the paper's success rule on hand-made trajectories (through a stub backend),
 batched vs one-at-a-time trials, errors, and the shipped policy's behaviour."""
 
+import math
 from typing import ClassVar
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from harness.config import ConfigError, load_aircraft
+from harness.config import ConfigError
 from harness.dynamics import STATE_FIELDS, DynamicsBackend
 from harness.envs import Mission
 from harness.envs.goal_env import make_env_config
 from harness.evaluate import evaluate, run_case, summarize
-from harness.policies import ScriptedPolicy, SB3Policy, make_policy, shipped_policy_path
+from harness.policies import SB3Policy, ScriptedPolicy, make_policy, shipped_policy_path
 from harness.scenarios import load_scenarios, select_cases
 
 
@@ -147,10 +148,37 @@ def test_summary_has_wilson_intervals():
 
 
 @pytest.mark.skipif(not shipped_policy_path().is_file(), reason="no shipped policy in this checkout")
+def _fewest_successes(n: int, p: float, alpha: float = 0.01) -> int:
+    """Largest k with P(X < k) <= alpha for X ~ Binomial(n, p): fewer successes than k means the rate fell below p."""
+    cdf, k = 0.0, 0
+    while k < n and cdf + math.comb(n, k) * p ** k * (1 - p) ** (n - k) <= alpha:
+        cdf += math.comb(n, k) * p ** k * (1 - p) ** (n - k)
+        k += 1
+    return k
+
+
+def test_fewest_successes_threshold():
+    assert _fewest_successes(8, 0.963) == 6  # P(X <= 5) = 0.3 %, P(X <= 6) = 3.3 %
+    assert _fewest_successes(8, 0.5) == 1 and _fewest_successes(8, 0.0) == 0
+
+
+@pytest.mark.skipif(not shipped_policy_path().is_file(), reason="no shipped policy in this checkout")
 def test_shipped_policy_completes_a_scenario1_mission():
-    """Behavioural regression test of the shipped policy (fast: 8 trials of one mission)."""
+    """Behavioural regression test of the shipped policy (fast: 8 trials of one mission).
+
+    The card's measured Wilson lower bound for scenario1/a (100/100 trials, ci_low 0.963) sets
+    the bar: 8 trials of a policy that good give fewer than 6 successes with probability < 1 %.
+    """
     pol = make_policy("shipped")
+    measured = {(r["scenario"], r["case"]): r for r in pol.card["measured"]["per_case"] if r["backend"] == "pointmass"}
+    need = _fewest_successes(8, measured[("scenario1", "a")]["ci_low"])
+    assert need >= 6, f"the card's scenario1/a lower bound {measured[('scenario1', 'a')]} sets too low a bar"
     cfg = make_env_config(obs_mode=pol.card["obs_mode"], max_episode_steps=2000)
     rows, _ = run_case(pol, load_scenarios()["scenario1"]["a"], list(range(8)), cfg, scenario="scenario1",
                        case="a", record_trajectories=False)
-    assert sum(r["success"] for r in rows) >= 1, [r["termination_reason"] for r in rows]
+    wins = sum(r["success"] for r in rows)
+    assert wins >= need, f"{wins}/8 successes, need {need}: {[r['termination_reason'] for r in rows]}"
+    for r in rows:
+        assert r["success"] == (r["reached_mask"] == "1" * (r["n_subgoals"] + 1))
+        if r["success"]:
+            assert r["termination_reason"] == "success"

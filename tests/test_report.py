@@ -329,6 +329,19 @@ def test_cli_glue(tmp_path, capsys):
     args = parser.parse_args([str(PM), "--out", str(tmp_path / "r"), "--run", str(RUN), "--run", str(RUN),
                               "--dpi", "30"])
     assert args.runs == [RUN, RUN]
+    # the parsed arguments reach the report: its folders, --run's learning curve, --title and --dpi
+    out = tmp_path / "glue"
+    args = parser.parse_args([str(PM), "--out", str(out), "--run", str(RUN), "--title", "glue title", "--dpi", "30"])
+    assert run_report(args) == 0
+    printed = capsys.readouterr().out
+    assert str(out) in printed and "pages" in printed, printed
+    manifest = pd.read_csv(out / "figures.csv", keep_default_na=False)
+    assert "07_learning_curve_run_curriculum" in set(manifest["name"]), list(manifest["name"])
+    assert manifest.loc[manifest["name"] == "07_learning_curve_run_curriculum", "missing"].item() == ""
+    assert pdf_page_count(out / "report.pdf") == len(manifest)
+    for png in manifest["png"]:
+        assert matplotlib.image.imread(out / png).shape[:2] == page_px(30), png
+    assert b"(glue title)" in (out / "report.pdf").read_bytes(), "--title must become the PDF's title"
 
 
 def test_report_modules_import_no_simulation_code():
