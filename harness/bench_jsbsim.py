@@ -15,7 +15,14 @@ flight at 5 km / 250 m/s with a slow +-30 deg bank weave):
 * ``ipc_round_trip_ms``: one pooled step of 2 workers x 1 aircraft x 1 JSBSim frame
   (pipe round trip + scheduling; the fixed cost a worker adds per agent step);
 * ``reset_reuse_ms`` / ``reset_fresh_ms``: re-initialising an FGFDMExec (ic/ + trim)
-  versus building a new one and trimming it.
+  versus building a new one and trimming it;
+* ``missions_per_min``: evaluation throughput, whole test missions per minute of wall clock
+  when ``missions_workers`` JSBSim worker processes fly the scripted pilot on every case of
+  scenario 1 and 2 (``missions_trials`` trials each, all in one batch, through
+  :func:`harness.evaluate.evaluate`: the path ``evaluate``/``compare``/``reproduce`` take),
+  with ``missions_agent_steps_per_s`` the aircraft-steps behind it and ``missions_per_cpu_min``
+  the same per minute of CPU time of the main process and the workers together, which a shared
+  machine's load does not change (:func:`bench_missions`).
 
 Each rate is the fastest chunk of ``chunk`` agent steps over ``repeats`` x ``seconds_sim``
 (single and raw interleaved): on a shared machine that is the closest estimate of the
@@ -96,12 +103,45 @@ def _reset_ms(be, reps: int = 10) -> float:
     return 1e3 * best
 
 
+def bench_missions(aircraft: str = "f16", n_workers: int = 2, trials: int = 2,
+                   scenarios: tuple[str, ...] = ("scenario1", "scenario2")) -> dict[str, Any]:
+    """Whole JSBSim test missions per minute: the scripted pilot on ``scenarios`` (``trials`` each, scaled to
+    ``aircraft``) flown by :func:`harness.evaluate.evaluate` over ``n_workers`` worker processes."""
+    from harness.envs.goal_env import make_env_config
+    from harness.evaluate import evaluate
+    from harness.missionscale import scale_cases, scale_env_config
+    from harness.policies import make_policy
+    from harness.scenarios import load_scenarios, select_cases
+
+    cfg = scale_env_config(make_env_config(dynamics="jsbsim", aircraft=aircraft, max_episode_steps=2000,
+                                           backend_options={"n_workers": n_workers}))
+    cases = scale_cases(select_cases(load_scenarios(), list(scenarios)), aircraft)
+    import resource
+
+    kids0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0, c0 = time.perf_counter(), time.process_time()
+    trials_df, _, _ = evaluate(make_policy("scripted"), cases, trials, cfg, record_trajectories=False)
+    wall = time.perf_counter() - t0
+    kids1 = resource.getrusage(resource.RUSAGE_CHILDREN)  # the workers, joined when the backend closed
+    workers_cpu = (kids1.ru_utime + kids1.ru_stime) - (kids0.ru_utime + kids0.ru_stime)
+    main_cpu = time.process_time() - c0
+    n = len(trials_df)
+    return {"missions_aircraft": aircraft, "missions_workers": n_workers, "missions_flown": n,
+            "missions_trials": trials, "missions_success_rate": float(trials_df["success"].mean()),
+            "missions_wall_s": wall, "missions_main_cpu_s": main_cpu, "missions_workers_cpu_s": workers_cpu,
+            "missions_per_min": 60.0 * n / wall,
+            # load-independent: missions per minute of CPU (main + workers); 2 free cores give up to ~2x per wall minute
+            "missions_per_cpu_min": 60.0 * n / max(main_cpu + workers_cpu, 1e-9),
+            "missions_agent_steps_per_s": float(trials_df["time_s"].sum()) / cfg.agent_dt_s / wall}
+
+
 def bench_jsbsim(seconds_sim: float = 200.0, n_workers: int = 2, repeats: int = 3, chunk: int = 5,
-                 aircraft: str = "f16") -> dict[str, Any]:
+                 aircraft: str = "f16", missions_trials: int = 2) -> dict[str, Any]:
     """Measure the JSBSim backend; returns a flat dict of named figures and the input sizes.
 
     ``seconds_sim`` simulated seconds (= agent steps of 1 s) per repeat, timed in chunks of
-    ``chunk`` steps; every rate is from the fastest chunk.
+    ``chunk`` steps; every rate is from the fastest chunk. ``missions_trials`` > 0 adds the
+    mission throughput of :func:`bench_missions` with ``n_workers`` workers.
     """
     import jsbsim
 
@@ -160,6 +200,8 @@ def bench_jsbsim(seconds_sim: float = 200.0, n_workers: int = 2, repeats: int = 
         "reset_reuse_ms": reset_reuse_ms,
         "reset_fresh_ms": reset_fresh_ms,
         "cpu_count": os.cpu_count(),
+        "load_average_1min": os.getloadavg()[0],
+        **(bench_missions(aircraft, n_workers, missions_trials) if missions_trials > 0 else {}),
     }
 
 
