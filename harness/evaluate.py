@@ -546,8 +546,8 @@ def run(args: argparse.Namespace) -> int:
         print(tables, file=text)
     reasons = tdf["termination_reason"].value_counts()
     print("termination reasons: " + ", ".join(f"{k} {v}" for k, v in reasons.items()), file=text)
-    print(f"wrote {res.out}/ (trials.parquet, trials.csv, trajectories.parquet, missions.csv, summary.csv, meta.json)",
-          file=text)
+    written = ", ".join(f.name for f in sorted(res.out.iterdir()) if f.is_file())
+    print(f"wrote {res.out}/ ({written})", file=text)
     if args.json:
         print(json.dumps(evaluation_json(tdf, res.policy, res.dynamics), indent=2, sort_keys=False))
     return 0

@@ -172,7 +172,8 @@ def print_tables(folders: list[Path]) -> str:
     if text:
         sc = paper.get("subgoal_count", {})
         bounds = " / ".join(f">={b:.0f}" for b in sc.get("min_success_percent", []))
-        lines.append(f"\n(paper, section 6.2, random-like missions with 1-3 subgoals: {bounds} %)")
+        lines.append(f"\n(paper, section 6.2: success {bounds} % with 1 / 2 / 3 subgoals on its own missions; "
+                     "compare with preset 'paper')")
         lines.append(text)
     return "\n".join(lines)
 

@@ -157,14 +157,14 @@ def _pct(x: float) -> str:
 def format_random_tables(trials: pd.DataFrame, by: str = "policy") -> str:
     """Text tables of random-mission success (%) by subgoal count and by max-turn bin, one column per ``by``.
 
-    Each cell is ``rate [ci_low, ci_high] n=trials``; policies side by side (e.g. the
-    scripted pilot beside the learned policy). Empty string when there are no random trials.
+    Each cell is ``rate [ci_low, ci_high] n=trials``; policies side by side, the scripted pilot
+    last (beside the learned policies). Empty string when there are no random trials.
     """
     sub = random_by_subgoals(trials, by=(by,))
     if sub.empty:
         return ""
     turn = random_by_max_turn(trials, by=(by,))
-    names = list(dict.fromkeys(sub[by]))
+    names = sorted(dict.fromkeys(sub[by]), key=lambda n: (str(n).rsplit(":", 1)[-1] == "scripted", str(n)))
     lines = []
 
     def cell(r: pd.Series | None) -> str:

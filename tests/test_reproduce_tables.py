@@ -67,7 +67,7 @@ def test_table1_has_one_row_per_label_and_seed(tmp_path):
     assert "full:curriculum (2 seeds)" in text
     # random missions: by subgoal count and by max-turn bin, the scripted pilot beside the policies
     sub = text[text.index("Random missions 'hard': success (%) [Wilson 95% CI] by subgoals"):].splitlines()
-    assert "scripted" in sub[1] and "full:curriculum" in sub[1]
+    assert sub[1].split()[1:] == ["full:curriculum", "paperobs:baseline", "paperobs:curriculum", "scripted"]
     assert sub[2].split()[0] == "1" and "n=10" in sub[2]  # 5 missions x 2 seeds of full:curriculum
     assert "by max turn (deg)" in text and "150-180" in text
 
