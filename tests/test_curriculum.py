@@ -33,7 +33,7 @@ def test_quick_budget_and_baseline_config():
     base = load_train_config("curriculum/baseline.toml", budget="paper")
     assert [s.name for s in base.curriculum.stages] == ["stage1"]
     assert base.algo == _cfg().algo and base.env == _cfg().env, "baseline = same algorithm, stage 1 only"
-    with pytest.raises(ConfigError, match="--budget 'huge' is not one of"):
+    with pytest.raises(ConfigError, match="--budget 'huge' is not allowed: use one of"):
         load_train_config(PAPER, budget="huge")
 
 
