@@ -87,8 +87,19 @@ def test_scripted_pilot_flies_scaled_scenarios_on_jsbsim():
     from harness.policies import make_policy
     from harness.scenarios import load_scenarios, select_cases
 
-    cfg = scale_env_config(make_env_config(dynamics="jsbsim", aircraft="c172p", max_episode_steps=2000))
+    cfg = scale_env_config(make_env_config(dynamics="jsbsim", aircraft="c172p", max_episode_steps=2000,
+                                           backend_options={"n_workers": 2}))
     cases = scale_cases(select_cases(load_scenarios(), ["scenario1/a", "scenario2/a"]), "c172p")
     trials, _, _ = evaluate(make_policy("scripted"), cases, 1, cfg, record_trajectories=False)
     assert trials["success"].all(), trials[["scenario", "case", "termination_reason", "time_s"]].to_string()
     assert set(trials["aircraft"]) == {"c172p"} and set(trials["backend"]) == {"jsbsim"}
+
+
+def test_bench_missions_counts_whole_missions_over_two_workers():
+    from harness.bench_jsbsim import bench_missions
+
+    r = bench_missions("c172p", n_workers=2, trials=2, scenarios=("scenario2/a",))
+    assert r["missions_flown"] == 2 and r["missions_success_rate"] == 1.0 and r["missions_workers"] == 2
+    assert r["missions_workers_cpu_s"] > 0, "the two worker processes did the flying (their CPU time is counted)"
+    assert r["missions_per_min"] == pytest.approx(60.0 * 2 / r["missions_wall_s"])
+    assert 0 < r["missions_per_cpu_min"] and r["missions_agent_steps_per_s"] > 0
