@@ -2,6 +2,8 @@
 
 * :func:`load_init_weights` starts a new model from a trained policy file (``train --init``):
   the actor-critic weights are copied in, the RND heads, optimiser and SIL replay start fresh.
+* :func:`init_policy_overrides` reads the policy card's observation mode and network so the
+  config fits the weights (the shipped policy's ``obs_mode`` is the one it was trained with).
 * :func:`with_dynamics` switches a training config's backend (``train --dynamics jsbsim``; JSBSim
   gets two worker processes unless the config says otherwise).
 * :func:`finetune_gap` (``uav-harness finetune-gap``) alternates fine-tuning chunks on JSBSim with
@@ -59,6 +61,22 @@ def load_init_weights(model, policy_path: str | Path) -> None:
     model.policy.load_state_dict(src, strict=False)
 
 
+def init_policy_overrides(policy_path: str | Path) -> tuple[dict, dict]:
+    """(env overrides, algo overrides) that make a config fit the policy file: its card's ``obs_mode``
+    and ``algo.net_arch`` (the weights only load into the same observation and network); ``({}, {})``
+    when the policy has no card."""
+    from harness.policies import shipped_policy_path
+
+    p = shipped_policy_path() if str(policy_path) == "shipped" else Path(policy_path)
+    card_path = p.with_suffix(".card.json")
+    if not card_path.is_file():
+        return {}, {}
+    card = json.loads(card_path.read_text())
+    env = {"obs_mode": card["obs_mode"]} if card.get("obs_mode") else {}
+    arch = (card.get("algo") or {}).get("net_arch")
+    return env, ({"net_arch": tuple(int(w) for w in arch)} if arch else {})
+
+
 def with_dynamics(env: dict, dynamics: str, n_workers: int = 2) -> dict:
     """Training ``[env]`` overrides with the backend replaced; JSBSim gets ``n_workers`` worker processes
     unless ``backend_options`` already names them."""
@@ -113,8 +131,9 @@ def finetune_gap(init: str, out: str | Path, *, config: str | Path = "curriculum
     if chunks < 0 or chunk_steps < 1 or trials < 1:
         raise ConfigError(f"need chunks >= 0, chunk_steps >= 1, trials >= 1; got {chunks}, {chunk_steps}, {trials}")
     cfg = load_train_config(config, seed=seed)
-    cfg = dataclasses.replace(cfg, env=with_dynamics(cfg.env, "jsbsim", workers), init_policy=str(init),
-                              n_envs=n_envs or cfg.n_envs)
+    env_over, algo_over = init_policy_overrides(init)
+    cfg = dataclasses.replace(cfg, env=with_dynamics({**cfg.env, **env_over}, "jsbsim", workers), init_policy=str(init),
+                              n_envs=n_envs or cfg.n_envs, algo=dataclasses.replace(cfg.algo, **algo_over))
     out = Path(out)
     (out / "policies").mkdir(parents=True, exist_ok=True)
     (out / "config.resolved.toml").write_text(dump_toml(to_dict(cfg)))

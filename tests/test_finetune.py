@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from harness.config import REPO_ROOT, ConfigError
-from harness.finetune import GAP_COLUMNS, load_init_weights, with_dynamics
+from harness.finetune import GAP_COLUMNS, init_policy_overrides, load_init_weights, with_dynamics
 from harness.train import load_train_config
 
 TINY = """
@@ -108,3 +108,15 @@ def test_gap_figure_from_its_table(tmp_path):
     assert np.allclose(gap_line.get_ydata(), [29.0, 17.0, 6.0]) and np.allclose(gap_line.get_xdata(), [0, 1, 2])
     with pytest.raises(ValueError, match="lacks columns"):
         draw_gap(pd.DataFrame({"jsbsim_steps": [0]}))
+
+
+def test_init_overrides_come_from_the_policy_card(tmp_path):
+    import json
+
+    from harness.policies import shipped_policy_path
+
+    card = json.loads(shipped_policy_path().with_suffix(".card.json").read_text())
+    env, algo = init_policy_overrides("shipped")
+    assert env == {"obs_mode": card["obs_mode"]} and algo == {"net_arch": tuple(card["algo"]["net_arch"])}
+    (tmp_path / "bare.zip").write_bytes(b"")
+    assert init_policy_overrides(tmp_path / "bare.zip") == ({}, {})
