@@ -644,8 +644,12 @@ def run(args: argparse.Namespace) -> int:
 
             if args.dynamics:
                 cfg = replace(cfg, env=with_dynamics(cfg.env, args.dynamics))
-            if args.init:
-                cfg = replace(cfg, init_policy=args.init if args.init == "shipped" else str(Path(args.init).resolve()))
+            if args.init:  # the weights fix the observation and network: take them from the policy card
+                from harness.finetune import init_policy_overrides
+
+                env_over, algo_over = init_policy_overrides(args.init)
+                cfg = replace(cfg, init_policy=args.init if args.init == "shipped" else str(Path(args.init).resolve()),
+                              env={**cfg.env, **env_over}, algo=replace(cfg.algo, **algo_over))
             cfg.validate()
         trainer = Trainer.create(cfg, args.run_dir, progress=not args.no_progress)
     final = trainer.run()
