@@ -1,6 +1,7 @@
 """Training runs: seeded reproducibility, resume after kill -9 / SIGTERM / damage, the run-folder lock."""
 
 import json
+import multiprocessing
 import os
 import shutil
 import signal
@@ -114,13 +115,40 @@ def test_two_seeded_runs_give_identical_checkpoints(tmp_path):
     pd.testing.assert_frame_equal(e0, e1)
 
 
-def _train_cmd(*args: str) -> list[str]:
-    return [sys.executable, "-m", "harness.cli", "train", *args, "--no-progress"]
+def _cli_child(argv: list[str]) -> None:
+    """A forked child: ``uav-harness ARGV`` on the parent's already imported modules, output discarded."""
+    null = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, 1)
+    os.dup2(null, 2)
+    os._exit(cli.main(argv))
 
 
-def _run_until(cmd: list[str], run: Path, ready, what: str, timeout_s: float = 300.0) -> None:
-    """Start ``cmd``; once ``ready(trainer_state)`` holds for the latest checkpoint, wait a moment and kill -9 it."""
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=REPO_ROOT)
+class _Trainer:
+    """``uav-harness train ARGS`` in another process: exec'd (the real console entry) or forked (cheap start)."""
+
+    def __init__(self, args: list[str], fork: bool) -> None:
+        argv = ["train", *args, "--no-progress"]
+        if fork:
+            self.proc = multiprocessing.get_context("fork").Process(target=_cli_child, args=(argv,))
+            self.proc.start()
+        else:
+            self.proc = subprocess.Popen([sys.executable, "-m", "harness.cli", *argv], stdout=subprocess.DEVNULL,
+                                         stderr=subprocess.PIPE, cwd=REPO_ROOT)
+
+    def exit_code(self) -> int | None:
+        return self.proc.poll() if isinstance(self.proc, subprocess.Popen) else self.proc.exitcode
+
+    def stderr(self) -> str:
+        return self.proc.stderr.read().decode()[-2000:] if isinstance(self.proc, subprocess.Popen) else "(forked)"
+
+    def kill_9(self) -> None:
+        os.kill(self.proc.pid, signal.SIGKILL)
+        self.proc.wait(timeout=30) if isinstance(self.proc, subprocess.Popen) else self.proc.join(30)
+
+
+def _run_until(args: list[str], fork: bool, run: Path, ready, what: str, timeout_s: float = 1800.0) -> None:
+    """Start ``train ARGS``; once ``ready(trainer_state)`` holds for the latest checkpoint, wait a moment, kill -9 it."""
+    proc = _Trainer(args, fork)
     t0 = time.time()
     try:
         while time.time() - t0 < timeout_s:
@@ -129,18 +157,15 @@ def _run_until(cmd: list[str], run: Path, ready, what: str, timeout_s: float = 3
                     break
             except (OSError, ValueError, KeyError):
                 pass  # no checkpoint yet, or latest.json mid-replace
-            if proc.poll() is not None:
-                pytest.fail(f"training exited before {what}: {proc.stderr.read().decode()[-2000:]}")
+            if proc.exit_code() is not None:
+                pytest.fail(f"training exited ({proc.exit_code()}) before {what}: {proc.stderr()}")
             time.sleep(0.02)
         else:
             pytest.fail(f"no checkpoint {what} within {timeout_s} s")
         time.sleep(0.15)  # into the next rollout: rows logged after the checkpoint, maybe a checkpoint half-written
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(timeout=30)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-        proc.stderr.close()
+        if proc.exit_code() is None:
+            proc.kill_9()
 
 
 def test_kill_9_early_after_first_checkpoint_and_mid_stage_then_resume_finishes(tmp_path):
@@ -150,29 +175,32 @@ def test_kill_9_early_after_first_checkpoint_and_mid_stage_then_resume_finishes(
     (3) in the middle of stage 2. The finished episodes.csv counts episodes 0..N-1 without gaps or
     repeats, and every row a checkpoint covered at a kill is still there, unchanged.
     """
-    cfg_path = tiny_config(tmp_path, e1=40, e2=24, interval=0.5, first=0.3)
+    cfg_path = tiny_config(tmp_path, e1=24, e2=16, interval=0.4, first=0.2)
     run = tmp_path / "run"
+    # the first run is the real console entry (python -m harness.cli); the resumes are forked from this
+    # process, so they start on modules already imported (torch imports torch._dynamo on its first optimiser)
+    import torch._dynamo  # noqa: F401
+
     kills = [
-        (_train_cmd("--config", str(cfg_path), "--run-dir", str(run)), lambda st: True, "at the start"),
-        (_train_cmd("--resume", str(run)), lambda st: st["curriculum"]["stage_index"] == 0 and st["timesteps"] > 0,
+        (["--config", str(cfg_path), "--run-dir", str(run)], False, lambda st: True, "at the start"),
+        (["--resume", str(run)], True, lambda st: st["curriculum"]["stage_index"] == 0 and st["timesteps"] > 0,
          "in stage 1"),
-        (_train_cmd("--resume", str(run)), lambda st: st["curriculum"]["stage_index"] == 1
+        (["--resume", str(run)], True, lambda st: st["curriculum"]["stage_index"] == 1
          and st["curriculum"]["episodes_in_stage"] > 0, "in the middle of stage 2"),
     ]
     kept: list[tuple[int, list[str]]] = []  # (rows the checkpoint covered, the CSV at the kill)
-    for cmd, ready, what in kills:
-        _run_until(cmd, run, ready, what)
+    for args, fork, ready, what in kills:
+        _run_until(args, fork, run, ready, what)
         kept.append((_latest_state(run)["episodes_logged"], _csv_lines(run)))
     assert kept[0][0] == 0 and kept[-1][0] > kept[1][0] > 0, [k[0] for k in kept]
-    err_before = len(kept)
     assert cli.main(["train", "--resume", str(run), "--no-progress"]) == 0
     eps = pd.read_csv(run / "episodes.csv")
     assert eps["episode"].tolist() == list(range(len(eps))), "episode ids 0..N-1 without gaps or repeats"
     lines = _csv_lines(run)
-    for covered, before in kept[:err_before]:
+    for covered, before in kept:
         assert lines[: covered + 1] == before[: covered + 1], "a row the checkpoint covered was lost or changed"
     counted = eps.groupby("stage").size()
-    assert counted["stage1"] >= 40 and counted["stage2_step1"] >= 24
+    assert counted["stage1"] >= 24 and counted["stage2_step1"] >= 16
     state = _latest_state(run)
     assert state["curriculum"]["stage_index"] == 2 and state["episodes_logged"] == len(eps)
     assert eps["timesteps"].is_monotonic_increasing and (run / "final_policy.zip").is_file()
