@@ -25,7 +25,7 @@ import time
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import pandas as pd
@@ -100,7 +100,7 @@ def run_trials(policy, specs: Sequence[TrialSpec], env_config: EnvConfig, *, pol
     rngs = [np.random.default_rng(sp.seed) for sp in specs]
     missions = [dataclasses.replace(sp.mission, start=perturbed_start(sp.mission.start or env_config.start, r))
                 for sp, r in zip(specs, rngs)]
-    core.reset_indices(np.arange(n), missions)
+    core.reset_indices(range(n), missions)
     done = np.zeros(n, bool)
     record = np.array([sp.record for sp in specs], bool)
     rows: list[dict | None] = [None] * n
@@ -135,7 +135,7 @@ def run_trials(policy, specs: Sequence[TrialSpec], env_config: EnvConfig, *, pol
         ended = (core.terminated | core.truncated) & ~done
         if record.any():
             snapshot(~done & record)
-        for i in np.flatnonzero(ended):
+        for i in np.flatnonzero(ended).tolist():
             rows[i] = _trial_row(core, i, specs[i], missions[i], policy.name, policy_stage, env_config, fuel0)
         done |= ended
         if on_step is not None:
@@ -407,7 +407,7 @@ def evaluate_policy_to(out: str | Path, policy_spec: str, backend: str = "pointm
         raise ConfigError("nothing to evaluate: give --scenarios NAMES and/or --random-missions PRESET")
     spec_path = shipped_policy_path() if policy_spec == "shipped" else Path(policy_spec)
     scen_file = Path(scenarios_file) if scenarios_file else default_scenarios_file()
-    request = {
+    request: dict[str, Any] = {
         "policy": policy_spec, "policy_sha256": _sha256(spec_path) if spec_path.is_file() else None,
         "backend": backend, "cases": [f"{s}/{c}" for s, c, _ in cases], "scenarios_sha256": _sha256(scen_file),
         "random_missions": [dataclasses.asdict(p) for p in presets], "random_subgoals": random_subgoals,

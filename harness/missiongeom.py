@@ -28,18 +28,35 @@ from typing import Any, Protocol, Sequence
 
 import numpy as np
 
-__all__ = ["StartLike", "MissionGeometry", "goals_array", "points_m", "leg_lengths_m", "bearings_deg",
-           "start_turn_deg", "turns_deg", "max_turn_deg", "final_to_start_m", "polyline_length_m",
-           "mission_geometry", "wrap_deg", "turn_sign_changes"]
+__all__ = [
+    "StartLike",
+    "MissionGeometry",
+    "goals_array",
+    "points_m",
+    "leg_lengths_m",
+    "bearings_deg",
+    "start_turn_deg",
+    "turns_deg",
+    "max_turn_deg",
+    "final_to_start_m",
+    "polyline_length_m",
+    "mission_geometry",
+    "wrap_deg",
+    "turn_sign_changes",
+]
 
 
 class StartLike(Protocol):
     """The parts of a start state the geometry needs (:class:`harness.envs.StartState` has them)."""
 
-    north_m: float
-    east_m: float
-    altitude_m: float
-    heading_deg: float
+    @property
+    def north_m(self) -> float: ...
+    @property
+    def east_m(self) -> float: ...
+    @property
+    def altitude_m(self) -> float: ...
+    @property
+    def heading_deg(self) -> float: ...
 
 
 def wrap_deg(angle_deg: float | np.ndarray) -> float | np.ndarray:
@@ -140,7 +157,14 @@ def mission_geometry(mission: Any, start: StartLike) -> MissionGeometry:
     """All figures of :class:`MissionGeometry` for ``mission`` flown from ``start``."""
     g = goals_array(mission)
     legs = leg_lengths_m(g, start)
-    return MissionGeometry(n_goals=len(g), leg_lengths_m=tuple(legs), start_turn_deg=start_turn_deg(g, start),
-                           turns_deg=tuple(turns_deg(g, start)), max_turn_deg=max_turn_deg(g, start),
-                           final_to_start_m=final_to_start_m(g, start), altitude_min_m=float(g[:, 2].min()),
-                           altitude_max_m=float(g[:, 2].max()), polyline_length_m=float(sum(legs)))
+    return MissionGeometry(
+        n_goals=len(g),
+        leg_lengths_m=tuple(legs),
+        start_turn_deg=start_turn_deg(g, start),
+        turns_deg=tuple(turns_deg(g, start)),
+        max_turn_deg=max_turn_deg(g, start),
+        final_to_start_m=final_to_start_m(g, start),
+        altitude_min_m=float(g[:, 2].min()),
+        altitude_max_m=float(g[:, 2].max()),
+        polyline_length_m=float(sum(legs)),
+    )

@@ -54,15 +54,17 @@ def stage_missions(config: str | Path, stage: str, n: int, seed: int) -> tuple[L
     if stage not in names:
         raise ConfigError(f"--stage {stage!r} is not a stage of {str(config)!r}; stages: {names}")
     env = make_env_config(cfg.env)
-    sampler = StageSampler(cfg.curriculum.stages[names.index(stage)], cfg.curriculum.candidates, start=env.start,
-                           world=env.world)
+    sampler = StageSampler(
+        cfg.curriculum.stages[names.index(stage)], cfg.curriculum.candidates, start=env.start, world=env.world
+    )
     rng = np.random.default_rng(seed)
     width = len(str(n - 1))
     return [(f"{stage}/{j:0{width}d}", sampler.sample(rng)) for j in range(n)], env.start
 
 
-def preset_missions(preset: str, n: int, seed: int, subgoal_counts: Sequence[int] | None = None,
-                    path: str | Path | None = None) -> Labelled:
+def preset_missions(
+    preset: str, n: int, seed: int, subgoal_counts: Sequence[int] | None = None, path: str | Path | None = None
+) -> Labelled:
     """``n`` missions per subgoal count of random preset ``preset`` (labels ``random_<preset>/n<k>_<j>``)."""
     from harness.scenarios import draw_random_cases, random_preset
 
@@ -90,17 +92,26 @@ def geometry_table(missions: Labelled, start: StartState) -> pd.DataFrame:
     rows = []
     for label, m in missions:
         g = mission_geometry(m, m.start or start)
-        rows.append({
-            "mission": label, "n_goals": g.n_goals, "n_subgoals": g.n_subgoals,
-            "legs_km": [round(x / 1000.0, 1) for x in g.leg_lengths_m],
-            "start_turn_deg": round(g.start_turn_deg, 1), "turns_deg": [round(t, 1) for t in g.turns_deg],
-            "max_turn_deg": round(g.max_turn_deg, 1),
-            "altitude_min_m": g.altitude_min_m, "altitude_max_m": g.altitude_max_m,
-            "final_to_start_m": round(g.final_to_start_m, 1), "reverses": g.reverses,
-            "first_turn": "" if g.first_turn_left is None else ("left" if g.first_turn_left else "right"),
-            "_turns_exact": g.turns_deg, "_final_exact": g.final_to_start_m, "_max_exact": g.max_turn_deg,
-            "_start_exact": g.start_turn_deg,
-        })
+        rows.append(
+            {
+                "mission": label,
+                "n_goals": g.n_goals,
+                "n_subgoals": g.n_subgoals,
+                "legs_km": [round(x / 1000.0, 1) for x in g.leg_lengths_m],
+                "start_turn_deg": round(g.start_turn_deg, 1),
+                "turns_deg": [round(t, 1) for t in g.turns_deg],
+                "max_turn_deg": round(g.max_turn_deg, 1),
+                "altitude_min_m": g.altitude_min_m,
+                "altitude_max_m": g.altitude_max_m,
+                "final_to_start_m": round(g.final_to_start_m, 1),
+                "reverses": g.reverses,
+                "first_turn": "" if g.first_turn_left is None else ("left" if g.first_turn_left else "right"),
+                "_turns_exact": g.turns_deg,
+                "_final_exact": g.final_to_start_m,
+                "_max_exact": g.max_turn_deg,
+                "_start_exact": g.start_turn_deg,
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -109,11 +120,29 @@ def goals_table(missions: Labelled, start: StartState) -> pd.DataFrame:
     rows = []
     for label, m in missions:
         s = m.start or start
-        rows.append(dict(mission=label, goal_index=-1, kind="start", north_m=s.north_m, east_m=s.east_m,
-                         altitude_m=s.altitude_m, heading_deg=s.heading_deg))
+        rows.append(
+            dict(
+                mission=label,
+                goal_index=-1,
+                kind="start",
+                north_m=s.north_m,
+                east_m=s.east_m,
+                altitude_m=s.altitude_m,
+                heading_deg=s.heading_deg,
+            )
+        )
         for k, g in enumerate(m.goals_m):
-            rows.append(dict(mission=label, goal_index=k, kind="final" if k == m.n_goals - 1 else "subgoal",
-                             north_m=g[0], east_m=g[1], altitude_m=g[2], heading_deg=np.nan))
+            rows.append(
+                dict(
+                    mission=label,
+                    goal_index=k,
+                    kind="final" if k == m.n_goals - 1 else "subgoal",
+                    north_m=g[0],
+                    east_m=g[1],
+                    altitude_m=g[2],
+                    heading_deg=np.nan,
+                )
+            )
     return pd.DataFrame(rows)
 
 
@@ -142,28 +171,38 @@ def summary(table: pd.DataFrame, *, with_cases: bool = False) -> dict[str, Any]:
         "reversal_fraction": float(rev.mean()) if len(rev) else None,
         "missions_with_two_turns": int(with_two.sum()),
         "max_turn_deg": {"p10": float(q[0]), "p50": float(q[1]), "p90": float(q[2])},
-        "leg_length_km": {"min": float(min(min(x) for x in table["legs_km"])),
-                          "max": float(max(max(x) for x in table["legs_km"]))},
+        "leg_length_km": {
+            "min": float(min(min(x) for x in table["legs_km"])),
+            "max": float(max(max(x) for x in table["legs_km"])),
+        },
         "altitude_m": {"min": float(table["altitude_min_m"].min()), "max": float(table["altitude_max_m"].max())},
     }
     if with_cases:
-        out["cases"] = {r["mission"]: {"turns_deg": [float(t) for t in r["_turns_exact"]],
-                                       "start_turn_deg": float(r["_start_exact"]),
-                                       "final_to_start_m": float(r["_final_exact"]),
-                                       "legs_km": list(r["legs_km"]),
-                                       "altitude_range_m": [float(r["altitude_min_m"]), float(r["altitude_max_m"])]}
-                        for _, r in table.iterrows()}
+        out["cases"] = {
+            r["mission"]: {
+                "turns_deg": [float(t) for t in r["_turns_exact"]],
+                "start_turn_deg": float(r["_start_exact"]),
+                "final_to_start_m": float(r["_final_exact"]),
+                "legs_km": list(r["legs_km"]),
+                "altitude_range_m": [float(r["altitude_min_m"]), float(r["altitude_max_m"])],
+            }
+            for _, r in table.iterrows()
+        }
     return out
 
 
 def format_table(table: pd.DataFrame) -> str:
     """The geometry table as text: one line per mission."""
-    lines = [f"{'mission':<24}{'goals':>6}  {'start':>6}  {'turns (deg, + = right)':<34}{'max':>6}  "
-             f"{'legs (km)':<36}{'altitude (km)':>14}{'final->start (km)':>19}"]
+    lines = [
+        f"{'mission':<24}{'goals':>6}  {'start':>6}  {'turns (deg, + = right)':<34}{'max':>6}  "
+        f"{'legs (km)':<36}{'altitude (km)':>14}{'final->start (km)':>19}"
+    ]
     for _, r in table.iterrows():
         turns = " ".join(f"{t:+.0f}" for t in r["turns_deg"]) or "-"
         legs = " ".join(f"{x:.1f}" for x in r["legs_km"])
         alt = f"{r['altitude_min_m'] / 1000:.1f}-{r['altitude_max_m'] / 1000:.1f}"
-        lines.append(f"{r['mission']:<24}{r['n_goals']:>6}  {r['start_turn_deg']:>+6.0f}  {turns:<34}"
-                     f"{r['max_turn_deg']:>6.0f}  {legs:<36}{alt:>14}{r['final_to_start_m'] / 1000:>19.1f}")
+        lines.append(
+            f"{r['mission']:<24}{r['n_goals']:>6}  {r['start_turn_deg']:>+6.0f}  {turns:<34}"
+            f"{r['max_turn_deg']:>6.0f}  {legs:<36}{alt:>14}{r['final_to_start_m'] / 1000:>19.1f}"
+        )
     return "\n".join(lines)

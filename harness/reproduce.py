@@ -126,37 +126,50 @@ def print_tables(folders: list[Path]) -> str:
             if src == "paper":
                 cells.append(f"{_pct(r.success_rate):>30}")
             else:
-                cells.append(f"{_pct(r.success_rate)} [{_pct(r.ci_low)},{_pct(r.ci_high)}] n={int(r.trials):<4}".rjust(30))
+                cells.append(
+                    f"{_pct(r.success_rate)} [{_pct(r.ci_low)},{_pct(r.ci_high)}] n={int(r.trials):<4}".rjust(30)
+                )
         lines.append(f"{label:<38}" + "".join(cells))
     per_seed = []
     for seed, fin in final.groupby("train_seed", dropna=True):
         t = T.table1(fin, paper)
         for _, r in t[t["source"] == "project"].iterrows():
-            per_seed.append(dict(policy=r.policy, seed=int(seed), column=r.column, rate=r.success_rate,
-                                 trials=r.trials))
+            per_seed.append(
+                dict(policy=r.policy, seed=int(seed), column=r.column, rate=r.success_rate, trials=r.trials)
+            )
     if per_seed:
         ps = pd.DataFrame(per_seed)
         lines.append("\nTable 1 per training seed: success (%)")
         lines.append(f"{'policy':<38}" + "".join(f"{c:>30}" for c in cols))
-        for (policy, seed), g in sorted(ps.groupby(["policy", "seed"]), key=lambda kv: (T.policy_key(kv[0][0]),
-                                                                                       kv[0][1])):
-            cells = [f"{_pct(g[g['column'] == c].rate.iloc[0])} n={int(g[g['column'] == c].trials.iloc[0]):<4}"
-                     .rjust(30) for c in cols]
+        for (policy, seed), g in sorted(
+            ps.groupby(["policy", "seed"]), key=lambda kv: (T.policy_key(kv[0][0]), kv[0][1])
+        ):
+            cells = [
+                f"{_pct(g[g['column'] == c].rate.iloc[0])} n={int(g[g['column'] == c].trials.iloc[0]):<4}".rjust(30)
+                for c in cols
+            ]
             lines.append(f"{f'{policy} seed {seed}':<38}" + "".join(cells))
         lines.append("\nSpread over training seeds: mean (min-max) success %")
         for policy, g in sorted(ps.groupby("policy"), key=lambda kv: T.policy_key(kv[0])):
-            cells = [f"{100 * x.rate.mean():5.1f} ({100 * x.rate.min():.1f}-{100 * x.rate.max():.1f})".rjust(30)
-                     for c in cols for x in [g[g["column"] == c]]]
+            cells = [
+                f"{100 * x.rate.mean():5.1f} ({100 * x.rate.min():.1f}-{100 * x.rate.max():.1f})".rjust(30)
+                for c in cols
+                for x in [g[g["column"] == c]]
+            ]
             lines.append(f"{policy + f' ({g.seed.nunique()} seeds)':<38}" + "".join(cells))
     steps = T.curriculum_steps(trials[trials["policy"].map(T.policy_role) == "curriculum"])
     if len(steps):
-        lines.append("\nFigure 14: scenario-2 success (%) after each curriculum step (paper: 0 % for stage 1, >70 % final)")
+        lines.append(
+            "\nFigure 14: scenario-2 success (%) after each curriculum step (paper: 0 % for stage 1, >70 % final)"
+        )
         piv = steps.pivot_table(index=["policy", "policy_stage"], columns="case", values="success_rate")
         piv = piv.loc[sorted(piv.index, key=lambda k: (T.policy_key(k[0]), T.stage_key(k[1])))]
         lines.append((100 * piv).round(1).to_string())
     reach = T.subgoal_reach(final[final["policy"].map(T.policy_role) == "curriculum"])
     if len(reach):
-        lines.append("\nFigure 15: curriculum agent, scenario 2, reach rate (%) per goal (paper case a: 93.3 % all subgoals)")
+        lines.append(
+            "\nFigure 15: curriculum agent, scenario 2, reach rate (%) per goal (paper case a: 93.3 % all subgoals)"
+        )
         reach = reach.assign(rate=(100 * reach["success_rate"]).round(1))
         piv = reach.pivot_table(index=["policy", "case"], columns="goal", values="rate", sort=False)
         order = sorted(piv.columns, key=lambda g: (g == "final goal", g))
@@ -172,8 +185,10 @@ def print_tables(folders: list[Path]) -> str:
     if text:
         sc = paper.get("subgoal_count", {})
         bounds = " / ".join(f">={b:.0f}" for b in sc.get("min_success_percent", []))
-        lines.append(f"\n(paper, section 6.2: success {bounds} % with 1 / 2 / 3 subgoals on its own missions; "
-                     "compare with preset 'paper')")
+        lines.append(
+            f"\n(paper, section 6.2: success {bounds} % with 1 / 2 / 3 subgoals on its own missions; "
+            "compare with preset 'paper')"
+        )
         lines.append(text)
     return "\n".join(lines)
 
@@ -192,22 +207,45 @@ class _Eval:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--budget", default="quick", help="episode budget: paper (the paper's episode counts) or quick (x0.1)")
-    p.add_argument("--seeds", type=positive_int("the number of training seeds"), default=1,
-                   help="number of training seeds (0..N-1)")
-    p.add_argument("--trials", type=positive_int("trials per case"), default=100,
-                   help="evaluation trials per case; random missions: 300 per subgoal count at >= 100 (else 3 per "
-                        "trial, at least 10), one trial each")
-    p.add_argument("--config", default=str(Path("curriculum") / "paper.toml"),
-                   help="curriculum training config (default curriculum/paper.toml)")
-    p.add_argument("--baseline-config", default=str(Path("curriculum") / "baseline.toml"),
-                   help="baseline training config, or 'none' to train no baseline (default curriculum/baseline.toml)")
-    p.add_argument("--label", default="",
-                   help="prefix of this config's runs, result folders and policy labels (LABEL:curriculum), so "
-                        "several configs can share one --out; default: none")
+    p.add_argument(
+        "--budget", default="quick", help="episode budget: paper (the paper's episode counts) or quick (x0.1)"
+    )
+    p.add_argument(
+        "--seeds",
+        type=positive_int("the number of training seeds"),
+        default=1,
+        help="number of training seeds (0..N-1)",
+    )
+    p.add_argument(
+        "--trials",
+        type=positive_int("trials per case"),
+        default=100,
+        help="evaluation trials per case; random missions: 300 per subgoal count at >= 100 (else 3 per "
+        "trial, at least 10), one trial each",
+    )
+    p.add_argument(
+        "--config",
+        default=str(Path("curriculum") / "paper.toml"),
+        help="curriculum training config (default curriculum/paper.toml)",
+    )
+    p.add_argument(
+        "--baseline-config",
+        default=str(Path("curriculum") / "baseline.toml"),
+        help="baseline training config, or 'none' to train no baseline (default curriculum/baseline.toml)",
+    )
+    p.add_argument(
+        "--label",
+        default="",
+        help="prefix of this config's runs, result folders and policy labels (LABEL:curriculum), so "
+        "several configs can share one --out; default: none",
+    )
     p.add_argument("--runs-dir", default="runs/reproduce", help="where training runs go")
-    p.add_argument("--out", type=out_dir("report folder"), default="reports/reproduce",
-                   help="report folder (results under OUT/results)")
+    p.add_argument(
+        "--out",
+        type=out_dir("report folder"),
+        default="reports/reproduce",
+        help="report folder (results under OUT/results)",
+    )
 
 
 def _config_path(text: str) -> Path:
@@ -249,29 +287,50 @@ def run(args: argparse.Namespace) -> int:
         for stage in stages[:-1]:
             pol = cur.parent / "policies" / f"{stage}.zip"
             if pol.is_file():
-                evals.append(_Eval(f"{prefix}curriculum_s{s}_{stage}", pol, role("curriculum"), stage, s,
-                                   ("scenario2",), ()))
+                evals.append(
+                    _Eval(f"{prefix}curriculum_s{s}_{stage}", pol, role("curriculum"), stage, s, ("scenario2",), ())
+                )
     evals.append(_Eval("scripted", "scripted", "scripted", "final", None, SCENARIOS, PRESETS))
     n_random = random_missions_per_count(args.trials)
     folders = []
     for ev in evals:
-        folders.append(evaluate_policy_to(
-            res / ev.name, str(ev.policy), "pointmass", scenarios=list(ev.scenarios), random_missions=list(ev.presets),
-            random_n=n_random, random_trials=1, mission_seed=MISSION_SEED, trials=args.trials,
-            seed=1000 * (ev.train_seed or 0), label=ev.label, policy_stage=ev.stage,
-            extra_meta={"train_seed": ev.train_seed}, reuse=True).out)
+        folders.append(
+            evaluate_policy_to(
+                res / ev.name,
+                str(ev.policy),
+                "pointmass",
+                scenarios=list(ev.scenarios),
+                random_missions=list(ev.presets),
+                random_n=n_random,
+                random_trials=1,
+                mission_seed=MISSION_SEED,
+                trials=args.trials,
+                seed=1000 * (ev.train_seed or 0),
+                label=ev.label,
+                policy_stage=ev.stage,
+                extra_meta={"train_seed": ev.train_seed},
+                reuse=True,
+            ).out
+        )
     # every label's folders evaluated on the same scenario file (earlier reproductions into this --out)
     shown = result_folders(res, _scenarios_sha256())
     others = [f for f in shown if f not in folders]
     if others:
-        print(f"[reproduce] also showing {len(others)} earlier result folder(s) of {res}: "
-              + ", ".join(f.name for f in others), file=sys.stderr)
+        print(
+            f"[reproduce] also showing {len(others)} earlier result folder(s) of {res}: "
+            + ", ".join(f.name for f in others),
+            file=sys.stderr,
+        )
     text = print_tables(shown)
     print(text)
     out.mkdir(parents=True, exist_ok=True)
     (out / "tables.txt").write_text(text + "\n")
-    summary = build_report(shown, out, runs=run_dirs, title=f"uav-harness reproduce ({args.budget} budget, "
-                           f"{args.seeds} seed(s), {args.trials} trials per case)")
+    summary = build_report(
+        shown,
+        out,
+        runs=run_dirs,
+        title=f"uav-harness reproduce ({args.budget} budget, {args.seeds} seed(s), {args.trials} trials per case)",
+    )
     print(summary.describe())
     print(f"[reproduce] done in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
     return 0

@@ -20,8 +20,13 @@ import pandas as pd
 from harness.stats import wilson_interval
 
 #: Max-turn bins (degrees) of the random-mission tables: [low, high), the last one closed.
-MAX_TURN_BINS_DEG: tuple[tuple[float, float], ...] = ((0.0, 60.0), (60.0, 90.0), (90.0, 120.0), (120.0, 150.0),
-                                                      (150.0, 180.0))
+MAX_TURN_BINS_DEG: tuple[tuple[float, float], ...] = (
+    (0.0, 60.0),
+    (60.0, 90.0),
+    (90.0, 120.0),
+    (120.0, 150.0),
+    (150.0, 180.0),
+)
 RANDOM_PREFIX = "random_"  #: the same prefix as :data:`harness.scenarios.RANDOM_PREFIX` (no env import here)
 
 
@@ -32,7 +37,7 @@ def is_random_scenario(scenario: str) -> bool:
 
 def random_preset_of(scenario: str) -> str:
     """The preset a random scenario was drawn from (``random`` -> ``paper``, ``random_hard`` -> ``hard``)."""
-    return "paper" if scenario == "random" else scenario[len(RANDOM_PREFIX):]
+    return "paper" if scenario == "random" else scenario[len(RANDOM_PREFIX) :]
 
 
 def turn_bin_label(max_turn_deg: float) -> str:
@@ -68,8 +73,9 @@ def random_by_subgoals(trials: pd.DataFrame, by: Sequence[str] = ("policy",)) ->
     """Random missions: success per (``by``..., ``preset``, ``n_subgoals``) with Wilson intervals."""
     rnd = random_trials(trials)
     if rnd.empty:
-        return pd.DataFrame(columns=[*by, "preset", "n_subgoals", "trials", "successes", "success_rate", "ci_low",
-                                     "ci_high"])
+        return pd.DataFrame(
+            columns=[*by, "preset", "n_subgoals", "trials", "successes", "success_rate", "ci_low", "ci_high"]
+        )
     return success_rates(rnd, [*by, "preset", "n_subgoals"])
 
 
@@ -84,8 +90,9 @@ def random_by_max_turn(trials: pd.DataFrame, by: Sequence[str] = ("policy",)) ->
     cols = [*by, "preset", "max_turn_bin", "trials", "successes", "success_rate", "ci_low", "ci_high"]
     if rnd.empty or "max_turn_deg" not in rnd:
         return pd.DataFrame(columns=cols)
-    rnd["max_turn_bin"] = pd.Categorical(rnd["max_turn_deg"].map(turn_bin_label), categories=turn_bin_labels(),
-                                         ordered=True)
+    rnd["max_turn_bin"] = pd.Categorical(
+        rnd["max_turn_deg"].map(turn_bin_label), categories=turn_bin_labels(), ordered=True
+    )
     g = rnd.groupby([*by, "preset", "max_turn_bin"], sort=True, observed=False)["success"]
     out = pd.DataFrame({"trials": g.size(), "successes": g.sum().fillna(0).astype(int)}).reset_index()
     out["success_rate"] = np.where(out["trials"] > 0, out["successes"] / out["trials"].clip(lower=1), np.nan)
@@ -116,8 +123,13 @@ def _num(x: Any) -> float | int | None:
 
 
 def _rate_entry(r: pd.Series) -> dict[str, Any]:
-    return {"success_rate": _num(float(r["success_rate"])), "trials": int(r["trials"]),
-            "successes": int(r["successes"]), "ci_low": _num(float(r["ci_low"])), "ci_high": _num(float(r["ci_high"]))}
+    return {
+        "success_rate": _num(float(r["success_rate"])),
+        "trials": int(r["trials"]),
+        "successes": int(r["successes"]),
+        "ci_low": _num(float(r["ci_low"])),
+        "ci_high": _num(float(r["ci_high"])),
+    }
 
 
 def evaluation_json(trials: pd.DataFrame, policy: str, dynamics: str) -> dict[str, Any]:
@@ -145,9 +157,15 @@ def evaluation_json(trials: pd.DataFrame, policy: str, dynamics: str) -> dict[st
     for _, r in random_by_max_turn(trials, by=()).iterrows():
         by_turn.setdefault(r["preset"], {})[r["max_turn_bin"]] = _rate_entry(r)
     reasons = trials["termination_reason"].value_counts()
-    return {"policy": policy, "dynamics": dynamics, "n_trials": int(len(trials)), "cases": cases, "random": random,
-            "random_by_max_turn": by_turn,
-            "termination_reasons": {str(k): int(v) for k, v in sorted(reasons.items())}}
+    return {
+        "policy": policy,
+        "dynamics": dynamics,
+        "n_trials": int(len(trials)),
+        "cases": cases,
+        "random": random,
+        "random_by_max_turn": by_turn,
+        "termination_reasons": {str(k): int(v) for k, v in sorted(reasons.items())},
+    }
 
 
 def _pct(x: float) -> str:

@@ -26,19 +26,32 @@ def test_presets_are_typed_data():
     paper, hard = presets["paper"], presets["hard"]
     gen = RandomMissionGenerator()  # today's generator defaults = the paper preset (`--scenarios random`)
     assert (paper.leg_length_m, paper.turn_deg, paper.altitude_m, paper.margin_m) == (
-        gen.leg_length_m, gen.turn_deg, gen.altitude_m, gen.margin_m)
+        gen.leg_length_m,
+        gen.turn_deg,
+        gen.altitude_m,
+        gen.margin_m,
+    )
     assert hard.subgoal_counts == (1, 2, 3, 4, 5) and hard.turn_deg == (0.0, 180.0)
     assert hard.leg_length_m == (15_000.0, 40_000.0) and hard.altitude_m == (3_000.0, 9_000.0)
 
 
-@pytest.mark.parametrize("body, phrase", [
-    ("[x]\nsubgoal_counts = [1]\nleg_length_m = [10.0, 5.0]\nturn_deg = [0.0, 90.0]\naltitude_m = [1.0, 2.0]\n",
-     "leg_length_m=[10.0, 5.0] must be [low, high]"),
-    ("[x]\nsubgoal_counts = [1]\nleg_length_m = [1.0, 5.0]\nturn_deg = [0.0, 200.0]\naltitude_m = [1.0, 2.0]\n",
-     "within 0-180"),
-    ("[x]\nsubgoal_counts = [1]\nleg_length_m = [1.0, 5.0]\nturn_deg = [0.0, 90.0]\naltitude = [1.0, 2.0]\n",
-     "unknown key"),
-])
+@pytest.mark.parametrize(
+    "body, phrase",
+    [
+        (
+            "[x]\nsubgoal_counts = [1]\nleg_length_m = [10.0, 5.0]\nturn_deg = [0.0, 90.0]\naltitude_m = [1.0, 2.0]\n",
+            "leg_length_m=[10.0, 5.0] must be [low, high]",
+        ),
+        (
+            "[x]\nsubgoal_counts = [1]\nleg_length_m = [1.0, 5.0]\nturn_deg = [0.0, 200.0]\naltitude_m = [1.0, 2.0]\n",
+            "within 0-180",
+        ),
+        (
+            "[x]\nsubgoal_counts = [1]\nleg_length_m = [1.0, 5.0]\nturn_deg = [0.0, 90.0]\naltitude = [1.0, 2.0]\n",
+            "unknown key",
+        ),
+    ],
+)
 def test_bad_preset_files_are_rejected(tmp_path, body, phrase):
     p = tmp_path / "presets.toml"
     p.write_text(body)
@@ -102,9 +115,23 @@ def test_trial_max_turn_and_path_efficiency_use_the_trial_start():
 
 def test_turn_bins():
     assert [turn_bin_label(x) for x in (0.0, 59.9, 60.0, 119.0, 150.0, 180.0)] == [
-        "0-60", "0-60", "60-90", "90-120", "150-180", "150-180"]
-    df = pd.DataFrame({"scenario": ["random_hard"] * 3, "case": ["n1_0", "n1_1", "n1_2"], "policy": "p",
-                       "n_subgoals": 1, "success": [True, False, True], "max_turn_deg": [10.0, 100.0, 170.0]})
+        "0-60",
+        "0-60",
+        "60-90",
+        "90-120",
+        "150-180",
+        "150-180",
+    ]
+    df = pd.DataFrame(
+        {
+            "scenario": ["random_hard"] * 3,
+            "case": ["n1_0", "n1_1", "n1_2"],
+            "policy": "p",
+            "n_subgoals": 1,
+            "success": [True, False, True],
+            "max_turn_deg": [10.0, 100.0, 170.0],
+        }
+    )
     t = random_by_max_turn(df).set_index("max_turn_bin")
     assert list(t.index) == ["0-60", "60-90", "90-120", "120-150", "150-180"]
     assert t.loc["90-120", "trials"] == 1 and t.loc["90-120", "successes"] == 0
@@ -112,9 +139,26 @@ def test_turn_bins():
 
 
 def test_evaluate_json(tmp_path, capsys):
-    argv = ["evaluate", "--policy", "scripted", "--scenarios", "scenario2/a", "--random-missions", "hard",
-            "--random-subgoals", "1", "2", "--random-n", "3", "--trials", "2", "--no-trajectories", "--json",
-            "--out", str(tmp_path / "ev")]
+    argv = [
+        "evaluate",
+        "--policy",
+        "scripted",
+        "--scenarios",
+        "scenario2/a",
+        "--random-missions",
+        "hard",
+        "--random-subgoals",
+        "1",
+        "2",
+        "--random-n",
+        "3",
+        "--trials",
+        "2",
+        "--no-trajectories",
+        "--json",
+        "--out",
+        str(tmp_path / "ev"),
+    ]
     assert main(argv) == 0
     cap = capsys.readouterr()
     out = json.loads(cap.out)  # stdout is the JSON object alone; the human text went to stderr

@@ -63,8 +63,9 @@ def test_stage_missions_are_drawn_by_the_training_sampler(capsys):
     rng = np.random.default_rng(7)
     for _, m in missions:
         assert m.goals_m == sampler.sample(rng).goals_m
-    out = _json(capsys, ["missions", "--config", PAPER, "--stage", "stage2_step3", "--n", "50", "--seed", "7",
-                         "--json"])
+    out = _json(
+        capsys, ["missions", "--config", PAPER, "--stage", "stage2_step3", "--n", "50", "--seed", "7", "--json"]
+    )
     assert out["n_missions"] == 50 and "cases" not in out
     assert out["missions_with_two_turns"] == 50  # 4 goals: 3 subgoal turns each
     lefts = np.mean([turns_deg(m, start)[0] < 0 for _, m in missions])
@@ -89,12 +90,15 @@ def test_plot_writes_png(tmp_path, capsys):
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
 
 
-@pytest.mark.parametrize("argv, phrase", [
-    (["missions", "--stage", "stage9"], "is not a stage of"),
-    (["missions", "--stage", "stage1", "--preset", "hard"], "choose one"),
-    (["missions", "--preset", "nope"], "unknown random-mission preset 'nope'"),
-    (["missions", "--preset", "hard", "--n", "0"], "--n 0 must be an integer >= 1"),
-])
+@pytest.mark.parametrize(
+    "argv, phrase",
+    [
+        (["missions", "--stage", "stage9"], "is not a stage of"),
+        (["missions", "--stage", "stage1", "--preset", "hard"], "choose one"),
+        (["missions", "--preset", "nope"], "unknown random-mission preset 'nope'"),
+        (["missions", "--preset", "hard", "--n", "0"], "--n 0 must be an integer >= 1"),
+    ],
+)
 def test_bad_input_is_one_line(argv, phrase, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err

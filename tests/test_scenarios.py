@@ -34,8 +34,14 @@ START = StartState()  # (20 km, 0, 5 km) heading north: the start of every test 
 
 def test_turns_of_a_square_are_right_angles():
     # north 10 km, then east, south, west: three right turns of 90 deg, back at the start
-    sq = Mission(((30_000.0, 0.0, 5_000.0), (30_000.0, 10_000.0, 5_000.0), (20_000.0, 10_000.0, 5_000.0),
-                  (20_000.0, 0.0, 5_000.0)))
+    sq = Mission(
+        (
+            (30_000.0, 0.0, 5_000.0),
+            (30_000.0, 10_000.0, 5_000.0),
+            (20_000.0, 10_000.0, 5_000.0),
+            (20_000.0, 0.0, 5_000.0),
+        )
+    )
     assert turns_deg(sq, START) == pytest.approx([90.0, 90.0, 90.0])
     assert start_turn_deg(sq, START) == pytest.approx(0.0)
     assert leg_lengths_m(sq, START) == pytest.approx([10_000.0] * 4)
@@ -86,7 +92,7 @@ def rule_violations(case: str, mission: Mission, start: StartState = START) -> l
     else:
         first_sign = -1.0 if case == "c" else 1.0
         big = [k for k, t in enumerate(turns) if first_sign * t >= 90.0]
-        if not (big and any(-first_sign * t >= 90.0 for t in turns[big[0] + 1:])):
+        if not (big and any(-first_sign * t >= 90.0 for t in turns[big[0] + 1 :])):
             out.append(f"case {case}: no turn >= 90 deg one way followed by one >= 90 deg the other way: {turns}")
     if g.final_to_start_m > 10_000.0:
         out.append(f"case {case}: final goal {g.final_to_start_m:.0f} m from the start (> 10 km)")
@@ -151,8 +157,9 @@ def test_no_test_goal_lies_in_a_stage1_candidate_region():
 def test_scripted_pilot_flies_every_redrawn_case():
     """The redrawn missions are flyable: the scripted pilot makes >= 95 % of 40 trials of each case."""
     cfg = make_env_config(max_episode_steps=2000)
-    trials, _, _ = evaluate(make_policy("scripted"), select_cases(SCENARIOS, ["scenario2"]), 40, cfg,
-                            record_trajectories=False)
+    trials, _, _ = evaluate(
+        make_policy("scripted"), select_cases(SCENARIOS, ["scenario2"]), 40, cfg, record_trajectories=False
+    )
     rate = trials.groupby("case")["success"].mean()
     assert sorted(rate.index) == ["a", "b", "c", "d"]
     assert (rate >= 0.95).all(), rate.to_dict()

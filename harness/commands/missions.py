@@ -22,13 +22,17 @@ from harness.config import ConfigError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--scenarios-file", default=None,
-                   help="scenarios TOML to show (default curriculum/scenarios.toml, when neither --stage nor --preset)")
+    p.add_argument(
+        "--scenarios-file",
+        default=None,
+        help="scenarios TOML to show (default curriculum/scenarios.toml, when neither --stage nor --preset)",
+    )
     p.add_argument("--config", default="curriculum/paper.toml", help="training config of --stage")
     p.add_argument("--stage", default=None, help="curriculum stage to sample missions from (e.g. stage2_step3)")
     p.add_argument("--preset", default=None, help="random-mission preset of curriculum/random_missions.toml")
-    p.add_argument("--subgoals", type=int, nargs="*", default=None,
-                   help="subgoal counts of --preset (default: the preset's)")
+    p.add_argument(
+        "--subgoals", type=int, nargs="*", default=None, help="subgoal counts of --preset (default: the preset's)"
+    )
     p.add_argument("--n", type=int, default=100, help="missions to draw (--stage), or per subgoal count (--preset)")
     p.add_argument("--seed", type=int, default=0, help="seed of the draws (--preset: the same as evaluate --seed)")
     p.add_argument("--plot", default=None, metavar="FILE.png", help="draw the missions from above into FILE.png")
@@ -41,8 +45,9 @@ def run(args: argparse.Namespace) -> int:
     from harness.envs.goal_env import make_env_config
 
     if args.stage and args.preset:
-        raise ConfigError("--stage and --preset both given; choose one source of missions (or neither for the "
-                          "scenarios file)")
+        raise ConfigError(
+            "--stage and --preset both given; choose one source of missions (or neither for the scenarios file)"
+        )
     if (args.stage or args.preset) and args.scenarios_file:
         raise ConfigError("--scenarios-file cannot be combined with --stage or --preset; choose one source")
     env = make_env_config()
@@ -63,9 +68,13 @@ def run(args: argparse.Namespace) -> int:
         from harness.reporting.missions import save_missions_plot
 
         turns = dict(zip(table["mission"], table["_turns_exact"]))
-        path = save_missions_plot(args.plot, M.goals_table(missions, start), turns, title,
-                                  world_km=(world.north_min_m / 1e3, world.north_max_m / 1e3,
-                                            world.east_min_m / 1e3, world.east_max_m / 1e3))
+        path = save_missions_plot(
+            args.plot,
+            M.goals_table(missions, start),
+            turns,
+            title,
+            world_km=(world.north_min_m / 1e3, world.north_max_m / 1e3, world.east_min_m / 1e3, world.east_max_m / 1e3),
+        )
         print(f"wrote {path}", file=sys.stderr)
     if args.json:
         print(json.dumps(out, indent=2))
@@ -78,8 +87,10 @@ def run(args: argparse.Namespace) -> int:
     frac = out["left_first_turn_fraction"]
     rev = out["reversal_fraction"]
     q = out["max_turn_deg"]
-    print(f"{out['n_missions']} missions; first subgoal turn left: "
-          f"{'n/a' if frac is None else f'{100 * frac:.1f} %'}; turns change sign: "
-          f"{'n/a' if rev is None else f'{100 * rev:.1f} %'} (of {out['missions_with_two_turns']} with 2+ turns); "
-          f"max turn p10/p50/p90: {q['p10']:.0f} / {q['p50']:.0f} / {q['p90']:.0f} deg")
+    print(
+        f"{out['n_missions']} missions; first subgoal turn left: "
+        f"{'n/a' if frac is None else f'{100 * frac:.1f} %'}; turns change sign: "
+        f"{'n/a' if rev is None else f'{100 * rev:.1f} %'} (of {out['missions_with_two_turns']} with 2+ turns); "
+        f"max turn p10/p50/p90: {q['p10']:.0f} / {q['p50']:.0f} / {q['p90']:.0f} deg"
+    )
     return 0

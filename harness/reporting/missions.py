@@ -41,8 +41,12 @@ def _box(ax, world_km: Sequence[float] | None) -> None:
     ax.plot([e0, e1, e1, e0, e0], [n0, n0, n1, n1, n0], color="0.6", lw=0.8, ls="--")
 
 
-def draw_missions_top_view(goals: pd.DataFrame, turns: Mapping[str, Sequence[float]] | None = None,
-                           title: str = "Missions (top view)", world_km: Sequence[float] | None = None) -> Figure:
+def draw_missions_top_view(
+    goals: pd.DataFrame,
+    turns: Mapping[str, Sequence[float]] | None = None,
+    title: str = "Missions (top view)",
+    world_km: Sequence[float] | None = None,
+) -> Figure:
     """The missions of ``goals`` seen from above (east right, north up, km).
 
     ``world_km``: (north_min, north_max, east_min, east_max) of the world box, drawn dashed.
@@ -54,8 +58,11 @@ def draw_missions_top_view(goals: pd.DataFrame, turns: Mapping[str, Sequence[flo
     if len(labels) <= GRID_MAX:
         cols = min(4, len(labels))
         rows = math.ceil(len(labels) / cols)
-        fig = new_figure(title, "right turns positive; triangle = start, numbers = subgoals, F = final goal",
-                         size=(3.2 * cols + 0.6, 3.4 * rows + 0.8))
+        fig = new_figure(
+            title,
+            "right turns positive; triangle = start, numbers = subgoals, F = final goal",
+            size=(3.2 * cols + 0.6, 3.4 * rows + 0.8),
+        )
         axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
         for ax, label in zip(axes, labels):
             g = goals[goals["mission"] == label]
@@ -73,11 +80,15 @@ def draw_missions_top_view(goals: pd.DataFrame, turns: Mapping[str, Sequence[flo
             ax.grid(color="0.92", lw=0.5)
             ax.set_xlabel("east (km)")
             ax.set_ylabel("north (km)")
-        for ax in axes[len(labels):]:
+        for ax in axes[len(labels) :]:
             ax.set_visible(False)
         return fig
-    fig = new_figure(title, f"{len(labels)} missions overlaid; colour = direction of the first subgoal turn "
-                     "(blue left, vermillion right, grey none); triangle = start", size=(8.27, 8.27))
+    fig = new_figure(
+        title,
+        f"{len(labels)} missions overlaid; colour = direction of the first subgoal turn "
+        "(blue left, vermillion right, grey none); triangle = start",
+        size=(8.27, 8.27),
+    )
     ax = fig.subplots()
     alpha = max(0.08, min(0.6, 30.0 / len(labels)))
     for label in labels:
@@ -93,9 +104,14 @@ def draw_missions_top_view(goals: pd.DataFrame, turns: Mapping[str, Sequence[flo
     return fig
 
 
-def save_missions_plot(path: str | Path, goals: pd.DataFrame, turns: Mapping[str, Sequence[float]] | None = None,
-                       title: str = "Missions (top view)", world_km: Sequence[float] | None = None,
-                       dpi: int = 150) -> Path:
+def save_missions_plot(
+    path: str | Path,
+    goals: pd.DataFrame,
+    turns: Mapping[str, Sequence[float]] | None = None,
+    title: str = "Missions (top view)",
+    world_km: Sequence[float] | None = None,
+    dpi: int = 150,
+) -> Path:
     """Draw :func:`draw_missions_top_view` and write it to ``path`` (PNG, or any matplotlib format)."""
     p = Path(path)
     if p.parent and not p.parent.exists():
