@@ -120,12 +120,12 @@ class UAVGoalVecEnv(VecEnv):
             a = a.reshape(n)
             if a.min() < 0 or a.max() >= N_ACTIONS:
                 bad = a[(a < 0) | (a >= N_ACTIONS)][0]
-                raise ValueError(f"action {bad!r} is not in Discrete({N_ACTIONS}); pass integers 0..{N_ACTIONS - 1}")
+                raise ConfigError(f"action {int(bad)} is not in Discrete({N_ACTIONS}); pass integers 0..{N_ACTIONS - 1}")
             decode_actions(a, out=self._act3)
         else:
             a = a.reshape(n, 3)
             if a.min() < 0 or a.max() > 2:
-                raise ValueError(f"actions {a.tolist()!r} are not in MultiDiscrete([3, 3, 3]); use 0, 1 or 2")
+                raise ConfigError(f"actions {a.tolist()!r} are not in MultiDiscrete([3, 3, 3]); use 0, 1 or 2")
             self._act3[:] = a
         core = self.core
         core.step(self._act3)
