@@ -122,7 +122,7 @@ def stream_state(seed: int, index: int) -> int:
     return _mix64(_mix64(int(seed) & _M64) ^ (int(index) & _M64))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _next_u64(state, i):
     z = state[i] + _GOLDEN
     state[i] = z
@@ -131,13 +131,13 @@ def _next_u64(state, i):
     return z ^ (z >> _S31)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _uniform(state, i):
     """Uniform in (0, 1): the top 53 bits of the next output, offset by half a unit."""
     return (float(_next_u64(state, i) >> _S11) + 0.5) * 1.1102230246251565e-16
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _normal_pair(state, i):
     r = math.sqrt(-2.0 * math.log(_uniform(state, i)))
     t = 2.0 * math.pi * _uniform(state, i)
@@ -163,7 +163,7 @@ def normals(state, i, k):
 # --------------------------------------------------------------------------------------
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _derivs_ext(z, v, psi, gam, fuel, t_cmd, phi, n_lag, p, tw, wind, gn, ge, gd):
     """Derivatives of the 7 point-mass states with the twin's limits, wind and held gusts; + (thrust, n)."""
     cl_max, m0, kcd, mmax = tw[2], tw[3], tw[4], tw[5]
@@ -197,7 +197,7 @@ def _derivs_ext(z, v, psi, gam, fuel, t_cmd, phi, n_lag, p, tw, wind, gn, ge, gd
     return dx, dy, dz, dv, dpsi, dgam, dfuel, thrust, n_eff
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _lag_factors(tau, h):
     if tau <= 0.0:
         return 0.0, 0.0
@@ -293,7 +293,7 @@ def _ext_step_one(i, s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_su
         code[i] = _FLIGHT_PATH
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _ground_angles(i, s, e, wind):
     """Ground-relative track and flight-path angles and the total wind of aircraft i into ``e``."""
     z, v, psi, gam = s[2, i], s[3, i], s[4, i], s[5, i]
