@@ -130,3 +130,14 @@ def test_report_layer_reads_the_evaluation_back(results, tmp_path):
     (csv_only / "trials.parquet").unlink()
     again = load_results(csv_only).trials
     pd.testing.assert_frame_equal(again[written.columns], folder.trials[written.columns], check_dtype=False)
+
+
+def test_folders_of_older_versions_read_with_todays_reason_labels(results, tmp_path):
+    old = tmp_path / "old"
+    shutil.copytree(results, old)
+    (old / "trials.parquet").unlink()
+    t = pd.read_csv(old / "trials.csv", dtype={"reached_mask": str})
+    legacy = ["goal_reached", "fuel_empty"][: len(t)]
+    t["termination_reason"] = legacy
+    t.to_csv(old / "trials.csv", index=False)
+    assert list(load_results(old).trials["termination_reason"]) == ["success", "fuel"][: len(t)]
