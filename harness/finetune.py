@@ -110,9 +110,11 @@ def _write_table(path: Path, rows: list[dict]) -> None:
 def finetune_gap(init: str, out: str | Path, *, config: str | Path = "curriculum/finetune.toml", chunks: int = 5,
                  chunk_steps: int = 100_000, n_envs: int | None = None, workers: int = 2,
                  scenarios: Sequence[str] | None = ("scenario1", "scenario2"), trials: int = 10, seed: int = 0,
-                 progress: bool = True) -> Path:
+                 random_missions: Sequence[str] = (), random_n: int = 30, progress: bool = True) -> Path:
     """Fine-tune ``init`` on JSBSim in ``chunks`` chunks of ``chunk_steps`` env steps; evaluate before the
     first and after every chunk on both backends; return the path of ``OUT/gap.csv`` (and draw ``gap.png``).
+    ``random_missions`` adds presets of ``curriculum/random_missions.toml`` (``random_n`` missions per subgoal
+    count, one trial each, the same missions at every evaluation); the table pools every trial flown.
 
     Layout of ``out``: ``config.resolved.toml`` (the training config used), ``policies/steps_<N>.zip``
     (the policy after N JSBSim steps; ``steps_0`` is ``init``), ``eval/steps_<N>/<backend>/`` (evaluation
@@ -162,7 +164,8 @@ def finetune_gap(init: str, out: str | Path, *, config: str | Path = "curriculum
             runs = {}
             for backend in ("pointmass", "jsbsim"):
                 run = evaluate_policy_to(out / "eval" / f"steps_{steps}" / backend, str(pol), backend,
-                                         scenarios=list(scenarios) if scenarios else None, trials=trials, seed=seed,
+                                         scenarios=list(scenarios) if scenarios else [], trials=trials, seed=seed,
+                                         random_missions=list(random_missions), random_n=random_n, random_trials=1,
                                          label=f"finetune_{steps}", aircraft=env_cfg.aircraft, workers=workers,
                                          record_trajectories=False, progress=False)
                 runs[backend] = run.trials

@@ -2,6 +2,7 @@
 
     uav-harness finetune-gap --init shipped --out runs/finetune_gap            # 5 chunks of 1e5 JSBSim steps
     uav-harness finetune-gap --init POLICY --chunks 10 --chunk-steps 100000 --trials 30 --out DIR
+    uav-harness finetune-gap --init shipped --random-missions hard --random-n 30 --out DIR   # where the gap grows
 
 Before the first chunk and after every chunk the current policy flies the same test missions with
 the same seeds on the point mass and on JSBSim; ``DIR/gap.csv`` gets one row per evaluation (JSBSim
@@ -28,6 +29,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=positive_int("JSBSim worker processes"), default=2)
     p.add_argument("--scenarios", nargs="*", default=["scenario1", "scenario2"], help="evaluation scenarios (or scenario/case)")
     p.add_argument("--trials", type=positive_int("trials per case"), default=10, help="trials per case and backend")
+    p.add_argument("--random-missions", nargs="*", default=[], metavar="PRESET",
+                   help="also fly random missions of these presets (curriculum/random_missions.toml), one trial each")
+    p.add_argument("--random-n", type=positive_int("random missions per subgoal count"), default=30)
     p.add_argument("--seed", type=SEED, default=0)
 
 
@@ -36,6 +40,6 @@ def run(args: argparse.Namespace) -> int:
 
     path = finetune_gap(args.init, args.out, config=args.config, chunks=args.chunks, chunk_steps=args.chunk_steps,
                         n_envs=args.n_envs, workers=args.workers, scenarios=args.scenarios, trials=args.trials,
-                        seed=args.seed)
+                        seed=args.seed, random_missions=args.random_missions, random_n=args.random_n)
     print(f"wrote {path} and {path.with_suffix('.png')}")
     return 0
