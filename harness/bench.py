@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
 
         res = bench_jsbsim()
     elif args.what == "learn":
-        from harness.train import bench_learn
+        from harness.bench_train import bench_learn
 
         res = bench_learn()
     else:

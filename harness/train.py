@@ -41,10 +41,9 @@ import csv
 import json
 import math
 import os
-import signal
 import shutil
+import signal
 import sys
-import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -59,9 +58,19 @@ from harness.config import ConfigError, RunInterrupted, dump_toml, from_mapping,
 from harness.curriculum import CurriculumConfig, CurriculumState, StageSampler
 from harness.envs.goal_env import make_env_config
 from harness.provenance import provenance
-from harness.runfolder import (SET_ASIDE_DIR, DamagedCheckpoint, RunLock, checkpoint_candidates, episode_rows,
-                               fsync_file, read_trainer_state, remove_partial_checkpoints, set_aside,
-                               truncate_episodes, warn)
+from harness.runfolder import (
+    SET_ASIDE_DIR,
+    DamagedCheckpoint,
+    RunLock,
+    checkpoint_candidates,
+    episode_rows,
+    fsync_file,
+    read_trainer_state,
+    remove_partial_checkpoints,
+    set_aside,
+    truncate_episodes,
+    warn,
+)
 
 #: Bump when the checkpoint layout changes; older run folders then fail to resume with a reason.
 CHECKPOINT_FORMAT = 1
@@ -532,76 +541,6 @@ def _np_state_to_json(st) -> dict:
 
 def _np_state_from_json(d: dict):
     return (d["name"], np.array(d["keys"], dtype=np.uint32), d["pos"], d["has_gauss"], d["cached"])
-
-
-# -- benchmark -----------------------------------------------------------------------------
-
-
-def bench_train(seconds: float = 20.0, plain_envs: int = 16) -> dict:
-    """Env-steps/s of plain SB3 PPO over DummyVecEnv vs this project's trainer (PPO+RND+SIL, batched).
-
-    The baseline is what a user writes first: ``PPO("MlpPolicy", DummyVecEnv([UAVGoalEnv] * 16))``
-    with torch's default thread count and the same network and rollout sizes; ours is
-    ``build_model`` on the batched ``UAVGoalVecEnv`` with the paper config (``curriculum/paper.toml``).
-    Both learn on stage-1 missions; the first ``learn`` call (compilation, warm-up) is not timed.
-    """
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
-    from harness.algos import build_model
-    from harness.envs import UAVGoalEnv
-    from harness.envs.vec_env import UAVGoalVecEnv
-
-    cfg = load_train_config(Path(__file__).resolve().parent.parent / "curriculum" / "paper.toml")
-    sampler = StageSampler(cfg.curriculum.stages[0], cfg.curriculum.candidates)
-
-    def timed(model, steps_per_iter: int) -> float:
-        model.learn(total_timesteps=steps_per_iter)  # warm-up: compile, first rollout
-        done, t0 = 0, time.perf_counter()
-        while time.perf_counter() - t0 < seconds:
-            model.learn(total_timesteps=steps_per_iter, reset_num_timesteps=False)
-            done += steps_per_iter
-        return done / (time.perf_counter() - t0)
-
-    env_cfg = make_env_config(cfg.env, max_episode_steps=400)
-    plain = DummyVecEnv([lambda: UAVGoalEnv(mission=sampler, config=env_cfg) for _ in range(plain_envs)])
-    plain_model = PPO("MlpPolicy", plain, n_steps=128, batch_size=512, n_epochs=4, seed=0, device="cpu",
-                      policy_kwargs={"net_arch": list(cfg.algo.net_arch)})
-    plain_threads = torch.get_num_threads()  # torch's default: what a first script gets
-    plain_sps = timed(plain_model, 128 * plain_envs)
-    n_envs = cfg.n_envs
-    venv = UAVGoalVecEnv(n_envs, mission=sampler, config=env_cfg, seed=0)
-    ours = build_model(venv, cfg.algo, seed=0)
-    ours_sps = timed(ours, cfg.algo.n_steps * n_envs)
-    return {"plain_sb3_ppo_dummyvecenv_steps_per_s": plain_sps, "plain_n_envs": plain_envs,
-            "harness_ppo_rnd_sil_steps_per_s": ours_sps, "harness_n_envs": n_envs,
-            "speedup": ours_sps / plain_sps, "cpu_count": os.cpu_count(), "plain_torch_threads": plain_threads,
-            "harness_torch_threads": torch.get_num_threads(), "rnd": cfg.algo.rnd, "sil": cfg.algo.sil,
-            "seconds_per_measurement": seconds}
-
-
-def bench_learn(threshold: float = 0.95, window: int = 1000, seed: int = 0, run_dir: str | None = None) -> dict:
-    """Wall-clock for stage 1 to reach ``threshold`` success over the last ``window`` episodes.
-
-    Trains the paper config's stage 1 (``curriculum/baseline.toml``) with promotion by
-    success rate, so the run stops as soon as the target is met (or at the stage-1 budget).
-    """
-    import tempfile
-
-    cfg = load_train_config(Path(__file__).resolve().parent.parent / "curriculum" / "baseline.toml", seed=seed,
-                            budget="paper")
-    cfg = replace(cfg, curriculum=replace(cfg.curriculum, promotion="success", success_threshold=threshold,
-                                          success_window=window))
-    with tempfile.TemporaryDirectory() as tmp:
-        t = Trainer.create(cfg, run_dir or Path(tmp) / "run", progress=False)
-        t0 = time.perf_counter()
-        t.run()
-        wall = time.perf_counter() - t0
-        reached = t.state.total_episodes < cfg.curriculum.stages[0].episodes
-        return {"stage": "stage1", "success_threshold": threshold, "success_window_episodes": window,
-                "reached": reached, "wall_s": wall, "timesteps": t.timesteps, "episodes": t.state.total_episodes,
-                "steps_per_s": t.timesteps / wall, "n_envs": cfg.n_envs, "seed": seed, "cpu_count": os.cpu_count()}
 
 
 # -- CLI -----------------------------------------------------------------------------------

@@ -88,7 +88,8 @@ def test_written_tables_match_the_document(results, name):
         assert list(pd.read_csv(results / "trials.csv").columns) == list(df.columns)
 
 
-@pytest.mark.parametrize("name, schema", [("trials.parquet", TRIALS_SCHEMA), ("trajectories.parquet", TRAJECTORIES_SCHEMA),
+@pytest.mark.parametrize("name, schema", [("trials.parquet", TRIALS_SCHEMA),
+                                          ("trajectories.parquet", TRAJECTORIES_SCHEMA),
                                           ("missions.csv", MISSIONS_SCHEMA), ("episodes.csv", EPISODES_SCHEMA)])
 def test_reader_schemas_match_the_document(name, schema):
     required = [(c, k) for c, k, optional in DOCUMENTED[name] if not optional]

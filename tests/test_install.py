@@ -29,7 +29,7 @@ DATA = ("aircraft", "curriculum")
 
 def _run(cmd: list[str], cwd: Path, env: dict | None = None, timeout: int = 300) -> subprocess.CompletedProcess:
     res = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
-    assert res.returncode == 0, f"{' '.join(cmd)} failed ({res.returncode}):\n{res.stdout[-3000:]}\n{res.stderr[-3000:]}"
+    assert res.returncode == 0, f"{' '.join(cmd)} ({res.returncode}):\n{res.stdout[-2000:]}\n{res.stderr[-2000:]}"
     return res
 
 

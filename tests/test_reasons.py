@@ -92,4 +92,4 @@ def test_fuel_out_ends_the_episode_on_the_step_it_runs_out(fuel_kg):
     step_rk4, reason = _fuel_end_step(fuel_kg)
     step_fine, _ = _fuel_end_step(fuel_kg, substep_s=0.01)
     assert reason == "fuel"
-    assert step_rk4 == step_fine, f"fuel {fuel_kg} kg: episode ended at step {step_rk4}, the tank ran dry at {step_fine}"
+    assert step_rk4 == step_fine, f"fuel {fuel_kg} kg: ended at step {step_rk4}, the tank ran dry at {step_fine}"

@@ -91,8 +91,13 @@ def _rk4_one(s, i, t_cmd, phi, n_cmd, h, n_sub, p, euler):
         k1 = _derivs(z, v, psi, gam, fuel, t_cmd, nsp, ncp, n_cmd, p)
         thrust = k1[7]
         if euler:
-            x += h * k1[0]; y += h * k1[1]; z += h * k1[2]; v += h * k1[3]
-            psi += h * k1[4]; gam += h * k1[5]; fuel = max(fuel + h * k1[6], 0.0)
+            x += h * k1[0]
+            y += h * k1[1]
+            z += h * k1[2]
+            v += h * k1[3]
+            psi += h * k1[4]
+            gam += h * k1[5]
+            fuel = max(fuel + h * k1[6], 0.0)
             continue
         # The fuel flow stops at an empty tank; RK4 averages across that kink and would leave
         # a few hundred grams in a tank that ran dry during the substep (the episode then ends
