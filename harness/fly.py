@@ -49,6 +49,7 @@ from harness.envs.core import GoalCore
 from harness.envs.missions import Mission, StartState, WorldBox, parse_goals
 from harness.evaluate import run_case
 from harness.missiongeom import polyline_length_m
+from harness.reasons import mission_success
 
 Point = tuple[float, float, float]
 
@@ -490,7 +491,7 @@ class FlightRecorder:
         b = core.backend
         flying = np.flatnonzero(~done)
         i = int(flying[0]) if len(flying) else 0
-        ok = sum(bool(core.reached[j, : core.n_goals[j]].all()) for j in np.flatnonzero(done))
+        ok = sum(mission_success(core.reached[j, : core.n_goals[j]]) for j in np.flatnonzero(done))
         return ProgressState(
             t_s=t_s,
             goal=int(core.active[i]) + 1,
