@@ -301,6 +301,15 @@ def write_twin(result: dict[str, Any], aircraft: str, path: str | Path | None = 
     lines = ["[pointmass.twin]",
              "# Written by `uav-harness calibrate --aircraft <name> --twin --write` (harness/calibrate_twin.py).",
              "# Used only with twin = \"lagged\" (EnvConfig.twin / evaluate --twin); the default twin stays the paper's."]
+    fit = result.get("fit", {})
+    if fit:
+        lines.append(f"# fit: bank rms residual {fit['bank_rms_residual_deg']:.2f} deg, load-factor rms residual "
+                     f"{fit['load_factor_rms_residual_g']:.3f} g, CL_max points "
+                     + ", ".join(f"{p['cl_max']:.3f}" for p in fit.get("cl_max_points", []))
+                     + f", drag-rise rms residual {fit['drag_rise_rms_residual_pct']:.1f} %")
+    if "comparison" in result:
+        lines += ["# JSBSim vs the paper twin vs this lagged twin, same commands:"]
+        lines += ["#   " + row for row in format_comparison(result).splitlines()]
     width = max(len(k) for k in result["twin"])
     for k, v in result["twin"].items():
         lines.append(f"{k.ljust(width)} = {v!r}  # {_NOTES.get(k, '')}")

@@ -29,6 +29,7 @@ COMMANDS: dict[str, tuple[str, str, str, str]] = {
                     "export trajectories to Tacview ACMI"),
     "fly": ("harness.commands.fly", "add_arguments", "run", "fly your own waypoints (timed goal changes, several copies)"),
     "missions": ("harness.commands.missions", "add_arguments", "run", "show missions: legs, signed turns, altitudes (--json, --plot)"),
+    "robustness": ("harness.commands.robustness", "add_arguments", "run", "success vs wind and turbulence, both backends"),
     "sweep": ("harness.commands.sweep", "add_arguments", "run", "grid of training runs + evaluations on Ray -> one table"),
     "finetune-gap": ("harness.commands.finetune_gap", "add_arguments", "run", "fine-tune on JSBSim in chunks; gap per 1e5 steps"),
 }

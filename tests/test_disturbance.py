@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from harness.config import ConfigError, load_aircraft
+from harness.config import ConfigError, data_dir, load_aircraft
 from harness.disturbance import Disturbance, dryden_parameters, gust_correlation_times_s
 from harness.dynamics.pointmass import PointMassBackend, level_flight_thrust_n
 from harness.envs.config import EnvConfig
@@ -86,22 +86,28 @@ def test_shear_sets_the_wind_at_the_flight_altitude():
     np.testing.assert_allclose(out[-1, 2], ref[-1, 2], atol=1e-9)
 
 
+def hold_altitude_n(b, h0: float) -> np.ndarray:
+    """Load-factor command holding altitude ``h0`` (PD on altitude and climb rate), wings level."""
+    h, v, gam = b.get("altitude_m"), b.get("airspeed_mps"), b.get("flight_path_rad")
+    return np.cos(gam) + 2e-3 * (h0 - h) - 2e-2 * v * np.sin(gam)
+
+
 def test_turbulence_statistics_match_dryden():
     """64 aircraft x 1500 s at 5 km: gust std and correlation times within 10 % of MIL-F-8785C Dryden."""
     n, steps = 64, 1500
     b = PointMassBackend(AC, n=n, disturbance=Disturbance(turbulence="moderate", seed=11))
     b.reset(np.arange(n), _init(n))
-    g, v = [], []
+    g, v, h = [], [], []
     t = b.get("thrust_n").copy()
     for _ in range(steps):
-        b.step(t, np.zeros(n), np.cos(b.get("flight_path_rad")))  # hold the flight path about level
+        b.step(t, np.zeros(n), hold_altitude_n(b, 5000.0))
         g.append([b.get(f).copy() for f in ("gust_north_mps", "gust_east_mps", "gust_down_mps")])
         v.append(b.get("airspeed_mps").copy())
+        h.append(b.get("altitude_m").copy())
     assert (b._code == 0).all()
     g = np.array(g)[100:]  # (steps, 3, n): drop the start-up (filters start at 0, as JSBSim's)
-    v_mean = float(np.mean(v))
-    d = dryden_parameters(5000.0, "moderate")
-    taus = gust_correlation_times_s(5000.0, v_mean, "moderate")  # u (north: no wind), v (east), w (down)
+    d = dryden_parameters(float(np.mean(h)), "moderate")
+    taus = gust_correlation_times_s(float(np.mean(h)), float(np.mean(v)), "moderate")  # u north (no wind), v east, w
     for k, (name, sigma, tau) in enumerate(zip(("u", "v", "w"), (d["sigma_u_mps"], d["sigma_v_mps"], d["sigma_w_mps"]),
                                                 taus)):
         x = g[:, k, :]
@@ -206,3 +212,35 @@ def test_env_flies_in_wind_and_turbulence():
         core.step(np.ones((4, 3), np.int64))
     assert np.isfinite(core.obs).all()
     assert (core.backend.get("east_m") < -600).all(), "an easterly (from 90 deg) must push the aircraft west"
+
+
+def test_twin_fit_helpers_recover_known_values(tmp_path):
+    """calibrate --twin's pieces: first-order fit, drag-rise fit, the staircases, writing [pointmass.twin]."""
+    import shutil
+
+    from harness import calibrate_twin as ct
+
+    cmd = np.array([ct.bank_staircase(k * ct.DT_S) for k in range(400)])
+    assert math.degrees(ct.bank_staircase(3.5)) == pytest.approx(30.0) and ct.bank_staircase(19.5) == 0.0
+    assert ct.nz_staircase(2.2) == pytest.approx(1.5) and ct.nz_staircase(30.0) == pytest.approx(1.0)
+    y = ct.first_order(cmd, 0.0, 0.61) + 0.002 * np.sin(np.arange(400))
+    tau, rms = ct.fit_time_constant([(cmd, y, 0.0)])
+    assert tau == pytest.approx(0.61, rel=0.01) and rms < 0.003
+    s_m2, cd0, k = 27.87, 0.022, 0.138
+    pts = []
+    for mach in np.linspace(0.62, 0.92, 25):
+        q, m = 20_000.0, 9000.0
+        cl = m * 9.80665 / (q * s_m2)
+        pts.append({"mach": mach, "qbar_pa": q, "n": 1.0, "mass_kg": m,
+                    "drag_n": q * s_m2 * (cd0 + k * cl * cl + 0.09 * max(mach - 0.81, 0.0))})
+    m0, kcd, rms = ct.fit_drag_rise(pts, s_m2, cd0, k)
+    assert m0 == pytest.approx(0.81, abs=0.006) and kcd == pytest.approx(0.09, rel=0.05) and rms < 0.01
+    f = tmp_path / "f16.toml"
+    shutil.copy(data_dir("aircraft") / "f16.toml", f)
+    twin = {"bank_time_constant_s": 0.5, "load_factor_time_constant_s": 0.3, "cl_max": 1.3, "drag_rise_mach": 0.8,
+            "drag_rise_cd_per_mach": 0.09, "drag_rise_mach_max": 1.1}
+    ct.write_twin({"twin": twin}, "f16", f)
+    ct.write_twin({"twin": dict(twin, cl_max=1.25)}, "f16", f)  # replaces, never duplicates
+    assert load_aircraft(f).pointmass.twin["cl_max"] == 1.25
+    assert f.read_text().count("[pointmass.twin]") == 1
+    assert load_aircraft(f).pointmass.cd0 == AC.pointmass.cd0  # the paper twin's numbers untouched

@@ -60,9 +60,10 @@ from typing import Any, ClassVar, Mapping
 import numpy as np
 
 from harness.config import AircraftConfig, ConfigError, from_mapping, require
+from harness.disturbance import WIND_FIELDS, as_disturbance
 from harness.dynamics.autopilot import AutopilotParams, MonitorLimits, autopilot_params, system_xml
 from harness.dynamics.base import INITIAL_FIELDS, STATE_FIELDS, Divergence, DynamicsBackend
-from harness.units import (DEG_TO_RAD, FT_TO_M, KG_TO_LB, LB_TO_KG, LBF_TO_N, M_TO_FT, MPS_TO_FPS, N_TO_LBF)
+from harness.units import DEG_TO_RAD, FT_TO_M, KG_TO_LB, LB_TO_KG, LBF_TO_N, M_TO_FT, MPS_TO_FPS, N_TO_LBF
 
 os.environ.setdefault("JSBSIM_DEBUG", "0")  # JSBSim prints its banner at construction unless this is 0
 import jsbsim  # noqa: E402
@@ -216,9 +217,14 @@ _N_STATE = len(STATE_FIELDS)
 class _Aircraft:
     """One FGFDMExec with the autopilot; converts between SI fields and JSBSim properties."""
 
-    def __init__(self, md: _ModelDir, p: JSBSimParams, verbose: bool) -> None:
+    def __init__(self, md: _ModelDir, p: JSBSimParams, verbose: bool, disturbance=None, index: int = 0) -> None:
         self.md, self.p, self.verbose = md, p, verbose
         self._build()
+        self.wind = None  #: harness.dynamics.jsbsim_wind.JSBSimWind when a disturbance is set (None: calm air)
+        if disturbance is not None and disturbance.active:
+            from harness.dynamics.jsbsim_wind import JSBSimWind
+
+            self.wind = JSBSimWind(self.fdm, disturbance, index)
         lat0 = p.reference_lat_deg * DEG_TO_RAD
         s2 = WGS84_E2 * math.sin(lat0) ** 2
         self.lat0, self.lon0 = lat0, p.reference_lon_deg * DEG_TO_RAD
@@ -251,7 +257,11 @@ class _Aircraft:
         """Set the ic/ properties, re-initialise (reusing this FGFDMExec) and trim level."""
         if rebuild:
             self._build()
+            if self.wind is not None:
+                self.wind.bind(self.fdm)
         fdm = self.fdm
+        if self.wind is not None:
+            self.wind.before_ic(fdm)
         lat = self.lat0 + float(init["north_m"]) / self.m0
         lon = self.lon0 + float(init["east_m"]) / self.n0c
         for node in self._ap_outputs:
@@ -264,6 +274,8 @@ class _Aircraft:
                      ("ic/gamma-rad", float(init["flight_path_rad"])), ("ic/phi-rad", 0.0), ("ic/beta-rad", 0.0),
                      ("ic/p-rad_sec", 0.0), ("ic/q-rad_sec", 0.0), ("ic/r-rad_sec", 0.0)):
             fdm[k] = v
+        if self.wind is not None:
+            self.wind.set_ic(fdm, init)
         fdm.reset_to_initial_conditions(0)  # also refills the tanks to the model's defaults: set them after
         fuel_lb = max(float(init["fuel_kg"]), 0.0) * KG_TO_LB
         tanks = self.p.fuel_tanks
@@ -287,6 +299,8 @@ class _Aircraft:
         fdm["ap/bank-cmd-rad"] = 0.0
         fdm["ap/nz-cmd"] = math.cos(float(init["flight_path_rad"]))
         fdm["ap/engaged"] = 1.0
+        if self.wind is not None:
+            self.wind.after_trim(fdm)
         self.read_state()
 
     def read_state(self) -> bool:
@@ -317,8 +331,11 @@ class _Aircraft:
         n.set_double_value(float(load_factor))
         run = self.fdm.run
         ok = True
+        shear = self.wind.update_shear if self.wind is not None and self.wind.shear else None
         try:
             for _ in range(n_frames):  # the monitor sets simulation/terminate: run() returns False
+                if shear is not None:
+                    shear()
                 if not run():
                     ok = False
                     break
@@ -353,6 +370,10 @@ def _worker_main(conn: Connection) -> None:
                 if msg[:1] == b"s":  # hot path: step, raw float64 commands (3, n)
                     cmds = np.frombuffer(msg, dtype=np.float64, offset=8).reshape(3, n)
                     codes = be.step(cmds[0], cmds[1], cmds[2])
+                elif msg[:1] == b"d":  # turbulence seeds: pickled (index, seeds)
+                    idx, seeds = pickle.loads(msg[8:])
+                    be.seed_disturbance(idx, seeds)
+                    codes = be._code
                 else:  # reset: pickled (index, initial)
                     idx, initial = pickle.loads(msg[8:])
                     be.reset(idx, initial)
@@ -398,7 +419,7 @@ class _WorkerPool:
                                     stdin=subprocess.DEVNULL, stdout=None if verbose else subprocess.DEVNULL)
             child.close()
             conn = Connection(parent.detach())
-            conn.send((aircraft, len(block), agent_dt_s, options))
+            conn.send((aircraft, len(block), agent_dt_s, dict(options, index_offset=int(block[0]))))
             self.conns.append(conn)
             self.procs.append(proc)
         for w, conn in enumerate(self.conns):
@@ -442,7 +463,7 @@ class _WorkerPool:
             block = self.blocks[w]
             arr = np.frombuffer(msg, dtype=np.float64)
             code[block] = arr[: len(block)].astype(np.int8)
-            state[:, block] = arr[len(block):].reshape(_N_STATE, len(block))
+            state[:, block] = arr[len(block):].reshape(state.shape[0], len(block))
         if error is not None:
             raise error
 
@@ -461,6 +482,16 @@ class _WorkerPool:
             sub = {k: np.broadcast_to(np.asarray(initial[k], dtype=np.float64), idx.shape)[sel] for k in INITIAL_FIELDS}
             self.conns[w].send_bytes(b"r" + b"\0" * 7 + pickle.dumps((local, sub)))
             busy.append(w)
+        self._receive_all(busy, code, state)
+
+    def seed(self, idx: np.ndarray, seeds: np.ndarray, code: np.ndarray, state: np.ndarray) -> None:
+        """Forward per-aircraft turbulence seeds to the workers owning ``idx``."""
+        busy = []
+        for w, block in enumerate(self.blocks):
+            sel = np.nonzero(np.isin(idx, block))[0]
+            if len(sel):
+                self.conns[w].send_bytes(b"d" + b"\0" * 7 + pickle.dumps((idx[sel] - block[0], seeds[sel])))
+                busy.append(w)
         self._receive_all(busy, code, state)
 
     def close(self) -> None:
@@ -491,9 +522,16 @@ class JSBSimBackend(DynamicsBackend):
 
     def __init__(self, aircraft: AircraftConfig, n: int = 1, agent_dt_s: float = 1.0, n_workers: int = 1,
                  dt_s: float | None = None, verbose: bool = False, reuse_exec: bool = True,
-                 autopilot: Mapping[str, Any] | None = None) -> None:
+                 autopilot: Mapping[str, Any] | None = None, disturbance=None, twin: str = "paper",
+                 index_offset: int = 0) -> None:
         super().__init__(n, agent_dt_s)
         self.aircraft = aircraft
+        from harness.dynamics.pointmass_ext import TWIN_MODES
+
+        if twin not in TWIN_MODES:  # the twin option shapes the point mass only: JSBSim is the reference
+            raise ConfigError(f"twin={twin!r} is not known; use one of {list(TWIN_MODES)}")
+        self.disturbance = as_disturbance(disturbance)
+        n_rows = _N_STATE + (len(WIND_FIELDS) if self.disturbance.active else 0)
         jsb = dict(aircraft.jsbsim)
         if dt_s is not None:
             jsb["dt_s"] = float(dt_s)
@@ -505,14 +543,15 @@ class JSBSimBackend(DynamicsBackend):
             raise ValueError(f"agent_dt_s={agent_dt_s!r} is not a whole number of JSBSim steps dt_s={self.params.dt_s!r}; "
                              f"choose agent_dt_s as a multiple of dt_s")
         self.reuse_exec = bool(reuse_exec)
-        self._state = np.zeros((_N_STATE, self.n))
+        self._state = np.zeros((n_rows, self.n))  #: STATE_FIELDS, then WIND_FIELDS when disturbed
         self._code = np.zeros(self.n, dtype=np.int8)
         self._reset_once = np.zeros(self.n, dtype=bool)
         self._pool: _WorkerPool | None = None
         self._sims: list[_Aircraft] = []
         self._md: _ModelDir | None = None
         if int(n_workers) > 1 and self.n > 1:
-            options = dict(dt_s=dt_s, verbose=verbose, reuse_exec=reuse_exec, autopilot=dict(autopilot or {}))
+            options = dict(dt_s=dt_s, verbose=verbose, reuse_exec=reuse_exec, autopilot=dict(autopilot or {}),
+                           disturbance=self.disturbance, twin=twin)
             self._pool = _WorkerPool(aircraft, self.n, self.agent_dt_s, int(n_workers), options, verbose)
             self.n_workers = len(self._pool.blocks)
         else:
@@ -522,7 +561,8 @@ class JSBSimBackend(DynamicsBackend):
             limits = MonitorLimits(pm.airspeed_min_mps, pm.airspeed_max_mps, pm.flight_path_max_rad,
                                    self.params.load_factor_min, self.params.load_factor_max)
             self._md = _ModelDir(self.params.model, self.autopilot, limits, self.params.dt_s, self.params.flaperon_lift_fix)
-            self._sims = [_Aircraft(self._md, self.params, verbose) for _ in range(self.n)]
+            self._sims = [_Aircraft(self._md, self.params, verbose, self.disturbance, index_offset + i)
+                          for i in range(self.n)]
 
     def reset(self, index: np.ndarray, initial: Mapping[str, np.ndarray]) -> None:
         idx = np.atleast_1d(np.asarray(index, dtype=np.int64))
@@ -537,8 +577,25 @@ class JSBSimBackend(DynamicsBackend):
             sim = self._sims[i]
             sim.reset({k: cols[k][j] for k in INITIAL_FIELDS}, rebuild=not self.reuse_exec and self._reset_once[i])
             self._reset_once[i] = True
-            self._state[:, i] = sim.state
+            self._store(i, sim)
             self._code[i] = 0
+
+    def _store(self, i: int, sim: "_Aircraft") -> None:
+        self._state[:_N_STATE, i] = sim.state
+        if sim.wind is not None:
+            self._state[_N_STATE:, i] = sim.wind.read()
+
+    def seed_disturbance(self, index: np.ndarray, seeds) -> None:
+        """Seed the turbulence of aircraft ``index`` (one seed each) for their next reset (no-op in calm air)."""
+        if not self.disturbance.has_turbulence:
+            return
+        idx = np.atleast_1d(np.asarray(index, dtype=np.int64))
+        seeds = np.broadcast_to(np.asarray(seeds, dtype=np.int64), idx.shape)
+        if self._pool is not None:
+            self._pool.seed(idx, seeds, self._code, self._state)
+            return
+        for i, sd in zip(idx.tolist(), seeds.tolist()):
+            self._sims[i].wind.seed(sd)
 
     def step(self, thrust_n: np.ndarray, bank_rad: np.ndarray, load_factor: np.ndarray) -> np.ndarray:
         cmds = np.empty((3, self.n))
@@ -550,11 +607,15 @@ class JSBSimBackend(DynamicsBackend):
             if self._code[i] != 0:
                 continue
             code = sim.step(cmds[0, i], cmds[1, i], cmds[2, i], self.frames_per_step)
-            self._state[:, i] = sim.state
+            self._store(i, sim)
             self._code[i] = code
         return self._code
 
     def get(self, name: str) -> np.ndarray:
+        if name in WIND_FIELDS:  # read back from JSBSim's atmosphere (zeros in calm air)
+            if self._state.shape[0] > _N_STATE:
+                return self._state[_N_STATE + WIND_FIELDS.index(name)]
+            return np.zeros(self.n)
         try:
             return self._state[STATE_FIELDS.index(name)]
         except ValueError:

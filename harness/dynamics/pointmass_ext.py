@@ -51,6 +51,10 @@ from harness.dynamics.pointmass import _derivs
 # Rows of the extension state (13, n).
 _BANK, _NLAG, _NEFF, _XU, _XV, _XW, _GN, _GE, _GD, _HDG, _GAMG, _WN, _WE = range(13)
 _N_EXT = 13
+#: Reported fields the extension owns -> row: ground-relative track/flight path, lagged bank/n, winds.
+_EXT_FIELDS = {"heading_rad": _HDG, "flight_path_rad": _GAMG, "bank_rad": _BANK, "load_factor": _NEFF,
+               "wind_north_mps": _WN, "wind_east_mps": _WE, "wind_down_mps": _GD, "gust_north_mps": _GN,
+               "gust_east_mps": _GE, "gust_down_mps": _GD}
 #: Divergence codes (harness.dynamics.base.Divergence) as plain ints for the kernel.
 _OK, _NON_FINITE, _AIRSPEED, _FLIGHT_PATH, _GROUND = 0, 1, 2, 3, 4
 _GROUND_M = 0.0  #: ground level, as the paper kernel and the JSBSim monitor
@@ -379,31 +383,11 @@ class PointMassExtension:
 
     def get(self, name: str) -> np.ndarray | None:
         """Fields the extension owns (None: the backend's own value applies)."""
-        e = self.e
-        if name == "heading_rad":
-            return e[_HDG]
-        if name == "flight_path_rad":
-            return e[_GAMG]
-        if name == "bank_rad":
-            return e[_BANK]
-        if name == "load_factor":
-            return e[_NEFF]
-        if name == "air_heading_rad":
-            return self.backend._s[4]
-        if name == "air_flight_path_rad":
-            return self.backend._s[5]
-        if name == "wind_north_mps":
-            return e[_WN]
-        if name == "wind_east_mps":
-            return e[_WE]
-        if name == "wind_down_mps":
-            return e[_GD]
-        if name == "gust_north_mps":
-            return e[_GN]
-        if name == "gust_east_mps":
-            return e[_GE]
-        if name == "gust_down_mps":
-            return e[_GD]
+        row = _EXT_FIELDS.get(name)
+        if row is not None:
+            return self.e[row]
+        if name in ("air_heading_rad", "air_flight_path_rad"):
+            return self.backend._s[4 if name == "air_heading_rad" else 5]
         return None
 
 
