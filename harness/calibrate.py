@@ -472,6 +472,18 @@ def _notes(model: str, plan: CalibrationPlan, mass_lb: float, caps_lb: list[floa
     }
 
 
+def replace_table(text: str, table: str, block: str) -> str:
+    """``text`` with the TOML table ``[table]`` (up to the next header) replaced by ``block``,
+    or ``block`` inserted before ``[commands]`` when the table is not there yet."""
+    old = re.search(rf"^\[{re.escape(table)}\]\s*$.*?(?=^\[)", text, re.M | re.S)
+    if old:
+        return text[:old.start()] + block + text[old.end():]
+    at = re.search(r"^\[commands\]\s*$", text, re.M)
+    if at is None:
+        raise ValueError(f"aircraft file has no [commands] table to put [{table}] before")
+    return text[:at.start()] + block + text[at.start():]
+
+
 def write_calibration(result: dict[str, Any], path: str | Path | None = None) -> Path:
     """Write fitted [pointmass] numbers, [commands] thrust range and [pointmass.calibration] into the file."""
     p = Path(path) if path else data_dir("aircraft") / f"{result['aircraft']}.toml"
@@ -493,13 +505,7 @@ def write_calibration(result: dict[str, Any], path: str | Path | None = None) ->
     for k, v in cal.items():
         lines.append(f"{k} = {_toml_value(v)}")
     block = "\n".join(lines) + "\n\n"
-    old = re.search(r"^\[pointmass\.calibration\]\s*$.*?(?=^\[)", text, re.M | re.S)
-    if old:
-        text = text[:old.start()] + block + text[old.end():]
-    else:
-        at = re.search(r"^\[commands\]\s*$", text, re.M)
-        text = text[:at.start()] + block + text[at.start():]
-    p.write_text(text)
+    p.write_text(replace_table(text, "pointmass.calibration", block))
     load_aircraft(p)  # the written file must still validate
     return p
 

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
 from pathlib import Path
 from typing import Any, Callable
 
@@ -313,16 +312,9 @@ def write_twin(result: dict[str, Any], aircraft: str, path: str | Path | None = 
     width = max(len(k) for k in result["twin"])
     for k, v in result["twin"].items():
         lines.append(f"{k.ljust(width)} = {v!r}  # {_NOTES.get(k, '')}")
-    block = "\n".join(lines) + "\n\n"
-    old = re.search(r"^\[pointmass\.twin\]\s*$.*?(?=^\[)", text, re.M | re.S)
-    if old:
-        text = text[:old.start()] + block + text[old.end():]
-    else:
-        at = re.search(r"^\[commands\]\s*$", text, re.M)
-        if at is None:
-            raise ValueError(f"{p}: no [commands] table to put [pointmass.twin] before")
-        text = text[:at.start()] + block + text[at.start():]
-    p.write_text(text)
+    from harness.calibrate import replace_table
+
+    p.write_text(replace_table(text, "pointmass.twin", "\n".join(lines) + "\n\n"))
     load_aircraft(p)  # must still validate
     return p
 
