@@ -126,14 +126,9 @@ _DIV_OK = int(Divergence.OK)
 _DIV_GROUND = int(Divergence.GROUND)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _post_one(i, s, code, ep, prm, out):
-    """The post-step update of aircraft ``i`` (the body of :func:`_post_loop`).
-
-    A function of its own so that the parallel build's loop only calls it: numba's prange
-    transformation lost writes made through tuple attributes inside the loop body
-    (``tests/test_env.py::test_parallel_kernel_equals_serial_kernel``).
-    """
+    """The post-step update of aircraft ``i`` (the loop body of :func:`_post_range`)."""
 
     box = prm.box_m
     radius = prm.goal_radius_m
@@ -215,7 +210,27 @@ def _post_loop(s, code, ep, prm, out):
     :class:`EpisodeArrays` (updated), ``prm``: :class:`KernelParams`, ``out``:
     :class:`StepOutputs` (written).
     """
-    for i in numba.prange(s.north_m.shape[0]):
+    n = s.north_m.shape[0]
+    n_chunks = min(n, _POST_CHUNKS)
+    for c in numba.prange(n_chunks):
+        _post_range(c * n // n_chunks, (c + 1) * n // n_chunks, s, code, ep, prm, out)
+
+
+#: Aircraft blocks of the post-step kernel: threads take whole blocks (load balance), each block is one call.
+_POST_CHUNKS = 64
+
+
+@numba.njit(cache=True)
+def _post_range(lo, hi, s, code, ep, prm, out):
+    """:func:`_post_one` for aircraft ``lo .. hi - 1``.
+
+    The parallel build's prange loop only calls this function: numba's prange transformation
+    lost writes made through tuple attributes inside the loop body
+    (``tests/test_env.py::test_parallel_kernel_equals_serial_kernel``), and calling a function
+    per aircraft copies every tuple argument per call (~0.4 us per aircraft), so it is called
+    once per block.
+    """
+    for i in range(lo, hi):
         _post_one(i, s, code, ep, prm, out)
 
 
