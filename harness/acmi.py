@@ -101,8 +101,8 @@ def _radii_m(reference_lat_deg: float) -> tuple[float, float]:
     """WGS-84 meridional radius ``M`` and ``N cos(lat0)`` (prime-vertical radius times cos) at ``lat0``."""
     phi = math.radians(reference_lat_deg)
     w = 1.0 - WGS84_E2 * math.sin(phi) ** 2
-    m_radius = WGS84_A_M * (1.0 - WGS84_E2) / w ** 1.5  # meridional radius of curvature
-    n_radius = WGS84_A_M / math.sqrt(w)                 # prime-vertical radius of curvature
+    m_radius = WGS84_A_M * (1.0 - WGS84_E2) / w**1.5  # meridional radius of curvature
+    n_radius = WGS84_A_M / math.sqrt(w)  # prime-vertical radius of curvature
     return m_radius, n_radius * math.cos(phi)
 
 
@@ -156,14 +156,20 @@ def export_acmi(
             for _, r in g.iterrows():
                 lat, lon = local_to_geodetic(r["north_m"], r["east_m"], reference_lat_deg, reference_lon_deg)
                 kind = r["kind"]
-                label = ("start" if kind == "start" else "final goal" if kind == "final"
-                         else f"subgoal {int(r['goal_index']) + 1} of {n_sub}")
+                label = (
+                    "start"
+                    if kind == "start"
+                    else "final goal"
+                    if kind == "final"
+                    else f"subgoal {int(r['goal_index']) + 1} of {n_sub}"
+                )
                 color = {"start": "White", "final": "Yellow"}.get(kind, "Green")
                 goal_lines.append(
                     f"{gid:x},T={_f(lon - reference_lon_deg, 7)}|{_f(lat - reference_lat_deg, 7)}|"
                     f"{_f(r['altitude_m'], 1)},"
                     f"Type=Navaid+Static+Waypoint,Name={_text(f'{scen} {case} {label}')},"
-                    f"Radius={_f(r['radius_m'], 1)},Color={color}")
+                    f"Radius={_f(r['radius_m'], 1)},Color={color}"
+                )
                 gid += 1
         frames.setdefault(t0, []).extend(goal_lines)
 
@@ -171,19 +177,25 @@ def export_acmi(
     for i, (key, d) in enumerate(traj.groupby(_TRIAL_KEY, sort=False)):
         backend, policy, stage, scen, case, seed, trial = key
         oid = f"{_AIRCRAFT_ID0 + i:x}"
-        lat, lon = local_to_geodetic(d["north_m"].to_numpy(), d["east_m"].to_numpy(),
-                                     reference_lat_deg, reference_lon_deg)
+        lat, lon = local_to_geodetic(
+            d["north_m"].to_numpy(), d["east_m"].to_numpy(), reference_lat_deg, reference_lon_deg
+        )
         roll = np.degrees(d["bank_rad"].to_numpy())
         pitch = np.degrees(d["flight_path_rad"].to_numpy())
         yaw = np.mod(np.degrees(d["heading_rad"].to_numpy()), 360.0)
-        for j, (t, la, lo, h, r, p, y, v) in enumerate(zip(
-                d["t_s"], lat, lon, d["altitude_m"], roll, pitch, yaw, d["airspeed_mps"])):
-            line = (f"{oid},T={_f(lo - reference_lon_deg, 7)}|{_f(la - reference_lat_deg, 7)}|{_f(h, 1)}|"
-                    f"{_f(r, 1)}|{_f(p, 1)}|{_f(y, 1)},TAS={_f(v, 1)}")
+        for j, (t, la, lo, h, r, p, y, v) in enumerate(
+            zip(d["t_s"], lat, lon, d["altitude_m"], roll, pitch, yaw, d["airspeed_mps"])
+        ):
+            line = (
+                f"{oid},T={_f(lo - reference_lon_deg, 7)}|{_f(la - reference_lat_deg, 7)}|{_f(h, 1)}|"
+                f"{_f(r, 1)}|{_f(p, 1)}|{_f(y, 1)},TAS={_f(v, 1)}"
+            )
             if j == 0:
                 name = f"{policy} {scen} {case} seed {seed} trial {trial} ({backend})"
-                line += (f",Type=Air+FixedWing,Name={_text(name)},Pilot={_text(f'{policy}/{stage}')},"
-                         f"Group={_text(backend)},Color={BACKEND_ACMI_COLORS.get(backend, 'Green')}")
+                line += (
+                    f",Type=Air+FixedWing,Name={_text(name)},Pilot={_text(f'{policy}/{stage}')},"
+                    f"Group={_text(backend)},Color={BACKEND_ACMI_COLORS.get(backend, 'Green')}"
+                )
             frames.setdefault(fmt_t(t), []).append(line)
         t_end = fmt_t(d["t_s"].iloc[-1])
         later = [t for t in all_times if t > t_end]
@@ -199,8 +211,11 @@ def export_acmi(
         f"0,ReferenceLatitude={reference_lat_deg:.6f}",
         "0,DataSource=uav-harness",
         f"0,Title={_text(name)}",
-        "0,Comments=" + _text("local north/east metres converted to lon/lat with a flat-earth "
-                              "approximation about the reference point; pitch is the flight-path angle"),
+        "0,Comments="
+        + _text(
+            "local north/east metres converted to lon/lat with a flat-earth "
+            "approximation about the reference point; pitch is the flight-path angle"
+        ),
     ]
     for t in sorted(frames):
         lines.append(f"#{_f(t, time_decimals)}")
@@ -222,8 +237,12 @@ def _acmi_out(text: str) -> Path:
 
 def add_export_acmi_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Arguments of ``uav-harness export-acmi RESULTS_DIR --out FILE.acmi [filters]``."""
-    parser.add_argument("results_dir", type=existing_dir("results folder"), metavar="RESULTS_DIR",
-                        help="evaluation results folder holding trajectories.parquet and missions.csv")
+    parser.add_argument(
+        "results_dir",
+        type=existing_dir("results folder"),
+        metavar="RESULTS_DIR",
+        help="evaluation results folder holding trajectories.parquet and missions.csv",
+    )
     parser.add_argument("--out", required=True, type=_acmi_out, metavar="FILE.acmi", help="ACMI file to write")
     parser.add_argument("--scenario", help="keep only this scenario, e.g. scenario2")
     parser.add_argument("--case", help="keep only this case, e.g. c")
@@ -232,13 +251,20 @@ def add_export_acmi_arguments(parser: argparse.ArgumentParser) -> argparse.Argum
     parser.add_argument("--backend", help="keep only this backend: pointmass or jsbsim")
     parser.add_argument("--policy", help="keep only this policy label, e.g. curriculum")
     parser.add_argument("--policy-stage", dest="policy_stage", help="keep only this policy_stage, e.g. final")
-    parser.add_argument("--ref-lat", dest="reference_lat_deg", default=DEFAULT_REFERENCE_LAT_DEG,
-                        type=float_range(-85.0, 85.0, "the reference latitude in degrees (flat-earth frame: "
-                                                      "away from the poles)"),
-                        help=f"latitude of the local origin in degrees (default {DEFAULT_REFERENCE_LAT_DEG})")
-    parser.add_argument("--ref-lon", dest="reference_lon_deg", default=DEFAULT_REFERENCE_LON_DEG,
-                        type=float_range(-180.0, 180.0, "the reference longitude in degrees"),
-                        help=f"longitude of the local origin in degrees (default {DEFAULT_REFERENCE_LON_DEG})")
+    parser.add_argument(
+        "--ref-lat",
+        dest="reference_lat_deg",
+        default=DEFAULT_REFERENCE_LAT_DEG,
+        type=float_range(-85.0, 85.0, "the reference latitude in degrees (flat-earth frame: away from the poles)"),
+        help=f"latitude of the local origin in degrees (default {DEFAULT_REFERENCE_LAT_DEG})",
+    )
+    parser.add_argument(
+        "--ref-lon",
+        dest="reference_lon_deg",
+        default=DEFAULT_REFERENCE_LON_DEG,
+        type=float_range(-180.0, 180.0, "the reference longitude in degrees"),
+        help=f"longitude of the local origin in degrees (default {DEFAULT_REFERENCE_LON_DEG})",
+    )
     return parser
 
 
@@ -248,8 +274,9 @@ def run_export_acmi(args: argparse.Namespace) -> int:
 
     folder = Path(args.results_dir)
     try:
-        traj = load_trajectories(folder / "trajectories.parquet") if (folder / "trajectories.parquet").is_file() \
-            else None
+        traj = (
+            load_trajectories(folder / "trajectories.parquet") if (folder / "trajectories.parquet").is_file() else None
+        )
         if traj is None:
             raise SchemaError(f"{folder}: no trajectories.parquet; evaluate with trajectory recording enabled")
         missions = load_missions(folder / "missions.csv") if (folder / "missions.csv").is_file() else None
@@ -263,12 +290,16 @@ def run_export_acmi(args: argparse.Namespace) -> int:
             continue
         keep = sel[col] == want
         if not keep.any():
-            print(f"uav-harness export-acmi: error: no trajectory with {col}={want!r} among the selected rows; "
-                  f"available: {sorted(map(str, sel[col].unique()))}", file=sys.stderr)
+            print(
+                f"uav-harness export-acmi: error: no trajectory with {col}={want!r} among the selected rows; "
+                f"available: {sorted(map(str, sel[col].unique()))}",
+                file=sys.stderr,
+            )
             return 2
         sel = sel[keep]
-    path = export_acmi(sel, args.out, missions, reference_lat_deg=args.reference_lat_deg,
-                       reference_lon_deg=args.reference_lon_deg)
+    path = export_acmi(
+        sel, args.out, missions, reference_lat_deg=args.reference_lat_deg, reference_lon_deg=args.reference_lon_deg
+    )
     n = sel.groupby(_TRIAL_KEY).ngroups
     print(f"wrote {path}: {n} trajectories, {len(sel)} samples")
     return 0

@@ -55,8 +55,9 @@ def nonneg_int(what: str = "the value") -> Callable[[str], int]:
 SEED = int_range(0, SEED_MAX, "a seed")
 
 
-def float_range(low: float, high: float, what: str = "the value", *, low_open: bool = False,
-                high_open: bool = False) -> Callable[[str], float]:
+def float_range(
+    low: float, high: float, what: str = "the value", *, low_open: bool = False, high_open: bool = False
+) -> Callable[[str], float]:
     """A finite float in ``[low, high]`` (``low_open``/``high_open``: exclude that end; use ``math.inf``)."""
     lo, hi = "(" if low_open else "[", ")" if high_open else "]"
     span = f"in {lo}{low:g}, {high:g}{hi}"
@@ -115,8 +116,9 @@ def out_dir(what: str = "output folder") -> Callable[[str], Path]:
     def convert(text: str) -> Path:
         p = Path(text)
         if p.exists() and not p.is_dir():
-            raise argparse.ArgumentTypeError(f"{what} {text!r} is an existing file, not a folder; choose a folder path "
-                                             f"(it is created if missing)")
+            raise argparse.ArgumentTypeError(
+                f"{what} {text!r} is an existing file, not a folder; choose a folder path (it is created if missing)"
+            )
         return p
 
     convert.__name__ = "output folder"

@@ -53,14 +53,23 @@ def _numba_threads() -> int:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("what", choices=["env", "train", "learn"],
-                   help="env: env steps/s; train: trainer env-steps/s vs plain SB3; "
-                        "learn: wall-clock until stage 1 reaches 95%% success")
+    p.add_argument(
+        "what",
+        choices=["env", "train", "learn"],
+        help="env: env steps/s; train: trainer env-steps/s vs plain SB3; "
+        "learn: wall-clock until stage 1 reaches 95%% success",
+    )
     p.add_argument("--dynamics", default="pointmass", choices=["pointmass", "jsbsim"])
-    p.add_argument("--sizes", type=positive_int("a number of aircraft"), nargs="+", default=[1, 256, 4096],
-                   help="numbers of aircraft (env bench)")
-    p.add_argument("--seconds", type=positive_float("the measuring time in seconds"), default=3.0,
-                   help="measuring time per size")
+    p.add_argument(
+        "--sizes",
+        type=positive_int("a number of aircraft"),
+        nargs="+",
+        default=[1, 256, 4096],
+        help="numbers of aircraft (env bench)",
+    )
+    p.add_argument(
+        "--seconds", type=positive_float("the measuring time in seconds"), default=3.0, help="measuring time per size"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object of named figures")
 
 
@@ -86,6 +95,11 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(res, sort_keys=True))
     else:
         for k, v in res.items():
-            print(f"{k:>40}: {v:,.0f}" if isinstance(v, float) and abs(v) >= 100 else
-                  f"{k:>40}: {v:.3g}" if isinstance(v, float) else f"{k:>40}: {v}")
+            print(
+                f"{k:>40}: {v:,.0f}"
+                if isinstance(v, float) and abs(v) >= 100
+                else f"{k:>40}: {v:.3g}"
+                if isinstance(v, float)
+                else f"{k:>40}: {v}"
+            )
     return 0

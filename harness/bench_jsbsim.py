@@ -43,8 +43,15 @@ from harness.units import M_TO_FT, MPS_TO_FPS
 
 
 def _init(n: int) -> dict[str, np.ndarray]:
-    vals = dict(north_m=0.0, east_m=0.0, altitude_m=5_000.0, airspeed_mps=250.0, heading_rad=0.0,
-                flight_path_rad=0.0, fuel_kg=1_500.0)
+    vals = dict(
+        north_m=0.0,
+        east_m=0.0,
+        altitude_m=5_000.0,
+        airspeed_mps=250.0,
+        heading_rad=0.0,
+        flight_path_rad=0.0,
+        fuel_kg=1_500.0,
+    )
     return {k: np.full(n, v) for k, v in vals.items()}
 
 
@@ -71,6 +78,7 @@ def _raw(steps: int, chunk: int, frames_per_step: int) -> list[tuple[float, floa
     import jsbsim
 
     from harness.dynamics.jsbsim_backend import _silence_jsbsim
+
     _silence_jsbsim(False)
     fdm = jsbsim.FGFDMExec(None)
     fdm.set_debug_level(0)
@@ -103,8 +111,9 @@ def _reset_ms(be, reps: int = 10) -> float:
     return 1e3 * best
 
 
-def bench_missions(aircraft: str = "f16", n_workers: int = 2, trials: int = 2,
-                   scenarios: tuple[str, ...] = ("scenario1", "scenario2")) -> dict[str, Any]:
+def bench_missions(
+    aircraft: str = "f16", n_workers: int = 2, trials: int = 2, scenarios: tuple[str, ...] = ("scenario1", "scenario2")
+) -> dict[str, Any]:
     """Whole JSBSim test missions per minute: the scripted pilot on ``scenarios`` (``trials`` each, scaled to
     ``aircraft``) flown by :func:`harness.evaluate.evaluate` over ``n_workers`` worker processes."""
     from harness.envs.goal_env import make_env_config
@@ -113,8 +122,11 @@ def bench_missions(aircraft: str = "f16", n_workers: int = 2, trials: int = 2,
     from harness.policies import make_policy
     from harness.scenarios import load_scenarios, select_cases
 
-    cfg = scale_env_config(make_env_config(dynamics="jsbsim", aircraft=aircraft, max_episode_steps=2000,
-                                           backend_options={"n_workers": n_workers}))
+    cfg = scale_env_config(
+        make_env_config(
+            dynamics="jsbsim", aircraft=aircraft, max_episode_steps=2000, backend_options={"n_workers": n_workers}
+        )
+    )
     cases = scale_cases(select_cases(load_scenarios(), list(scenarios)), aircraft)
     import resource
 
@@ -126,17 +138,30 @@ def bench_missions(aircraft: str = "f16", n_workers: int = 2, trials: int = 2,
     workers_cpu = (kids1.ru_utime + kids1.ru_stime) - (kids0.ru_utime + kids0.ru_stime)
     main_cpu = time.process_time() - c0
     n = len(trials_df)
-    return {"missions_aircraft": aircraft, "missions_workers": n_workers, "missions_flown": n,
-            "missions_trials": trials, "missions_success_rate": float(trials_df["success"].mean()),
-            "missions_wall_s": wall, "missions_main_cpu_s": main_cpu, "missions_workers_cpu_s": workers_cpu,
-            "missions_per_min": 60.0 * n / wall,
-            # load-independent: missions per minute of CPU (main + workers); 2 free cores give up to ~2x per wall minute
-            "missions_per_cpu_min": 60.0 * n / max(main_cpu + workers_cpu, 1e-9),
-            "missions_agent_steps_per_s": float(trials_df["time_s"].sum()) / cfg.agent_dt_s / wall}
+    return {
+        "missions_aircraft": aircraft,
+        "missions_workers": n_workers,
+        "missions_flown": n,
+        "missions_trials": trials,
+        "missions_success_rate": float(trials_df["success"].mean()),
+        "missions_wall_s": wall,
+        "missions_main_cpu_s": main_cpu,
+        "missions_workers_cpu_s": workers_cpu,
+        "missions_per_min": 60.0 * n / wall,
+        # load-independent: missions per minute of CPU (main + workers); 2 free cores give up to ~2x per wall minute
+        "missions_per_cpu_min": 60.0 * n / max(main_cpu + workers_cpu, 1e-9),
+        "missions_agent_steps_per_s": float(trials_df["time_s"].sum()) / cfg.agent_dt_s / wall,
+    }
 
 
-def bench_jsbsim(seconds_sim: float = 200.0, n_workers: int = 2, repeats: int = 3, chunk: int = 5,
-                 aircraft: str = "f16", missions_trials: int = 2) -> dict[str, Any]:
+def bench_jsbsim(
+    seconds_sim: float = 200.0,
+    n_workers: int = 2,
+    repeats: int = 3,
+    chunk: int = 5,
+    aircraft: str = "f16",
+    missions_trials: int = 2,
+) -> dict[str, Any]:
     """Measure the JSBSim backend; returns a flat dict of named figures and the input sizes.
 
     ``seconds_sim`` simulated seconds (= agent steps of 1 s) per repeat, timed in chunks of
@@ -146,6 +171,7 @@ def bench_jsbsim(seconds_sim: float = 200.0, n_workers: int = 2, repeats: int = 
     import jsbsim
 
     from harness.dynamics.jsbsim_backend import JSBSimBackend
+
     ac = load_aircraft(aircraft)
     steps = max(int(seconds_sim), chunk)
     single = JSBSimBackend(ac, n=1)

@@ -257,14 +257,28 @@ def bench_learn(threshold: float = 0.95, window: int = 1000, seed: int = 0, run_
     from harness.train import Trainer, load_train_config
 
     cfg = load_train_config(data_dir("curriculum") / "baseline.toml", seed=seed, budget="paper")
-    cfg = dataclasses.replace(cfg, curriculum=dataclasses.replace(cfg.curriculum, promotion="success",
-                                                                  success_threshold=threshold, success_window=window))
+    cfg = dataclasses.replace(
+        cfg,
+        curriculum=dataclasses.replace(
+            cfg.curriculum, promotion="success", success_threshold=threshold, success_window=window
+        ),
+    )
     with tempfile.TemporaryDirectory() as tmp:
         t = Trainer.create(cfg, run_dir or Path(tmp) / "run", progress=False)
         t0 = time.perf_counter()
         t.run()
         wall = time.perf_counter() - t0
         reached = t.state.total_episodes < cfg.curriculum.stages[0].episodes
-        return {"stage": "stage1", "success_threshold": threshold, "success_window_episodes": window,
-                "reached": reached, "wall_s": wall, "timesteps": t.timesteps, "episodes": t.state.total_episodes,
-                "steps_per_s": t.timesteps / wall, "n_envs": cfg.n_envs, "seed": seed, "cpu_count": os.cpu_count()}
+        return {
+            "stage": "stage1",
+            "success_threshold": threshold,
+            "success_window_episodes": window,
+            "reached": reached,
+            "wall_s": wall,
+            "timesteps": t.timesteps,
+            "episodes": t.state.total_episodes,
+            "steps_per_s": t.timesteps / wall,
+            "n_envs": cfg.n_envs,
+            "seed": seed,
+            "cpu_count": os.cpu_count(),
+        }

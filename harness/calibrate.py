@@ -49,8 +49,16 @@ from harness.units import FT_TO_M, LB_TO_KG
 LEVEL_ALTITUDES_M = (500.0, 2_000.0, 4_000.0, 6_000.0, 8_000.0, 10_000.0, 12_000.0)
 LEVEL_SPEEDS_MPS = tuple(float(v) for v in range(100, 301, 20))
 #: Steady-turn points: (altitude_m, airspeed_mps, bank_deg).
-TURNS = ((2_000.0, 200.0, 30.0), (2_000.0, 200.0, 60.0), (5_000.0, 250.0, 30.0), (5_000.0, 250.0, 45.0),
-         (5_000.0, 250.0, 60.0), (5_000.0, 250.0, 70.5), (8_000.0, 230.0, 45.0), (8_000.0, 230.0, 60.0))
+TURNS = (
+    (2_000.0, 200.0, 30.0),
+    (2_000.0, 200.0, 60.0),
+    (5_000.0, 250.0, 30.0),
+    (5_000.0, 250.0, 45.0),
+    (5_000.0, 250.0, 60.0),
+    (5_000.0, 250.0, 70.5),
+    (8_000.0, 230.0, 45.0),
+    (8_000.0, 230.0, 60.0),
+)
 #: Full-throttle accelerations: (altitude_m, start airspeed_mps).
 ACCELERATIONS = ((1_000.0, 150.0), (5_000.0, 160.0), (9_000.0, 190.0))
 MACH_DRAG_FIT_MAX = 0.80  #: the f16 drag rise (aero/coefficient/CDmach) starts at Mach 0.81
@@ -65,7 +73,9 @@ class CalibrationPlan:
     level_altitudes_m: tuple[float, ...] = LEVEL_ALTITUDES_M  #: level-trim grid altitudes
     level_speeds_mps: tuple[float, ...] = LEVEL_SPEEDS_MPS  #: level-trim grid airspeeds
     turns: tuple[tuple[float, float, float], ...] = TURNS  #: steady turns (altitude_m, airspeed_mps, bank_deg)
-    accelerations: tuple[tuple[float, float], ...] = ACCELERATIONS  #: full-throttle runs (altitude_m, start airspeed_mps)
+    accelerations: tuple[tuple[float, float], ...] = (
+        ACCELERATIONS  #: full-throttle runs (altitude_m, start airspeed_mps)
+    )
     mach_drag_fit_max: float = MACH_DRAG_FIT_MAX  #: drag fit uses points up to this Mach
     mach_thrust_fit_max: float = MACH_THRUST_FIT_MAX  #: thrust fit (and accelerations) up to this Mach
     fuel_kg: float = FUEL_KG  #: fuel of every calibration flight
@@ -94,17 +104,32 @@ def calibration_plan(ac: AircraftConfig) -> CalibrationPlan:
 
 
 def _init(altitude_m: float, airspeed_mps: float, fuel_kg: float = FUEL_KG) -> dict[str, np.ndarray]:
-    vals = dict(north_m=0.0, east_m=0.0, altitude_m=altitude_m, airspeed_mps=airspeed_mps, heading_rad=0.0,
-                flight_path_rad=0.0, fuel_kg=fuel_kg)
+    vals = dict(
+        north_m=0.0,
+        east_m=0.0,
+        altitude_m=altitude_m,
+        airspeed_mps=airspeed_mps,
+        heading_rad=0.0,
+        flight_path_rad=0.0,
+        fuel_kg=fuel_kg,
+    )
     return {k: np.array([v]) for k, v in vals.items()}
 
 
 def _point(be, fdm, drag_n: float, n_pm: float, thrust_n: float) -> dict[str, float]:
     h = float(be.get("altitude_m")[0])
     v = float(be.get("airspeed_mps")[0])
-    return dict(altitude_m=h, airspeed_mps=v, mach=fdm["velocities/mach"], mass_kg=float(be.get("mass_kg")[0]),
-                qbar_pa=0.5 * float(isa(h)["density_kgpm3"][0]) * v * v, n=n_pm, drag_n=drag_n, thrust_n=thrust_n,
-                fuel_flow_kgps=fdm["propulsion/engine/fuel-flow-rate-pps"] * LB_TO_KG)
+    return dict(
+        altitude_m=h,
+        airspeed_mps=v,
+        mach=fdm["velocities/mach"],
+        mass_kg=float(be.get("mass_kg")[0]),
+        qbar_pa=0.5 * float(isa(h)["density_kgpm3"][0]) * v * v,
+        n=n_pm,
+        drag_n=drag_n,
+        thrust_n=thrust_n,
+        fuel_flow_kgps=fdm["propulsion/engine/fuel-flow-rate-pps"] * LB_TO_KG,
+    )
 
 
 def fly_level_points(ac: AircraftConfig) -> tuple[list[dict[str, float]], list[dict[str, float]]]:
@@ -114,6 +139,7 @@ def fly_level_points(ac: AircraftConfig) -> tuple[list[dict[str, float]], list[d
     Returns (level points, full-throttle points).
     """
     from harness.dynamics.jsbsim_backend import JSBSimBackend
+
     plan = calibration_plan(ac)
     be = JSBSimBackend(ac, n=1, agent_dt_s=0.5)
     level, burst = [], []
@@ -125,7 +151,10 @@ def fly_level_points(ac: AircraftConfig) -> tuple[list[dict[str, float]], list[d
                 except ValueError:
                     continue  # outside the trimmable envelope
                 fdm = be.fdm(0)
-                if fdm["fcs/throttle-cmd-norm"] > plan.throttle_max_norm + 1e-9 or abs(fdm["flight-path/gamma-rad"]) > 1e-3:
+                if (
+                    fdm["fcs/throttle-cmd-norm"] > plan.throttle_max_norm + 1e-9
+                    or abs(fdm["flight-path/gamma-rad"]) > 1e-3
+                ):
                     continue  # needs more than the allowed throttle (f16: afterburner) or trim did not converge
                 t = float(be.get("thrust_n")[0])
                 p = _point(be, fdm, t, 1.0, t)
@@ -164,8 +193,16 @@ def _level_turn(be, v_target: float, bank_rad: float, seconds: float, t0_n: floa
         code = be.step(np.array([t_cmd]), np.array([bank_rad]), np.array([n_cmd]))
         if code[0]:
             raise RuntimeError(f"calibration flight diverged (code {int(code[0])}) at V={v_target} bank={bank_rad}")
-        rows.append(((k + 1) * dt, float(be.get("airspeed_mps")[0]), float(be.get("altitude_m")[0]),
-                     float(be.get("thrust_n")[0]), float(be.get("load_factor")[0]), fdm["ap/n-level"]))
+        rows.append(
+            (
+                (k + 1) * dt,
+                float(be.get("airspeed_mps")[0]),
+                float(be.get("altitude_m")[0]),
+                float(be.get("thrust_n")[0]),
+                float(be.get("load_factor")[0]),
+                fdm["ap/n-level"],
+            )
+        )
     return rows
 
 
@@ -181,6 +218,7 @@ def _energy_drag(rows: np.ndarray, m: float) -> tuple[float, float, float]:
 def fly_turns(ac: AircraftConfig) -> list[dict[str, float]]:
     """Steady level turns with speed hold; drag from the energy balance over the last 20 s."""
     from harness.dynamics.jsbsim_backend import JSBSimBackend
+
     be = JSBSimBackend(ac, n=1, agent_dt_s=0.25)
     plan = calibration_plan(ac)
     out = []
@@ -202,6 +240,7 @@ def fly_turns(ac: AircraftConfig) -> list[dict[str, float]]:
 def fly_accelerations(ac: AircraftConfig) -> list[dict[str, float]]:
     """Military-power level accelerations; one sample per second (thrust, and energy-balance drag)."""
     from harness.dynamics.jsbsim_backend import JSBSimBackend
+
     be = JSBSimBackend(ac, n=1, agent_dt_s=1.0)
     plan = calibration_plan(ac)
     out = []
@@ -246,8 +285,9 @@ def fit_drag(points: list[dict], s_m2: float, mach_max: float = MACH_DRAG_FIT_MA
     return float(cd0), float(k)
 
 
-def fit_thrust(points: list[dict], mach_max: float = MACH_THRUST_FIT_MAX,
-               k_mach_range: tuple[float, float] = (-0.5, 2.0)) -> tuple[float, float, float]:
+def fit_thrust(
+    points: list[dict], mach_max: float = MACH_THRUST_FIT_MAX, k_mach_range: tuple[float, float] = (-0.5, 2.0)
+) -> tuple[float, float, float]:
     """(T_sl_n, lapse, k_mach) of ``T = T_sl sigma^lapse (1 + k_mach M)`` (least squares on ln T, k_mach on a grid)."""
     pts = [p for p in points if p["mach"] <= mach_max]
     lt = np.log([p["thrust_n"] for p in pts])
@@ -276,8 +316,11 @@ def _rel_stats(pred: np.ndarray, meas: np.ndarray) -> dict[str, float]:
     if len(meas) == 0:  # e.g. no transonic points for a slow airframe
         return {"rms_pct": 0.0, "max_abs_pct": 0.0, "n_points": 0}
     rel = (pred - meas) / np.abs(meas)
-    return {"rms_pct": float(100 * np.sqrt(np.mean(rel ** 2))), "max_abs_pct": float(100 * np.max(np.abs(rel))),
-            "n_points": int(len(meas))}
+    return {
+        "rms_pct": float(100 * np.sqrt(np.mean(rel**2))),
+        "max_abs_pct": float(100 * np.max(np.abs(rel))),
+        "n_points": int(len(meas)),
+    }
 
 
 def twin_sequence(k: int, thrust0_n: float, bank_max_deg: float = 45.0) -> tuple[float, float, float]:
@@ -292,11 +335,18 @@ def twin_sequence(k: int, thrust0_n: float, bank_max_deg: float = 45.0) -> tuple
     return thrust0_n * (1.2 if k >= 45 else 1.0), phi, 1.0 / math.cos(phi)
 
 
-def twin_check(ac: AircraftConfig, seconds: int = 60, altitude_m: float = 5_000.0,
-               airspeed_mps: float = 250.0, fuel_kg: float = FUEL_KG, bank_deg: float = 45.0) -> dict[str, float]:
+def twin_check(
+    ac: AircraftConfig,
+    seconds: int = 60,
+    altitude_m: float = 5_000.0,
+    airspeed_mps: float = 250.0,
+    fuel_kg: float = FUEL_KG,
+    bank_deg: float = 45.0,
+) -> dict[str, float]:
     """Fly :func:`twin_sequence` in both backends with identical commands (thrust from the
     JSBSim trim); differences (JSBSim - point mass) after ``seconds``."""
     from harness.dynamics import make_backend
+
     traj, thrust0 = {}, None
     for name in ("jsbsim", "pointmass"):
         be = make_backend(name, ac, n=1)
@@ -307,14 +357,20 @@ def twin_check(ac: AircraftConfig, seconds: int = 60, altitude_m: float = 5_000.
             for k in range(seconds):
                 t, phi, n = twin_sequence(k, thrust0, bank_deg)
                 be.step(np.array([t]), np.array([phi]), np.array([n]))
-                rows.append([float(be.get(f)[0]) for f in ("airspeed_mps", "altitude_m", "heading_rad", "north_m", "east_m")])
+                rows.append(
+                    [float(be.get(f)[0]) for f in ("airspeed_mps", "altitude_m", "heading_rad", "north_m", "east_m")]
+                )
             traj[name] = np.array(rows)
         finally:
             be.close()
     d = traj["jsbsim"] - traj["pointmass"]
-    return dict(seconds=seconds, airspeed_diff_mps=float(d[-1, 0]), altitude_diff_m=float(d[-1, 1]),
-                heading_diff_rad=float((d[-1, 2] + math.pi) % (2 * math.pi) - math.pi),
-                position_diff_m=float(math.hypot(d[-1, 3], d[-1, 4])))
+    return dict(
+        seconds=seconds,
+        airspeed_diff_mps=float(d[-1, 0]),
+        altitude_diff_m=float(d[-1, 1]),
+        heading_diff_rad=float((d[-1, 2] + math.pi) % (2 * math.pi) - math.pi),
+        position_diff_m=float(math.hypot(d[-1, 3], d[-1, 4])),
+    )
 
 
 def calibrate(aircraft_name: str = "f16") -> dict[str, Any]:
@@ -322,12 +378,13 @@ def calibrate(aircraft_name: str = "f16") -> dict[str, Any]:
     import jsbsim
 
     from harness.dynamics.jsbsim_backend import JSBSimBackend
+
     ac = load_aircraft(aircraft_name)
     plan = calibration_plan(ac)
     probe = JSBSimBackend(ac, n=1)
     try:
         fdm = probe.fdm(0)
-        s_m2 = fdm["metrics/Sw-sqft"] * FT_TO_M ** 2
+        s_m2 = fdm["metrics/Sw-sqft"] * FT_TO_M**2
         probe.reset(np.array([0]), _init(plan.twin_altitude_m, plan.twin_airspeed_mps, plan.fuel_kg))
         caps = probe._md.tank_capacity_lb
         for t in range(len(caps)):
@@ -335,8 +392,14 @@ def calibrate(aircraft_name: str = "f16") -> dict[str, Any]:
         fdm.run()
         mass_empty_kg = fdm["inertia/weight-lbs"] * LB_TO_KG
         fuel_capacity_kg = sum(caps[t] for t in probe.params.fuel_tanks) * LB_TO_KG
-        notes_args = (probe.params.model, plan, fdm["inertia/weight-lbs"], list(caps), probe.params.fuel_tanks,
-                      fdm["metrics/Sw-sqft"])
+        notes_args = (
+            probe.params.model,
+            plan,
+            fdm["inertia/weight-lbs"],
+            list(caps),
+            probe.params.fuel_tanks,
+            fdm["metrics/Sw-sqft"],
+        )
     finally:
         probe.close()
     level, burst = fly_level_points(ac)
@@ -355,9 +418,18 @@ def calibrate(aircraft_name: str = "f16") -> dict[str, Any]:
     thrust_pred = np.array([t_sl * p["sigma"] ** lapse * (1 + k_m * p["mach"]) for p in thr_fit])
     fuel_pts = [p for p in level + full if p["thrust_n"] > 0 and math.isfinite(p["fuel_flow_kgps"])]
     fuel_pred = np.array([ff0 + tsfc * p["thrust_n"] for p in fuel_pts])
-    fitted = dict(mass_empty_kg=mass_empty_kg, fuel_capacity_kg=fuel_capacity_kg, wing_area_m2=s_m2, cd0=cd0,
-                  induced_drag_k=k, thrust_max_sl_n=t_sl, thrust_lapse_exponent=lapse, thrust_speed_coeff_per_mach=k_m,
-                  tsfc_kg_per_n_s=tsfc, fuel_flow_idle_kgps=ff0)
+    fitted = dict(
+        mass_empty_kg=mass_empty_kg,
+        fuel_capacity_kg=fuel_capacity_kg,
+        wing_area_m2=s_m2,
+        cd0=cd0,
+        induced_drag_k=k,
+        thrust_max_sl_n=t_sl,
+        thrust_lapse_exponent=lapse,
+        thrust_speed_coeff_per_mach=k_m,
+        tsfc_kg_per_n_s=tsfc,
+        fuel_flow_idle_kgps=ff0,
+    )
     calibration = {
         "date": _dt.date.today().isoformat(),
         "jsbsim_version": jsbsim.__version__,
@@ -373,29 +445,51 @@ def calibrate(aircraft_name: str = "f16") -> dict[str, Any]:
         "fuel_flow_residual": _rel_stats(fuel_pred, np.array([p["fuel_flow_kgps"] for p in fuel_pts])),
     }
     cal_ac = dataclasses.replace(ac, pointmass=dataclasses.replace(ac.pointmass, **fitted))
-    calibration["twin_check"] = twin_check(cal_ac, altitude_m=plan.twin_altitude_m, airspeed_mps=plan.twin_airspeed_mps,
-                                           fuel_kg=plan.fuel_kg, bank_deg=plan.twin_bank_deg)
+    calibration["twin_check"] = twin_check(
+        cal_ac,
+        altitude_m=plan.twin_altitude_m,
+        airspeed_mps=plan.twin_airspeed_mps,
+        fuel_kg=plan.fuel_kg,
+        bank_deg=plan.twin_bank_deg,
+    )
     t_cmd = t_sl  # f16: the static sea-level fit value; else the fit at the plan's (altitude, airspeed)
     cmd_note = f"= fitted thrust_max_sl_n ({plan.thrust_note})"
     if plan.command_thrust_airspeed_mps > 0:
-        cmd_note = (f"= fitted full thrust at {plan.command_thrust_airspeed_mps:g} m/s, {plan.command_thrust_altitude_m:g} m "
-                    f"({plan.thrust_note})")
+        cmd_note = (
+            f"= fitted full thrust at {plan.command_thrust_airspeed_mps:g} m/s, {plan.command_thrust_altitude_m:g} m "
+            f"({plan.thrust_note})"
+        )
         sound = float(isa(plan.command_thrust_altitude_m)["speed_of_sound_mps"][0])
         sigma = float(isa(plan.command_thrust_altitude_m)["density_kgpm3"][0]) / RHO0_KGPM3
-        t_cmd = t_sl * sigma ** lapse * (1 + k_m * plan.command_thrust_airspeed_mps / sound)
+        t_cmd = t_sl * sigma**lapse * (1 + k_m * plan.command_thrust_airspeed_mps / sound)
     step = round(t_cmd / 10.0, 0)
-    return {"aircraft": aircraft_name, "pointmass": fitted, "commands": {"thrust_max_n": round(t_cmd, 0), "thrust_step_n": step},
-            "calibration": calibration, "notes": _notes(*notes_args, turns), "commands_note": cmd_note,
-            "points": {"level": level, "full_throttle": burst, "turns": turns, "accelerations": accel}}
+    return {
+        "aircraft": aircraft_name,
+        "pointmass": fitted,
+        "commands": {"thrust_max_n": round(t_cmd, 0), "thrust_step_n": step},
+        "calibration": calibration,
+        "notes": _notes(*notes_args, turns),
+        "commands_note": cmd_note,
+        "points": {"level": level, "full_throttle": burst, "turns": turns, "accelerations": accel},
+    }
 
 
 # --------------------------------------------------------------------------------------
 # Writing the aircraft file
 # --------------------------------------------------------------------------------------
 
-_SIG = {"mass_empty_kg": 1, "fuel_capacity_kg": 1, "wing_area_m2": 4, "cd0": 5, "induced_drag_k": 4,
-        "thrust_max_sl_n": 0, "thrust_lapse_exponent": 4, "thrust_speed_coeff_per_mach": 4,
-        "tsfc_kg_per_n_s": None, "fuel_flow_idle_kgps": 4}
+_SIG = {
+    "mass_empty_kg": 1,
+    "fuel_capacity_kg": 1,
+    "wing_area_m2": 4,
+    "cd0": 5,
+    "induced_drag_k": 4,
+    "thrust_max_sl_n": 0,
+    "thrust_lapse_exponent": 4,
+    "thrust_speed_coeff_per_mach": 4,
+    "tsfc_kg_per_n_s": None,
+    "fuel_flow_idle_kgps": 4,
+}
 
 
 def _fmt(key: str, value: float) -> str:
@@ -422,9 +516,9 @@ def _replace_key(text: str, section: str, key: str, value: str, comment: str) ->
     start = re.search(rf"^\[{re.escape(section)}\]\s*$", text, re.M)
     if start is None:
         raise ValueError(f"aircraft file has no [{section}] table")
-    nxt = re.search(r"^\[", text[start.end():], re.M)
+    nxt = re.search(r"^\[", text[start.end() :], re.M)
     end = start.end() + (nxt.start() if nxt else len(text) - start.end())
-    body = text[start.end():end]
+    body = text[start.end() : end]
     pat = re.compile(rf"^({re.escape(key)}\s*=\s*)([^#\n]*?)(\s*)(#.*)?$", re.M)
     if not pat.search(body):
         raise ValueError(f"[{section}] has no key {key!r}")
@@ -434,7 +528,7 @@ def _replace_key(text: str, section: str, key: str, value: str, comment: str) ->
         pad = max(1, len(m.group(1)) + len(m.group(2)) + len(m.group(3)) - len(lhs) - len(value))
         return f"{lhs}{value}{' ' * pad}# {comment}"
 
-    return text[:start.end()] + pat.sub(sub, body, count=1) + text[end:]
+    return text[: start.end()] + pat.sub(sub, body, count=1) + text[end:]
 
 
 #: Comments of the f16's calibrated keys (results written before notes were part of the result).
@@ -452,15 +546,24 @@ _F16_NOTES = {
 }
 
 
-def _notes(model: str, plan: CalibrationPlan, mass_lb: float, caps_lb: list[float], tanks: tuple[int, ...],
-           s_ft2: float, turns: list[dict]) -> dict[str, str]:
+def _notes(
+    model: str,
+    plan: CalibrationPlan,
+    mass_lb: float,
+    caps_lb: list[float],
+    tanks: tuple[int, ...],
+    s_ft2: float,
+    turns: list[dict],
+) -> dict[str, str]:
     """Comments for the calibrated keys of ``model`` (the f16's read as they always did)."""
     if model == "f16":
         return dict(_F16_NOTES)
     n = [p["n"] for p in turns] or [1.0]
     return {
         "mass_empty_kg": f"JSBSim {model} weight with empty tanks ({mass_lb:,.0f} lb, pilot included)",
-        "fuel_capacity_kg": f"JSBSim {model} tanks {list(tanks)}: " + " + ".join(f"{caps_lb[t]:,.0f}" for t in tanks) + " lb",
+        "fuel_capacity_kg": f"JSBSim {model} tanks {list(tanks)}: "
+        + " + ".join(f"{caps_lb[t]:,.0f}" for t in tanks)
+        + " lb",
         "wing_area_m2": f"JSBSim {model} metrics/Sw-sqft = {s_ft2:.0f} ft^2",
         "cd0": f"drag fit, M <= {plan.mach_drag_fit_max}",
         "induced_drag_k": f"drag fit, level trims + {min(n):.2f}-{max(n):.2f} g turns",
@@ -477,11 +580,11 @@ def replace_table(text: str, table: str, block: str) -> str:
     or ``block`` inserted before ``[commands]`` when the table is not there yet."""
     old = re.search(rf"^\[{re.escape(table)}\]\s*$.*?(?=^\[)", text, re.M | re.S)
     if old:
-        return text[:old.start()] + block + text[old.end():]
+        return text[: old.start()] + block + text[old.end() :]
     at = re.search(r"^\[commands\]\s*$", text, re.M)
     if at is None:
         raise ValueError(f"aircraft file has no [commands] table to put [{table}] before")
-    return text[:at.start()] + block + text[at.start():]
+    return text[: at.start()] + block + text[at.start() :]
 
 
 def write_calibration(result: dict[str, Any], path: str | Path | None = None) -> Path:
@@ -493,15 +596,27 @@ def write_calibration(result: dict[str, Any], path: str | Path | None = None) ->
     for key, val in result["pointmass"].items():
         text = _replace_key(text, "pointmass", key, _fmt(key, val), f"{notes[key]} [calibrated]")
     cmd = result["commands"]
-    text = _replace_key(text, "commands", "thrust_max_n", f"{cmd['thrust_max_n']:_.1f}",
-                        result.get("commands_note", f"= fitted thrust_max_sl_n ({CalibrationPlan.thrust_note})"))
-    text = _replace_key(text, "commands", "thrust_step_n", f"{cmd['thrust_step_n']:_.1f}",
-                        "10 % of the range per 1 s step: idle to full in 10 s (spool-up time scale)")
-    lines = ["[pointmass.calibration]",
-             "# Written by `uav-harness calibrate --aircraft <name> --write` (harness/calibrate.py). "
-             "Keys marked [calibrated]",
-             "# in [pointmass] come from this fit; residuals are (model - JSBSim)/JSBSim in percent; twin_check is",
-             "# JSBSim minus point mass after the same 60 s command sequence (harness.calibrate.twin_sequence)."]
+    text = _replace_key(
+        text,
+        "commands",
+        "thrust_max_n",
+        f"{cmd['thrust_max_n']:_.1f}",
+        result.get("commands_note", f"= fitted thrust_max_sl_n ({CalibrationPlan.thrust_note})"),
+    )
+    text = _replace_key(
+        text,
+        "commands",
+        "thrust_step_n",
+        f"{cmd['thrust_step_n']:_.1f}",
+        "10 % of the range per 1 s step: idle to full in 10 s (spool-up time scale)",
+    )
+    lines = [
+        "[pointmass.calibration]",
+        "# Written by `uav-harness calibrate --aircraft <name> --write` (harness/calibrate.py). "
+        "Keys marked [calibrated]",
+        "# in [pointmass] come from this fit; residuals are (model - JSBSim)/JSBSim in percent; twin_check is",
+        "# JSBSim minus point mass after the same 60 s command sequence (harness.calibrate.twin_sequence).",
+    ]
     for k, v in cal.items():
         lines.append(f"{k} = {_toml_value(v)}")
     block = "\n".join(lines) + "\n\n"
@@ -520,11 +635,17 @@ def add_calibrate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--aircraft", default="f16", help="aircraft file name (aircraft/<name>.toml)")
     parser.add_argument("--write", action="store_true", help="write the fitted values into the aircraft file")
     parser.add_argument("--json", dest="json_out", default=None, help="also save the full result (with points) here")
-    parser.add_argument("--twin", action="store_true",
-                        help="also fit the lagged twin ([pointmass.twin]: bank/load-factor lags, CLmax, Mach drag rise; "
-                             "harness/calibrate_twin.py) and print JSBSim vs paper twin vs lagged twin")
-    parser.add_argument("--write-twin", action="store_true",
-                        help="with --twin: write only [pointmass.twin] (the paper twin's [pointmass] stays as it is)")
+    parser.add_argument(
+        "--twin",
+        action="store_true",
+        help="also fit the lagged twin ([pointmass.twin]: bank/load-factor lags, CLmax, Mach drag rise; "
+        "harness/calibrate_twin.py) and print JSBSim vs paper twin vs lagged twin",
+    )
+    parser.add_argument(
+        "--write-twin",
+        action="store_true",
+        help="with --twin: write only [pointmass.twin] (the paper twin's [pointmass] stays as it is)",
+    )
 
 
 def run_calibrate(args: argparse.Namespace) -> int:

@@ -46,8 +46,15 @@ DRAG_RISE_MACH_MAX = 1.1  #: JSBSim f16 CDmach table peak (not fitted: no level-
 
 
 def _init(altitude_m: float, airspeed_mps: float) -> dict[str, np.ndarray]:
-    vals = dict(north_m=0.0, east_m=0.0, altitude_m=altitude_m, airspeed_mps=airspeed_mps, heading_rad=0.0,
-                flight_path_rad=0.0, fuel_kg=1_600.0)
+    vals = dict(
+        north_m=0.0,
+        east_m=0.0,
+        altitude_m=altitude_m,
+        airspeed_mps=airspeed_mps,
+        heading_rad=0.0,
+        flight_path_rad=0.0,
+        fuel_kg=1_600.0,
+    )
     return {k: np.array([v]) for k, v in vals.items()}
 
 
@@ -79,6 +86,7 @@ def first_order(cmd: np.ndarray, y0: float, tau_s: float, dt_s: float = DT_S) ->
 
 def fit_time_constant(runs: list[tuple[np.ndarray, np.ndarray, float]], dt_s: float = DT_S) -> tuple[float, float]:
     """Least-squares tau over runs of (commands, measured, initial value); returns (tau_s, rms residual)."""
+
     def sse(tau):
         return sum(float(np.sum((first_order(c, y0, tau, dt_s) - y) ** 2)) for c, y, y0 in runs)
 
@@ -99,8 +107,9 @@ def fit_time_constant(runs: list[tuple[np.ndarray, np.ndarray, float]], dt_s: fl
     return float(tau), float(math.sqrt(sse(tau) / n))
 
 
-def _fly(be, seconds: float, command: Callable[[float], tuple[float, float, float]],
-         record: Callable[[Any], list[float]]) -> np.ndarray:
+def _fly(
+    be, seconds: float, command: Callable[[float], tuple[float, float, float]], record: Callable[[Any], list[float]]
+) -> np.ndarray:
     rows = []
     for k in range(int(round(seconds / be.agent_dt_s))):
         t, phi, n = command(k * be.agent_dt_s)
@@ -180,8 +189,8 @@ def fit_drag_rise(points: list[dict], s_m2: float, cd0: float, k_ind: float) -> 
         x = qs * np.maximum(mach - m0, 0.0)
         if not x.any():
             continue
-        k = max(float(np.sum(x * (d - base) / d ** 2) / np.sum(x * x / d ** 2)), 0.0)  # relative least squares
-        rms = float(np.sqrt(np.mean(((base + k * x) - d) ** 2 / d ** 2)))
+        k = max(float(np.sum(x * (d - base) / d**2) / np.sum(x * x / d**2)), 0.0)  # relative least squares
+        rms = float(np.sqrt(np.mean(((base + k * x) - d) ** 2 / d**2)))
         if best is None or rms < best[2]:
             best = (float(m0), k, rms)
     assert best is not None, "no drag points above Mach 0.6"
@@ -240,13 +249,18 @@ def _metrics(ac: AircraftConfig, name: str, twin: str) -> dict[str, float]:
 def compare_twins(ac: AircraftConfig, twin: dict[str, float]) -> dict[str, dict[str, float]]:
     """JSBSim, the paper twin and the lagged twin on the same commands (see :func:`_metrics`)."""
     lagged = twin_with(ac, twin)
-    res = {"jsbsim": _metrics(ac, "jsbsim", "paper"), "paper": _metrics(ac, "pointmass", "paper"),
-           "lagged": _metrics(lagged, "pointmass", "lagged")}
+    res = {
+        "jsbsim": _metrics(ac, "jsbsim", "paper"),
+        "paper": _metrics(ac, "pointmass", "paper"),
+        "lagged": _metrics(lagged, "pointmass", "lagged"),
+    }
     for m in ("paper", "lagged"):
         r = res[m]
         j = res["jsbsim"]
-        r["twin_sequence_position_error_m"] = math.hypot(r["twin_sequence_north_m"] - j["twin_sequence_north_m"],
-                                                         r["twin_sequence_east_m"] - j["twin_sequence_east_m"])
+        r["twin_sequence_position_error_m"] = math.hypot(
+            r["twin_sequence_north_m"] - j["twin_sequence_north_m"],
+            r["twin_sequence_east_m"] - j["twin_sequence_east_m"],
+        )
         r["twin_sequence_altitude_error_m"] = r["twin_sequence_altitude_m"] - j["twin_sequence_altitude_m"]
     return res
 
@@ -274,12 +288,21 @@ def calibrate_twin(aircraft: str | AircraftConfig = "f16", calibration: dict[str
     cl_max = float(np.median([p["cl_max"] for p in pulls])) if pulls else 0.0
     pm = ac.pointmass
     m0, kcd, rms_d = fit_drag_rise(drag_points, pm.wing_area_m2, pm.cd0, pm.induced_drag_k)
-    twin = {"bank_time_constant_s": round(tau_b, 4), "load_factor_time_constant_s": round(tau_n, 4),
-            "cl_max": round(cl_max, 4), "drag_rise_mach": round(m0, 4), "drag_rise_cd_per_mach": round(kcd, 5),
-            "drag_rise_mach_max": DRAG_RISE_MACH_MAX}
-    fit = {"bank_rms_residual_deg": math.degrees(rms_b), "load_factor_rms_residual_g": rms_n,
-           "cl_max_points": pulls, "drag_rise_rms_residual_pct": 100 * rms_d,
-           "response_points": [list(p) for p in RESPONSE_POINTS]}
+    twin = {
+        "bank_time_constant_s": round(tau_b, 4),
+        "load_factor_time_constant_s": round(tau_n, 4),
+        "cl_max": round(cl_max, 4),
+        "drag_rise_mach": round(m0, 4),
+        "drag_rise_cd_per_mach": round(kcd, 5),
+        "drag_rise_mach_max": DRAG_RISE_MACH_MAX,
+    }
+    fit = {
+        "bank_rms_residual_deg": math.degrees(rms_b),
+        "load_factor_rms_residual_g": rms_n,
+        "cl_max_points": pulls,
+        "drag_rise_rms_residual_pct": 100 * rms_d,
+        "response_points": [list(p) for p in RESPONSE_POINTS],
+    }
     return {"twin": twin, "fit": fit, "comparison": compare_twins(ac, twin)}
 
 
@@ -297,15 +320,19 @@ def write_twin(result: dict[str, Any], aircraft: str, path: str | Path | None = 
     """Write ``[pointmass.twin]`` (replacing an earlier one) into the aircraft file; returns its path."""
     p = Path(path) if path else data_dir("aircraft") / f"{aircraft}.toml"
     text = p.read_text()
-    lines = ["[pointmass.twin]",
-             "# Written by `uav-harness calibrate --aircraft <name> --twin --write` (harness/calibrate_twin.py).",
-             "# Used only with twin = \"lagged\" (EnvConfig.twin / evaluate --twin); the default twin stays the paper's."]
+    lines = [
+        "[pointmass.twin]",
+        "# Written by `uav-harness calibrate --aircraft <name> --twin --write` (harness/calibrate_twin.py).",
+        '# Used only with twin = "lagged" (EnvConfig.twin / evaluate --twin); the default twin stays the paper\'s.',
+    ]
     fit = result.get("fit", {})
     if fit:
-        lines.append(f"# fit: bank rms residual {fit['bank_rms_residual_deg']:.2f} deg, load-factor rms residual "
-                     f"{fit['load_factor_rms_residual_g']:.3f} g, CL_max points "
-                     + ", ".join(f"{p['cl_max']:.3f}" for p in fit.get("cl_max_points", []))
-                     + f", drag-rise rms residual {fit['drag_rise_rms_residual_pct']:.1f} %")
+        lines.append(
+            f"# fit: bank rms residual {fit['bank_rms_residual_deg']:.2f} deg, load-factor rms residual "
+            f"{fit['load_factor_rms_residual_g']:.3f} g, CL_max points "
+            + ", ".join(f"{p['cl_max']:.3f}" for p in fit.get("cl_max_points", []))
+            + f", drag-rise rms residual {fit['drag_rise_rms_residual_pct']:.1f} %"
+        )
     if "comparison" in result:
         lines += ["# JSBSim vs the paper twin vs this lagged twin, same commands:"]
         lines += ["#   " + row for row in format_comparison(result).splitlines()]
@@ -322,20 +349,33 @@ def write_twin(result: dict[str, Any], aircraft: str, path: str | Path | None = 
 def format_comparison(result: dict[str, Any]) -> str:
     """A plain-text before/after table (JSBSim, paper twin, lagged twin)."""
     c = result["comparison"]
-    keys = [("turn_rate_45deg_radps", "turn rate, 45 deg level turn (rad/s)", "{:.4f}"),
-            ("turn_rate_60deg_radps", "turn rate, 60 deg level turn (rad/s)", "{:.4f}"),
-            ("climb_through_rollin_m", "climb through the 10-s roll-in to 45 deg (m)", "{:+.1f}"),
-            ("heading_after_rollin_rad", "heading after the roll-in (rad)", "{:.4f}"),
-            ("speed_decay_60deg_30s_mps", "speed change, 60 deg turn at level thrust, 30 s (m/s)", "{:+.2f}"),
-            ("twin_sequence_position_error_m", "60 s twin sequence: position vs JSBSim (m)", "{:.0f}"),
-            ("twin_sequence_altitude_error_m", "60 s twin sequence: altitude vs JSBSim (m)", "{:+.1f}")]
+    keys = [
+        ("turn_rate_45deg_radps", "turn rate, 45 deg level turn (rad/s)", "{:.4f}"),
+        ("turn_rate_60deg_radps", "turn rate, 60 deg level turn (rad/s)", "{:.4f}"),
+        ("climb_through_rollin_m", "climb through the 10-s roll-in to 45 deg (m)", "{:+.1f}"),
+        ("heading_after_rollin_rad", "heading after the roll-in (rad)", "{:.4f}"),
+        ("speed_decay_60deg_30s_mps", "speed change, 60 deg turn at level thrust, 30 s (m/s)", "{:+.2f}"),
+        ("twin_sequence_position_error_m", "60 s twin sequence: position vs JSBSim (m)", "{:.0f}"),
+        ("twin_sequence_altitude_error_m", "60 s twin sequence: altitude vs JSBSim (m)", "{:+.1f}"),
+    ]
     rows = [f"{'quantity':56s} {'JSBSim':>10s} {'paper twin':>11s} {'lagged twin':>12s}"]
     for k, label, fmt in keys:
         j = c["jsbsim"].get(k)
-        rows.append(f"{label:56s} {fmt.format(j) if j is not None else '-':>10s} {fmt.format(c['paper'][k]):>11s} "
-                    f"{fmt.format(c['lagged'][k]):>12s}")
+        rows.append(
+            f"{label:56s} {fmt.format(j) if j is not None else '-':>10s} {fmt.format(c['paper'][k]):>11s} "
+            f"{fmt.format(c['lagged'][k]):>12s}"
+        )
     return "\n".join(rows)
 
 
-__all__ = ["bank_staircase", "calibrate_twin", "compare_twins", "first_order", "fit_drag_rise", "fit_time_constant",
-           "format_comparison", "nz_staircase", "write_twin"]
+__all__ = [
+    "bank_staircase",
+    "calibrate_twin",
+    "compare_twins",
+    "first_order",
+    "fit_drag_rise",
+    "fit_time_constant",
+    "format_comparison",
+    "nz_staircase",
+    "write_twin",
+]

@@ -21,17 +21,50 @@ COMMANDS: dict[str, tuple[str, str, str, str]] = {
     "evaluate": ("harness.evaluate", "add_arguments", "run", "evaluate a policy on the test missions -> tidy tables"),
     "train": ("harness.train", "add_arguments", "run", "train PPO(+RND+SIL) on a curriculum; --resume to continue"),
     "reproduce": ("harness.reproduce", "add_arguments", "run", "reproduce the paper's Table 1 and Figures 14-15"),
-    "calibrate": ("harness.calibrate", "add_calibrate_arguments", "run_calibrate",
-                  "fit the point-mass twin of a JSBSim aircraft"),
+    "calibrate": (
+        "harness.calibrate",
+        "add_calibrate_arguments",
+        "run_calibrate",
+        "fit the point-mass twin of a JSBSim aircraft",
+    ),
     "report": ("harness.report", "add_report_arguments", "run_report", "evaluation tables -> PDF/PNG/CSV report"),
     "compare": ("harness.compare", "add_arguments", "run", "evaluate one policy on both backends and write the report"),
-    "export-acmi": ("harness.acmi", "add_export_acmi_arguments", "run_export_acmi",
-                    "export trajectories to Tacview ACMI"),
-    "fly": ("harness.commands.fly", "add_arguments", "run", "fly your own waypoints (timed goal changes, several copies)"),
-    "missions": ("harness.commands.missions", "add_arguments", "run", "show missions: legs, signed turns, altitudes (--json, --plot)"),
-    "robustness": ("harness.commands.robustness", "add_arguments", "run", "success vs wind and turbulence, both backends"),
-    "sweep": ("harness.commands.sweep", "add_arguments", "run", "grid of training runs + evaluations on Ray -> one table"),
-    "finetune-gap": ("harness.commands.finetune_gap", "add_arguments", "run", "fine-tune on JSBSim in chunks; gap per 1e5 steps"),
+    "export-acmi": (
+        "harness.acmi",
+        "add_export_acmi_arguments",
+        "run_export_acmi",
+        "export trajectories to Tacview ACMI",
+    ),
+    "fly": (
+        "harness.commands.fly",
+        "add_arguments",
+        "run",
+        "fly your own waypoints (timed goal changes, several copies)",
+    ),
+    "missions": (
+        "harness.commands.missions",
+        "add_arguments",
+        "run",
+        "show missions: legs, signed turns, altitudes (--json, --plot)",
+    ),
+    "robustness": (
+        "harness.commands.robustness",
+        "add_arguments",
+        "run",
+        "success vs wind and turbulence, both backends",
+    ),
+    "sweep": (
+        "harness.commands.sweep",
+        "add_arguments",
+        "run",
+        "grid of training runs + evaluations on Ray -> one table",
+    ),
+    "finetune-gap": (
+        "harness.commands.finetune_gap",
+        "add_arguments",
+        "run",
+        "fine-tune on JSBSim in chunks; gap per 1e5 steps",
+    ),
 }
 
 
@@ -44,8 +77,9 @@ class OneLineErrorParser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineErrorParser(prog="uav-harness", description=__doc__.splitlines()[0])
-    parser.add_argument("--debug", action="store_true",
-                        help="show the Python traceback of an error instead of the one-line message")
+    parser.add_argument(
+        "--debug", action="store_true", help="show the Python traceback of an error instead of the one-line message"
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     for name, (mod_name, add_fn, run_fn, help_) in COMMANDS.items():
         try:
@@ -95,8 +129,9 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as e:  # noqa: BLE001 - the last resort: one line, the traceback only with --debug
         if args.debug:
             raise
-        print(f"{prog}: error: {type(e).__name__}: {_one_line(e)} (rerun with --debug for the traceback)",
-              file=sys.stderr)
+        print(
+            f"{prog}: error: {type(e).__name__}: {_one_line(e)} (rerun with --debug for the traceback)", file=sys.stderr
+        )
         return 1
 
 

@@ -142,8 +142,7 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], where: str = "") -> T:
     unknown = sorted(set(data) - names)
     if unknown:
         raise ConfigError(
-            f"unknown key(s) {[prefix + k for k in unknown]} in {cls.__name__}; "
-            f"allowed keys: {sorted(names)}"
+            f"unknown key(s) {[prefix + k for k in unknown]} in {cls.__name__}; allowed keys: {sorted(names)}"
         )
     kwargs = {}
     for f in dataclasses.fields(cls):

@@ -62,8 +62,13 @@ class GoalCandidates:
         psi = math.radians(start.heading_deg)
         out = []
         for fwd, right, up in self.offsets_m:
-            out.append((start.north_m + fwd * math.cos(psi) - right * math.sin(psi),
-                        start.east_m + fwd * math.sin(psi) + right * math.cos(psi), start.altitude_m + up))
+            out.append(
+                (
+                    start.north_m + fwd * math.cos(psi) - right * math.sin(psi),
+                    start.east_m + fwd * math.sin(psi) + right * math.cos(psi),
+                    start.altitude_m + up,
+                )
+            )
         return np.array(out)
 
 
@@ -90,26 +95,42 @@ class StageConfig:
         where = f"stage {self.name!r}"
         require(self.episodes >= 1, f"{where}: episodes={self.episodes} must be >= 1")
         require(self.n_goals >= 1, f"{where}: n_goals={self.n_goals} must be >= 1")
-        require(self.n_goals_max == 0 or self.n_goals_max >= self.n_goals,
-                f"{where}: n_goals_max={self.n_goals_max} must be 0 (fixed n_goals) or >= n_goals={self.n_goals}")
+        require(
+            self.n_goals_max == 0 or self.n_goals_max >= self.n_goals,
+            f"{where}: n_goals_max={self.n_goals_max} must be 0 (fixed n_goals) or >= n_goals={self.n_goals}",
+        )
         require(self.max_episode_steps >= 1, f"{where}: max_episode_steps must be >= 1")
-        require(len(self.leg_length_m) == 2 and 0 < self.leg_length_m[0] <= self.leg_length_m[1],
-                f"{where}: leg_length_m={list(self.leg_length_m)} must be [lo, hi] with 0 < lo <= hi")
-        require(len(self.turn_deg) == 2 and 0 <= self.turn_deg[0] <= self.turn_deg[1] <= 180,
-                f"{where}: turn_deg={list(self.turn_deg)} must be [lo, hi] within [0, 180]")
-        require(self.turn_direction in ("random", "toward_start"),
-                f"{where}: turn_direction={self.turn_direction!r} must be 'random' or 'toward_start'")
-        require(0.0 <= self.reversal_fraction <= 1.0,
-                f"{where}: reversal_fraction={self.reversal_fraction} must be in [0, 1]")
+        require(
+            len(self.leg_length_m) == 2 and 0 < self.leg_length_m[0] <= self.leg_length_m[1],
+            f"{where}: leg_length_m={list(self.leg_length_m)} must be [lo, hi] with 0 < lo <= hi",
+        )
+        require(
+            len(self.turn_deg) == 2 and 0 <= self.turn_deg[0] <= self.turn_deg[1] <= 180,
+            f"{where}: turn_deg={list(self.turn_deg)} must be [lo, hi] within [0, 180]",
+        )
+        require(
+            self.turn_direction in ("random", "toward_start"),
+            f"{where}: turn_direction={self.turn_direction!r} must be 'random' or 'toward_start'",
+        )
+        require(
+            0.0 <= self.reversal_fraction <= 1.0,
+            f"{where}: reversal_fraction={self.reversal_fraction} must be in [0, 1]",
+        )
         require(self.altitude_jitter_m >= 0, f"{where}: altitude_jitter_m must be >= 0")
-        require(len(self.altitude_band_m) in (0, 2) and (not self.altitude_band_m
-                                                         or 0 < self.altitude_band_m[0] <= self.altitude_band_m[1]),
-                f"{where}: altitude_band_m={list(self.altitude_band_m)} must be [] or [lo, hi] with 0 < lo <= hi")
-        require(self.first_goal in ("candidates", "random"),
-                f"{where}: first_goal={self.first_goal!r} must be 'candidates' or 'random'")
+        require(
+            len(self.altitude_band_m) in (0, 2)
+            and (not self.altitude_band_m or 0 < self.altitude_band_m[0] <= self.altitude_band_m[1]),
+            f"{where}: altitude_band_m={list(self.altitude_band_m)} must be [] or [lo, hi] with 0 < lo <= hi",
+        )
+        require(
+            self.first_goal in ("candidates", "random"),
+            f"{where}: first_goal={self.first_goal!r} must be 'candidates' or 'random'",
+        )
         require(0 <= self.first_bearing_deg <= 180, f"{where}: first_bearing_deg must be in [0, 180]")
-        require(0 <= self.success_threshold <= 1,
-                f"{where}: success_threshold={self.success_threshold} must be in [0, 1] (0: the curriculum's)")
+        require(
+            0 <= self.success_threshold <= 1,
+            f"{where}: success_threshold={self.success_threshold} must be in [0, 1] (0: the curriculum's)",
+        )
 
     @property
     def goal_counts(self) -> tuple[int, int]:
@@ -139,8 +160,9 @@ class CurriculumConfig:
         require(factor > 0, f"budget scale {factor} must be > 0")
         from dataclasses import replace
 
-        return replace(self, stages=tuple(replace(s, episodes=max(1, int(round(s.episodes * factor))))
-                                          for s in self.stages))
+        return replace(
+            self, stages=tuple(replace(s, episodes=max(1, int(round(s.episodes * factor)))) for s in self.stages)
+        )
 
 
 @dataclass
@@ -166,8 +188,13 @@ class StageSampler:
         if s.first_goal == "random":
             bearing = math.radians(self.start.heading_deg + rng.uniform(-s.first_bearing_deg, s.first_bearing_deg))
             length = rng.uniform(*s.leg_length_m)
-            return np.array([self.start.north_m + length * math.cos(bearing),
-                             self.start.east_m + length * math.sin(bearing), self._altitude(rng, self.start.altitude_m)])
+            return np.array(
+                [
+                    self.start.north_m + length * math.cos(bearing),
+                    self.start.east_m + length * math.sin(bearing),
+                    self._altitude(rng, self.start.altitude_m),
+                ]
+            )
         c = self._centres[rng.integers(len(self._centres))]
         cand = self.candidates
         noise = rng.uniform(-1.0, 1.0, 3) * (cand.noise_north_m, cand.noise_east_m, cand.noise_altitude_m)
@@ -184,7 +211,7 @@ class StageSampler:
         ``reversal_fraction`` of the missions with two or more turns."""
         signs = np.full(n_turns, 1.0 if rng.random() < 0.5 else -1.0)
         if n_turns >= 2 and rng.random() < self.stage.reversal_fraction:
-            signs[int(rng.integers(1, n_turns)):] *= -1.0
+            signs[int(rng.integers(1, n_turns)) :] *= -1.0
         return signs
 
     def _inside(self, p: np.ndarray) -> bool:
@@ -211,16 +238,19 @@ class StageSampler:
                 else:
                     heading = leg + signs[k] * turn
                 length = rng.uniform(*s.leg_length_m)
-                new = np.array([g[0] + length * math.cos(heading), g[1] + length * math.sin(heading),
-                                self._altitude(rng, g[2])])
+                new = np.array(
+                    [g[0] + length * math.cos(heading), g[1] + length * math.sin(heading), self._altitude(rng, g[2])]
+                )
                 if not self._inside(new):
                     break
                 prev = g
                 goals.append(new)
             if len(goals) == n_goals and self._inside(goals[0]):
                 return Mission(tuple(tuple(map(float, g)) for g in goals), name=s.name)
-        raise ConfigError(f"stage {s.name!r}: cannot place {n_goals} goals inside the world box in 200 draws; "
-                          f"shorten leg_length_m or lower n_goals")
+        raise ConfigError(
+            f"stage {s.name!r}: cannot place {n_goals} goals inside the world box in 200 draws; "
+            f"shorten leg_length_m or lower n_goals"
+        )
 
 
 class CurriculumState:
@@ -253,8 +283,11 @@ class CurriculumState:
         if self.episodes_in_stage >= self.stage.episodes:
             return True
         threshold = self.stage.success_threshold or cfg.success_threshold
-        return (cfg.promotion == "success" and len(self.recent) >= cfg.success_window
-                and self.recent_success_rate() >= threshold)
+        return (
+            cfg.promotion == "success"
+            and len(self.recent) >= cfg.success_window
+            and self.recent_success_rate() >= threshold
+        )
 
     def advance(self) -> None:
         self.stage_index += 1
@@ -262,15 +295,21 @@ class CurriculumState:
         self.recent.clear()
 
     def state_dict(self) -> dict:
-        return {"stage_index": self.stage_index, "episodes_in_stage": self.episodes_in_stage,
-                "total_episodes": self.total_episodes, "recent": [bool(x) for x in self.recent],
-                "stage_names": [s.name for s in self.config.stages]}
+        return {
+            "stage_index": self.stage_index,
+            "episodes_in_stage": self.episodes_in_stage,
+            "total_episodes": self.total_episodes,
+            "recent": [bool(x) for x in self.recent],
+            "stage_names": [s.name for s in self.config.stages],
+        }
 
     def load_state_dict(self, d: dict) -> None:
         names = [s.name for s in self.config.stages]
         if d.get("stage_names") != names:
-            raise ConfigError(f"checkpoint curriculum stages {d.get('stage_names')} differ from the config's {names}; "
-                              f"resume with the run's own config.resolved.toml")
+            raise ConfigError(
+                f"checkpoint curriculum stages {d.get('stage_names')} differ from the config's {names}; "
+                f"resume with the run's own config.resolved.toml"
+            )
         self.stage_index, self.episodes_in_stage = int(d["stage_index"]), int(d["episodes_in_stage"])
         self.total_episodes = int(d["total_episodes"])
         self.recent.clear()

@@ -23,10 +23,15 @@ DEMO_SCENARIOS = ("scenario1", "scenario2")
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=out_dir("report folder"), default="reports/demo", help="report folder")
-    p.add_argument("--trials", type=positive_int("trials per case"), default=30,
-                   help="trials per case on the point-mass backend")
-    p.add_argument("--jsbsim-trials", type=nonneg_int("JSBSim trials per case"), default=4,
-                   help="trials per case on JSBSim (0 to skip)")
+    p.add_argument(
+        "--trials", type=positive_int("trials per case"), default=30, help="trials per case on the point-mass backend"
+    )
+    p.add_argument(
+        "--jsbsim-trials",
+        type=nonneg_int("JSBSim trials per case"),
+        default=4,
+        help="trials per case on JSBSim (0 to skip)",
+    )
     p.add_argument("--seed", type=SEED, default=0)
 
 
@@ -49,10 +54,19 @@ def run(args: argparse.Namespace) -> int:
     for backend, n in backends:
         for spec in policies:
             print(f"[demo] {spec} on {backend}: {n} trials per test mission", file=sys.stderr)
-            folders.append(evaluate_policy_to(out / "results" / f"{backend}-{spec}", spec, backend,
-                                              scenarios=list(DEMO_SCENARIOS), trials=n, seed=args.seed).out)
-    summary = build_report(folders, out, title="uav-harness demo: test missions on "
-                           + " and ".join(b for b, _ in backends))
+            folders.append(
+                evaluate_policy_to(
+                    out / "results" / f"{backend}-{spec}",
+                    spec,
+                    backend,
+                    scenarios=list(DEMO_SCENARIOS),
+                    trials=n,
+                    seed=args.seed,
+                ).out
+            )
+    summary = build_report(
+        folders, out, title="uav-harness demo: test missions on " + " and ".join(b for b, _ in backends)
+    )
     print(summary.describe())
     # the non-learning reference on its own: its trajectories on both backends (reports/demo/scripted/)
     scripted = [f for f in folders if f.name.endswith("-scripted")]

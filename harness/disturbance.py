@@ -49,8 +49,14 @@ TurbulenceLevel = Literal["none", "light", "moderate", "severe"]
 TURBULENCE_TABLE_PATH = Path(__file__).resolve().parent / "data" / "turbulence" / "mil_f_8785c.toml"
 
 #: Extra fields the backends report (``get``), SI: the total wind (steady + gust) and the gust alone.
-WIND_FIELDS: tuple[str, ...] = ("wind_north_mps", "wind_east_mps", "wind_down_mps", "gust_north_mps", "gust_east_mps",
-                                "gust_down_mps")
+WIND_FIELDS: tuple[str, ...] = (
+    "wind_north_mps",
+    "wind_east_mps",
+    "wind_down_mps",
+    "gust_north_mps",
+    "gust_east_mps",
+    "gust_down_mps",
+)
 
 #: JSBSim ``atmosphere/turb-type`` of its Milspec Dryden model (3; 4 is the Tustin discretisation).
 JSBSIM_TURB_TYPE_MILSPEC = 3
@@ -90,15 +96,28 @@ def turbulence_table() -> TurbulenceTable:
     for k, row in sig.items():
         assert row.shape == alt.shape, f"{TURBULENCE_TABLE_PATH}: sigma_fps.{k} must have {alt.size} values"
     levels = d["levels"]
-    return TurbulenceTable(alt, sig, {k: int(v["severity_index"]) for k, v in levels.items()},
-                           {k: float(v["wind_at_20ft_kt"]) for k, v in levels.items()},
-                           float(d["high_altitude_scale_length_ft"]), float(d["low_altitude_max_ft"]),
-                           float(d["high_altitude_min_ft"]), str(d["source"]))
+    return TurbulenceTable(
+        alt,
+        sig,
+        {k: int(v["severity_index"]) for k, v in levels.items()},
+        {k: float(v["wind_at_20ft_kt"]) for k, v in levels.items()},
+        float(d["high_altitude_scale_length_ft"]),
+        float(d["low_altitude_max_ft"]),
+        float(d["high_altitude_min_ft"]),
+        str(d["source"]),
+    )
 
 
 @numba.njit(cache=True)
-def dryden_sigma_scale(altitude_m: float, alt_tab_ft: np.ndarray, sigma_tab_fps: np.ndarray, w20_fps: float,
-                       scale_length_ft: float, low_max_ft: float, high_min_ft: float) -> tuple[float, float, float, float]:
+def dryden_sigma_scale(
+    altitude_m: float,
+    alt_tab_ft: np.ndarray,
+    sigma_tab_fps: np.ndarray,
+    w20_fps: float,
+    scale_length_ft: float,
+    low_max_ft: float,
+    high_min_ft: float,
+) -> tuple[float, float, float, float]:
     """(sigma_u_mps, sigma_w_mps, L_u_m, L_w_m) of MIL-F-8785C at ``altitude_m`` (above ground).
 
     ``sigma_tab_fps`` is the level's Figure 7 row at ``alt_tab_ft``; ``w20_fps`` its wind at
@@ -109,9 +128,9 @@ def dryden_sigma_scale(altitude_m: float, alt_tab_ft: np.ndarray, sigma_tab_fps:
     if h <= low_max_ft:
         f = 0.177 + 0.000823 * h
         l_w = h
-        l_u = h / f ** 1.2
+        l_u = h / f**1.2
         sig_w = 0.1 * w20_fps
-        sig_u = sig_w / f ** 0.4
+        sig_u = sig_w / f**0.4
     else:
         poe = np.interp(h, alt_tab_ft, sigma_tab_fps)
         if h < high_min_ft:
@@ -128,9 +147,15 @@ def dryden_parameters(altitude_m: float, level: str) -> dict[str, float]:
     """Intensities (m/s), scale lengths (m) of ``level`` at ``altitude_m``; zeros for ``none``."""
     require(level in TURBULENCE_LEVELS, f"turbulence={level!r} is not a level; use one of {list(TURBULENCE_LEVELS)}")
     t = turbulence_table()
-    su, sw, lu, lw = dryden_sigma_scale(float(altitude_m), t.altitudes_ft, t.sigma_row_fps(level),
-                                        t.wind_at_20ft_fps(level), t.scale_length_ft, t.low_altitude_max_ft,
-                                        t.high_altitude_min_ft)
+    su, sw, lu, lw = dryden_sigma_scale(
+        float(altitude_m),
+        t.altitudes_ft,
+        t.sigma_row_fps(level),
+        t.wind_at_20ft_fps(level),
+        t.scale_length_ft,
+        t.low_altitude_max_ft,
+        t.high_altitude_min_ft,
+    )
     return {"sigma_u_mps": su, "sigma_v_mps": su, "sigma_w_mps": sw, "L_u_m": lu, "L_v_m": lu, "L_w_m": lw}
 
 
@@ -161,16 +186,24 @@ class Disturbance:
     seed: int = 0  #: seed of the per-aircraft turbulence streams
 
     def validate(self) -> None:
-        require(self.wind_mps >= 0, f"disturbance.wind_mps={self.wind_mps} must be >= 0 m/s "
-                                    f"(give the direction with wind_from_deg)")
+        require(
+            self.wind_mps >= 0,
+            f"disturbance.wind_mps={self.wind_mps} must be >= 0 m/s (give the direction with wind_from_deg)",
+        )
         require(self.wind_mps <= 100, f"disturbance.wind_mps={self.wind_mps} is above 100 m/s; use a real wind speed")
-        require(-360 <= self.wind_from_deg <= 360, f"disturbance.wind_from_deg={self.wind_from_deg} must lie in "
-                                                   f"[-360, 360] degrees")
-        require(abs(self.shear_mps_per_km) <= 50, f"disturbance.shear_mps_per_km={self.shear_mps_per_km} must lie in "
-                                                  f"[-50, 50] m/s per km")
-        require(self.turbulence in TURBULENCE_LEVELS,
-                f"disturbance.turbulence={self.turbulence!r} is not a level; use one of {list(TURBULENCE_LEVELS)}")
-        require(0 <= self.seed < 2 ** 63, f"disturbance.seed={self.seed} must lie in [0, 2^63)")
+        require(
+            -360 <= self.wind_from_deg <= 360,
+            f"disturbance.wind_from_deg={self.wind_from_deg} must lie in [-360, 360] degrees",
+        )
+        require(
+            abs(self.shear_mps_per_km) <= 50,
+            f"disturbance.shear_mps_per_km={self.shear_mps_per_km} must lie in [-50, 50] m/s per km",
+        )
+        require(
+            self.turbulence in TURBULENCE_LEVELS,
+            f"disturbance.turbulence={self.turbulence!r} is not a level; use one of {list(TURBULENCE_LEVELS)}",
+        )
+        require(0 <= self.seed < 2**63, f"disturbance.seed={self.seed} must lie in [0, 2^63)")
 
     @property
     def has_wind(self) -> bool:
@@ -193,7 +226,9 @@ class Disturbance:
 
     def wind_speed_mps(self, altitude_m):
         """Steady wind speed at ``altitude_m`` (scalar or array); negative past a shear's zero."""
-        return self.wind_mps + self.shear_mps_per_km * (np.asarray(altitude_m) - self.shear_reference_altitude_m) / 1000.0
+        return (
+            self.wind_mps + self.shear_mps_per_km * (np.asarray(altitude_m) - self.shear_reference_altitude_m) / 1000.0
+        )
 
     def wind_ned_mps(self, altitude_m) -> tuple[np.ndarray, np.ndarray]:
         """Steady (wind_north_mps, wind_east_mps) at ``altitude_m``."""
@@ -204,7 +239,13 @@ class Disturbance:
     def kernel_params(self) -> tuple[float, float, float, float, float]:
         """(unit_north, unit_east, speed_mps, shear_per_m, reference_altitude_m) for the numba kernels."""
         un, ue = self.unit_vector()
-        return un, ue, float(self.wind_mps), float(self.shear_mps_per_km) / 1000.0, float(self.shear_reference_altitude_m)
+        return (
+            un,
+            ue,
+            float(self.wind_mps),
+            float(self.shear_mps_per_km) / 1000.0,
+            float(self.shear_reference_altitude_m),
+        )
 
     def jsbsim_turbulence(self) -> tuple[int, int, float]:
         """(atmosphere/turb-type, .../milspec/severity, .../windspeed_at_20ft_AGL-fps) for JSBSim."""
@@ -215,8 +256,11 @@ class Disturbance:
 
     def columns(self) -> dict:
         """The trials-table columns of this disturbance: ``wind_mps``, ``wind_from_deg``, ``turbulence``."""
-        return {"wind_mps": float(self.wind_mps), "wind_from_deg": float(self.wind_from_deg),
-                "turbulence": self.turbulence}
+        return {
+            "wind_mps": float(self.wind_mps),
+            "wind_from_deg": float(self.wind_from_deg),
+            "turbulence": self.turbulence,
+        }
 
 
 CALM = Disturbance()
@@ -233,9 +277,21 @@ def as_disturbance(value) -> Disturbance:
         return value
     if isinstance(value, dict):
         return from_mapping(Disturbance, value, where="disturbance")
-    raise ConfigError(f"disturbance={value!r} must be a table of Disturbance fields "
-                      f"(wind_mps, wind_from_deg, shear_mps_per_km, turbulence, seed)")
+    raise ConfigError(
+        f"disturbance={value!r} must be a table of Disturbance fields "
+        f"(wind_mps, wind_from_deg, shear_mps_per_km, turbulence, seed)"
+    )
 
 
-__all__ = ["CALM", "Disturbance", "TURBULENCE_LEVELS", "WIND_FIELDS", "TurbulenceTable", "as_disturbance", "dryden_parameters",
-           "dryden_sigma_scale", "gust_correlation_times_s", "turbulence_table"]
+__all__ = [
+    "CALM",
+    "Disturbance",
+    "TURBULENCE_LEVELS",
+    "WIND_FIELDS",
+    "TurbulenceTable",
+    "as_disturbance",
+    "dryden_parameters",
+    "dryden_sigma_scale",
+    "gust_correlation_times_s",
+    "turbulence_table",
+]

@@ -73,9 +73,15 @@ class TrialSpec:
     record: bool = True  #: record its trajectory
 
 
-def run_trials(policy, specs: Sequence[TrialSpec], env_config: EnvConfig, *, policy_stage: str = "final",
-               backend=None, on_step: Callable[[GoalCore, np.ndarray], None] | None = None
-               ) -> tuple[list[dict], pd.DataFrame | None]:
+def run_trials(
+    policy,
+    specs: Sequence[TrialSpec],
+    env_config: EnvConfig,
+    *,
+    policy_stage: str = "final",
+    backend=None,
+    on_step: Callable[[GoalCore, np.ndarray], None] | None = None,
+) -> tuple[list[dict], pd.DataFrame | None]:
     """Fly every trial of ``specs`` together in one :class:`GoalCore`; return trial rows and trajectories.
 
     Aircraft i flies ``specs[i].mission`` from its perturbed start. Rows follow
@@ -98,8 +104,10 @@ def run_trials(policy, specs: Sequence[TrialSpec], env_config: EnvConfig, *, pol
 
         policy.check_spaces(gym.spaces.Box(low, high, dtype=np.float32), gym.spaces.Discrete(N_ACTIONS))
     rngs = [np.random.default_rng(sp.seed) for sp in specs]
-    missions = [dataclasses.replace(sp.mission, start=perturbed_start(sp.mission.start or env_config.start, r))
-                for sp, r in zip(specs, rngs)]
+    missions = [
+        dataclasses.replace(sp.mission, start=perturbed_start(sp.mission.start or env_config.start, r))
+        for sp, r in zip(specs, rngs)
+    ]
     core.reset_indices(range(n), missions)
     done = np.zeros(n, bool)
     record = np.array([sp.record for sp in specs], bool)
@@ -160,8 +168,16 @@ def run_trials(policy, specs: Sequence[TrialSpec], env_config: EnvConfig, *, pol
     return [r for r in rows if r is not None], tdf
 
 
-def _trial_row(core: GoalCore, i: int, spec: TrialSpec, flown: Mission, policy_name: str, policy_stage: str,
-               env_config: EnvConfig, fuel0: np.ndarray) -> dict:
+def _trial_row(
+    core: GoalCore,
+    i: int,
+    spec: TrialSpec,
+    flown: Mission,
+    policy_name: str,
+    policy_stage: str,
+    env_config: EnvConfig,
+    fuel0: np.ndarray,
+) -> dict:
     """The trials-table row of aircraft ``i`` whose episode just ended (``flown``: its mission with its start)."""
     ng = int(core.n_goals[i])
     reached = core.reached[i, :ng]
@@ -170,22 +186,44 @@ def _trial_row(core: GoalCore, i: int, spec: TrialSpec, flown: Mission, policy_n
     poly = polyline_length_m(goals, start)
     path = float(core.path_m[i])
     return {
-        "scenario": spec.scenario, "case": spec.case, "backend": env_config.dynamics, "aircraft": env_config.aircraft,
-        "policy": policy_name, "policy_stage": policy_stage, "seed": int(spec.seed), "trial": int(spec.trial),
-        "success": mission_success(reached), "n_subgoals": ng - 1,
-        "subgoals_reached": int(reached[:-1].sum()), "reached_mask": "".join("1" if r else "0" for r in reached),
-        "final_reached": bool(reached[-1]), "time_s": float(core.steps[i] * env_config.agent_dt_s),
-        "path_length_m": path, "fuel_used_kg": float(fuel0[i] - core.backend.get("fuel_kg")[i]),
-        "return": float(core.ep_return[i]), "termination_reason": REASONS[int(core.reason[i])],
-        "max_turn_deg": max_turn_deg(goals, start), "polyline_length_m": poly,
+        "scenario": spec.scenario,
+        "case": spec.case,
+        "backend": env_config.dynamics,
+        "aircraft": env_config.aircraft,
+        "policy": policy_name,
+        "policy_stage": policy_stage,
+        "seed": int(spec.seed),
+        "trial": int(spec.trial),
+        "success": mission_success(reached),
+        "n_subgoals": ng - 1,
+        "subgoals_reached": int(reached[:-1].sum()),
+        "reached_mask": "".join("1" if r else "0" for r in reached),
+        "final_reached": bool(reached[-1]),
+        "time_s": float(core.steps[i] * env_config.agent_dt_s),
+        "path_length_m": path,
+        "fuel_used_kg": float(fuel0[i] - core.backend.get("fuel_kg")[i]),
+        "return": float(core.ep_return[i]),
+        "termination_reason": REASONS[int(core.reason[i])],
+        "max_turn_deg": max_turn_deg(goals, start),
+        "polyline_length_m": poly,
         "path_efficiency": path / poly if poly > 0 else float("nan"),
         **env_config.disturbance.columns(),
     }
 
 
-def run_case(policy, mission: Mission, seeds: Sequence[int], env_config: EnvConfig, *, scenario: str, case: str,
-             policy_stage: str = "final", record_trajectories: bool = True, backend=None,
-             on_step: Callable[[GoalCore, np.ndarray], None] | None = None) -> tuple[list[dict], pd.DataFrame | None]:
+def run_case(
+    policy,
+    mission: Mission,
+    seeds: Sequence[int],
+    env_config: EnvConfig,
+    *,
+    scenario: str,
+    case: str,
+    policy_stage: str = "final",
+    record_trajectories: bool = True,
+    backend=None,
+    on_step: Callable[[GoalCore, np.ndarray], None] | None = None,
+) -> tuple[list[dict], pd.DataFrame | None]:
     """Fly ``len(seeds)`` trials of one mission together (trial t: seed ``seeds[t]``); see :func:`run_trials`."""
     specs = [TrialSpec(scenario, case, mission, int(s), t, record_trajectories) for t, s in enumerate(seeds)]
     return run_trials(policy, specs, env_config, policy_stage=policy_stage, backend=backend, on_step=on_step)
@@ -196,11 +234,31 @@ def missions_table(cases: Sequence[tuple[str, str, Mission]], env_config: EnvCon
     rows = []
     for scen, case, m in cases:
         s = m.start or env_config.start
-        rows.append(dict(scenario=scen, case=case, goal_index=-1, kind="start", north_m=s.north_m, east_m=s.east_m,
-                         altitude_m=s.altitude_m, radius_m=0.0))
+        rows.append(
+            dict(
+                scenario=scen,
+                case=case,
+                goal_index=-1,
+                kind="start",
+                north_m=s.north_m,
+                east_m=s.east_m,
+                altitude_m=s.altitude_m,
+                radius_m=0.0,
+            )
+        )
         for k, g in enumerate(m.goals_m):
-            rows.append(dict(scenario=scen, case=case, goal_index=k, kind="final" if k == m.n_goals - 1 else "subgoal",
-                             north_m=g[0], east_m=g[1], altitude_m=g[2], radius_m=env_config.goal_radius_m))
+            rows.append(
+                dict(
+                    scenario=scen,
+                    case=case,
+                    goal_index=k,
+                    kind="final" if k == m.n_goals - 1 else "subgoal",
+                    north_m=g[0],
+                    east_m=g[1],
+                    altitude_m=g[2],
+                    radius_m=env_config.goal_radius_m,
+                )
+            )
     return pd.DataFrame(rows)
 
 
@@ -218,10 +276,20 @@ def records_trajectory(scenario: str) -> bool:
     return not (is_random_scenario(scenario) and scenario != "random")
 
 
-def evaluate(policy, cases: Sequence[tuple[str, str, Mission]], trials: int, env_config: EnvConfig, seed: int = 0,
-             policy_stage: str = "final", record_trajectories: bool = True, progress: bool = False, *,
-             random_cases: Sequence[tuple[str, str, Mission]] = (), random_trials: int | None = None,
-             batch_size: int | None = None):
+def evaluate(
+    policy,
+    cases: Sequence[tuple[str, str, Mission]],
+    trials: int,
+    env_config: EnvConfig,
+    seed: int = 0,
+    policy_stage: str = "final",
+    record_trajectories: bool = True,
+    progress: bool = False,
+    *,
+    random_cases: Sequence[tuple[str, str, Mission]] = (),
+    random_trials: int | None = None,
+    batch_size: int | None = None,
+):
     """Evaluate ``policy`` on every case; returns (trials_df, trajectories_df, missions_df).
 
     ``cases`` fly ``trials`` trials each and ``random_cases`` (random-preset missions)
@@ -233,9 +301,12 @@ def evaluate(policy, cases: Sequence[tuple[str, str, Mission]], trials: int, env
     for what, n in (("trials", trials), ("random_trials", random_trials)):
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
             raise ConfigError(f"{what}={n!r} must be an integer >= 1 (the paper used 30)")
-    specs = [TrialSpec(scen, case, m, seed + t, t, record_trajectories and records_trajectory(scen))
-             for group, n in ((cases, trials), (random_cases, random_trials)) for scen, case, m in group
-             for t in range(n)]
+    specs = [
+        TrialSpec(scen, case, m, seed + t, t, record_trajectories and records_trajectory(scen))
+        for group, n in ((cases, trials), (random_cases, random_trials))
+        for scen, case, m in group
+        for t in range(n)
+    ]
     size = batch_size or BATCH_SIZE.get(env_config.dynamics, DEFAULT_BATCH_SIZE)
     if isinstance(size, bool) or not isinstance(size, int) or size < 1:
         raise ConfigError(f"batch_size={size!r} must be an integer >= 1")
@@ -244,14 +315,17 @@ def evaluate(policy, cases: Sequence[tuple[str, str, Mission]], trials: int, env
     n_batches = -(-len(specs) // size)
     for b in range(n_batches):
         t0 = time.perf_counter()
-        r, tdf = run_trials(policy, specs[b * size:(b + 1) * size], env_config, policy_stage=policy_stage)
+        r, tdf = run_trials(policy, specs[b * size : (b + 1) * size], env_config, policy_stage=policy_stage)
         rows += r
         if tdf is not None:
             trajs.append(tdf)
         if progress:
             ok = sum(x["success"] for x in r)
-            print(f"  batch {b + 1}/{n_batches} [{env_config.dynamics}, {policy.name}]: {ok}/{len(r)} trials "
-                  f"succeeded ({time.perf_counter() - t0:.1f} s)", file=sys.stderr)
+            print(
+                f"  batch {b + 1}/{n_batches} [{env_config.dynamics}, {policy.name}]: {ok}/{len(r)} trials "
+                f"succeeded ({time.perf_counter() - t0:.1f} s)",
+                file=sys.stderr,
+            )
     trials_df = pd.DataFrame(rows)
     traj_df = pd.concat(trajs, ignore_index=True) if trajs else None
     if progress and len(trials_df):
@@ -263,18 +337,23 @@ def progress_lines(trials_df: pd.DataFrame) -> str:
     """One line per fixed case and per random preset and subgoal count: successes / trials."""
     lines = []
     key = trials_df["scenario"].map(is_random_scenario)
-    for (scen, case, policy, backend), g in trials_df[~key].groupby(["scenario", "case", "policy", "backend"],
-                                                                    sort=False):
+    for (scen, case, policy, backend), g in trials_df[~key].groupby(
+        ["scenario", "case", "policy", "backend"], sort=False
+    ):
         lines.append(f"  {scen}/{case} [{backend}, {policy}]: {int(g['success'].sum())}/{len(g)} succeeded")
-    for (scen, k, policy, backend), g in trials_df[key].groupby(["scenario", "n_subgoals", "policy", "backend"],
-                                                                sort=False):
-        lines.append(f"  {scen} {k} subgoals [{backend}, {policy}]: {int(g['success'].sum())}/{len(g)} succeeded "
-                     f"({g['case'].nunique()} missions)")
+    for (scen, k, policy, backend), g in trials_df[key].groupby(
+        ["scenario", "n_subgoals", "policy", "backend"], sort=False
+    ):
+        lines.append(
+            f"  {scen} {k} subgoals [{backend}, {policy}]: {int(g['success'].sum())}/{len(g)} succeeded "
+            f"({g['case'].nunique()} missions)"
+        )
     return "\n".join(lines)
 
 
-def write_results(out_dir: str | Path, trials_df: pd.DataFrame, traj_df: pd.DataFrame | None,
-                  missions_df: pd.DataFrame, meta: dict) -> Path:
+def write_results(
+    out_dir: str | Path, trials_df: pd.DataFrame, traj_df: pd.DataFrame | None, missions_df: pd.DataFrame, meta: dict
+) -> Path:
     """Write the evaluation folder of ``docs/data-contracts.md`` (each file atomically).
 
     Without trajectories, a ``trajectories.parquet`` left by an earlier evaluation into the
@@ -301,13 +380,22 @@ def write_results(out_dir: str | Path, trials_df: pd.DataFrame, traj_df: pd.Data
     return out
 
 
-def make_meta(policy, env_config: EnvConfig, trials: int, seed: int, scenarios_file: str, extra: dict | None = None) -> dict:
+def make_meta(
+    policy, env_config: EnvConfig, trials: int, seed: int, scenarios_file: str, extra: dict | None = None
+) -> dict:
     meta = {
-        "policy_card": getattr(policy, "card", None), "policy": policy.name, "backend": env_config.dynamics,
-        "aircraft": env_config.aircraft, "trials": trials, "seeds": [seed, seed + trials - 1], "commit": git_commit(),
+        "policy_card": getattr(policy, "card", None),
+        "policy": policy.name,
+        "backend": env_config.dynamics,
+        "aircraft": env_config.aircraft,
+        "trials": trials,
+        "seeds": [seed, seed + trials - 1],
+        "commit": git_commit(),
         "versions": package_versions(),
-        "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"), "scenarios_file": scenarios_file,
-        "command": " ".join(sys.argv), "obs_mode": env_config.obs_mode,
+        "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "scenarios_file": scenarios_file,
+        "command": " ".join(sys.argv),
+        "obs_mode": env_config.obs_mode,
     }
     meta.update(extra or {})
     return meta
@@ -364,15 +452,34 @@ def cases_from_args(names: list[str] | None, scenarios_file: str | None, random_
     return select_cases(load_scenarios(scenarios_file), names or None) + cases
 
 
-def evaluate_policy_to(out: str | Path, policy_spec: str, backend: str = "pointmass", *,
-                       scenarios: Sequence[str] | None = None, scenarios_file: str | None = None,
-                       random_missions: Sequence[str] = (), random_subgoals: Sequence[int] | None = None,
-                       random_n: int = 100, random_trials: int | None = None, mission_seed: int | None = None,
-                       trials: int = 30, seed: int = 0, label: str | None = None, policy_stage: str = "final",
-                       obs_mode: str | None = None, aircraft: str | None = None, deterministic: bool = False,
-                       max_episode_steps: int = 2000, workers: int = 2, record_trajectories: bool = True,
-                       extra_meta: dict | None = None, progress: bool = True, reuse: bool = False,
-                       disturbance: Disturbance | None = None, twin: str = "paper") -> EvaluationRun:
+def evaluate_policy_to(
+    out: str | Path,
+    policy_spec: str,
+    backend: str = "pointmass",
+    *,
+    scenarios: Sequence[str] | None = None,
+    scenarios_file: str | None = None,
+    random_missions: Sequence[str] = (),
+    random_subgoals: Sequence[int] | None = None,
+    random_n: int = 100,
+    random_trials: int | None = None,
+    mission_seed: int | None = None,
+    trials: int = 30,
+    seed: int = 0,
+    label: str | None = None,
+    policy_stage: str = "final",
+    obs_mode: str | None = None,
+    aircraft: str | None = None,
+    deterministic: bool = False,
+    max_episode_steps: int = 2000,
+    workers: int = 2,
+    record_trajectories: bool = True,
+    extra_meta: dict | None = None,
+    progress: bool = True,
+    reuse: bool = False,
+    disturbance: Disturbance | None = None,
+    twin: str = "paper",
+) -> EvaluationRun:
     """Evaluate one policy on one backend into the results folder ``out`` (``docs/data-contracts.md``).
 
     * ``policy_spec``: ``scripted``, ``shipped`` or a policy file; ``label`` renames it in the tables;
@@ -395,8 +502,7 @@ def evaluate_policy_to(out: str | Path, policy_spec: str, backend: str = "pointm
             raise ConfigError(f"{what} {v!r} must be an integer >= 0")
     names = list(scenarios) if scenarios is not None else ([] if random_missions else None)
     legacy_counts = list(random_subgoals) if random_subgoals is not None else [1, 2, 3]
-    cases = (cases_from_args(names, scenarios_file, legacy_counts, seed)
-             if names is None or len(names) else [])
+    cases = cases_from_args(names, scenarios_file, legacy_counts, seed) if names is None or len(names) else []
     presets = [random_preset(name) for name in random_missions]
     rnd_cases: list[tuple[str, str, Mission]] = []
     env_cfg = make_env_config(dynamics=backend, max_episode_steps=max_episode_steps)
@@ -408,12 +514,24 @@ def evaluate_policy_to(out: str | Path, policy_spec: str, backend: str = "pointm
     spec_path = shipped_policy_path() if policy_spec == "shipped" else Path(policy_spec)
     scen_file = Path(scenarios_file) if scenarios_file else default_scenarios_file()
     request: dict[str, Any] = {
-        "policy": policy_spec, "policy_sha256": _sha256(spec_path) if spec_path.is_file() else None,
-        "backend": backend, "cases": [f"{s}/{c}" for s, c, _ in cases], "scenarios_sha256": _sha256(scen_file),
-        "random_missions": [dataclasses.asdict(p) for p in presets], "random_subgoals": random_subgoals,
-        "random_n": random_n if presets else None, "random_trials": random_trials, "mission_seed": mission_seed,
-        "trials": trials, "seed": seed, "label": label, "policy_stage": policy_stage, "obs_mode": obs_mode,
-        "aircraft": aircraft, "deterministic": deterministic, "max_episode_steps": max_episode_steps,
+        "policy": policy_spec,
+        "policy_sha256": _sha256(spec_path) if spec_path.is_file() else None,
+        "backend": backend,
+        "cases": [f"{s}/{c}" for s, c, _ in cases],
+        "scenarios_sha256": _sha256(scen_file),
+        "random_missions": [dataclasses.asdict(p) for p in presets],
+        "random_subgoals": random_subgoals,
+        "random_n": random_n if presets else None,
+        "random_trials": random_trials,
+        "mission_seed": mission_seed,
+        "trials": trials,
+        "seed": seed,
+        "label": label,
+        "policy_stage": policy_stage,
+        "obs_mode": obs_mode,
+        "aircraft": aircraft,
+        "deterministic": deterministic,
+        "max_episode_steps": max_episode_steps,
         "record_trajectories": record_trajectories,
     }
     if disturbance is not None and disturbance.active:
@@ -437,25 +555,50 @@ def evaluate_policy_to(out: str | Path, policy_spec: str, backend: str = "pointm
     card = getattr(policy, "card", None) or {}
     n_total = len(cases) * trials + len(rnd_cases) * (random_trials or trials)
     options = {"n_workers": max(1, min(workers, n_total))} if backend == "jsbsim" else {}
-    cfg = make_env_config(dynamics=backend, aircraft=aircraft or card.get("aircraft") or "f16",
-                          obs_mode=obs_mode or card.get("obs_mode") or "full", max_episode_steps=max_episode_steps,
-                          backend_options=options, disturbance=disturbance, twin=twin)
+    cfg = make_env_config(
+        dynamics=backend,
+        aircraft=aircraft or card.get("aircraft") or "f16",
+        obs_mode=obs_mode or card.get("obs_mode") or "full",
+        max_episode_steps=max_episode_steps,
+        backend_options=options,
+        disturbance=disturbance,
+        twin=twin,
+    )
     # missions, start and world box are drawn for the f16; another airframe flies them scaled ([missions])
     from harness.missionscale import scale_cases, scale_env_config
+
     cfg = scale_env_config(cfg)
     cases, rnd_cases = scale_cases(cases, cfg.aircraft), scale_cases(rnd_cases, cfg.aircraft)
     t0 = time.perf_counter()
-    trials_df, traj_df, missions_df = evaluate(policy, cases, trials, cfg, seed=seed, policy_stage=policy_stage,
-                                               record_trajectories=record_trajectories, progress=progress,
-                                               random_cases=rnd_cases, random_trials=random_trials)
-    extra = {"wall_s": time.perf_counter() - t0, "request": request,
-             "disturbance": dataclasses.asdict(cfg.disturbance), "twin": cfg.twin,
-             "random_missions": {p.name: {"subgoals": sorted({int(c.split("_")[0][1:]) for s, c, _ in rnd_cases
-                                                              if s == "random_" + p.name}),
-                                          "missions_per_count": random_n, "mission_seed": mission_seed}
-                                 for p in presets}}
-    meta = make_meta(policy, cfg, trials, seed, str(scenarios_file or "curriculum/scenarios.toml"),
-                     {**extra, **(extra_meta or {})})
+    trials_df, traj_df, missions_df = evaluate(
+        policy,
+        cases,
+        trials,
+        cfg,
+        seed=seed,
+        policy_stage=policy_stage,
+        record_trajectories=record_trajectories,
+        progress=progress,
+        random_cases=rnd_cases,
+        random_trials=random_trials,
+    )
+    extra = {
+        "wall_s": time.perf_counter() - t0,
+        "request": request,
+        "disturbance": dataclasses.asdict(cfg.disturbance),
+        "twin": cfg.twin,
+        "random_missions": {
+            p.name: {
+                "subgoals": sorted({int(c.split("_")[0][1:]) for s, c, _ in rnd_cases if s == "random_" + p.name}),
+                "missions_per_count": random_n,
+                "mission_seed": mission_seed,
+            }
+            for p in presets
+        },
+    }
+    meta = make_meta(
+        policy, cfg, trials, seed, str(scenarios_file or "curriculum/scenarios.toml"), {**extra, **(extra_meta or {})}
+    )
     write_results(out, trials_df, traj_df, missions_df, meta)
     return EvaluationRun(out, trials_df, policy.name, cfg.dynamics)
 
@@ -467,18 +610,33 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--policy", required=True, help="'scripted', 'shipped', or a policy file (.zip)")
     p.add_argument("--label", default=None, help="policy label in the tables (default: from the policy)")
     p.add_argument("--policy-stage", default="final", help="curriculum step the policy comes from (Figure 14)")
-    p.add_argument("--scenarios", nargs="*", default=None,
-                   help="scenario or scenario/case names (default: all, or none with --random-missions), "
-                        "or 'random' for the legacy random missions (5 per subgoal count of the paper preset)")
+    p.add_argument(
+        "--scenarios",
+        nargs="*",
+        default=None,
+        help="scenario or scenario/case names (default: all, or none with --random-missions), "
+        "or 'random' for the legacy random missions (5 per subgoal count of the paper preset)",
+    )
     p.add_argument("--scenarios-file", default=None, help="scenarios TOML (default curriculum/scenarios.toml)")
-    p.add_argument("--random-missions", nargs="*", default=[], metavar="PRESET",
-                   help="random-mission presets of curriculum/random_missions.toml (e.g. hard, paper)")
-    p.add_argument("--random-subgoals", type=int, nargs="*", default=None,
-                   help="subgoal counts of the random missions (default: the preset's; 1 2 3 for --scenarios random)")
+    p.add_argument(
+        "--random-missions",
+        nargs="*",
+        default=[],
+        metavar="PRESET",
+        help="random-mission presets of curriculum/random_missions.toml (e.g. hard, paper)",
+    )
+    p.add_argument(
+        "--random-subgoals",
+        type=int,
+        nargs="*",
+        default=None,
+        help="subgoal counts of the random missions (default: the preset's; 1 2 3 for --scenarios random)",
+    )
     p.add_argument("--random-n", type=int, default=100, help="random missions drawn per subgoal count and preset")
     p.add_argument("--trials", type=int, default=30, help="trials per case and per random mission (paper: 30)")
-    p.add_argument("--seed", type=int, default=0,
-                   help="seed of trial 0 (trial t uses seed + t) and of the random-mission draws")
+    p.add_argument(
+        "--seed", type=int, default=0, help="seed of trial 0 (trial t uses seed + t) and of the random-mission draws"
+    )
     p.add_argument("--dynamics", default="pointmass", help="backend: pointmass or jsbsim")
     p.add_argument("--aircraft", default=None, help="aircraft file (default: the policy card's, else f16)")
     p.add_argument("--workers", type=int, default=2, help="JSBSim worker processes for a batch of trials")
@@ -486,8 +644,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--deterministic", action="store_true", help="greedy actions instead of sampling")
     p.add_argument("--max-episode-steps", type=int, default=2000)
     p.add_argument("--no-trajectories", action="store_true", help="skip trajectories.parquet")
-    p.add_argument("--json", action="store_true",
-                   help="print one JSON object (rates as fractions) on stdout; the human text goes to stderr")
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON object (rates as fractions) on stdout; the human text goes to stderr",
+    )
     add_disturbance_arguments(p)
     p.add_argument("--out", required=True, type=out_dir("results folder"), help="results folder")
 
@@ -497,44 +658,86 @@ def add_disturbance_arguments(p: argparse.ArgumentParser) -> None:
     from harness.disturbance import TURBULENCE_LEVELS
 
     p.add_argument("--wind-mps", type=float, default=0.0, help="steady wind speed, m/s (default 0: calm air)")
-    p.add_argument("--wind-from-deg", type=float, default=270.0,
-                   help="direction the wind blows from, degrees clockwise from north (default 270: from the west)")
-    p.add_argument("--wind-shear-mps-per-km", type=float, default=0.0,
-                   help="wind speed change per km above 5 km altitude (default 0)")
-    p.add_argument("--turbulence", choices=TURBULENCE_LEVELS, default="none",
-                   help="MIL-F-8785C Dryden turbulence level (trial t's gusts come from its seed)")
-    p.add_argument("--twin", choices=("paper", "lagged"), default="paper",
-                   help="point-mass twin: paper (instant bank/n) or lagged (the fitted [pointmass.twin])")
+    p.add_argument(
+        "--wind-from-deg",
+        type=float,
+        default=270.0,
+        help="direction the wind blows from, degrees clockwise from north (default 270: from the west)",
+    )
+    p.add_argument(
+        "--wind-shear-mps-per-km",
+        type=float,
+        default=0.0,
+        help="wind speed change per km above 5 km altitude (default 0)",
+    )
+    p.add_argument(
+        "--turbulence",
+        choices=TURBULENCE_LEVELS,
+        default="none",
+        help="MIL-F-8785C Dryden turbulence level (trial t's gusts come from its seed)",
+    )
+    p.add_argument(
+        "--twin",
+        choices=("paper", "lagged"),
+        default="paper",
+        help="point-mass twin: paper (instant bank/n) or lagged (the fitted [pointmass.twin])",
+    )
 
 
 def disturbance_from_args(args: argparse.Namespace) -> Disturbance:
     """The :class:`Disturbance` of the ``--wind-*`` / ``--turbulence`` flags (validated, one-line errors)."""
     from harness.config import from_mapping
 
-    return from_mapping(Disturbance, {"wind_mps": args.wind_mps, "wind_from_deg": args.wind_from_deg,
-                                      "shear_mps_per_km": args.wind_shear_mps_per_km, "turbulence": args.turbulence},
-                        where="disturbance")
+    return from_mapping(
+        Disturbance,
+        {
+            "wind_mps": args.wind_mps,
+            "wind_from_deg": args.wind_from_deg,
+            "shear_mps_per_km": args.wind_shear_mps_per_km,
+            "turbulence": args.turbulence,
+        },
+        where="disturbance",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     from harness.results import evaluation_json, format_random_tables, median_path_efficiency
 
-    for flag, v, low in (("--trials", args.trials, 1), ("--random-n", args.random_n, 1), ("--seed", args.seed, 0),
-                         ("--workers", args.workers, 1), ("--max-episode-steps", args.max_episode_steps, 1)):
+    for flag, v, low in (
+        ("--trials", args.trials, 1),
+        ("--random-n", args.random_n, 1),
+        ("--seed", args.seed, 0),
+        ("--workers", args.workers, 1),
+        ("--max-episode-steps", args.max_episode_steps, 1),
+    ):
         if v < low:
             raise ConfigError(f"{flag} {v} must be an integer >= {low}")
     for k in args.random_subgoals or []:
         if k < 0:
             raise ConfigError(f"--random-subgoals {k}: subgoal counts must be integers >= 0, e.g. 1 2 3")
     text = sys.stderr if args.json else sys.stdout
-    res = evaluate_policy_to(args.out, args.policy, args.dynamics, scenarios=args.scenarios or None,
-                             scenarios_file=args.scenarios_file, random_missions=args.random_missions,
-                             random_subgoals=args.random_subgoals, random_n=args.random_n, trials=args.trials,
-                             seed=args.seed, label=args.label, policy_stage=args.policy_stage, obs_mode=args.obs_mode,
-                             aircraft=args.aircraft, deterministic=args.deterministic,
-                             max_episode_steps=args.max_episode_steps, workers=args.workers,
-                             record_trajectories=not args.no_trajectories, disturbance=disturbance_from_args(args),
-                             twin=args.twin)
+    res = evaluate_policy_to(
+        args.out,
+        args.policy,
+        args.dynamics,
+        scenarios=args.scenarios or None,
+        scenarios_file=args.scenarios_file,
+        random_missions=args.random_missions,
+        random_subgoals=args.random_subgoals,
+        random_n=args.random_n,
+        trials=args.trials,
+        seed=args.seed,
+        label=args.label,
+        policy_stage=args.policy_stage,
+        obs_mode=args.obs_mode,
+        aircraft=args.aircraft,
+        deterministic=args.deterministic,
+        max_episode_steps=args.max_episode_steps,
+        workers=args.workers,
+        record_trajectories=not args.no_trajectories,
+        disturbance=disturbance_from_args(args),
+        twin=args.twin,
+    )
     tdf = res.trials
     fixed = tdf[~tdf["scenario"].map(is_random_scenario)]
     if len(fixed):

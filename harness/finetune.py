@@ -32,9 +32,22 @@ from harness.config import ConfigError
 from harness.stats import wilson_interval
 
 #: Columns of ``gap.csv`` (one row per evaluation point).
-GAP_COLUMNS = ("jsbsim_steps", "policy", "trials", "pointmass_successes", "pointmass_success", "pointmass_ci_low",
-               "pointmass_ci_high", "jsbsim_successes", "jsbsim_success", "jsbsim_ci_low", "jsbsim_ci_high",
-               "gap_points", "train_wall_s", "eval_wall_s")
+GAP_COLUMNS = (
+    "jsbsim_steps",
+    "policy",
+    "trials",
+    "pointmass_successes",
+    "pointmass_success",
+    "pointmass_ci_low",
+    "pointmass_ci_high",
+    "jsbsim_successes",
+    "jsbsim_success",
+    "jsbsim_ci_low",
+    "jsbsim_ci_high",
+    "gap_points",
+    "train_wall_s",
+    "eval_wall_s",
+)
 
 
 def load_init_weights(model, policy_path: str | Path) -> None:
@@ -49,15 +62,22 @@ def load_init_weights(model, policy_path: str | Path) -> None:
 
     p = shipped_policy_path() if str(policy_path) == "shipped" else Path(policy_path)
     if not p.is_file():
-        raise ConfigError(f"--init {str(policy_path)!r} is not a policy file; give a trained policy "
-                          f"(runs/NAME/final_policy.zip) or 'shipped'")
+        raise ConfigError(
+            f"--init {str(policy_path)!r} is not a policy file; give a trained policy "
+            f"(runs/NAME/final_policy.zip) or 'shipped'"
+        )
     src = load_policy(p).state_dict()
     dst = model.policy.state_dict()
-    bad = [f"{k} {tuple(v.shape)} vs {tuple(dst[k].shape) if k in dst else 'missing'}" for k, v in src.items()
-           if k not in dst or dst[k].shape != v.shape]
+    bad = [
+        f"{k} {tuple(v.shape)} vs {tuple(dst[k].shape) if k in dst else 'missing'}"
+        for k, v in src.items()
+        if k not in dst or dst[k].shape != v.shape
+    ]
     if bad:
-        raise ConfigError(f"--init {str(p)!r} does not fit this config's network ({'; '.join(bad[:3])}); use the "
-                          f"config the policy was trained with (same obs_mode and algo.net_arch)")
+        raise ConfigError(
+            f"--init {str(p)!r} does not fit this config's network ({'; '.join(bad[:3])}); use the "
+            f"config the policy was trained with (same obs_mode and algo.net_arch)"
+        )
     model.policy.load_state_dict(src, strict=False)
 
 
@@ -89,13 +109,24 @@ def with_dynamics(env: dict, dynamics: str, n_workers: int = 2) -> dict:
 
 
 def _row(steps: int, policy: Path, runs: dict, train_wall_s: float, eval_wall_s: float) -> dict:
-    row: dict = {"jsbsim_steps": steps, "policy": str(policy), "train_wall_s": round(train_wall_s, 1),
-                 "eval_wall_s": round(eval_wall_s, 1)}
+    row: dict = {
+        "jsbsim_steps": steps,
+        "policy": str(policy),
+        "train_wall_s": round(train_wall_s, 1),
+        "eval_wall_s": round(eval_wall_s, 1),
+    }
     for backend, tdf in runs.items():
         k, n = int(tdf["success"].sum()), len(tdf)
         lo, hi = wilson_interval([k], [n])
-        row.update({f"{backend}_successes": k, f"{backend}_success": k / n, f"{backend}_ci_low": float(lo[0]),
-                    f"{backend}_ci_high": float(hi[0]), "trials": n})
+        row.update(
+            {
+                f"{backend}_successes": k,
+                f"{backend}_success": k / n,
+                f"{backend}_ci_low": float(lo[0]),
+                f"{backend}_ci_high": float(hi[0]),
+                "trials": n,
+            }
+        )
     row["gap_points"] = 100.0 * (row["pointmass_success"] - row["jsbsim_success"])
     return row
 
@@ -107,10 +138,22 @@ def _write_table(path: Path, rows: list[dict]) -> None:
         w.writerows(rows)
 
 
-def finetune_gap(init: str, out: str | Path, *, config: str | Path = "curriculum/finetune.toml", chunks: int = 5,
-                 chunk_steps: int = 100_000, n_envs: int | None = None, workers: int = 2,
-                 scenarios: Sequence[str] | None = ("scenario1", "scenario2"), trials: int = 10, seed: int = 0,
-                 random_missions: Sequence[str] = (), random_n: int = 30, progress: bool = True) -> Path:
+def finetune_gap(
+    init: str,
+    out: str | Path,
+    *,
+    config: str | Path = "curriculum/finetune.toml",
+    chunks: int = 5,
+    chunk_steps: int = 100_000,
+    n_envs: int | None = None,
+    workers: int = 2,
+    scenarios: Sequence[str] | None = ("scenario1", "scenario2"),
+    trials: int = 10,
+    seed: int = 0,
+    random_missions: Sequence[str] = (),
+    random_n: int = 30,
+    progress: bool = True,
+) -> Path:
     """Fine-tune ``init`` on JSBSim in ``chunks`` chunks of ``chunk_steps`` env steps; evaluate before the
     first and after every chunk on both backends; return the path of ``OUT/gap.csv`` (and draw ``gap.png``).
     ``random_missions`` adds presets of ``curriculum/random_missions.toml`` (``random_n`` missions per subgoal
@@ -134,15 +177,21 @@ def finetune_gap(init: str, out: str | Path, *, config: str | Path = "curriculum
         raise ConfigError(f"need chunks >= 0, chunk_steps >= 1, trials >= 1; got {chunks}, {chunk_steps}, {trials}")
     cfg = load_train_config(config, seed=seed)
     env_over, algo_over = init_policy_overrides(init)
-    cfg = dataclasses.replace(cfg, env=with_dynamics({**cfg.env, **env_over}, "jsbsim", workers), init_policy=str(init),
-                              n_envs=n_envs or cfg.n_envs, algo=dataclasses.replace(cfg.algo, **algo_over))
+    cfg = dataclasses.replace(
+        cfg,
+        env=with_dynamics({**cfg.env, **env_over}, "jsbsim", workers),
+        init_policy=str(init),
+        n_envs=n_envs or cfg.n_envs,
+        algo=dataclasses.replace(cfg.algo, **algo_over),
+    )
     out = Path(out)
     (out / "policies").mkdir(parents=True, exist_ok=True)
     (out / "config.resolved.toml").write_text(dump_toml(to_dict(cfg)))
     stage = cfg.curriculum.stages[-1]
     ref = make_env_config(cfg.env)  # reference geometry: the sampler draws there, ScaledSampler maps
-    sampler = ScaledSampler(StageSampler(stage, cfg.curriculum.candidates, start=ref.start, world=ref.world),
-                            mission_scale(ref.aircraft))
+    sampler = ScaledSampler(
+        StageSampler(stage, cfg.curriculum.candidates, start=ref.start, world=ref.world), mission_scale(ref.aircraft)
+    )
     env_cfg = scale_env_config(make_env_config(cfg.env, max_episode_steps=stage.max_episode_steps))
     venv = UAVGoalVecEnv(cfg.n_envs, mission=sampler, config=env_cfg, seed=seed)
     rows: list[dict] = []
@@ -157,27 +206,51 @@ def finetune_gap(init: str, out: str | Path, *, config: str | Path = "curriculum
                 train_wall += time.perf_counter() - t0
                 steps = int(model.num_timesteps)
             pol = export_policy(model, out / "policies" / f"steps_{steps}.zip")
-            (pol.with_suffix(".card.json")).write_text(json.dumps(
-                {"policy": f"finetune_{steps}", "obs_mode": env_cfg.obs_mode, "aircraft": env_cfg.aircraft,
-                 "init": str(init), "jsbsim_steps": steps, "config": cfg.name}, indent=2))
+            (pol.with_suffix(".card.json")).write_text(
+                json.dumps(
+                    {
+                        "policy": f"finetune_{steps}",
+                        "obs_mode": env_cfg.obs_mode,
+                        "aircraft": env_cfg.aircraft,
+                        "init": str(init),
+                        "jsbsim_steps": steps,
+                        "config": cfg.name,
+                    },
+                    indent=2,
+                )
+            )
             t0 = time.perf_counter()
             runs = {}
             for backend in ("pointmass", "jsbsim"):
-                run = evaluate_policy_to(out / "eval" / f"steps_{steps}" / backend, str(pol), backend,
-                                         scenarios=list(scenarios) if scenarios else [], trials=trials, seed=seed,
-                                         random_missions=list(random_missions), random_n=random_n, random_trials=1,
-                                         label=f"finetune_{steps}", aircraft=env_cfg.aircraft, workers=workers,
-                                         record_trajectories=False, progress=False)
+                run = evaluate_policy_to(
+                    out / "eval" / f"steps_{steps}" / backend,
+                    str(pol),
+                    backend,
+                    scenarios=list(scenarios) if scenarios else [],
+                    trials=trials,
+                    seed=seed,
+                    random_missions=list(random_missions),
+                    random_n=random_n,
+                    random_trials=1,
+                    label=f"finetune_{steps}",
+                    aircraft=env_cfg.aircraft,
+                    workers=workers,
+                    record_trajectories=False,
+                    progress=False,
+                )
                 runs[backend] = run.trials
             rows.append(_row(steps, pol, runs, train_wall, time.perf_counter() - t0))
             _write_table(out / "gap.csv", rows)
             plot_gap(out / "gap.csv", out / "gap.png")
             if progress:
                 r = rows[-1]
-                print(f"  {steps:>9,} JSBSim steps: point mass {r['pointmass_success']:.1%}, JSBSim "
-                      f"{r['jsbsim_success']:.1%}, gap {r['gap_points']:+.1f} points ({r['trials']} trials each; "
-                      f"train {train_wall:.0f} s, eval {r['eval_wall_s']:.0f} s)", file=sys.stderr, flush=True)
+                print(
+                    f"  {steps:>9,} JSBSim steps: point mass {r['pointmass_success']:.1%}, JSBSim "
+                    f"{r['jsbsim_success']:.1%}, gap {r['gap_points']:+.1f} points ({r['trials']} trials each; "
+                    f"train {train_wall:.0f} s, eval {r['eval_wall_s']:.0f} s)",
+                    file=sys.stderr,
+                    flush=True,
+                )
     finally:
         venv.close()
     return out / "gap.csv"
-

@@ -48,16 +48,24 @@ class MissionScale:
         require(self.distance_scale > 0, f"missions.distance_scale={self.distance_scale} must be > 0")
         require(self.altitude_scale > 0, f"missions.altitude_scale={self.altitude_scale} must be > 0")
         require(self.altitude_m > 0, f"missions.altitude_m={self.altitude_m} must be > 0 (above the ground)")
-        require(self.airspeed_mps is None or self.airspeed_mps > 0,
-                f"missions.airspeed_mps={self.airspeed_mps} must be > 0")
-        require(self.initial_fuel_kg is None or self.initial_fuel_kg > 0,
-                f"missions.initial_fuel_kg={self.initial_fuel_kg} must be > 0")
+        require(
+            self.airspeed_mps is None or self.airspeed_mps > 0, f"missions.airspeed_mps={self.airspeed_mps} must be > 0"
+        )
+        require(
+            self.initial_fuel_kg is None or self.initial_fuel_kg > 0,
+            f"missions.initial_fuel_kg={self.initial_fuel_kg} must be > 0",
+        )
 
     @property
     def is_identity(self) -> bool:
         """True when nothing changes (the f16)."""
-        return (self.distance_scale == 1.0 and self.altitude_scale == 1.0 and self.altitude_m == self.reference_altitude_m
-                and self.airspeed_mps is None and self.initial_fuel_kg is None)
+        return (
+            self.distance_scale == 1.0
+            and self.altitude_scale == 1.0
+            and self.altitude_m == self.reference_altitude_m
+            and self.airspeed_mps is None
+            and self.initial_fuel_kg is None
+        )
 
     def length_m(self, d: float) -> float:
         """A horizontal length, radius or margin."""
@@ -81,23 +89,35 @@ class MissionScale:
         """A mission: every goal (and its own start, if any) mapped; the name is kept."""
         if self.is_identity:
             return m
-        return dataclasses.replace(m, goals_m=tuple(self.point(g) for g in m.goals_m),
-                                   start=None if m.start is None else self.start(m.start))
+        return dataclasses.replace(
+            m, goals_m=tuple(self.point(g) for g in m.goals_m), start=None if m.start is None else self.start(m.start)
+        )
 
     def world(self, w: WorldBox) -> WorldBox:
         """The world box: sides and ceiling mapped, the floor (the ground) kept."""
-        return WorldBox(self.length_m(w.north_min_m), self.length_m(w.north_max_m), self.length_m(w.east_min_m),
-                        self.length_m(w.east_max_m), w.altitude_min_m, self.altitude(w.altitude_max_m))
+        return WorldBox(
+            self.length_m(w.north_min_m),
+            self.length_m(w.north_max_m),
+            self.length_m(w.east_min_m),
+            self.length_m(w.east_max_m),
+            w.altitude_min_m,
+            self.altitude(w.altitude_max_m),
+        )
 
     def env_config(self, cfg: EnvConfig) -> EnvConfig:
         """The env config with its start, world box, goal/miss radii and initial fuel mapped."""
         if self.is_identity:
             return cfg
         fuel = cfg.initial_fuel_kg if self.initial_fuel_kg is None else self.initial_fuel_kg
-        out = dataclasses.replace(cfg, start=self.start(cfg.start), world=self.world(cfg.world),
-                                  goal_radius_m=self.length_m(cfg.goal_radius_m),
-                                  miss_radius_m=self.length_m(cfg.miss_radius_m),
-                                  miss_margin_m=self.length_m(cfg.miss_margin_m), initial_fuel_kg=fuel)
+        out = dataclasses.replace(
+            cfg,
+            start=self.start(cfg.start),
+            world=self.world(cfg.world),
+            goal_radius_m=self.length_m(cfg.goal_radius_m),
+            miss_radius_m=self.length_m(cfg.miss_radius_m),
+            miss_margin_m=self.length_m(cfg.miss_margin_m),
+            initial_fuel_kg=fuel,
+        )
         out.validate()
         return out
 
@@ -113,7 +133,9 @@ def scale_env_config(cfg: EnvConfig) -> EnvConfig:
     return mission_scale(cfg.aircraft).env_config(cfg)
 
 
-def scale_cases(cases: Sequence[tuple[str, str, Mission]], aircraft: str | AircraftConfig) -> list[tuple[str, str, Mission]]:
+def scale_cases(
+    cases: Sequence[tuple[str, str, Mission]], aircraft: str | AircraftConfig
+) -> list[tuple[str, str, Mission]]:
     """Evaluation cases ``(scenario, case, mission)`` with every mission mapped for ``aircraft``."""
     sc = mission_scale(aircraft)
     return [(scen, case, sc.mission(m)) for scen, case, m in cases]

@@ -55,8 +55,10 @@ class SB3Policy:
     def __init__(self, path: str | Path, name: str | None = None, deterministic: bool = False) -> None:
         p = Path(path)
         if not p.is_file():
-            raise ConfigError(f"policy file {str(p)!r} does not exist; pass --policy PATH to a trained policy "
-                              f"(e.g. runs/NAME/final_policy.zip or the shipped policy: --policy shipped)")
+            raise ConfigError(
+                f"policy file {str(p)!r} does not exist; pass --policy PATH to a trained policy "
+                f"(e.g. runs/NAME/final_policy.zip or the shipped policy: --policy shipped)"
+            )
         from harness.algos import load_policy  # torch import only when a learned policy is used
 
         try:
@@ -105,11 +107,15 @@ def _read_card(path: Path) -> dict | None:
     try:
         data = json.loads(card.read_text())
     except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ConfigError(f"policy card {str(card)!r} is not valid JSON ({e}); fix it, or delete it to evaluate "
-                          f"without a card (obs_mode and aircraft then come from the flags)") from None
+        raise ConfigError(
+            f"policy card {str(card)!r} is not valid JSON ({e}); fix it, or delete it to evaluate "
+            f"without a card (obs_mode and aircraft then come from the flags)"
+        ) from None
     if not isinstance(data, dict):
-        raise ConfigError(f"policy card {str(card)!r} holds a JSON {type(data).__name__}, not an object of card "
-                          f"fields (policy, obs_mode, ...); fix it or delete it")
+        raise ConfigError(
+            f"policy card {str(card)!r} holds a JSON {type(data).__name__}, not an object of card "
+            f"fields (policy, obs_mode, ...); fix it or delete it"
+        )
     return data
 
 

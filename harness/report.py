@@ -24,13 +24,23 @@ from harness.reporting import (
     run_report,
 )
 
-__all__ = ["FigureRecord", "ReportSummary", "SchemaError", "add_report_arguments", "build_report",
-           "load_results", "run_report", "main"]
+__all__ = [
+    "FigureRecord",
+    "ReportSummary",
+    "SchemaError",
+    "add_report_arguments",
+    "build_report",
+    "load_results",
+    "run_report",
+    "main",
+]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Standalone entry point (``python -m harness.report``), same arguments as the subcommand."""
-    parser = add_report_arguments(argparse.ArgumentParser(prog="uav-harness report", description=__doc__.splitlines()[0]))
+    parser = add_report_arguments(
+        argparse.ArgumentParser(prog="uav-harness report", description=__doc__.splitlines()[0])
+    )
     return run_report(parser.parse_args(argv))
 
 

@@ -55,17 +55,23 @@ class RobustnessPlan:
         for b in self.backends:
             require(b in ("pointmass", "jsbsim"), f"robustness: backend {b!r} unknown; use pointmass and/or jsbsim")
         for lv in self.turbulence_levels:
-            require(lv in TURBULENCE_LEVELS, f"robustness: turbulence level {lv!r} unknown; use {list(TURBULENCE_LEVELS)}")
+            require(
+                lv in TURBULENCE_LEVELS, f"robustness: turbulence level {lv!r} unknown; use {list(TURBULENCE_LEVELS)}"
+            )
         require(self.trials >= 1 and self.jsbsim_trials >= 1, "robustness: --trials and --jsbsim-trials must be >= 1")
-        require(not self.labels or len(self.labels) == len(self.policies),
-                f"robustness: {len(self.labels)} labels for {len(self.policies)} policies; give one per policy")
+        require(
+            not self.labels or len(self.labels) == len(self.policies),
+            f"robustness: {len(self.labels)} labels for {len(self.policies)} policies; give one per policy",
+        )
         for w in (*self.wind_speeds_mps, self.turbulence_wind_mps):
             Disturbance(wind_mps=w, wind_from_deg=self.wind_from_deg).validate()
 
     def cells(self) -> dict[str, list[tuple[float, str]]]:
         """Sweep name -> its (wind_mps, turbulence) points."""
-        return {"wind": [(float(w), "none") for w in self.wind_speeds_mps],
-                "turbulence": [(float(self.turbulence_wind_mps), lv) for lv in self.turbulence_levels]}
+        return {
+            "wind": [(float(w), "none") for w in self.wind_speeds_mps],
+            "turbulence": [(float(self.turbulence_wind_mps), lv) for lv in self.turbulence_levels],
+        }
 
 
 def cell_name(wind_mps: float, turbulence: str) -> str:
@@ -79,8 +85,9 @@ def run_sweep(plan: RobustnessPlan, out: str | Path, progress: bool = True) -> p
 
     plan.validate()
     out = Path(out)
-    points = sorted({p for pts in plan.cells().values() for p in pts},
-                    key=lambda p: (p[0], TURBULENCE_LEVELS.index(p[1])))
+    points = sorted(
+        {p for pts in plan.cells().values() for p in pts}, key=lambda p: (p[0], TURBULENCE_LEVELS.index(p[1]))
+    )
     labels = plan.labels or tuple(None for _ in plan.policies)
     tables = []
     t0 = time.perf_counter()
@@ -93,19 +100,32 @@ def run_sweep(plan: RobustnessPlan, out: str | Path, progress: bool = True) -> p
             for wind, level in points:
                 dist = Disturbance(wind_mps=wind, wind_from_deg=plan.wind_from_deg, turbulence=level, seed=plan.seed)
                 folder = out / "results" / backend / tag / cell_name(wind, level)
-                res = evaluate_policy_to(folder, spec, backend, scenarios=list(plan.scenarios), trials=trials,
-                                         seed=plan.seed, label=label, max_episode_steps=plan.max_episode_steps,
-                                         workers=plan.workers, record_trajectories=False, disturbance=dist,
-                                         twin=plan.twin if backend == "pointmass" else "paper", progress=False,
-                                         reuse=True)
+                res = evaluate_policy_to(
+                    folder,
+                    spec,
+                    backend,
+                    scenarios=list(plan.scenarios),
+                    trials=trials,
+                    seed=plan.seed,
+                    label=label,
+                    max_episode_steps=plan.max_episode_steps,
+                    workers=plan.workers,
+                    record_trajectories=False,
+                    disturbance=dist,
+                    twin=plan.twin if backend == "pointmass" else "paper",
+                    progress=False,
+                    reuse=True,
+                )
                 tables.append(res.trials)
                 done += 1
                 if progress:
                     ok = int(res.trials["success"].sum())
                     el = time.perf_counter() - t0
-                    print(f"  [{done}/{total}] {backend} {res.policy} wind {wind:g} m/s, turbulence {level}: "
-                          f"{ok}/{len(res.trials)} succeeded{' (kept)' if res.reused else ''}; {el:.0f} s elapsed",
-                          file=sys.stderr)
+                    print(
+                        f"  [{done}/{total}] {backend} {res.policy} wind {wind:g} m/s, turbulence {level}: "
+                        f"{ok}/{len(res.trials)} succeeded{' (kept)' if res.reused else ''}; {el:.0f} s elapsed",
+                        file=sys.stderr,
+                    )
     if not tables:
         raise ConfigError("robustness: nothing to fly (no backends or points)")
     return pd.concat(tables, ignore_index=True)
@@ -120,9 +140,12 @@ def write_robustness(plan: RobustnessPlan, trials: pd.DataFrame, out: str | Path
     (out / "tables").mkdir(parents=True, exist_ok=True)
     table.to_csv(out / "tables" / "robustness.csv", index=False)
     trials.to_csv(out / "tables" / "robustness_trials.csv", index=False)
-    sub = (f"missions {', '.join(plan.scenarios)}; wind from {plan.wind_from_deg:g} deg; "
-           f"point-mass twin {plan.twin}; seeds {plan.seed}..; command: {' '.join(sys.argv) or 'harness.robustness'}")
+    sub = (
+        f"missions {', '.join(plan.scenarios)}; wind from {plan.wind_from_deg:g} deg; "
+        f"point-mass twin {plan.twin}; seeds {plan.seed}..; command: {' '.join(sys.argv) or 'harness.robustness'}"
+    )
     write_robustness_page(table, out, sub)
-    (out / "robustness.md").write_text("# Robustness: success vs wind and turbulence\n\n" + sub + "\n\n"
-                                       + robustness_markdown(table))
+    (out / "robustness.md").write_text(
+        "# Robustness: success vs wind and turbulence\n\n" + sub + "\n\n" + robustness_markdown(table)
+    )
     return table

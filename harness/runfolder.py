@@ -71,7 +71,8 @@ class RunLock:
             f.close()
             raise ConfigError(
                 f"run folder {str(self.path.parent)!r} is in use by another training process (pid {holder}, lock "
-                f"{str(self.path)!r}); wait for it to finish or stop it, or train into another --run-dir") from None
+                f"{str(self.path)!r}); wait for it to finish or stop it, or train into another --run-dir"
+            ) from None
         f.seek(0)
         f.truncate()
         f.write(f"{os.getpid()}\n")
@@ -137,7 +138,8 @@ def read_trainer_state(ckpt: Path, expected_format: int, harness_version: str) -
         raise ConfigError(
             f"checkpoint {str(ckpt)!r} has format {tstate.get('format')!r} (written by uav-harness "
             f"{tstate.get('harness_version')}); this uav-harness {harness_version} reads format {expected_format}. "
-            f"Resume it with that version, or start a new run")
+            f"Resume it with that version, or start a new run"
+        )
     missing = [k for k in TRAINER_STATE_KEYS if k not in tstate]
     if missing:
         raise DamagedCheckpoint(f"{ckpt.name}: trainer_state.json lacks {missing}")
@@ -171,14 +173,18 @@ def episode_rows(path: Path, header: list[str]) -> int:
     Raises :class:`ConfigError` when the file is missing or its header is not ``header``.
     """
     if not path.is_file():
-        raise ConfigError(f"{str(path)!r} is missing; a resume needs the run's episode log (restore it from a "
-                          f"backup, or start a new run with --config ... --run-dir NEW)")
+        raise ConfigError(
+            f"{str(path)!r} is missing; a resume needs the run's episode log (restore it from a "
+            f"backup, or start a new run with --config ... --run-dir NEW)"
+        )
     with open(path, "rb") as f:
         data = f.read()
     first = data.split(b"\n", 1)[0].decode("utf-8", "replace").strip()
     if first.split(",") != header:
-        raise ConfigError(f"{str(path)!r} starts with {first[:80]!r}, not the episode header {','.join(header)!r}; "
-                          f"restore the file or start a new run")
+        raise ConfigError(
+            f"{str(path)!r} starts with {first[:80]!r}, not the episode header {','.join(header)!r}; "
+            f"restore the file or start a new run"
+        )
     return max(data.count(b"\n") - 1, 0)
 
 
@@ -193,13 +199,17 @@ def truncate_episodes(path: Path, n_rows: int) -> int:
     lines = data.split(b"\n")  # the last item is b"" or a half-written line
     complete = len(lines) - 1
     if complete - 1 < n_rows:
-        raise ConfigError(f"{str(path)!r} holds {max(complete - 1, 0)} complete rows but the checkpoint covers "
-                          f"{n_rows}; restore the file or start a new run")
+        raise ConfigError(
+            f"{str(path)!r} holds {max(complete - 1, 0)} complete rows but the checkpoint covers "
+            f"{n_rows}; restore the file or start a new run"
+        )
     if n_rows > 0:
         first_field = lines[n_rows].split(b",", 1)[0].decode("utf-8", "replace")
         if first_field != str(n_rows - 1):
-            raise ConfigError(f"{str(path)!r} row {n_rows} is episode {first_field!r}, expected {n_rows - 1}; the "
-                              f"episode log does not match the checkpoint; restore it or start a new run")
+            raise ConfigError(
+                f"{str(path)!r} row {n_rows} is episode {first_field!r}, expected {n_rows - 1}; the "
+                f"episode log does not match the checkpoint; restore it or start a new run"
+            )
     keep = sum(len(line) + 1 for line in lines[: n_rows + 1])
     dropped = complete - 1 - n_rows
     if keep != len(data):

@@ -20,9 +20,20 @@ from harness.config import ConfigError, data_dir, from_mapping, load_toml, requi
 from harness.envs.missions import Mission, StartState, WorldBox, parse_goals
 from harness.results import RANDOM_PREFIX, is_random_scenario, random_preset_of
 
-__all__ = ["RANDOM_PREFIX", "is_random_scenario", "random_preset_of", "load_scenarios", "select_cases",
-           "RandomMissionGenerator", "RandomMissionPreset", "load_random_presets", "random_preset",
-           "draw_random_cases", "default_scenarios_file", "default_random_presets_file"]
+__all__ = [
+    "RANDOM_PREFIX",
+    "is_random_scenario",
+    "random_preset_of",
+    "load_scenarios",
+    "select_cases",
+    "RandomMissionGenerator",
+    "RandomMissionPreset",
+    "load_random_presets",
+    "random_preset",
+    "draw_random_cases",
+    "default_scenarios_file",
+    "default_random_presets_file",
+]
 
 
 def default_scenarios_file() -> Path:
@@ -37,7 +48,9 @@ def load_scenarios(path: str | Path | None = None, world: WorldBox | None = None
     out: dict[str, dict[str, Mission]] = {}
     for scen, body in data.items():
         if not isinstance(body, dict) or "cases" not in body:
-            raise ConfigError(f"{p}: scenario {scen!r} needs a [{scen}.cases.<name>] table with goals = [[n, e, h], ...]")
+            raise ConfigError(
+                f"{p}: scenario {scen!r} needs a [{scen}.cases.<name>] table with goals = [[n, e, h], ...]"
+            )
         out[scen] = {}
         if not isinstance(body["cases"], dict):
             raise ConfigError(f"{p}: {scen}.cases must be a table of [{scen}.cases.<name>] entries with goals")
@@ -85,7 +98,9 @@ class RandomMissionGenerator:
     def validate(self) -> None:
         require(self.n_subgoals >= 0, f"n_subgoals={self.n_subgoals} must be >= 0")
 
-    def sample(self, rng: np.random.Generator, start: StartState | None = None, world: WorldBox | None = None) -> Mission:
+    def sample(
+        self, rng: np.random.Generator, start: StartState | None = None, world: WorldBox | None = None
+    ) -> Mission:
         start = start or StartState()
         world = world or WorldBox()
         for _ in range(1000):
@@ -97,9 +112,14 @@ class RandomMissionGenerator:
                 length = rng.uniform(*self.leg_length_m)
                 n, e = n + length * math.cos(heading), e + length * math.sin(heading)
                 goals.append((n, e, rng.uniform(*self.altitude_m)))
-            inner = WorldBox(world.north_min_m + self.margin_m, world.north_max_m - self.margin_m,
-                             world.east_min_m + self.margin_m, world.east_max_m - self.margin_m,
-                             world.altitude_min_m, world.altitude_max_m)
+            inner = WorldBox(
+                world.north_min_m + self.margin_m,
+                world.north_max_m - self.margin_m,
+                world.east_min_m + self.margin_m,
+                world.east_max_m - self.margin_m,
+                world.altitude_min_m,
+                world.altitude_max_m,
+            )
             if all(inner.contains(g) for g in goals):
                 return Mission(tuple(goals), name=f"random/n{self.n_subgoals}")
         raise ConfigError("could not draw a random mission inside the world box; shorten leg_length_m")
@@ -119,22 +139,37 @@ class RandomMissionPreset:
 
     def validate(self) -> None:
         where = f"random-mission preset {self.name!r}"
-        require(len(self.subgoal_counts) >= 1 and all(k >= 0 for k in self.subgoal_counts),
-                f"{where}: subgoal_counts={list(self.subgoal_counts)} must be a non-empty list of integers >= 0")
-        require(0 < self.leg_length_m[0] <= self.leg_length_m[1],
-                f"{where}: leg_length_m={list(self.leg_length_m)} must be [low, high] with 0 < low <= high")
-        require(0 <= self.turn_deg[0] <= self.turn_deg[1] <= 180,
-                f"{where}: turn_deg={list(self.turn_deg)} must be [low, high] within 0-180 deg")
-        require(0 <= self.altitude_m[0] <= self.altitude_m[1],
-                f"{where}: altitude_m={list(self.altitude_m)} must be [low, high] with 0 <= low <= high")
+        require(
+            len(self.subgoal_counts) >= 1 and all(k >= 0 for k in self.subgoal_counts),
+            f"{where}: subgoal_counts={list(self.subgoal_counts)} must be a non-empty list of integers >= 0",
+        )
+        require(
+            0 < self.leg_length_m[0] <= self.leg_length_m[1],
+            f"{where}: leg_length_m={list(self.leg_length_m)} must be [low, high] with 0 < low <= high",
+        )
+        require(
+            0 <= self.turn_deg[0] <= self.turn_deg[1] <= 180,
+            f"{where}: turn_deg={list(self.turn_deg)} must be [low, high] within 0-180 deg",
+        )
+        require(
+            0 <= self.altitude_m[0] <= self.altitude_m[1],
+            f"{where}: altitude_m={list(self.altitude_m)} must be [low, high] with 0 <= low <= high",
+        )
         require(self.margin_m >= 0, f"{where}: margin_m={self.margin_m} must be >= 0")
 
     def generator(self, n_subgoals: int) -> RandomMissionGenerator:
         """The generator drawing this preset's missions with ``n_subgoals`` subgoals."""
-        require(isinstance(n_subgoals, int) and n_subgoals >= 0,
-                f"number of subgoals {n_subgoals!r} must be an integer >= 0 (e.g. --random-subgoals 1 2 3)")
-        return RandomMissionGenerator(n_subgoals=n_subgoals, leg_length_m=self.leg_length_m, turn_deg=self.turn_deg,
-                                      altitude_m=self.altitude_m, margin_m=self.margin_m)
+        require(
+            isinstance(n_subgoals, int) and n_subgoals >= 0,
+            f"number of subgoals {n_subgoals!r} must be an integer >= 0 (e.g. --random-subgoals 1 2 3)",
+        )
+        return RandomMissionGenerator(
+            n_subgoals=n_subgoals,
+            leg_length_m=self.leg_length_m,
+            turn_deg=self.turn_deg,
+            altitude_m=self.altitude_m,
+            margin_m=self.margin_m,
+        )
 
 
 def default_random_presets_file() -> Path:
@@ -148,8 +183,9 @@ def load_random_presets(path: str | Path | None = None) -> dict[str, RandomMissi
     out = {}
     for name, body in data.items():
         if not isinstance(body, dict):
-            raise ConfigError(f"{p}: {name!r} must be a [{name}] table with subgoal_counts, leg_length_m, turn_deg, "
-                              f"altitude_m")
+            raise ConfigError(
+                f"{p}: {name!r} must be a [{name}] table with subgoal_counts, leg_length_m, turn_deg, altitude_m"
+            )
         try:
             out[name] = from_mapping(RandomMissionPreset, {"name": name, **body}, where=name)
         except ConfigError as e:
@@ -161,21 +197,30 @@ def random_preset(name: str, path: str | Path | None = None) -> RandomMissionPre
     """The preset ``name``; :class:`ConfigError` naming the available ones if it is unknown."""
     presets = load_random_presets(path)
     if name not in presets:
-        raise ConfigError(f"unknown random-mission preset {name!r}; available: {sorted(presets)} "
-                          f"(curriculum/random_missions.toml)")
+        raise ConfigError(
+            f"unknown random-mission preset {name!r}; available: {sorted(presets)} (curriculum/random_missions.toml)"
+        )
     return presets[name]
 
 
-def draw_random_cases(preset: RandomMissionPreset, subgoal_counts: Sequence[int], n_missions: int, seed: int,
-                      start: StartState | None = None, world: WorldBox | None = None) -> list[tuple[str, str, Mission]]:
+def draw_random_cases(
+    preset: RandomMissionPreset,
+    subgoal_counts: Sequence[int],
+    n_missions: int,
+    seed: int,
+    start: StartState | None = None,
+    world: WorldBox | None = None,
+) -> list[tuple[str, str, Mission]]:
     """``n_missions`` missions per subgoal count as (``random_<preset>``, ``n<k>_<j>``, mission) triples.
 
     Each subgoal count draws from its own generator seeded by (``seed``, preset name, k),
     so the missions depend only on those: the same for every policy and backend, and the
     missions of one count do not change when other counts are added or removed.
     """
-    require(isinstance(n_missions, int) and n_missions >= 1,
-            f"number of random missions {n_missions!r} must be an integer >= 1 (--random-n)")
+    require(
+        isinstance(n_missions, int) and n_missions >= 1,
+        f"number of random missions {n_missions!r} must be an integer >= 1 (--random-n)",
+    )
     require(isinstance(seed, int) and seed >= 0, f"seed {seed!r} must be an integer >= 0")
     scenario = RANDOM_PREFIX + preset.name
     width = len(str(n_missions - 1))

@@ -33,16 +33,34 @@ def measured_results(folders: list[Path]) -> dict:
     commands = []
     for f in folders:
         meta = json.loads((Path(f) / "meta.json").read_text())
-        commands.append({"folder": str(f), "command": meta.get("command"), "commit": meta.get("commit"),
-                         "created_utc": meta.get("created_utc")})
+        commands.append(
+            {
+                "folder": str(f),
+                "command": meta.get("command"),
+                "commit": meta.get("commit"),
+                "created_utc": meta.get("created_utc"),
+            }
+        )
     return {
-        "per_case": [{k: (round(v, 4) if isinstance(v, float) else v) for k, v in r.items()}
-                     for r in per_case[["backend", "scenario", "case", "successes", "trials", "success_rate", "ci_low",
-                                        "ci_high"]].to_dict("records")],
-        "table1": [{"backend": r.backend, "column": r.column, "successes": int(r.successes), "trials": int(r.trials),
-                    "success_rate": round(float(r.success_rate), 4), "ci_low": round(float(r.ci_low), 4),
-                    "ci_high": round(float(r.ci_high), 4), "paper": r.paper_success_rate}
-                   for r in t1.itertuples()],
+        "per_case": [
+            {k: (round(v, 4) if isinstance(v, float) else v) for k, v in r.items()}
+            for r in per_case[
+                ["backend", "scenario", "case", "successes", "trials", "success_rate", "ci_low", "ci_high"]
+            ].to_dict("records")
+        ],
+        "table1": [
+            {
+                "backend": r.backend,
+                "column": r.column,
+                "successes": int(r.successes),
+                "trials": int(r.trials),
+                "success_rate": round(float(r.success_rate), 4),
+                "ci_low": round(float(r.ci_low), 4),
+                "ci_high": round(float(r.ci_high), 4),
+                "paper": r.paper_success_rate,
+            }
+            for r in t1.itertuples()
+        ],
         "evaluations": commands,
     }
 

@@ -33,9 +33,7 @@ def _counts(successes: ArrayLike, trials: ArrayLike) -> tuple[np.ndarray, np.nda
     n = np.asarray(trials, dtype=float)
     s, n = np.broadcast_arrays(s, n)
     if np.any(n < 0) or np.any(s < 0) or np.any(s > n):
-        raise ValueError(
-            f"need 0 <= successes <= trials, got successes={successes!r}, trials={trials!r}"
-        )
+        raise ValueError(f"need 0 <= successes <= trials, got successes={successes!r}, trials={trials!r}")
     return s, n
 
 

@@ -75,8 +75,19 @@ from harness.runfolder import (
 #: Bump when the checkpoint layout changes; older run folders then fail to resume with a reason.
 CHECKPOINT_FORMAT = 1
 
-EPISODE_COLUMNS = ["episode", "timesteps", "wall_s", "stage", "stage_index", "success", "subgoals_reached",
-                   "n_goals", "return", "length", "termination_reason"]
+EPISODE_COLUMNS = [
+    "episode",
+    "timesteps",
+    "wall_s",
+    "stage",
+    "stage_index",
+    "success",
+    "subgoals_reached",
+    "n_goals",
+    "return",
+    "length",
+    "termination_reason",
+]
 
 
 @dataclass(frozen=True)
@@ -137,8 +148,10 @@ def _load_with_extends(p: Path, chain: tuple[Path, ...] = ()) -> tuple[dict, tup
         raise ConfigError(f"config {str(p)!r}: extends={ext!r} must be the path of a base config TOML")
     base_path = Path(ext) if Path(ext).is_absolute() else p.parent / ext
     if not base_path.is_file():
-        raise ConfigError(f"config {str(p)!r}: extends = {ext!r} but {str(base_path)!r} does not exist; give a path "
-                          f"relative to the config's folder or an absolute one")
+        raise ConfigError(
+            f"config {str(p)!r}: extends = {ext!r} but {str(base_path)!r} does not exist; give a path "
+            f"relative to the config's folder or an absolute one"
+        )
     base, chain = _load_with_extends(base_path, chain)
     return _merge(base, data), chain
 
@@ -162,8 +175,10 @@ def load_train_config(path: str | Path, seed: int | None = None, budget: str | N
         except (TypeError, ValueError):
             scale = math.nan
         if not (math.isfinite(scale) and scale > 0):
-            raise ConfigError(f"--budget {budget!r} is not allowed: use one of {sorted(budgets)} or a positive factor "
-                              f"on every stage's episode budget (e.g. 0.1)")
+            raise ConfigError(
+                f"--budget {budget!r} is not allowed: use one of {sorted(budgets)} or a positive factor "
+                f"on every stage's episode budget (e.g. 0.1)"
+            )
         data["budget"], data["budget_scale"] = budget, scale
     try:
         cfg = from_mapping(TrainConfig, data)
@@ -208,8 +223,9 @@ class Trainer:
     :meth:`run` then raises :class:`TrainingInterrupted`.
     """
 
-    def __init__(self, config: TrainConfig, run_dir: str | Path, progress: bool = True,
-                 lock: RunLock | None = None) -> None:
+    def __init__(
+        self, config: TrainConfig, run_dir: str | Path, progress: bool = True, lock: RunLock | None = None
+    ) -> None:
         self.config = config
         self.run_dir = Path(run_dir)
         self.progress = progress
@@ -235,8 +251,10 @@ class Trainer:
         lock = RunLock(run).acquire()
         try:
             if checkpoint_candidates(run / "checkpoints") or (run / "checkpoints" / "latest.json").exists():
-                raise ConfigError(f"run folder {str(run)!r} already holds a run; continue it with "
-                                  f"`uav-harness train --resume {run}` or choose a new --run-dir")
+                raise ConfigError(
+                    f"run folder {str(run)!r} already holds a run; continue it with "
+                    f"`uav-harness train --resume {run}` or choose a new --run-dir"
+                )
             atomic_write_text(run / "config.resolved.toml", dump_toml(to_dict(config)))
             with atomic_path(run / "episodes.csv") as tmp, open(tmp, "w", newline="") as f:
                 csv.writer(f).writerow(EPISODE_COLUMNS)
@@ -257,11 +275,15 @@ class Trainer:
         """
         run = Path(run_dir)
         if not run.is_dir():
-            raise ConfigError(f"run folder {str(run)!r} does not exist; give the --run-dir of an earlier "
-                              f"`uav-harness train --config ...`")
+            raise ConfigError(
+                f"run folder {str(run)!r} does not exist; give the --run-dir of an earlier "
+                f"`uav-harness train --config ...`"
+            )
         if not (run / "config.resolved.toml").is_file():
-            raise ConfigError(f"{str(run)!r} is not a training run folder (no config.resolved.toml); give the "
-                              f"--run-dir of an earlier `uav-harness train --config ...`")
+            raise ConfigError(
+                f"{str(run)!r} is not a training run folder (no config.resolved.toml); give the "
+                f"--run-dir of an earlier `uav-harness train --config ...`"
+            )
         lock = RunLock(run).acquire()
         try:
             t = cls(load_resolved_config(run / "config.resolved.toml"), run, progress, lock=lock)
@@ -278,10 +300,14 @@ class Trainer:
         candidates = checkpoint_candidates(ck_root)
         if not candidates:
             if (ck_root / SET_ASIDE_DIR).is_dir() or (ck_root / "latest.json").exists():
-                raise ConfigError(f"run folder {str(self.run_dir)!r} has no intact checkpoint left (see "
-                                  f"{str(ck_root / SET_ASIDE_DIR)!r}); start a new run with --config ... --run-dir NEW")
-            warn(f"{self.run_dir} has no checkpoint yet (stopped before the first one); starting it over "
-                 f"from its config.resolved.toml")
+                raise ConfigError(
+                    f"run folder {str(self.run_dir)!r} has no intact checkpoint left (see "
+                    f"{str(ck_root / SET_ASIDE_DIR)!r}); start a new run with --config ... --run-dir NEW"
+                )
+            warn(
+                f"{self.run_dir} has no checkpoint yet (stopped before the first one); starting it over "
+                f"from its config.resolved.toml"
+            )
             with atomic_path(csv_path) as tmp, open(tmp, "w", newline="") as f:
                 csv.writer(f).writerow(EPISODE_COLUMNS)
             return
@@ -303,12 +329,16 @@ class Trainer:
                 continue
             break
         else:
-            raise ConfigError(f"run folder {str(self.run_dir)!r} has no intact checkpoint left (all moved to "
-                              f"{str(ck_root / SET_ASIDE_DIR)!r}); start a new run with --config ... --run-dir NEW")
+            raise ConfigError(
+                f"run folder {str(self.run_dir)!r} has no intact checkpoint left (all moved to "
+                f"{str(ck_root / SET_ASIDE_DIR)!r}); start a new run with --config ... --run-dir NEW"
+            )
         dropped = truncate_episodes(csv_path, self.episodes_logged)
         if dropped:
-            print(f"uav-harness train: resuming from {ckpt.name}: dropped {dropped} episodes.csv rows logged after it",
-                  file=sys.stderr)
+            print(
+                f"uav-harness train: resuming from {ckpt.name}: dropped {dropped} episodes.csv rows logged after it",
+                file=sys.stderr,
+            )
         self.last_checkpoint = ckpt
         atomic_write_text(ck_root / "latest.json", json.dumps({"checkpoint": ckpt.name, "timesteps": self.timesteps}))
 
@@ -331,8 +361,9 @@ class Trainer:
         from harness.missionscale import ScaledSampler, mission_scale
 
         env_cfg = make_env_config(self.config.env)
-        sampler = StageSampler(self._stage(), self.config.curriculum.candidates, start=env_cfg.start,
-                               world=env_cfg.world)
+        sampler = StageSampler(
+            self._stage(), self.config.curriculum.candidates, start=env_cfg.start, world=env_cfg.world
+        )
         scale = mission_scale(env_cfg.aircraft)
         return sampler if scale.is_identity else ScaledSampler(sampler, scale)  # type: ignore[return-value]
 
@@ -344,15 +375,17 @@ class Trainer:
     def _build_env(self, seed: int | None):
         from harness.envs.vec_env import UAVGoalVecEnv
 
-        return UAVGoalVecEnv(self.config.n_envs, mission=self.stage_sampler(), config=self._stage_env_config(),
-                             seed=seed)
+        return UAVGoalVecEnv(
+            self.config.n_envs, mission=self.stage_sampler(), config=self._stage_env_config(), seed=seed
+        )
 
     def _setup_new(self) -> None:
         from harness.algos import build_model
 
         self.venv = self._build_env(self.config.seed)
-        self.model = build_model(self.venv, self.config.algo, seed=self.config.seed,
-                                 tensorboard_log=str(self.run_dir / "tb"))
+        self.model = build_model(
+            self.venv, self.config.algo, seed=self.config.seed, tensorboard_log=str(self.run_dir / "tb")
+        )
         if self.config.init_policy:  # fine-tuning: start from a trained policy's actor-critic
             from harness.finetune import load_init_weights
 
@@ -409,9 +442,14 @@ class Trainer:
         self.model.save(tmp / "model.zip")
         torch.save(torch.get_rng_state(), tmp / "torch_rng.pt")
         tstate = {
-            "format": CHECKPOINT_FORMAT, "harness_version": __version__, "timesteps": self.timesteps,
-            "wall_s": self.wall_s, "episodes_logged": self.episodes_logged, "curriculum": self.state.state_dict(),
-            "env_rng_states": self.venv.rng_states(), "numpy_rng": _np_state_to_json(np.random.get_state()),
+            "format": CHECKPOINT_FORMAT,
+            "harness_version": __version__,
+            "timesteps": self.timesteps,
+            "wall_s": self.wall_s,
+            "episodes_logged": self.episodes_logged,
+            "curriculum": self.state.state_dict(),
+            "env_rng_states": self.venv.rng_states(),
+            "numpy_rng": _np_state_to_json(np.random.get_state()),
         }
         (tmp / "trainer_state.json").write_text(json.dumps(tstate))
         for f in tmp.iterdir():
@@ -444,12 +482,25 @@ class Trainer:
     def _write_card(self, policy_path: Path, stage_name: str) -> None:
         env_cfg = make_env_config(self.config.env)
         card = {
-            "policy": self.config.name, "stage": stage_name, "config": self.config.name, "seed": self.config.seed,
-            "budget": self.config.budget, "budget_scale": self.config.budget_scale, **provenance(),
-            "harness_version": __version__, "timesteps": self.timesteps, "episodes": self.state.total_episodes,
-            "train_wall_s": round(self.wall_s, 1), "obs_mode": env_cfg.obs_mode, "aircraft": env_cfg.aircraft,
+            "policy": self.config.name,
+            "stage": stage_name,
+            "config": self.config.name,
+            "seed": self.config.seed,
+            "budget": self.config.budget,
+            "budget_scale": self.config.budget_scale,
+            **provenance(),
+            "harness_version": __version__,
+            "timesteps": self.timesteps,
+            "episodes": self.state.total_episodes,
+            "train_wall_s": round(self.wall_s, 1),
+            "obs_mode": env_cfg.obs_mode,
+            "aircraft": env_cfg.aircraft,
             "dynamics": env_cfg.dynamics,
-            "algo": {"rnd": self.config.algo.rnd, "sil": self.config.algo.sil, "net_arch": list(self.config.algo.net_arch)},
+            "algo": {
+                "rnd": self.config.algo.rnd,
+                "sil": self.config.algo.sil,
+                "net_arch": list(self.config.algo.net_arch),
+            },
         }
         atomic_write_text(policy_path.with_suffix(".card.json"), json.dumps(card, indent=2, sort_keys=True))
 
@@ -462,8 +513,12 @@ class Trainer:
         if self.stop_signal is not None:  # second signal: give up on the checkpoint
             raise KeyboardInterrupt
         self.request_stop(signum)
-        print(f"\nuav-harness train: got {signal.Signals(signum).name}; saving a checkpoint at the end of this "
-              f"rollout, then stopping (send it again to stop at once without one)", file=sys.stderr, flush=True)
+        print(
+            f"\nuav-harness train: got {signal.Signals(signum).name}; saving a checkpoint at the end of this "
+            f"rollout, then stopping (send it again to stop at once without one)",
+            file=sys.stderr,
+            flush=True,
+        )
 
     def _interrupted(self) -> TrainingInterrupted:
         name = signal.Signals(self.stop_signal or signal.SIGINT).name
@@ -471,7 +526,8 @@ class Trainer:
         return TrainingInterrupted(
             f"stopped by {name} after checkpoint {ck} ({self.timesteps:,} steps, {self.episodes_logged:,} episodes "
             f"logged); resume with `uav-harness train --resume {self.run_dir}`",
-            exit_code=128 + int(self.stop_signal or signal.SIGINT))
+            exit_code=128 + int(self.stop_signal or signal.SIGINT),
+        )
 
     def close(self) -> None:
         """Close the envs and release the run-folder lock (idempotent)."""
@@ -516,12 +572,20 @@ class Trainer:
         cb = CurriculumCallback(self)
         try:
             if not self.state.finished:
-                self.model.learn(total_timesteps=10**12, callback=cb, reset_num_timesteps=False, tb_log_name="run",
-                                 log_interval=10**9)
+                self.model.learn(
+                    total_timesteps=10**12,
+                    callback=cb,
+                    reset_num_timesteps=False,
+                    tb_log_name="run",
+                    log_interval=10**9,
+                )
         except KeyboardInterrupt:
             cb.close()
-            print(f"\ninterrupted without a checkpoint: resume from the last one with "
-                  f"`uav-harness train --resume {self.run_dir}`", file=sys.stderr)
+            print(
+                f"\ninterrupted without a checkpoint: resume from the last one with "
+                f"`uav-harness train --resume {self.run_dir}`",
+                file=sys.stderr,
+            )
             raise
         cb.close()
         if cb.stopped_by_signal:
@@ -551,26 +615,46 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--run-dir", default=None, help="run folder to create (runs/NAME)")
     p.add_argument("--seed", type=SEED, default=None, help="seed (default: the config's, 0)")
     p.add_argument("--budget", default=None, help="episode budget: a name from [budgets] (paper, quick) or a factor")
-    p.add_argument("--n-envs", type=positive_int("the number of batched aircraft"), default=None,
-                   help="batched aircraft per rollout (default: the config's n_envs)")
+    p.add_argument(
+        "--n-envs",
+        type=positive_int("the number of batched aircraft"),
+        default=None,
+        help="batched aircraft per rollout (default: the config's n_envs)",
+    )
     p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue an interrupted run")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--init", default=None, metavar="POLICY",
-                   help="start from this trained policy ('shipped' or a .zip; fine-tuning, e.g. with --dynamics jsbsim)")
+    p.add_argument(
+        "--init",
+        default=None,
+        metavar="POLICY",
+        help="start from this trained policy ('shipped' or a .zip; fine-tuning, e.g. with --dynamics jsbsim)",
+    )
     p.add_argument("--dynamics", default=None, help="backend to train on: pointmass or jsbsim (default: the config's)")
 
 
 def run(args: argparse.Namespace) -> int:
     """``uav-harness train``: exit 0 when finished (or already finished), 128 + signal when stopped by one."""
     if args.resume:
-        if args.config or args.run_dir or args.seed is not None or args.budget or args.n_envs or args.init or args.dynamics:
-            raise ConfigError("--resume continues a run with its own config.resolved.toml; drop "
-                              "--config/--run-dir/--seed/--budget/--n-envs/--init/--dynamics")
+        if (
+            args.config
+            or args.run_dir
+            or args.seed is not None
+            or args.budget
+            or args.n_envs
+            or args.init
+            or args.dynamics
+        ):
+            raise ConfigError(
+                "--resume continues a run with its own config.resolved.toml; drop "
+                "--config/--run-dir/--seed/--budget/--n-envs/--init/--dynamics"
+            )
         trainer = Trainer.resume(args.resume, progress=not args.no_progress)
         if trainer.already_finished:
             trainer.close()
-            print(f"run {args.resume} already finished ({trainer.state.total_episodes} episodes, {trainer.timesteps} "
-                  f"steps); final policy: {trainer.run_dir / 'final_policy.zip'}")
+            print(
+                f"run {args.resume} already finished ({trainer.state.total_episodes} episodes, {trainer.timesteps} "
+                f"steps); final policy: {trainer.run_dir / 'final_policy.zip'}"
+            )
             return 0
     else:
         if not args.config or not args.run_dir:
@@ -587,11 +671,17 @@ def run(args: argparse.Namespace) -> int:
                 from harness.finetune import init_policy_overrides
 
                 env_over, algo_over = init_policy_overrides(args.init)
-                cfg = replace(cfg, init_policy=args.init if args.init == "shipped" else str(Path(args.init).resolve()),
-                              env={**cfg.env, **env_over}, algo=replace(cfg.algo, **algo_over))
+                cfg = replace(
+                    cfg,
+                    init_policy=args.init if args.init == "shipped" else str(Path(args.init).resolve()),
+                    env={**cfg.env, **env_over},
+                    algo=replace(cfg.algo, **algo_over),
+                )
             cfg.validate()
         trainer = Trainer.create(cfg, args.run_dir, progress=not args.no_progress)
     final = trainer.run()
-    print(f"final policy: {final} ({trainer.state.total_episodes} episodes, {trainer.timesteps} steps, "
-          f"{trainer.wall_s:.0f} s)")
+    print(
+        f"final policy: {final} ({trainer.state.total_episodes} episodes, {trainer.timesteps} steps, "
+        f"{trainer.wall_s:.0f} s)"
+    )
     return 0

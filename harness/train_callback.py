@@ -70,8 +70,14 @@ class CurriculumCallback(BaseCallback):
             from tqdm import tqdm
 
             total = sum(s.episodes for s in self.t.config.curriculum.stages)
-            self._bar = tqdm(total=total, initial=self._counted_total(), unit="ep", file=sys.stderr,
-                             dynamic_ncols=True, smoothing=0.05)
+            self._bar = tqdm(
+                total=total,
+                initial=self._counted_total(),
+                unit="ep",
+                file=sys.stderr,
+                dynamic_ncols=True,
+                smoothing=0.05,
+            )
 
     def _counted_total(self) -> int:
         st = self.t.state
@@ -114,9 +120,21 @@ class CurriculumCallback(BaseCallback):
             k = int(self._episode_stage[i])
             success = bool(info["is_success"])
             reached = int(np.sum(info["subgoals_reached"])) + int(info["final_reached"])
-            self._rows.append([t.episodes_logged, t.timesteps, round(t.wall_s, 2), stages[k].name, k, success, reached,
-                               len(info["subgoals_reached"]) + 1, round(info["episode_return"], 4),
-                               info["episode_length"], info["termination_reason"]])
+            self._rows.append(
+                [
+                    t.episodes_logged,
+                    t.timesteps,
+                    round(t.wall_s, 2),
+                    stages[k].name,
+                    k,
+                    success,
+                    reached,
+                    len(info["subgoals_reached"]) + 1,
+                    round(info["episode_return"], 4),
+                    info["episode_length"],
+                    info["termination_reason"],
+                ]
+            )
             t.episodes_logged += 1
             if k == st.stage_index and not st.finished:
                 if self._bar is not None:
@@ -146,8 +164,10 @@ class CurriculumCallback(BaseCallback):
         sps = (t.timesteps - self._steps0) / max(elapsed, 1e-9)
         name = st.stage.name if not st.finished else "done"
         budget = st.stage.episodes if not st.finished else 0
-        self._bar.set_postfix_str(f"{name} {st.episodes_in_stage}/{budget} ep, success {st.recent_success_rate():.0%}, "
-                                  f"{sps:,.0f} steps/s", refresh=False)
+        self._bar.set_postfix_str(
+            f"{name} {st.episodes_in_stage}/{budget} ep, success {st.recent_success_rate():.0%}, {sps:,.0f} steps/s",
+            refresh=False,
+        )
 
     def _flush_rows(self) -> None:
         """Append the logged rows to ``episodes.csv`` (one write; the checkpoint fsyncs it)."""

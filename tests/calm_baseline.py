@@ -23,8 +23,19 @@ from harness.envs.core import GoalCore
 from harness.envs.missions import Mission
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "pointmass_calm_baseline.npz"
-FIELDS = ("north_m", "east_m", "altitude_m", "airspeed_mps", "heading_rad", "flight_path_rad", "bank_rad",
-          "load_factor", "thrust_n", "fuel_kg", "mass_kg")
+FIELDS = (
+    "north_m",
+    "east_m",
+    "altitude_m",
+    "airspeed_mps",
+    "heading_rad",
+    "flight_path_rad",
+    "bank_rad",
+    "load_factor",
+    "thrust_n",
+    "fuel_kg",
+    "mass_kg",
+)
 
 
 def calm_trajectory(n: int, steps: int, seed: int = 1234, config: EnvConfig | None = None) -> np.ndarray:
@@ -57,8 +68,7 @@ def digest(arr: np.ndarray) -> str:
 def main() -> None:
     small = calm_trajectory(6, 300)
     big = calm_trajectory(600, 60)
-    np.savez_compressed(FIXTURE, small=small, small_sha256=digest(small), big_sha256=digest(big),
-                        big_last=big[-1])
+    np.savez_compressed(FIXTURE, small=small, small_sha256=digest(small), big_sha256=digest(big), big_last=big[-1])
     print(f"wrote {FIXTURE}: small {digest(small)[:12]}, big {digest(big)[:12]}")
 
 

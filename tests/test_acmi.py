@@ -20,8 +20,13 @@ REFERENCE = FIX / "scenario2_c_trial0.acmi"
 def known_trajectory() -> pd.DataFrame:
     """scenario2 case c, trial 0, curriculum final, on both backends (as make_fixtures.py)."""
     tj = pd.concat([pd.read_parquet(PM / "trajectories.parquet"), pd.read_parquet(JSB / "trajectories.parquet")])
-    return tj[(tj["scenario"] == "scenario2") & (tj["case"] == "c") & (tj["trial"] == 0)
-              & (tj["policy"] == "curriculum") & (tj["policy_stage"] == "final")]
+    return tj[
+        (tj["scenario"] == "scenario2")
+        & (tj["case"] == "c")
+        & (tj["trial"] == 0)
+        & (tj["policy"] == "curriculum")
+        & (tj["policy_stage"] == "final")
+    ]
 
 
 def test_export_matches_committed_reference(tmp_path):
@@ -31,11 +36,14 @@ def test_export_matches_committed_reference(tmp_path):
     assert len(got) == len(want) and not diff, diff[:5]
 
 
-@pytest.mark.parametrize("lat_deg,m_per_deg_lat,m_per_deg_lon", [
-    # Length of one degree on the WGS-84 ellipsoid, as tabulated (e.g. Wikipedia, "Latitude"):
-    (30.0, 110852.4, 96486.0),
-    (45.0, 111132.9, 78847.0),
-])
+@pytest.mark.parametrize(
+    "lat_deg,m_per_deg_lat,m_per_deg_lon",
+    [
+        # Length of one degree on the WGS-84 ellipsoid, as tabulated (e.g. Wikipedia, "Latitude"):
+        (30.0, 110852.4, 96486.0),
+        (45.0, 111132.9, 78847.0),
+    ],
+)
 def test_flat_earth_conversion_against_published_degree_lengths(lat_deg, m_per_deg_lat, m_per_deg_lon):
     lat, lon = local_to_geodetic(1000.0, 0.0, lat_deg, 10.0)
     assert (lat - lat_deg) * m_per_deg_lat == pytest.approx(1000.0, rel=2e-5) and lon == 10.0
@@ -47,8 +55,11 @@ def test_structure_of_the_reference_file():
     lines = REFERENCE.read_text().splitlines()
     assert lines[:2] == ["FileType=text/acmi/tacview", "FileVersion=2.1"]
     head = [ln for ln in lines if ln.startswith("0,")]
-    assert {"0,ReferenceTime=2025-01-01T00:00:00Z", "0,ReferenceLongitude=125.000000",
-            "0,ReferenceLatitude=36.000000"} <= set(head)
+    assert {
+        "0,ReferenceTime=2025-01-01T00:00:00Z",
+        "0,ReferenceLongitude=125.000000",
+        "0,ReferenceLatitude=36.000000",
+    } <= set(head)
     times = [float(ln[1:]) for ln in lines if ln.startswith("#")]
     assert times == sorted(times) and times[0] == 0.0
     aircraft = [ln for ln in lines if "Type=Air+FixedWing" in ln]
@@ -77,8 +88,9 @@ def test_structure_of_the_reference_file():
 def test_cli_filters_and_errors(tmp_path, capsys):
     parser = add_export_acmi_arguments(argparse.ArgumentParser())
     out = tmp_path / "one.acmi"
-    args = parser.parse_args([str(PM), "--out", str(out), "--scenario", "scenario1", "--case", "b",
-                              "--trial", "2", "--policy", "baseline"])
+    args = parser.parse_args(
+        [str(PM), "--out", str(out), "--scenario", "scenario1", "--case", "b", "--trial", "2", "--policy", "baseline"]
+    )
     assert run_export_acmi(args) == 0
     text = out.read_text()
     assert text.count("Type=Air+FixedWing") == 1 and "baseline scenario1 b seed 1002 trial 2 (pointmass)" in text

@@ -34,9 +34,18 @@ from harness.algos.ppo import HARNESS_STATE_MEMBER
 from harness.config import ConfigError, from_mapping
 
 TINY = dict(
-    n_steps=16, batch_size=64, n_epochs=2, net_arch=(16, 16), rnd_net_arch=(16, 16), rnd_output_dim=8,
-    rnd_obs_warmup_steps=4, sil_buffer_size=2000, sil_batch_size=64, sil_updates_per_iteration=4,
-    sil_min_buffer_size=16, torch_threads=1,
+    n_steps=16,
+    batch_size=64,
+    n_epochs=2,
+    net_arch=(16, 16),
+    rnd_net_arch=(16, 16),
+    rnd_output_dim=8,
+    rnd_obs_warmup_steps=4,
+    sil_buffer_size=2000,
+    sil_batch_size=64,
+    sil_updates_per_iteration=4,
+    sil_min_buffer_size=16,
+    torch_threads=1,
 )
 STEPS = 3 * 16 * 8  # three iterations of 16 steps x 8 envs
 
@@ -84,8 +93,14 @@ def test_default_config_is_valid_and_builds_from_toml_table():
 
 @pytest.mark.parametrize(
     "key, value",
-    [("gamma", 1.5), ("learning_rate", -1.0), ("activation", "sigmoid"), ("sil_min_buffer_size", 10**7),
-     ("rnd_update_proportion", 0.0), ("net_arch", [64, 0])],
+    [
+        ("gamma", 1.5),
+        ("learning_rate", -1.0),
+        ("activation", "sigmoid"),
+        ("sil_min_buffer_size", 10**7),
+        ("rnd_update_proportion", 0.0),
+        ("net_arch", [64, 0]),
+    ],
 )
 def test_config_rejects_bad_value_naming_it(key, value):
     with pytest.raises(ConfigError, match=rf"algo\.{key}=") as err:
@@ -147,8 +162,9 @@ def _rollout(rewards, dones, t0: int = 0, env_rewards=None):
 def test_replay_stores_only_positive_episodes_with_mc_returns_across_rollouts():
     replay = _replay()
     # env 0: goal at step 2 (stored), then an unfinished episode; env 1: a failure (dropped), then unfinished.
-    stats = replay.add_rollout(*_rollout([[-0.01, -0.01, 1.0, -0.01], [-1.0, -0.01, -0.01, -0.01]],
-                                         [[0, 0, 1, 0], [0, 1, 0, 0]]))
+    stats = replay.add_rollout(
+        *_rollout([[-0.01, -0.01, 1.0, -0.01], [-1.0, -0.01, -0.01, -0.01]], [[0, 0, 1, 0], [0, 1, 0, 0]])
+    )
     assert stats == {"episodes_finished": 2, "episodes_stored": 1, "transitions_stored": 3}
     np.testing.assert_array_equal(replay.observations[:3, 0], [0, 1, 2])
     np.testing.assert_allclose(replay.returns[:3], [-0.01 - 0.005 + 0.25, -0.01 + 0.5, 1.0], rtol=1e-6)
@@ -214,12 +230,14 @@ def test_cached_priority_powers_sample_exactly_what_the_full_power_would():
     replay = SILReplay(5000, (3,), 1, 1, 0.99, 0.6)
     for _ in range(40):
         n = int(rng.integers(1, 400))
-        replay._insert(rng.normal(size=(n, 3)).astype(np.float32), np.zeros((n, 1), np.int64),
-                       rng.normal(size=n).astype(np.float32))
+        replay._insert(
+            rng.normal(size=(n, 3)).astype(np.float32),
+            np.zeros((n, 1), np.int64),
+            rng.normal(size=n).astype(np.float32),
+        )
         idx = rng.integers(0, replay.size, size=int(rng.integers(1, 600)))
         replay.update_priorities(idx, rng.random(idx.size) * 1.5)
-        np.testing.assert_array_equal(replay.priorities_alpha[: replay.size],
-                                      replay.priorities[: replay.size] ** 0.6)
+        np.testing.assert_array_equal(replay.priorities_alpha[: replay.size], replay.priorities[: replay.size] ** 0.6)
     state = replay.state_dict()
     fresh = SILReplay(5000, (3,), 1, 1, 0.99, 0.6)
     fresh.load_state_dict(state)
@@ -251,8 +269,9 @@ def test_sil_loss_numbers_clip_and_nlogp_cap():
 
 def test_sil_samples_with_return_below_value_get_exactly_zero_gradient():
     th.manual_seed(0)
-    policy = ActorCriticRNDPolicy(spaces.Box(-1, 1, (4,), np.float32), spaces.Discrete(3), lambda _: 1e-3,
-                                  net_arch=dict(pi=[16], vf=[16]))
+    policy = ActorCriticRNDPolicy(
+        spaces.Box(-1, 1, (4,), np.float32), spaces.Discrete(3), lambda _: 1e-3, net_arch=dict(pi=[16], vf=[16])
+    )
     obs = th.randn(8, 4, requires_grad=True)
     actions = th.tensor([0, 1, 2, 0, 1, 2, 0, 1])
     values, log_prob, _ = policy.evaluate_actions(obs, actions)
@@ -351,10 +370,22 @@ def test_full_algorithm_with_multidiscrete_actions():
 def test_switches_off_and_unit_reward_scale_is_exactly_sb3_ppo():
     cfg = tiny(rnd=False, sil=False, reward_scale=1.0)
     ours = train(cfg, seed=3)
-    ref = PPO("MlpPolicy", GoalLineVecEnv(8), learning_rate=cfg.learning_rate, n_steps=cfg.n_steps,
-              batch_size=cfg.batch_size, n_epochs=cfg.n_epochs, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda,
-              ent_coef=cfg.ent_coef, vf_coef=cfg.vf_coef, max_grad_norm=cfg.max_grad_norm,
-              policy_kwargs=dict(net_arch=dict(pi=[16, 16], vf=[16, 16])), seed=3, device="cpu")
+    ref = PPO(
+        "MlpPolicy",
+        GoalLineVecEnv(8),
+        learning_rate=cfg.learning_rate,
+        n_steps=cfg.n_steps,
+        batch_size=cfg.batch_size,
+        n_epochs=cfg.n_epochs,
+        gamma=cfg.gamma,
+        gae_lambda=cfg.gae_lambda,
+        ent_coef=cfg.ent_coef,
+        vf_coef=cfg.vf_coef,
+        max_grad_norm=cfg.max_grad_norm,
+        policy_kwargs=dict(net_arch=dict(pi=[16, 16], vf=[16, 16])),
+        seed=3,
+        device="cpu",
+    )
     ref.learn(STEPS)
     assert_same(policy_state(ours), policy_state(ref))
 
@@ -456,6 +487,15 @@ def test_losses_reach_tensorboard(tmp_path):
     acc = event_accumulator.EventAccumulator(str(run))
     acc.Reload()
     tags = set(acc.Tags()["scalars"])
-    wanted = {"train/policy_gradient_loss", "train/value_loss", "train/value_loss_int", "rnd/predictor_loss",
-              "rnd/intrinsic_reward_mean", "sil/policy_loss", "sil/value_loss", "sil/valid_samples", "sil/buffer_size"}
+    wanted = {
+        "train/policy_gradient_loss",
+        "train/value_loss",
+        "train/value_loss_int",
+        "rnd/predictor_loss",
+        "rnd/intrinsic_reward_mean",
+        "sil/policy_loss",
+        "sil/value_loss",
+        "sil/valid_samples",
+        "sil/buffer_size",
+    }
     assert wanted <= tags, wanted - tags

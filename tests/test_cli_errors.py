@@ -60,13 +60,23 @@ ROWS: list[tuple[list[str], int, str]] = [
     (["evaluate", "--policy", "{tmp}/notzip.zip", "--out", "{tmp}/e"], 2, "could not be loaded as an SB3 policy"),
     (["evaluate", "--policy", "{tmp}/badcard/curriculum.zip", "--out", "{tmp}/e"], 2, "is not valid JSON"),
     (["evaluate", "--policy", "scripted", "--dynamics", "warp", "--out", "{tmp}/e"], 2, "'warp'"),
-    (["evaluate", "--policy", "scripted", "--aircraft", "sopwith", "--out", "{tmp}/e"], 2, "unknown aircraft 'sopwith'"),
+    (
+        ["evaluate", "--policy", "scripted", "--aircraft", "sopwith", "--out", "{tmp}/e"],
+        2,
+        "unknown aircraft 'sopwith'",
+    ),
     (["evaluate", "--policy", "scripted", "--obs-mode", "sonar", "--out", "{tmp}/e"], 2, "'sonar'"),
     (["evaluate", "--policy", "scripted", "--scenarios", "scenario9", "--out", "{tmp}/e"], 2, "unknown scenario"),
-    (["evaluate", "--policy", "scripted", "--scenarios-file", "{tmp}/words.toml", "--out", "{tmp}/e"], 2,
-     "north_m = 'far' is not a finite number"),
-    (["evaluate", "--policy", "scripted", "--scenarios-file", "{tmp}/outside.toml", "--out", "{tmp}/e"], 2,
-     "lies outside the world box"),
+    (
+        ["evaluate", "--policy", "scripted", "--scenarios-file", "{tmp}/words.toml", "--out", "{tmp}/e"],
+        2,
+        "north_m = 'far' is not a finite number",
+    ),
+    (
+        ["evaluate", "--policy", "scripted", "--scenarios-file", "{tmp}/outside.toml", "--out", "{tmp}/e"],
+        2,
+        "lies outside the world box",
+    ),
     # -- report
     (["report", "{tmp}/results", "--out", "{tmp}/rep", "--dpi", "0"], 2, "--dpi: 0 is not allowed"),
     (["report", "{tmp}/no_such_results", "--out", "{tmp}/rep"], 2, "does not exist"),
@@ -106,7 +116,7 @@ def tmp(tmp_path_factory) -> Path:
     (d / "bad_extends.toml").write_text('extends = "nope.toml"\nname = "x"\n')
     (d / "bad_stage.toml").write_text('extends = "paper.toml"\n[[curriculum.stages]]\nname = "s"\nepisodes = 0\n')
     (d / "words.toml").write_text('[s.cases.a]\ngoals = [["far", 0.0, 5000.0]]\n')
-    (d / "outside.toml").write_text('[s.cases.a]\ngoals = [[60000.0, 0.0, 5000.0], [60000.0, 0.0, 99000.0]]\n')
+    (d / "outside.toml").write_text("[s.cases.a]\ngoals = [[60000.0, 0.0, 5000.0], [60000.0, 0.0, 99000.0]]\n")
     (d / "notzip.zip").write_text("this is not a zip file\n")
     (d / "badcard").mkdir()
     shipped = REPO_ROOT / "harness" / "data" / "policies" / "curriculum.zip"
@@ -114,8 +124,24 @@ def tmp(tmp_path_factory) -> Path:
     (d / "badcard" / "curriculum.card.json").write_text('{"obs_mode": "full",')
     (d / "run").mkdir()
     # a tiny real results folder (scripted pilot, 1 trial of one case), for report/export-acmi rows
-    assert cli.main(["evaluate", "--policy", "scripted", "--scenarios", "scenario1/a", "--trials", "1",
-                     "--max-episode-steps", "30", "--out", str(d / "results")]) == 0
+    assert (
+        cli.main(
+            [
+                "evaluate",
+                "--policy",
+                "scripted",
+                "--scenarios",
+                "scenario1/a",
+                "--trials",
+                "1",
+                "--max-episode-steps",
+                "30",
+                "--out",
+                str(d / "results"),
+            ]
+        )
+        == 0
+    )
     return d
 
 
@@ -149,8 +175,9 @@ def test_unexpected_exceptions_are_one_line_and_debug_shows_the_traceback(monkey
     monkeypatch.setattr(bench, "run", broken)
     assert cli.main(["bench", "env"]) == 1
     err = capsys.readouterr().err.strip()
-    assert err == ("uav-harness bench: error: RuntimeError: disk on fire second line "
-                   "(rerun with --debug for the traceback)")
+    assert err == (
+        "uav-harness bench: error: RuntimeError: disk on fire second line (rerun with --debug for the traceback)"
+    )
     with pytest.raises(RuntimeError, match="disk on fire"):
         cli.main(["--debug", "bench", "env"])
     with pytest.raises(ConfigError, match="does not exist"):
@@ -160,8 +187,12 @@ def test_unexpected_exceptions_are_one_line_and_debug_shows_the_traceback(monkey
 def test_the_console_script_prints_no_traceback(tmp):
     exe = Path(sys.executable).with_name("uav-harness")
     cmd = [str(exe)] if exe.is_file() else [sys.executable, "-m", "harness.cli"]
-    proc = subprocess.run([*cmd, "evaluate", "--policy", str(tmp / "notzip.zip"), "--out", str(tmp / "e")],
-                          capture_output=True, text=True, timeout=900)
+    proc = subprocess.run(
+        [*cmd, "evaluate", "--policy", str(tmp / "notzip.zip"), "--out", str(tmp / "e")],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
     assert "could not be loaded as an SB3 policy" in proc.stderr

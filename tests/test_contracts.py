@@ -88,9 +88,15 @@ def test_written_tables_match_the_document(results, name):
         assert list(pd.read_csv(results / "trials.csv").columns) == list(df.columns)
 
 
-@pytest.mark.parametrize("name, schema", [("trials.parquet", TRIALS_SCHEMA),
-                                          ("trajectories.parquet", TRAJECTORIES_SCHEMA),
-                                          ("missions.csv", MISSIONS_SCHEMA), ("episodes.csv", EPISODES_SCHEMA)])
+@pytest.mark.parametrize(
+    "name, schema",
+    [
+        ("trials.parquet", TRIALS_SCHEMA),
+        ("trajectories.parquet", TRAJECTORIES_SCHEMA),
+        ("missions.csv", MISSIONS_SCHEMA),
+        ("episodes.csv", EPISODES_SCHEMA),
+    ],
+)
 def test_reader_schemas_match_the_document(name, schema):
     required = [(c, k) for c, k, optional in DOCUMENTED[name] if not optional]
     assert list(schema.items()) == required, f"harness/reporting/io.py's schema for {name} differs from {DOC.name}"
@@ -110,8 +116,9 @@ def test_meta_keys_match_the_document(results):
     assert not missing, f"documented meta.json keys not written: {missing}"
     for k, v in meta.items():
         kind = doc[k][0]
-        assert v is None and kind == "dict" or _json_kind(v) == kind or (kind == "float" and isinstance(v, int)), \
+        assert v is None and kind == "dict" or _json_kind(v) == kind or (kind == "float" and isinstance(v, int)), (
             f"meta.json {k}={v!r} is not {kind}"
+        )
 
 
 def test_report_layer_reads_the_evaluation_back(results, tmp_path):

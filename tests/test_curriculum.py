@@ -147,10 +147,12 @@ def test_bad_stage_values_are_one_line_errors():
     from dataclasses import replace
 
     stage = _cfg().curriculum.stages[1]
-    for kw, phrase in [({"reversal_fraction": 1.5}, "reversal_fraction=1.5 must be in"),
-                       ({"n_goals_max": 1}, "n_goals_max=1 must be 0"),
-                       ({"turn_direction": "up"}, "turn_direction='up'"),
-                       ({"altitude_band_m": (9000.0, 3000.0)}, "altitude_band_m=")]:
+    for kw, phrase in [
+        ({"reversal_fraction": 1.5}, "reversal_fraction=1.5 must be in"),
+        ({"n_goals_max": 1}, "n_goals_max=1 must be 0"),
+        ({"turn_direction": "up"}, "turn_direction='up'"),
+        ({"altitude_band_m": (9000.0, 3000.0)}, "altitude_band_m="),
+    ]:
         with pytest.raises(ConfigError, match=phrase):
             replace(stage, **kw).validate()
 

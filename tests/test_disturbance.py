@@ -24,8 +24,15 @@ AC = load_aircraft("f16")
 
 def _init(n, v=250.0, h=5000.0, psi=0.0):
     psi = np.broadcast_to(np.asarray(psi, dtype=float), (n,)).copy()
-    return dict(north_m=np.zeros(n), east_m=np.zeros(n), altitude_m=np.full(n, h), airspeed_mps=np.full(n, v),
-                heading_rad=psi, flight_path_rad=np.zeros(n), fuel_kg=np.full(n, 1000.0))
+    return dict(
+        north_m=np.zeros(n),
+        east_m=np.zeros(n),
+        altitude_m=np.full(n, h),
+        airspeed_mps=np.full(n, v),
+        heading_rad=psi,
+        flight_path_rad=np.zeros(n),
+        fuel_kg=np.full(n, 1000.0),
+    )
 
 
 def _fly(b, steps, bank=0.0, nz=1.0, fields=("north_m", "east_m", "altitude_m", "airspeed_mps", "heading_rad")):
@@ -42,7 +49,8 @@ def test_calm_air_default_is_bit_identical():
     ref = np.load(FIXTURE)
     small = calm_trajectory(6, 300)
     assert digest(small) == str(ref["small_sha256"]), (
-        f"calm-air trajectory changed: max |diff| {np.abs(small - ref['small']).max():.3e}")
+        f"calm-air trajectory changed: max |diff| {np.abs(small - ref['small']).max():.3e}"
+    )
     assert digest(calm_trajectory(600, 60)) == str(ref["big_sha256"]), "calm-air parallel-kernel trajectory changed"
     # explicit calm options build the paper model too
     explicit = EnvConfig(disturbance=Disturbance(), twin="paper")
@@ -63,8 +71,12 @@ def test_constant_wind_drifts_exactly_wind_times_time():
     fields = ("north_m", "east_m", "altitude_m", "airspeed_mps", "air_heading_rad", "fuel_kg")
     a, w = _fly(calm, 100, fields=fields), _fly(windy, 100, fields=fields)
     t = np.arange(1, 101)[:, None]
-    np.testing.assert_allclose(w[:, 0] - a[:, 0], np.broadcast_to(wn * t, (100, 3)), atol=1e-6, rtol=0, err_msg="north drift != W_N t")
-    np.testing.assert_allclose(w[:, 1] - a[:, 1], np.broadcast_to(we * t, (100, 3)), atol=1e-6, rtol=0, err_msg="east drift != W_E t")
+    np.testing.assert_allclose(
+        w[:, 0] - a[:, 0], np.broadcast_to(wn * t, (100, 3)), atol=1e-6, rtol=0, err_msg="north drift != W_N t"
+    )
+    np.testing.assert_allclose(
+        w[:, 1] - a[:, 1], np.broadcast_to(we * t, (100, 3)), atol=1e-6, rtol=0, err_msg="east drift != W_E t"
+    )
     assert np.array_equal(w[:, 2:], a[:, 2:]), "air-relative states differ from calm air"
     # the reported heading is the ground track
     v = windy.get("airspeed_mps")
@@ -108,8 +120,9 @@ def test_turbulence_statistics_match_dryden():
     g = np.array(g)[100:]  # (steps, 3, n): drop the start-up (filters start at 0, as JSBSim's)
     d = dryden_parameters(float(np.mean(h)), "moderate")
     taus = gust_correlation_times_s(float(np.mean(h)), float(np.mean(v)), "moderate")  # u north (no wind), v east, w
-    for k, (name, sigma, tau) in enumerate(zip(("u", "v", "w"), (d["sigma_u_mps"], d["sigma_v_mps"], d["sigma_w_mps"]),
-                                                taus)):
+    for k, (name, sigma, tau) in enumerate(
+        zip(("u", "v", "w"), (d["sigma_u_mps"], d["sigma_v_mps"], d["sigma_w_mps"]), taus)
+    ):
         x = g[:, k, :]
         std = float(x.std())
         rho1 = float(np.mean(x[1:] * x[:-1]) / np.mean(x * x))
@@ -231,14 +244,27 @@ def test_twin_fit_helpers_recover_known_values(tmp_path):
     for mach in np.linspace(0.62, 0.92, 25):
         q, m = 20_000.0, 9000.0
         cl = m * 9.80665 / (q * s_m2)
-        pts.append({"mach": mach, "qbar_pa": q, "n": 1.0, "mass_kg": m,
-                    "drag_n": q * s_m2 * (cd0 + k * cl * cl + 0.09 * max(mach - 0.81, 0.0))})
+        pts.append(
+            {
+                "mach": mach,
+                "qbar_pa": q,
+                "n": 1.0,
+                "mass_kg": m,
+                "drag_n": q * s_m2 * (cd0 + k * cl * cl + 0.09 * max(mach - 0.81, 0.0)),
+            }
+        )
     m0, kcd, rms = ct.fit_drag_rise(pts, s_m2, cd0, k)
     assert m0 == pytest.approx(0.81, abs=0.006) and kcd == pytest.approx(0.09, rel=0.05) and rms < 0.01
     f = tmp_path / "f16.toml"
     shutil.copy(data_dir("aircraft") / "f16.toml", f)
-    twin = {"bank_time_constant_s": 0.5, "load_factor_time_constant_s": 0.3, "cl_max": 1.3, "drag_rise_mach": 0.8,
-            "drag_rise_cd_per_mach": 0.09, "drag_rise_mach_max": 1.1}
+    twin = {
+        "bank_time_constant_s": 0.5,
+        "load_factor_time_constant_s": 0.3,
+        "cl_max": 1.3,
+        "drag_rise_mach": 0.8,
+        "drag_rise_cd_per_mach": 0.09,
+        "drag_rise_mach_max": 1.1,
+    }
     ct.write_twin({"twin": twin}, "f16", f)
     ct.write_twin({"twin": dict(twin, cl_max=1.25)}, "f16", f)  # replaces, never duplicates
     assert load_aircraft(f).pointmass.twin["cl_max"] == 1.25

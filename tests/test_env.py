@@ -89,8 +89,9 @@ def test_goal_reward_and_termination():
 
 def test_out_of_bounds_reward():
     # start 3 km from the northern edge heading north: leaves the box
-    env = UAVGoalEnv(mission=[(20_000.0, 0.0, 5_000.0)],
-                     config={"start": {"north_m": 197_000.0, "altitude_m": 5_000.0}})
+    env = UAVGoalEnv(
+        mission=[(20_000.0, 0.0, 5_000.0)], config={"start": {"north_m": 197_000.0, "altitude_m": 5_000.0}}
+    )
     env.reset(seed=0)
     for _ in range(100):
         obs, r, te, tr, info = env.step(HOLD)
@@ -175,13 +176,16 @@ def test_missed_subgoal_is_skipped_and_mission_fails():
     assert info["subgoals_reached"].tolist() == [False]
 
 
-@pytest.mark.parametrize("bad, match", [
-    (dict(aircraft="b52"), "unknown aircraft 'b52'.*available"),
-    (dict(dynamics="xplane"), "unknown dynamics backend 'xplane'"),
-    (dict(obs_mode="pixels"), "obs_mode='pixels'"),
-    (dict(mission=[(250_000.0, 0.0, 5_000.0)]), r"goal 0 = \(250000.0, 0.0, 5000.0\) lies outside the world box"),
-    (dict(config={"goal_radius": 3}), r"unknown key\(s\) \['goal_radius'\]"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (dict(aircraft="b52"), "unknown aircraft 'b52'.*available"),
+        (dict(dynamics="xplane"), "unknown dynamics backend 'xplane'"),
+        (dict(obs_mode="pixels"), "obs_mode='pixels'"),
+        (dict(mission=[(250_000.0, 0.0, 5_000.0)]), r"goal 0 = \(250000.0, 0.0, 5000.0\) lies outside the world box"),
+        (dict(config={"goal_radius": 3}), r"unknown key\(s\) \['goal_radius'\]"),
+    ],
+)
 def test_bad_input_errors_name_value_and_fix(bad, match):
     with pytest.raises(ConfigError, match=match):
         env = UAVGoalEnv(**bad)
@@ -191,7 +195,9 @@ def test_bad_input_errors_name_value_and_fix(bad, match):
 def test_malformed_aircraft_file(tmp_path):
     p = tmp_path / "broken.toml"
     p.write_text('name = "broken"\ndescription = "x"\n[pointmass]\nmass_empty_kg = "heavy"\n')
-    with pytest.raises(ConfigError, match=r"malformed aircraft file .*broken.toml.*mass_empty_kg='heavy' must be a number"):
+    with pytest.raises(
+        ConfigError, match=r"malformed aircraft file .*broken.toml.*mass_empty_kg='heavy' must be a number"
+    ):
         from harness.config import load_aircraft
 
         load_aircraft(p)
@@ -228,7 +234,7 @@ def test_batched_vecenv_equals_dummy_vecenv_of_single_envs():
     for _ in range(steps):
         # half the envs follow the pilot (they reach goals), half act randomly (they crash)
         a = pilot.act(batched.core)
-        a[n // 2:] = rng.integers(0, 27, size=n - n // 2)
+        a[n // 2 :] = rng.integers(0, 27, size=n - n // 2)
         ob, rb, db, ib = batched.step(a)
         od, rd, dd, id_ = dummy.step(a)
         np.testing.assert_array_equal(ob, od)

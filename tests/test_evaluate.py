@@ -69,8 +69,16 @@ def _line(*points, step_m=250.0):
 
 def _fly(path):
     cfg = make_env_config(max_episode_steps=len(path) + 5)
-    rows, _ = run_case(ScriptedPolicy(), MISSION, [0], cfg, scenario="handmade", case="x",
-                       backend=ReplayBackend(path), record_trajectories=False)
+    rows, _ = run_case(
+        ScriptedPolicy(),
+        MISSION,
+        [0],
+        cfg,
+        scenario="handmade",
+        case="x",
+        backend=ReplayBackend(path),
+        record_trajectories=False,
+    )
     return rows[0]
 
 
@@ -140,8 +148,9 @@ def test_incompatible_policy_file_is_rejected(tmp_path):
 
 def test_summary_has_wilson_intervals():
     cfg = make_env_config()
-    t, _, _ = evaluate(ScriptedPolicy(), select_cases(load_scenarios(), ["scenario1/a"]), 4, cfg,
-                       record_trajectories=False)
+    t, _, _ = evaluate(
+        ScriptedPolicy(), select_cases(load_scenarios(), ["scenario1/a"]), 4, cfg, record_trajectories=False
+    )
     s = summarize(t)
     assert s.loc[0, "trials"] == 4 and s.loc[0, "successes"] == 4
     assert s.loc[0, "ci_low"] == pytest.approx(0.5101, abs=1e-4) and s.loc[0, "ci_high"] == pytest.approx(1.0)
@@ -151,8 +160,8 @@ def test_summary_has_wilson_intervals():
 def _fewest_successes(n: int, p: float, alpha: float = 0.01) -> int:
     """Largest k with P(X < k) <= alpha for X ~ Binomial(n, p): fewer successes than k means the rate fell below p."""
     cdf, k = 0.0, 0
-    while k < n and cdf + math.comb(n, k) * p ** k * (1 - p) ** (n - k) <= alpha:
-        cdf += math.comb(n, k) * p ** k * (1 - p) ** (n - k)
+    while k < n and cdf + math.comb(n, k) * p**k * (1 - p) ** (n - k) <= alpha:
+        cdf += math.comb(n, k) * p**k * (1 - p) ** (n - k)
         k += 1
     return k
 
@@ -174,8 +183,15 @@ def test_shipped_policy_completes_a_scenario1_mission():
     need = _fewest_successes(8, measured[("scenario1", "a")]["ci_low"])
     assert need >= 6, f"the card's scenario1/a lower bound {measured[('scenario1', 'a')]} sets too low a bar"
     cfg = make_env_config(obs_mode=pol.card["obs_mode"], max_episode_steps=2000)
-    rows, _ = run_case(pol, load_scenarios()["scenario1"]["a"], list(range(8)), cfg, scenario="scenario1",
-                       case="a", record_trajectories=False)
+    rows, _ = run_case(
+        pol,
+        load_scenarios()["scenario1"]["a"],
+        list(range(8)),
+        cfg,
+        scenario="scenario1",
+        case="a",
+        record_trajectories=False,
+    )
     wins = sum(r["success"] for r in rows)
     assert wins >= need, f"{wins}/8 successes, need {need}: {[r['termination_reason'] for r in rows]}"
     for r in rows:

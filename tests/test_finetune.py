@@ -37,7 +37,9 @@ def _model(tmp_path, width: int, seed: int):
     shutil.copy(REPO_ROOT / "curriculum" / "paper.toml", tmp_path / "paper.toml")
     (tmp_path / f"tiny{width}.toml").write_text(TINY.format(width=width))
     cfg = load_train_config(tmp_path / f"tiny{width}.toml", seed=seed)
-    venv = UAVGoalVecEnv(cfg.n_envs, mission=StageSampler(cfg.curriculum.stages[0], cfg.curriculum.candidates), seed=seed)
+    venv = UAVGoalVecEnv(
+        cfg.n_envs, mission=StageSampler(cfg.curriculum.stages[0], cfg.curriculum.candidates), seed=seed
+    )
     return build_model(venv, cfg.algo, seed=seed), venv
 
 
@@ -54,7 +56,9 @@ def test_init_copies_the_actor_critic_and_keeps_fresh_rnd(tmp_path):
     assert ac and all(np.array_equal(s[k].numpy(), d[k].numpy()) for k in ac), "every actor-critic weight copied"
     assert all(np.array_equal(t.numpy(), d[k].numpy()) for k, t in rnd_before.items()), "RND untouched"
     obs = v2.reset()
-    assert np.array_equal(src.policy.predict(obs, deterministic=True)[0], dst.policy.predict(obs, deterministic=True)[0])
+    assert np.array_equal(
+        src.policy.predict(obs, deterministic=True)[0], dst.policy.predict(obs, deterministic=True)[0]
+    )
     other, v3 = _model(tmp_path, 8, seed=3)
     with pytest.raises(ConfigError, match="does not fit this config's network"):
         load_init_weights(other, path)
@@ -65,10 +69,15 @@ def test_init_copies_the_actor_critic_and_keeps_fresh_rnd(tmp_path):
 
 
 def test_with_dynamics_gives_jsbsim_two_workers_unless_set():
-    assert with_dynamics({"obs_mode": "full"}, "jsbsim") == {"obs_mode": "full", "dynamics": "jsbsim",
-                                                             "backend_options": {"n_workers": 2}}
+    assert with_dynamics({"obs_mode": "full"}, "jsbsim") == {
+        "obs_mode": "full",
+        "dynamics": "jsbsim",
+        "backend_options": {"n_workers": 2},
+    }
     assert with_dynamics({"backend_options": {"n_workers": 4}}, "jsbsim")["backend_options"] == {"n_workers": 4}
-    assert with_dynamics({"dynamics": "jsbsim", "backend_options": {"n_workers": 2}}, "pointmass") == {"dynamics": "pointmass"}
+    assert with_dynamics({"dynamics": "jsbsim", "backend_options": {"n_workers": 2}}, "pointmass") == {
+        "dynamics": "pointmass"
+    }
 
 
 def test_train_cli_records_init_and_dynamics(tmp_path, monkeypatch):
@@ -84,22 +93,42 @@ def test_train_cli_records_init_and_dynamics(tmp_path, monkeypatch):
     monkeypatch.setattr(train_mod.Trainer, "create", staticmethod(fake_create))
     policy = tmp_path / "p.zip"
     policy.write_bytes(b"")
-    args = type("A", (), dict(resume=None, config=str(REPO_ROOT / "curriculum" / "finetune.toml"), run_dir=str(tmp_path / "r"),
-                              seed=None, budget="finetune", n_envs=None, init=str(policy), dynamics="jsbsim",
-                              no_progress=True))()
+    args = type(
+        "A",
+        (),
+        dict(
+            resume=None,
+            config=str(REPO_ROOT / "curriculum" / "finetune.toml"),
+            run_dir=str(tmp_path / "r"),
+            seed=None,
+            budget="finetune",
+            n_envs=None,
+            init=str(policy),
+            dynamics="jsbsim",
+            no_progress=True,
+        ),
+    )()
     with pytest.raises(SystemExit):
         train_mod.run(args)
     cfg = seen["cfg"]
     assert cfg.init_policy == str(policy.resolve()) and cfg.env["dynamics"] == "jsbsim"
-    assert cfg.env["backend_options"] == {"n_workers": 2} and [s.name for s in cfg.curriculum.stages] == ["stage2_step3"]
+    assert cfg.env["backend_options"] == {"n_workers": 2} and [s.name for s in cfg.curriculum.stages] == [
+        "stage2_step3"
+    ]
 
 
 def test_gap_figure_from_its_table(tmp_path):
     from harness.reporting.finetune import draw_gap, plot_gap
 
-    rows = [dict(zip(GAP_COLUMNS, [s, f"p{s}", 70, 60, pm, pm - 0.05, pm + 0.03, 40, js, js - 0.1, js + 0.1,
-                                   100 * (pm - js), 0.0, 1.0]))
-            for s, pm, js in ((0, 0.86, 0.57), (100_000, 0.87, 0.70), (200_000, 0.86, 0.80))]
+    rows = [
+        dict(
+            zip(
+                GAP_COLUMNS,
+                [s, f"p{s}", 70, 60, pm, pm - 0.05, pm + 0.03, 40, js, js - 0.1, js + 0.1, 100 * (pm - js), 0.0, 1.0],
+            )
+        )
+        for s, pm, js in ((0, 0.86, 0.57), (100_000, 0.87, 0.70), (200_000, 0.86, 0.80))
+    ]
     pd.DataFrame(rows).to_csv(tmp_path / "gap.csv", index=False)
     out = plot_gap(tmp_path / "gap.csv", tmp_path / "gap.png")
     assert out.is_file() and out.stat().st_size > 5_000

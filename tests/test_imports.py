@@ -7,21 +7,34 @@ import sys
 
 import pytest
 
-HEAVY = ("gymnasium", "torch", "stable_baselines3", "numba", "jsbsim", "harness.dynamics", "harness.envs",
-         "harness.algos", "harness.evaluate")
+HEAVY = (
+    "gymnasium",
+    "torch",
+    "stable_baselines3",
+    "numba",
+    "jsbsim",
+    "harness.dynamics",
+    "harness.envs",
+    "harness.algos",
+    "harness.evaluate",
+)
 
 
 @pytest.mark.parametrize("module", ["harness", "harness.reporting", "harness.report", "harness.reasons"])
 def test_light_modules_import_nothing_heavy(module):
-    code = (f"import sys, {module}\n"
-            f"loaded = [m for m in {HEAVY!r} if m in sys.modules]\n"
-            f"assert not loaded, f'import {module} loaded {{loaded}}'\n")
+    code = (
+        f"import sys, {module}\n"
+        f"loaded = [m for m in {HEAVY!r} if m in sys.modules]\n"
+        f"assert not loaded, f'import {module} loaded {{loaded}}'\n"
+    )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr[-2000:]
 
 
 def test_gymnasium_id_registered_by_the_env_package():
-    code = ("import gymnasium as gym, harness.envs\n"
-            "assert type(gym.make('harness/UAVGoal-v0').unwrapped).__name__ == 'UAVGoalEnv'\n")
+    code = (
+        "import gymnasium as gym, harness.envs\n"
+        "assert type(gym.make('harness/UAVGoal-v0').unwrapped).__name__ == 'UAVGoalEnv'\n"
+    )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-2000:]

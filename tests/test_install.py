@@ -77,12 +77,14 @@ def test_wheel_ships_the_data_folders_unchanged(installed):
 
 def test_installed_package_finds_its_data_outside_the_checkout(installed, tmp_path):
     _, target = installed
-    code = ("import harness, harness.config as c, harness.scenarios as s\n"
-            "print(harness.__file__)\n"
-            "print(c.data_dir('aircraft'))\n"
-            "print(c.data_dir('curriculum'))\n"
-            "print(sorted(s.load_scenarios()))\n"
-            "print(c.load_aircraft('f16').name)\n")
+    code = (
+        "import harness, harness.config as c, harness.scenarios as s\n"
+        "print(harness.__file__)\n"
+        "print(c.data_dir('aircraft'))\n"
+        "print(c.data_dir('curriculum'))\n"
+        "print(sorted(s.load_scenarios()))\n"
+        "print(c.load_aircraft('f16').name)\n"
+    )
     out = _run([sys.executable, "-c", code], cwd=tmp_path, env=_env(target)).stdout.splitlines()
     assert Path(out[0]).is_relative_to(target), f"imported {out[0]}, not the installed copy in {target}"
     assert Path(out[1]) == target / "harness" / "data" / "aircraft"
@@ -93,8 +95,21 @@ def test_installed_package_finds_its_data_outside_the_checkout(installed, tmp_pa
 def test_installed_evaluate_runs_from_another_folder(installed, tmp_path):
     _, target = installed
     out = tmp_path / "results"
-    cmd = [sys.executable, "-m", "harness.cli", "evaluate", "--policy", "scripted", "--trials", "1",
-           "--scenarios", "scenario1/a", "--no-trajectories", "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "harness.cli",
+        "evaluate",
+        "--policy",
+        "scripted",
+        "--trials",
+        "1",
+        "--scenarios",
+        "scenario1/a",
+        "--no-trajectories",
+        "--out",
+        str(out),
+    ]
     _run(cmd, cwd=tmp_path, env=_env(target, NUMBA_DISABLE_JIT="1"))
     trials = pd.read_csv(out / "trials.csv")
     assert len(trials) == 1 and bool(trials["success"].iloc[0]), trials.to_dict("records")

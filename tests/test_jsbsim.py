@@ -33,10 +33,18 @@ TURN_ENTRY_NZ_SETTLE_S = 1.0  #: load factor of a 45-deg turn entry (with the ba
 TWIN_AIRSPEED_TOL_MPS, TWIN_ALTITUDE_TOL_M, TWIN_HEADING_TOL_RAD, TWIN_POSITION_TOL_M = 3.0, 50.0, 0.02, 400.0
 
 
-def init(n: int = 1, h: float = 5_000.0, v: float = 250.0, psi: float = 0.0, north: float = 0.0,
-         east: float = 0.0, fuel: float = 1_500.0) -> dict[str, np.ndarray]:
-    vals = dict(north_m=north, east_m=east, altitude_m=h, airspeed_mps=v, heading_rad=psi, flight_path_rad=0.0,
-                fuel_kg=fuel)
+def init(
+    n: int = 1,
+    h: float = 5_000.0,
+    v: float = 250.0,
+    psi: float = 0.0,
+    north: float = 0.0,
+    east: float = 0.0,
+    fuel: float = 1_500.0,
+) -> dict[str, np.ndarray]:
+    vals = dict(
+        north_m=north, east_m=east, altitude_m=h, airspeed_mps=v, heading_rad=psi, flight_path_rad=0.0, fuel_kg=fuel
+    )
     return {k: np.full(n, x, dtype=np.float64) for k, x in vals.items()}
 
 
@@ -72,9 +80,17 @@ def fly(be, seconds: float, thrust_n=None, bank_rad=0.0, load_factor=1.0, **kw):
 def test_reset_is_trimmed_level_flight(fast):
     fast.reset(np.array([0]), init(north=5_000.0, east=-3_000.0, psi=0.5))
     s = {k: float(fast.get(k)[0]) for k in STATE_FIELDS}
-    for k, exp, tol in (("north_m", 5_000.0, 1e-6), ("east_m", -3_000.0, 1e-6), ("altitude_m", 5_000.0, 1e-3),
-                        ("airspeed_mps", 250.0, 1e-3), ("heading_rad", 0.5, 1e-4), ("flight_path_rad", 0.0, 1e-3),
-                        ("bank_rad", 0.0, 1e-4), ("load_factor", 1.0, 0.01), ("fuel_kg", 1_500.0, 1e-6)):
+    for k, exp, tol in (
+        ("north_m", 5_000.0, 1e-6),
+        ("east_m", -3_000.0, 1e-6),
+        ("altitude_m", 5_000.0, 1e-3),
+        ("airspeed_mps", 250.0, 1e-3),
+        ("heading_rad", 0.5, 1e-4),
+        ("flight_path_rad", 0.0, 1e-3),
+        ("bank_rad", 0.0, 1e-4),
+        ("load_factor", 1.0, 0.01),
+        ("fuel_kg", 1_500.0, 1e-6),
+    ):
         check(k, exp, s[k], tol)
     assert 5_000 < s["thrust_n"] < 40_000, f"trim thrust {s['thrust_n']} N outside the plausible range"
     check("mass_kg = empty + fuel", AC.pointmass.mass_empty_kg + 1_500.0, s["mass_kg"], 1.0)
@@ -123,14 +139,22 @@ def test_level_turn_rate_matches_closed_form_and_twin():
         rates[name] = (psi[-1] - psi[9]) / (t[-1] - t[9])  # steady part, 10-30 s
         v = s["airspeed_mps"][9:].mean()
         closed = G0_MPS2 * math.tan(phi) / v
-        assert abs(rates[name] / closed - 1) <= 0.10, f"{name} turn rate: expected {closed:.5f} rad/s +-10 %, actual {rates[name]:.5f}"
-    assert abs(rates["jsbsim"] / rates["pointmass"] - 1) <= 0.10, f"turn rates: pointmass {rates['pointmass']:.5f}, jsbsim {rates['jsbsim']:.5f}"
+        assert abs(rates[name] / closed - 1) <= 0.10, (
+            f"{name} turn rate: expected {closed:.5f} rad/s +-10 %, actual {rates[name]:.5f}"
+        )
+    assert abs(rates["jsbsim"] / rates["pointmass"] - 1) <= 0.10, (
+        f"turn rates: pointmass {rates['pointmass']:.5f}, jsbsim {rates['jsbsim']:.5f}"
+    )
 
 
 def test_twin_agrees_after_60_s():
     d = twin_check(AC)
-    for key, tol in (("airspeed_diff_mps", TWIN_AIRSPEED_TOL_MPS), ("altitude_diff_m", TWIN_ALTITUDE_TOL_M),
-                     ("heading_diff_rad", TWIN_HEADING_TOL_RAD), ("position_diff_m", TWIN_POSITION_TOL_M)):
+    for key, tol in (
+        ("airspeed_diff_mps", TWIN_AIRSPEED_TOL_MPS),
+        ("altitude_diff_m", TWIN_ALTITUDE_TOL_M),
+        ("heading_diff_rad", TWIN_HEADING_TOL_RAD),
+        ("position_diff_m", TWIN_POSITION_TOL_M),
+    ):
         assert abs(d[key]) <= tol, f"twin check {key}: expected |jsbsim - pointmass| <= {tol}, actual {d[key]:.4f}"
 
 
@@ -140,13 +164,17 @@ def test_dive_into_ground_diverges_and_freezes():
     hit = np.flatnonzero(codes[:, 0])
     assert len(hit), f"no divergence in 30 s of zero-g from 800 m; final altitude {s['altitude_m'][-1]:.1f} m"
     code = Divergence(int(codes[hit[0], 0]))
-    assert code == Divergence.GROUND and code.reason.label == "ground" and code.detail == "ground", f"expected GROUND, actual {code!r}"
+    assert code == Divergence.GROUND and code.reason.label == "ground" and code.detail == "ground", (
+        f"expected GROUND, actual {code!r}"
+    )
     frozen = be.state().fields
     assert be.step(np.ones(1), np.zeros(1), np.ones(1))[0] == Divergence.GROUND
     for k in STATE_FIELDS:
         assert np.isfinite(frozen[k]).all() and be.get(k)[0] == frozen[k][0], f"{k} changed after divergence"
     be.reset(np.array([0]), init())
-    assert be.step(be.get("thrust_n").copy(), np.zeros(1), np.ones(1))[0] == Divergence.OK, "reset must clear divergence"
+    assert be.step(be.get("thrust_n").copy(), np.zeros(1), np.ones(1))[0] == Divergence.OK, (
+        "reset must clear divergence"
+    )
     be.close()
 
 
@@ -155,7 +183,9 @@ def test_overload_limit_diverges():
     be = JSBSimBackend(ac, n=1)
     _, _, codes = fly(be, 5.0, load_factor=4.0)
     be.close()
-    assert Divergence.OVERLOAD in codes[:, 0], f"a 4 g pull with a 3 g limit must end OVERLOAD, codes {set(codes[:, 0])}"
+    assert Divergence.OVERLOAD in codes[:, 0], (
+        f"a 4 g pull with a 3 g limit must end OVERLOAD, codes {set(codes[:, 0])}"
+    )
 
 
 def _episode(be, seconds: int = 25) -> np.ndarray:
@@ -180,8 +210,13 @@ def test_same_inputs_same_trajectory():
 def test_reset_reuse_equals_fresh_exec():
     reused, fresh = JSBSimBackend(AC, n=1), JSBSimBackend(AC, n=1, reuse_exec=False)
     _episode(reused), _episode(fresh)  # first episodes dirty the FGFDMExecs
-    np.testing.assert_allclose(_episode(reused), _episode(fresh), rtol=0, atol=1e-9,
-                               err_msg="re-initialised FGFDMExec differs from a newly built one")
+    np.testing.assert_allclose(
+        _episode(reused),
+        _episode(fresh),
+        rtol=0,
+        atol=1e-9,
+        err_msg="re-initialised FGFDMExec differs from a newly built one",
+    )
     reused.close()
     fresh.close()
 

@@ -22,8 +22,15 @@ H0_M, V0_MPS, FUEL_KG = 2_000.0, 55.0, 80.0
 
 
 def start(n: int = 1) -> dict[str, np.ndarray]:
-    vals = dict(north_m=0.0, east_m=0.0, altitude_m=H0_M, airspeed_mps=V0_MPS, heading_rad=0.0, flight_path_rad=0.0,
-                fuel_kg=FUEL_KG)
+    vals = dict(
+        north_m=0.0,
+        east_m=0.0,
+        altitude_m=H0_M,
+        airspeed_mps=V0_MPS,
+        heading_rad=0.0,
+        flight_path_rad=0.0,
+        fuel_kg=FUEL_KG,
+    )
     return {k: np.full(n, x, dtype=np.float64) for k, x in vals.items()}
 
 
@@ -39,8 +46,9 @@ def steady_turn_rate(backend: str, bank_deg: float, seconds: int = 40) -> tuple[
             phi = math.radians(min(AC.commands.bank_step_deg * (k + 1), bank_deg))
             err = V0_MPS - float(be.get("airspeed_mps")[0])
             integ += err
-            code = be.step(np.array([t0 + m * (0.5 * err + 0.05 * integ)]), np.array([phi]),
-                           np.array([1.0 / math.cos(phi)]))
+            code = be.step(
+                np.array([t0 + m * (0.5 * err + 0.05 * integ)]), np.array([phi]), np.array([1.0 / math.cos(phi)])
+            )
             assert not code.any(), f"{backend}: diverged (code {int(code[0])}) at {k + 1} s of the {bank_deg}-deg turn"
             psi.append(float(be.get("heading_rad")[0]))
             v.append(float(be.get("airspeed_mps")[0]))
@@ -55,9 +63,13 @@ def test_twin_turn_rate_within_10_percent_of_jsbsim(bank_deg):
     rate_j, v_j = steady_turn_rate("jsbsim", bank_deg)
     rate_p, v_p = steady_turn_rate("pointmass", bank_deg)
     closed = 9.80665 * math.tan(math.radians(bank_deg)) / v_j
-    assert abs(rate_j / closed - 1) <= 0.05, f"JSBSim c172p {bank_deg}-deg turn: g tan(phi)/V = {closed:.5f}, actual {rate_j:.5f}"
-    assert abs(rate_p / rate_j - 1) <= 0.10, (f"{bank_deg}-deg turn rate: JSBSim {rate_j:.5f} rad/s, twin {rate_p:.5f} rad/s "
-                                            f"(ratio {rate_p / rate_j:.4f}, allowed 0.90-1.10)")
+    assert abs(rate_j / closed - 1) <= 0.05, (
+        f"JSBSim c172p {bank_deg}-deg turn: g tan(phi)/V = {closed:.5f}, actual {rate_j:.5f}"
+    )
+    assert abs(rate_p / rate_j - 1) <= 0.10, (
+        f"{bank_deg}-deg turn rate: JSBSim {rate_j:.5f} rad/s, twin {rate_p:.5f} rad/s "
+        f"(ratio {rate_p / rate_j:.4f}, allowed 0.90-1.10)"
+    )
 
 
 def test_autopilot_holds_level_flight_and_delivers_thrust():
@@ -69,7 +81,9 @@ def test_autopilot_holds_level_flight_and_delivers_thrust():
         for _ in range(40):  # 20 s at the trim commands
             be.step(np.array([t0]), np.zeros(1), np.ones(1))
         dh, dv = float(be.get("altitude_m")[0]) - H0_M, float(be.get("airspeed_mps")[0]) - V0_MPS
-        assert abs(dh) <= 2.0 and abs(dv) <= 0.5, f"20 s of level flight: expected |dh| <= 2 m, |dV| <= 0.5 m/s; got {dh:.2f} m, {dv:.2f} m/s"
+        assert abs(dh) <= 2.0 and abs(dv) <= 0.5, (
+            f"20 s of level flight: expected |dh| <= 2 m, |dV| <= 0.5 m/s; got {dh:.2f} m, {dv:.2f} m/s"
+        )
         for _ in range(10):  # +300 N for 5 s: the PI thrust loop brings the propeller there
             be.step(np.array([t0 + 300.0]), np.zeros(1), np.ones(1))
         got = float(be.get("thrust_n")[0]) - t0
@@ -87,8 +101,9 @@ def test_scripted_pilot_flies_scaled_scenarios_on_jsbsim():
     from harness.policies import make_policy
     from harness.scenarios import load_scenarios, select_cases
 
-    cfg = scale_env_config(make_env_config(dynamics="jsbsim", aircraft="c172p", max_episode_steps=2000,
-                                           backend_options={"n_workers": 2}))
+    cfg = scale_env_config(
+        make_env_config(dynamics="jsbsim", aircraft="c172p", max_episode_steps=2000, backend_options={"n_workers": 2})
+    )
     cases = scale_cases(select_cases(load_scenarios(), ["scenario1/a", "scenario2/a"]), "c172p")
     trials, _, _ = evaluate(make_policy("scripted"), cases, 1, cfg, record_trajectories=False)
     assert trials["success"].all(), trials[["scenario", "case", "termination_reason", "time_s"]].to_string()

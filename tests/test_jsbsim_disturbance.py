@@ -16,8 +16,9 @@ AC = load_aircraft("f16")
 
 
 def _init(n=1, v=250.0, h=5000.0, psi=0.3):
-    vals = dict(north_m=0.0, east_m=0.0, altitude_m=h, airspeed_mps=v, heading_rad=psi, flight_path_rad=0.0,
-                fuel_kg=1000.0)
+    vals = dict(
+        north_m=0.0, east_m=0.0, altitude_m=h, airspeed_mps=v, heading_rad=psi, flight_path_rad=0.0, fuel_kg=1000.0
+    )
     return {k: np.full(n, x) for k, x in vals.items()}
 
 

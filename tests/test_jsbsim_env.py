@@ -53,4 +53,6 @@ def test_scripted_pilot_flies_mission_on_jsbsim(case):
             break
     env.close()
     assert info["termination_reason"] == "success", f"{case}: ended with {info['termination_reason']!r}"
-    assert info["is_success"], f"{case}: subgoals reached {info['subgoals_reached'].tolist()}, final {info['final_reached']}"
+    assert info["is_success"], (
+        f"{case}: subgoals reached {info['subgoals_reached'].tolist()}, final {info['final_reached']}"
+    )

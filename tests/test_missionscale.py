@@ -31,7 +31,9 @@ def test_c172p_env_config_maps_start_world_radii_and_fuel():
     ref = make_env_config(aircraft="c172p")
     cfg = scale_env_config(ref)
     assert cfg.start.airspeed_mps == C172.missions["airspeed_mps"]
-    assert cfg.start.altitude_m == C172.missions["altitude_m"], "the reference start altitude lands on [missions] altitude_m"
+    assert cfg.start.altitude_m == C172.missions["altitude_m"], (
+        "the reference start altitude lands on [missions] altitude_m"
+    )
     assert (cfg.start.north_m, cfg.start.east_m) == pytest.approx((s * ref.start.north_m, s * ref.start.east_m))
     for key in ("goal_radius_m", "miss_radius_m", "miss_margin_m"):
         assert getattr(cfg, key) == pytest.approx(s * getattr(ref, key)), key
@@ -56,7 +58,9 @@ def test_c172p_scenarios_are_the_reference_ones_scaled_uniformly():
         for g, gs in zip(m.goals_m, ms.goals_m):
             d, ds = np.subtract(g, p0), np.subtract(gs, q0)
             assert np.allclose(ds, sc.distance_scale * d), "altitude_scale = distance_scale: a uniform scaling"
-            assert math.atan2(ds[2], math.hypot(ds[0], ds[1])) == pytest.approx(math.atan2(d[2], math.hypot(d[0], d[1])))
+            assert math.atan2(ds[2], math.hypot(ds[0], ds[1])) == pytest.approx(
+                math.atan2(d[2], math.hypot(d[0], d[1]))
+            )
         assert 1_000.0 < min(g[2] for g in ms.goals_m) and max(g[2] for g in ms.goals_m) < 3_000.0
 
 
@@ -85,4 +89,6 @@ def test_scripted_pilot_flies_the_c172p_scenarios_on_the_point_mass():
     cfg = scale_env_config(make_env_config(aircraft="c172p", max_episode_steps=2000))
     cases = scale_cases(select_cases(load_scenarios(), ["scenario1", "scenario2"]), "c172p")
     trials, _, _ = evaluate(make_policy("scripted"), cases, 2, cfg, record_trajectories=False)
-    assert trials["success"].all(), trials.loc[~trials["success"], ["scenario", "case", "termination_reason"]].to_string()
+    assert trials["success"].all(), trials.loc[
+        ~trials["success"], ["scenario", "case", "termination_reason"]
+    ].to_string()

@@ -11,13 +11,35 @@ from harness.envs.observation import MODE_CODE, OBS_DIM, encode_one, observation
 BOX = WorldBox().as_array()
 
 
-def _obs(mode: str, rel_az_deg: float, alt_m: float = 5000.0, psi: float = 0.3, north_m: float = 20_000.0,
-         east_m: float = 0.0) -> np.ndarray:
+def _obs(
+    mode: str,
+    rel_az_deg: float,
+    alt_m: float = 5000.0,
+    psi: float = 0.3,
+    north_m: float = 20_000.0,
+    east_m: float = 0.0,
+) -> np.ndarray:
     out = np.zeros(OBS_DIM[mode], np.float32)
     a = psi + math.radians(rel_az_deg)
     d = 20_000.0
-    encode_one(out, 0.1, psi, 0.05, d * math.cos(a), d * math.sin(a), 500.0, MODE_CODE[mode], 0.5, 0.25, 0.4, 0.9,
-               alt_m, north_m, east_m, BOX)
+    encode_one(
+        out,
+        0.1,
+        psi,
+        0.05,
+        d * math.cos(a),
+        d * math.sin(a),
+        500.0,
+        MODE_CODE[mode],
+        0.5,
+        0.25,
+        0.4,
+        0.9,
+        alt_m,
+        north_m,
+        east_m,
+        BOX,
+    )
     return out
 
 

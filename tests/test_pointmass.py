@@ -21,8 +21,15 @@ def _backend(n=1, **kw):
 
 
 def _init(n=1, v=250.0, h=5000.0, psi=0.0, gam=0.0, fuel=1000.0):
-    return dict(north_m=np.zeros(n), east_m=np.zeros(n), altitude_m=np.full(n, h), airspeed_mps=np.full(n, v),
-                heading_rad=np.full(n, psi), flight_path_rad=np.full(n, gam), fuel_kg=np.full(n, fuel))
+    return dict(
+        north_m=np.zeros(n),
+        east_m=np.zeros(n),
+        altitude_m=np.full(n, h),
+        airspeed_mps=np.full(n, v),
+        heading_rad=np.full(n, psi),
+        flight_path_rad=np.full(n, gam),
+        fuel_kg=np.full(n, fuel),
+    )
 
 
 def check(name, expected, actual, rel=None, abs_=None):
@@ -33,8 +40,9 @@ def check(name, expected, actual, rel=None, abs_=None):
 def test_isa_reference_values():
     # ICAO standard atmosphere table values at geopotential altitude
     a = isa([0.0, 5000.0, 11000.0, 20000.0])
-    for h, rho_ref, t_ref in zip([0, 5000, 11000, 20000], [1.2250, 0.73612, 0.36392, 0.08803],
-                                 [288.15, 255.65, 216.65, 216.65]):
+    for h, rho_ref, t_ref in zip(
+        [0, 5000, 11000, 20000], [1.2250, 0.73612, 0.36392, 0.08803], [288.15, 255.65, 216.65, 216.65]
+    ):
         i = [0, 5000, 11000, 20000].index(h)
         check(f"density at {h} m", rho_ref, a["density_kgpm3"][i], rel=2e-4)
         check(f"temperature at {h} m", t_ref, a["temperature_K"][i], rel=1e-6)
@@ -121,6 +129,7 @@ def test_energy_relation():
 @pytest.mark.parametrize("integrator,order", [("rk4", 4), ("euler", 1)])
 def test_integrator_converges_at_its_order(integrator, order):
     """Halving the substep divides the error by 2^order (reference: RK4 at 1/64 s)."""
+
     def final_state(sub, integ):
         b = _backend(substep_s=sub, integrator=integ)
         b.reset([0], _init(v=200.0))
@@ -165,7 +174,9 @@ def test_ground_is_flagged_before_the_envelope():
     b = _backend()
     b.reset([0], _init(h=50.0, gam=-0.3))
     code = b.step(np.array([3e4]), np.zeros(1), np.ones(1))
-    assert code[0] == Divergence.GROUND, f"a 250 m/s dive from 50 m must hit the ground, got {Divergence(int(code[0]))!r}"
+    assert code[0] == Divergence.GROUND, (
+        f"a 250 m/s dive from 50 m must hit the ground, got {Divergence(int(code[0]))!r}"
+    )
     assert b.get("altitude_m")[0] < 0.0
 
 
@@ -177,7 +188,9 @@ def test_fuel_burn_and_thrust_limits():
     rho, mach = atm["density_kgpm3"][0], 250.0 / atm["speed_of_sound_mps"][0]
     pm = AC.pointmass
     # T_max = T_sl (rho/rho0)^lapse (1 + k_M M), at the start-of-step speed (thrust of the first RK stage)
-    t_avail = pm.thrust_max_sl_n * (rho / 1.225) ** pm.thrust_lapse_exponent * (1 + pm.thrust_speed_coeff_per_mach * mach)
+    t_avail = (
+        pm.thrust_max_sl_n * (rho / 1.225) ** pm.thrust_lapse_exponent * (1 + pm.thrust_speed_coeff_per_mach * mach)
+    )
     check("thrust clipped to available (N)", t_avail, b.get("thrust_n")[0], rel=0.02)
     burned = 5.0 - b.get("fuel_kg")[0]
     check("fuel burned in 1 s (kg)", pm.fuel_flow_idle_kgps + pm.tsfc_kg_per_n_s * t_avail, burned, rel=0.02)

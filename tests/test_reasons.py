@@ -26,9 +26,18 @@ def test_mission_success_rule():
 
 
 def test_legacy_labels_map_to_the_enum():
-    assert [normalize_label(x) for x in ("goal_reached", "fuel_empty", "diverged_ground", "diverged_airspeed",
-                                         "out_of_bounds", "time_limit", "success")] == \
-        ["success", "fuel", "ground", "diverged", "out_of_bounds", "time_limit", "success"]
+    assert [
+        normalize_label(x)
+        for x in (
+            "goal_reached",
+            "fuel_empty",
+            "diverged_ground",
+            "diverged_airspeed",
+            "out_of_bounds",
+            "time_limit",
+            "success",
+        )
+    ] == ["success", "fuel", "ground", "diverged", "out_of_bounds", "time_limit", "success"]
 
 
 def test_action_layout_round_trip():
@@ -76,8 +85,9 @@ def test_same_crash_same_reason_on_both_backends():
 
 
 def _fuel_end_step(fuel_kg: float, **backend_options) -> tuple[int, str]:
-    env = UAVGoalEnv(mission=[(150_000.0, 0.0, 5_000.0)],
-                     config={"initial_fuel_kg": fuel_kg, "backend_options": backend_options})
+    env = UAVGoalEnv(
+        mission=[(150_000.0, 0.0, 5_000.0)], config={"initial_fuel_kg": fuel_kg, "backend_options": backend_options}
+    )
     env.reset(seed=0)
     for k in range(100):
         _, _, te, tr, info = env.step(HOLD_ALL)

@@ -31,7 +31,6 @@ def page_px(dpi: int) -> tuple[int, int]:
     return int(8.27 * dpi), int(11.69 * dpi)
 
 
-
 def pdf_page_count(path: Path) -> int:
     """Count page objects (``/Type /Page``, not ``/Pages``) in an uncompressed-object PDF."""
     return len(re.findall(rb"/Type\s*/Page(?![a-zA-Z])", path.read_bytes()))
@@ -107,9 +106,11 @@ def test_table1_csv(full, final):
     got = read(out, "01_table1")
     paper = got[got["source"] == "paper"]
     assert list(paper["success_rate"]) == [0.80, 0.0, 0.0, 0.95, 0.92, 0.77]
-    groups = {"Simple tasks": ("scenario1", ["a", "b", "c"]),
-              "Complex tasks (Case 1 & 2)": ("scenario2", ["a", "b"]),
-              "Round trip (Case 3 & 4)": ("scenario2", ["c", "d"])}
+    groups = {
+        "Simple tasks": ("scenario1", ["a", "b", "c"]),
+        "Complex tasks (Case 1 & 2)": ("scenario2", ["a", "b"]),
+        "Round trip (Case 3 & 4)": ("scenario2", ["c", "d"]),
+    }
     rows = []
     for col, (scen, cases) in groups.items():
         sel = final[(final["scenario"] == scen) & final["case"].isin(cases)]
@@ -117,7 +118,9 @@ def test_table1_csv(full, final):
         rows.append(r.assign(column=col))
     want = pd.concat(rows)
     proj = got[got["source"] == "project"]
-    assert_same(proj, want, ["policy", "backend", "column"], ["successes", "trials", "success_rate", "ci_low", "ci_high"])
+    assert_same(
+        proj, want, ["policy", "backend", "column"], ["successes", "trials", "success_rate", "ci_low", "ci_high"]
+    )
     cur = proj[proj["policy"] == "curriculum"]
     assert set(cur["method"]) == {"Our Method"} and list(cur["paper_success_rate"][:3]) == [0.95, 0.92, 0.77]
     assert set(proj.loc[proj["policy"] == "baseline", "method"]) == {"Goal-Conditioned Only"}
@@ -126,8 +129,12 @@ def test_table1_csv(full, final):
 def test_success_by_case_csv(full, final):
     _, out = full
     want = rates(final, ["policy", "policy_stage", "scenario", "case", "backend"])
-    assert_same(read(out, "02_success_by_case"), want, ["policy", "policy_stage", "scenario", "case", "backend"],
-                ["successes", "trials", "success_rate", "ci_low", "ci_high"])
+    assert_same(
+        read(out, "02_success_by_case"),
+        want,
+        ["policy", "policy_stage", "scenario", "case", "backend"],
+        ["successes", "trials", "success_rate", "ci_low", "ci_high"],
+    )
 
 
 def test_transfer_gap_csv(full, final):
@@ -151,9 +158,17 @@ def test_subgoal_reach_csv(full, final):
     for (p, b, c), g in s2.groupby(["policy", "backend", "case"]):
         n = g["reached_mask"].str.len().iloc[0]
         for k in range(n):
-            rows.append(dict(policy=p, backend=b, case=c, goal_index=k,
-                             goal="final goal" if k == n - 1 else f"subgoal {k + 1}",
-                             successes=int((g["reached_mask"].str[k] == "1").sum()), trials=len(g)))
+            rows.append(
+                dict(
+                    policy=p,
+                    backend=b,
+                    case=c,
+                    goal_index=k,
+                    goal="final goal" if k == n - 1 else f"subgoal {k + 1}",
+                    successes=int((g["reached_mask"].str[k] == "1").sum()),
+                    trials=len(g),
+                )
+            )
     want = pd.DataFrame(rows)
     want["success_rate"] = want["successes"] / want["trials"]
     assert_same(got, want, ["policy", "backend", "case", "goal_index", "goal"], ["successes", "trials", "success_rate"])
@@ -183,13 +198,17 @@ def test_learning_curve_csv(full):
     got = read(out, "07_learning_curve_run_curriculum")
     assert len(got) == len(ep) and (got["window_episodes"] == 10).all()  # 400 episodes // 50 -> 10
     want_success = ep.groupby("stage_index")["success"].transform(
-        lambda s: s.astype(float).rolling(10, min_periods=1).mean())
+        lambda s: s.astype(float).rolling(10, min_periods=1).mean()
+    )
     want_return = ep.groupby("stage_index")["return"].transform(lambda s: s.rolling(10, min_periods=1).mean())
     np.testing.assert_allclose(got["success_rate_rolling"], want_success)
     np.testing.assert_allclose(got["return_rolling"], want_return)
-    np.testing.assert_allclose(got["goals_fraction_rolling"], ep.groupby("stage_index").apply(
-        lambda g: (g["subgoals_reached"] / g["n_goals"]).rolling(10, min_periods=1).mean(),
-        include_groups=False).to_numpy())
+    np.testing.assert_allclose(
+        got["goals_fraction_rolling"],
+        ep.groupby("stage_index")
+        .apply(lambda g: (g["subgoals_reached"] / g["n_goals"]).rolling(10, min_periods=1).mean(), include_groups=False)
+        .to_numpy(),
+    )
 
 
 def test_trajectory_csvs_are_fixture_points(full, final):
@@ -237,8 +256,15 @@ def test_missing_inputs_are_reported_not_fatal(tmp_path):
     (out / "08_trajectories_scenario9_z.png").write_bytes(b"stale")  # left by an earlier report
     summary = build_report([folder, folder], out, dpi=30)  # the same folder twice is read once
     text = "\n".join(summary.missing)
-    for phrase in ("given more than once were read once", "no JSBSim results", "no training logs", "no trajectories.parquet", "no missions.csv",
-                   "no meta.json", "only one policy_stage"):
+    for phrase in (
+        "given more than once were read once",
+        "no JSBSim results",
+        "no training logs",
+        "no trajectories.parquet",
+        "no missions.csv",
+        "no meta.json",
+        "only one policy_stage",
+    ):
         assert phrase in text, phrase
     placeholders = {r.name: r for r in summary.figures if r.missing}
     assert set(placeholders) == {"03_transfer_gap", "06_curriculum_steps", "07_learning_curve", "08_trajectories"}
@@ -313,7 +339,9 @@ def test_malformed_episodes_and_missions(tmp_path):
     folder = tmp_path / "m"
     shutil.copytree(PM, folder)
     pd.read_csv(folder / "missions.csv").drop(columns=["radius_m"]).to_csv(folder / "missions.csv", index=False)
-    with pytest.raises(SchemaError, match=r"missions\.csv: malformed missions table\n  missing columns: \['radius_m'\]"):
+    with pytest.raises(
+        SchemaError, match=r"missions\.csv: malformed missions table\n  missing columns: \['radius_m'\]"
+    ):
         build_report([folder], tmp_path / "r2")
     with pytest.raises(SchemaError, match="results folder does not exist"):
         build_report([tmp_path / "nope"], tmp_path / "r3")
@@ -326,8 +354,9 @@ def test_cli_glue(tmp_path, capsys):
     bad.mkdir()
     assert run_report(parser.parse_args([str(bad), "--out", str(tmp_path / "r")])) == 2
     assert "no trials.parquet or trials.csv" in capsys.readouterr().err
-    args = parser.parse_args([str(PM), "--out", str(tmp_path / "r"), "--run", str(RUN), "--run", str(RUN),
-                              "--dpi", "30"])
+    args = parser.parse_args(
+        [str(PM), "--out", str(tmp_path / "r"), "--run", str(RUN), "--run", str(RUN), "--dpi", "30"]
+    )
     assert args.runs == [RUN, RUN]
     # the parsed arguments reach the report: its folders, --run's learning curve, --title and --dpi
     out = tmp_path / "glue"
@@ -351,7 +380,12 @@ def test_report_modules_import_no_simulation_code():
     forbidden = ("harness.dynamics", "harness.envs", "harness.algos", "harness.evaluate")
     for f in files:
         for node in ast.walk(ast.parse(f.read_text())):
-            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
-                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module or ""]
+                if isinstance(node, ast.ImportFrom)
+                else []
+            )
             for n in names:
                 assert not n.startswith(forbidden), f"{f.name} imports {n}"

@@ -13,8 +13,26 @@ from harness.reporting.robustness import COLUMNS, draw_robustness, robustness_ma
 
 def test_evaluate_flags_reach_the_trials_and_meta(tmp_path, capsys):
     out = tmp_path / "ev"
-    rc = main(["evaluate", "--policy", "scripted", "--scenarios", "scenario1/a", "--trials", "2", "--wind-mps", "12",
-               "--wind-from-deg", "90", "--turbulence", "light", "--no-trajectories", "--out", str(out)])
+    rc = main(
+        [
+            "evaluate",
+            "--policy",
+            "scripted",
+            "--scenarios",
+            "scenario1/a",
+            "--trials",
+            "2",
+            "--wind-mps",
+            "12",
+            "--wind-from-deg",
+            "90",
+            "--turbulence",
+            "light",
+            "--no-trajectories",
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0
     t = pd.read_parquet(out / "trials.parquet")
     assert (t["wind_mps"] == 12.0).all() and (t["wind_from_deg"] == 90.0).all() and (t["turbulence"] == "light").all()
@@ -22,16 +40,41 @@ def test_evaluate_flags_reach_the_trials_and_meta(tmp_path, capsys):
     assert meta["disturbance"]["wind_mps"] == 12.0 and meta["disturbance"]["turbulence"] == "light"
     assert meta["twin"] == "paper"
     # calm air is recorded too
-    rc = main(["evaluate", "--policy", "scripted", "--scenarios", "scenario1/a", "--trials", "1", "--no-trajectories",
-               "--out", str(tmp_path / "calm")])
+    rc = main(
+        [
+            "evaluate",
+            "--policy",
+            "scripted",
+            "--scenarios",
+            "scenario1/a",
+            "--trials",
+            "1",
+            "--no-trajectories",
+            "--out",
+            str(tmp_path / "calm"),
+        ]
+    )
     assert rc == 0
     c = pd.read_parquet(tmp_path / "calm" / "trials.parquet")
     assert (c["wind_mps"] == 0.0).all() and (c["turbulence"] == "none").all()
 
 
 def test_evaluate_rejects_bad_wind_with_one_line(tmp_path, capsys):
-    rc = main(["evaluate", "--policy", "scripted", "--scenarios", "scenario1/a", "--trials", "1", "--wind-mps", "-4",
-               "--out", str(tmp_path / "x")])
+    rc = main(
+        [
+            "evaluate",
+            "--policy",
+            "scripted",
+            "--scenarios",
+            "scenario1/a",
+            "--trials",
+            "1",
+            "--wind-mps",
+            "-4",
+            "--out",
+            str(tmp_path / "x"),
+        ]
+    )
     err = capsys.readouterr().err.strip()
     assert rc == 2 and len(err.splitlines()) == 1 and "wind_mps" in err, err
 
@@ -42,21 +85,35 @@ def _fake_trials() -> pd.DataFrame:
         for policy in ("curriculum", "scripted"):
             for wind, level in ((0.0, "none"), (10.0, "none"), (20.0, "none"), (10.0, "light"), (10.0, "severe")):
                 for t in range(4):
-                    rows.append({"backend": backend, "policy": policy, "wind_mps": wind, "wind_from_deg": 270.0,
-                                 "turbulence": level, "success": bool((t + int(wind) // 10) % 3)})
+                    rows.append(
+                        {
+                            "backend": backend,
+                            "policy": policy,
+                            "wind_mps": wind,
+                            "wind_from_deg": 270.0,
+                            "turbulence": level,
+                            "success": bool((t + int(wind) // 10) % 3),
+                        }
+                    )
     return pd.DataFrame(rows)
 
 
-SWEEPS = {"wind": [(0.0, "none"), (10.0, "none"), (20.0, "none")],
-          "turbulence": [(10.0, "none"), (10.0, "light"), (10.0, "severe")]}
+SWEEPS = {
+    "wind": [(0.0, "none"), (10.0, "none"), (20.0, "none")],
+    "turbulence": [(10.0, "none"), (10.0, "light"), (10.0, "severe")],
+}
 
 
 def test_robustness_table_and_page_from_tables_only(tmp_path):
     table = robustness_table(_fake_trials(), SWEEPS)
     assert list(table.columns) == list(COLUMNS)
     assert len(table) == 2 * 2 * 6  # (10, none) appears in both sweeps
-    row = table[(table["sweep"] == "wind") & (table["wind_mps"] == 10.0) & (table["backend"] == "jsbsim")
-                & (table["policy"] == "scripted")].iloc[0]
+    row = table[
+        (table["sweep"] == "wind")
+        & (table["wind_mps"] == 10.0)
+        & (table["backend"] == "jsbsim")
+        & (table["policy"] == "scripted")
+    ].iloc[0]
     assert row["trials"] == 4 and row["successes"] == sum(bool((t + 1) % 3) for t in range(4))
     assert row["ci_low"] <= row["success_rate"] <= row["ci_high"]
     fig = draw_robustness(table, "test")
@@ -68,8 +125,25 @@ def test_robustness_table_and_page_from_tables_only(tmp_path):
 
 def test_robustness_command_point_mass_small(tmp_path, capsys):
     out = tmp_path / "rob"
-    args = ["robustness", "--policy", "scripted", "--backends", "pointmass", "--scenarios", "scenario1/a",
-            "--wind-speeds", "0", "20", "--turbulence-levels", "none", "severe", "--trials", "2", "--out", str(out)]
+    args = [
+        "robustness",
+        "--policy",
+        "scripted",
+        "--backends",
+        "pointmass",
+        "--scenarios",
+        "scenario1/a",
+        "--wind-speeds",
+        "0",
+        "20",
+        "--turbulence-levels",
+        "none",
+        "severe",
+        "--trials",
+        "2",
+        "--out",
+        str(out),
+    ]
     assert main(args) == 0
     table = pd.read_csv(out / "tables" / "robustness.csv")
     assert set(table["sweep"]) == {"wind", "turbulence"}

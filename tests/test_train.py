@@ -70,8 +70,10 @@ def _csv_lines(run: Path) -> list[str]:
 def _params(run: Path) -> dict:
     from harness.algos import PPORNDSIL
 
-    m = PPORNDSIL.load(run / "checkpoints" / json.loads((run / "checkpoints" / "latest.json").read_text())["checkpoint"]
-                       / "model.zip", device="cpu")
+    m = PPORNDSIL.load(
+        run / "checkpoints" / json.loads((run / "checkpoints" / "latest.json").read_text())["checkpoint"] / "model.zip",
+        device="cpu",
+    )
     return {k: v.clone() for k, v in m.policy.state_dict().items()}
 
 
@@ -132,8 +134,12 @@ class _Trainer:
             self.proc = multiprocessing.get_context("fork").Process(target=_cli_child, args=(argv,))
             self.proc.start()
         else:
-            self.proc = subprocess.Popen([sys.executable, "-m", "harness.cli", *argv], stdout=subprocess.DEVNULL,
-                                         stderr=subprocess.PIPE, cwd=REPO_ROOT)
+            self.proc = subprocess.Popen(
+                [sys.executable, "-m", "harness.cli", *argv],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+                cwd=REPO_ROOT,
+            )
 
     def exit_code(self) -> int | None:
         return self.proc.poll() if isinstance(self.proc, subprocess.Popen) else self.proc.exitcode
@@ -183,10 +189,18 @@ def test_kill_9_early_after_first_checkpoint_and_mid_stage_then_resume_finishes(
 
     kills = [
         (["--config", str(cfg_path), "--run-dir", str(run)], False, lambda st: True, "at the start"),
-        (["--resume", str(run)], True, lambda st: st["curriculum"]["stage_index"] == 0 and st["timesteps"] > 0,
-         "in stage 1"),
-        (["--resume", str(run)], True, lambda st: st["curriculum"]["stage_index"] == 1
-         and st["curriculum"]["episodes_in_stage"] > 0, "in the middle of stage 2"),
+        (
+            ["--resume", str(run)],
+            True,
+            lambda st: st["curriculum"]["stage_index"] == 0 and st["timesteps"] > 0,
+            "in stage 1",
+        ),
+        (
+            ["--resume", str(run)],
+            True,
+            lambda st: st["curriculum"]["stage_index"] == 1 and st["curriculum"]["episodes_in_stage"] > 0,
+            "in the middle of stage 2",
+        ),
     ]
     kept: list[tuple[int, list[str]]] = []  # (rows the checkpoint covered, the CSV at the kill)
     for args, fork, ready, what in kills:
@@ -354,8 +368,9 @@ def test_resolved_config_is_self_contained_and_old_ones_still_resume(tmp_path):
 
 
 def _training_configs() -> list[str]:
-    return sorted(p.name for p in (REPO_ROOT / "curriculum").glob("*.toml")
-                  if {"curriculum", "extends"} & set(load_toml(p)))
+    return sorted(
+        p.name for p in (REPO_ROOT / "curriculum").glob("*.toml") if {"curriculum", "extends"} & set(load_toml(p))
+    )
 
 
 @pytest.mark.parametrize("name", _training_configs())
@@ -364,8 +379,20 @@ def test_every_shipped_config_resumes(tmp_path, monkeypatch, capsys, name):
     assert {"paper.toml", "baseline.toml"} <= set(_training_configs())
     run = tmp_path / "run"
     _interrupt_after(monkeypatch, 1, signal.SIGINT)  # Ctrl-C right after the start checkpoint
-    rc = cli.main(["train", "--config", str(REPO_ROOT / "curriculum" / name), "--budget", "0.0005", "--n-envs", "128",
-                   "--run-dir", str(run), "--no-progress"])
+    rc = cli.main(
+        [
+            "train",
+            "--config",
+            str(REPO_ROOT / "curriculum" / name),
+            "--budget",
+            "0.0005",
+            "--n-envs",
+            "128",
+            "--run-dir",
+            str(run),
+            "--no-progress",
+        ]
+    )
     assert rc == 130, capsys.readouterr().err
     monkeypatch.undo()
     orig = Trainer._restore

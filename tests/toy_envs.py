@@ -32,8 +32,15 @@ from stable_baselines3.common.vec_env import VecEnv
 class GoalLineVecEnv(VecEnv):
     """Batched sparse-reward goal reaching on a line (see module docstring)."""
 
-    def __init__(self, n_envs: int = 8, size: int = 6, max_steps: int = 20, obs_dim: int = 4,
-                 n_actions: int = 3, multi_discrete: bool = False):
+    def __init__(
+        self,
+        n_envs: int = 8,
+        size: int = 6,
+        max_steps: int = 20,
+        obs_dim: int = 4,
+        n_actions: int = 3,
+        multi_discrete: bool = False,
+    ):
         assert obs_dim >= 4
         self.size, self.max_steps, self.obs_dim, self.multi_discrete = size, max_steps, obs_dim, multi_discrete
         self.render_mode = None

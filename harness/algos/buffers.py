@@ -115,5 +115,9 @@ class HarnessRolloutBuffer(RolloutBuffer):
         base = super()._get_samples(batch_inds, env)
         if not self.with_rnd:
             return base
-        extra = (self.values_int[batch_inds].flatten(), self.returns_int[batch_inds].flatten(), self.rnd_obs[batch_inds])
+        extra = (
+            self.values_int[batch_inds].flatten(),
+            self.returns_int[batch_inds].flatten(),
+            self.rnd_obs[batch_inds],
+        )
         return RNDRolloutBufferSamples(*base, *map(self.to_torch, extra))

@@ -98,27 +98,63 @@ class AlgoConfig:
             if not cond:
                 raise ConfigError(f"algo.{name}={getattr(self, name)!r} is not allowed: must be {allowed}; {fix}")
 
-        for name in ("learning_rate", "rnd_learning_rate", "clip_range", "max_grad_norm", "reward_scale",
-                     "sil_clip", "rnd_obs_clip", "sil_max_nlogp"):
+        for name in (
+            "learning_rate",
+            "rnd_learning_rate",
+            "clip_range",
+            "max_grad_norm",
+            "reward_scale",
+            "sil_clip",
+            "rnd_obs_clip",
+            "sil_max_nlogp",
+        ):
             need(getattr(self, name) > 0, name, "> 0", f"set a positive {name}")
         for name in ("n_steps", "n_epochs", "rnd_output_dim", "sil_buffer_size", "sil_batch_size", "torch_threads"):
             need(getattr(self, name) >= 1, name, "an integer >= 1", f"set {name} to 1 or more")
-        need(self.batch_size >= 2, "batch_size", "an integer >= 2", "use e.g. 4096 (advantages are normalised per minibatch)")
+        need(
+            self.batch_size >= 2,
+            "batch_size",
+            "an integer >= 2",
+            "use e.g. 4096 (advantages are normalised per minibatch)",
+        )
         for name in ("gamma", "gamma_int"):
             need(0 < getattr(self, name) < 1, name, "in (0, 1)", "use e.g. 0.99")
         need(0 <= self.gae_lambda <= 1, "gae_lambda", "in [0, 1]", "use e.g. 0.95")
-        for name in ("ent_coef", "vf_coef", "ext_coef", "int_coef", "sil_w_value", "sil_alpha", "sil_beta", "sil_loss_coef"):
+        for name in (
+            "ent_coef",
+            "vf_coef",
+            "ext_coef",
+            "int_coef",
+            "sil_w_value",
+            "sil_alpha",
+            "sil_beta",
+            "sil_loss_coef",
+        ):
             need(getattr(self, name) >= 0, name, ">= 0", f"set {name} to 0 or a positive weight")
         need(self.sil_beta <= 1, "sil_beta", "in [0, 1]", "use e.g. 0.1")
         need(0 < self.rnd_update_proportion <= 1, "rnd_update_proportion", "in (0, 1]", "use e.g. 0.25")
         need(self.rnd_obs_warmup_steps >= 0, "rnd_obs_warmup_steps", ">= 0", "use 0 to skip the warm-up")
-        need(self.sil_updates_per_iteration >= 0, "sil_updates_per_iteration", ">= 0", "use 0 to store but never replay")
-        need(1 <= self.sil_min_buffer_size <= self.sil_buffer_size, "sil_min_buffer_size",
-             f"in [1, sil_buffer_size={self.sil_buffer_size}]", "lower it or raise sil_buffer_size")
+        need(
+            self.sil_updates_per_iteration >= 0, "sil_updates_per_iteration", ">= 0", "use 0 to store but never replay"
+        )
+        need(
+            1 <= self.sil_min_buffer_size <= self.sil_buffer_size,
+            "sil_min_buffer_size",
+            f"in [1, sil_buffer_size={self.sil_buffer_size}]",
+            "lower it or raise sil_buffer_size",
+        )
         for name in ("net_arch", "rnd_net_arch"):
             arch = getattr(self, name)
-            need(len(arch) >= 1 and all(isinstance(w, int) and w >= 1 for w in arch), name,
-                 "a non-empty list of positive layer widths", "write e.g. [128, 128]")
+            need(
+                len(arch) >= 1 and all(isinstance(w, int) and w >= 1 for w in arch),
+                name,
+                "a non-empty list of positive layer widths",
+                "write e.g. [128, 128]",
+            )
         need(self.activation in ACTIVATIONS, "activation", f"one of {list(ACTIVATIONS)}", "pick one of those names")
-        need(self.device == "auto" or self.device.split(":")[0] in ("cpu", "cuda", "mps"), "device",
-             '"cpu", "cuda", "cuda:N", "mps" or "auto"', 'use "cpu" for MLP policies')
+        need(
+            self.device == "auto" or self.device.split(":")[0] in ("cpu", "cuda", "mps"),
+            "device",
+            '"cpu", "cuda", "cuda:N", "mps" or "auto"',
+            'use "cpu" for MLP policies',
+        )

@@ -75,7 +75,9 @@ def load_policy(path: str | os.PathLike, device: th.device | str = "cpu") -> Bas
     if not path.exists() and pathlib.Path(f"{path}.zip").exists():
         path = pathlib.Path(f"{path}.zip")
     if not path.is_file():
-        raise FileNotFoundError(f"policy file {str(path)!r} does not exist; pass an exported policy or a checkpoint .zip")
+        raise FileNotFoundError(
+            f"policy file {str(path)!r} does not exist; pass an exported policy or a checkpoint .zip"
+        )
     with preserved_global_rng():
         if _is_sb3_checkpoint(path):
             policy = PPO.load(path, device=device).policy  # PPO.load reseeds the global RNGs: hence the guard

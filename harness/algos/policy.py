@@ -68,7 +68,9 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
         self.value_net_int = nn.Linear(self.mlp_extractor.latent_dim_vf, 1)
         if self.ortho_init:
             self.value_net_int.apply(partial(self.init_weights, gain=1))
-        self.rnd = RND(get_flattened_obs_dim(self.observation_space), self.rnd_net_arch, self.rnd_output_dim, self.rnd_obs_clip)
+        self.rnd = RND(
+            get_flattened_obs_dim(self.observation_space), self.rnd_net_arch, self.rnd_output_dim, self.rnd_obs_clip
+        )
         groups: list[dict[str, Any]] = [
             {"params": self.actor_critic_parameters()},
             {"params": list(self.rnd.predictor.parameters()), "lr": self.rnd_learning_rate, "name": "rnd"},
@@ -81,8 +83,12 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(rnd_net_arch=self.rnd_net_arch, rnd_output_dim=self.rnd_output_dim,
-                    rnd_learning_rate=self.rnd_learning_rate, rnd_obs_clip=self.rnd_obs_clip)
+        data.update(
+            rnd_net_arch=self.rnd_net_arch,
+            rnd_output_dim=self.rnd_output_dim,
+            rnd_learning_rate=self.rnd_learning_rate,
+            rnd_obs_clip=self.rnd_obs_clip,
+        )
         return data
 
     def _latents(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
@@ -114,8 +120,12 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
         assert self.value_net_int is not None, "evaluate_actions_int needs rnd_net_arch"
         latent_pi, latent_vf = self._latents(obs)
         distribution = self._get_action_dist_from_latent(latent_pi)
-        return (self.value_net(latent_vf), self.value_net_int(latent_vf),
-                distribution.log_prob(actions), distribution.entropy())
+        return (
+            self.value_net(latent_vf),
+            self.value_net_int(latent_vf),
+            distribution.log_prob(actions),
+            distribution.entropy(),
+        )
 
     def predict_values_int(self, obs: th.Tensor) -> th.Tensor:
         """Intrinsic value estimates, shape (N, 1)."""

@@ -66,16 +66,26 @@ HARNESS_STATE_MEMBER = "harness_state.npz"
 
 _RND_CHUNK = 8192  # rows per RND forward pass over a rollout
 
-ACTIVATION_FNS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
+ACTIVATION_FNS: dict[str, type[nn.Module]] = {
+    "tanh": nn.Tanh,
+    "relu": nn.ReLU,
+    "elu": nn.ELU,
+    "leaky_relu": nn.LeakyReLU,
+}
 
 
 def policy_kwargs_from_config(cfg: AlgoConfig) -> dict[str, Any]:
     """``policy_kwargs`` of :class:`ActorCriticRNDPolicy` for ``cfg``."""
-    kwargs: dict[str, Any] = dict(net_arch=dict(pi=list(cfg.net_arch), vf=list(cfg.net_arch)),
-                                  activation_fn=ACTIVATION_FNS[cfg.activation])
+    kwargs: dict[str, Any] = dict(
+        net_arch=dict(pi=list(cfg.net_arch), vf=list(cfg.net_arch)), activation_fn=ACTIVATION_FNS[cfg.activation]
+    )
     if cfg.rnd:
-        kwargs.update(rnd_net_arch=tuple(cfg.rnd_net_arch), rnd_output_dim=cfg.rnd_output_dim,
-                      rnd_learning_rate=cfg.rnd_learning_rate, rnd_obs_clip=cfg.rnd_obs_clip)
+        kwargs.update(
+            rnd_net_arch=tuple(cfg.rnd_net_arch),
+            rnd_output_dim=cfg.rnd_output_dim,
+            rnd_learning_rate=cfg.rnd_learning_rate,
+            rnd_obs_clip=cfg.rnd_obs_clip,
+        )
     return kwargs
 
 
@@ -118,12 +128,25 @@ class PPORNDSIL(PPO):
             if not _init_setup_model:  # SB3's load path: settings come from the file, not from cfg
                 warnings.simplefilter("ignore")
             super().__init__(
-                policy, env, learning_rate=cfg.learning_rate, n_steps=cfg.n_steps, batch_size=cfg.batch_size,
-                n_epochs=cfg.n_epochs, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range,
-                ent_coef=cfg.ent_coef, vf_coef=cfg.vf_coef, max_grad_norm=cfg.max_grad_norm,
-                rollout_buffer_class=HarnessRolloutBuffer, policy_kwargs=policy_kwargs_from_config(cfg),
-                tensorboard_log=tensorboard_log, verbose=verbose, seed=seed,
-                device=device if device is not None else cfg.device, _init_setup_model=False,
+                policy,
+                env,
+                learning_rate=cfg.learning_rate,
+                n_steps=cfg.n_steps,
+                batch_size=cfg.batch_size,
+                n_epochs=cfg.n_epochs,
+                gamma=cfg.gamma,
+                gae_lambda=cfg.gae_lambda,
+                clip_range=cfg.clip_range,
+                ent_coef=cfg.ent_coef,
+                vf_coef=cfg.vf_coef,
+                max_grad_norm=cfg.max_grad_norm,
+                rollout_buffer_class=HarnessRolloutBuffer,
+                policy_kwargs=policy_kwargs_from_config(cfg),
+                tensorboard_log=tensorboard_log,
+                verbose=verbose,
+                seed=seed,
+                device=device if device is not None else cfg.device,
+                _init_setup_model=False,
             )
         if _init_setup_model:
             self._setup_model()
@@ -134,15 +157,23 @@ class PPORNDSIL(PPO):
         if not isinstance(self.action_space, (spaces.Discrete, spaces.MultiDiscrete)):
             raise TypeError(f"PPORNDSIL supports Discrete and MultiDiscrete actions, got {self.action_space}")
         if (cfg.rnd or cfg.sil) and not isinstance(self.observation_space, spaces.Box):
-            raise TypeError(f"RND and SIL need a Box observation space, got {self.observation_space}; set rnd = sil = false")
+            raise TypeError(
+                f"RND and SIL need a Box observation space, got {self.observation_space}; set rnd = sil = false"
+            )
         obs_dim = int(np.prod(self.observation_space.shape))
         self.rollout_buffer_kwargs = {"with_rnd": cfg.rnd, "rnd_obs_dim": obs_dim if cfg.rnd else 0}
         super()._setup_model()
         self.sil_buffer = None
         if cfg.sil:
             self.sil_buffer = SILReplay(
-                cfg.sil_buffer_size, self.observation_space.shape, self.rollout_buffer.action_dim, self.n_envs,
-                cfg.gamma, cfg.sil_alpha, self.observation_space.dtype, self.rollout_buffer.actions.dtype,
+                cfg.sil_buffer_size,
+                self.observation_space.shape,
+                self.rollout_buffer.action_dim,
+                self.n_envs,
+                cfg.gamma,
+                cfg.sil_alpha,
+                self.observation_space.dtype,
+                self.rollout_buffer.actions.dtype,
             )
         if self._rnd_return_filter is None or len(self._rnd_return_filter) != self.n_envs:
             self._rnd_return_filter = np.zeros(self.n_envs, dtype=np.float64)
@@ -175,8 +206,14 @@ class PPORNDSIL(PPO):
         self.logger.record(key, value)
         self.last_losses[key] = float(value)
 
-    def _setup_learn(self, total_timesteps: int, callback: Any = None, reset_num_timesteps: bool = True,
-                     tb_log_name: str = "run", progress_bar: bool = False) -> tuple[int, BaseCallback]:
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: Any = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
         env_reset = reset_num_timesteps or self._last_obs is None
         result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
         if env_reset and self.sil_buffer is not None:
@@ -208,8 +245,9 @@ class PPORNDSIL(PPO):
         self._last_episode_starts = np.ones((self.env.num_envs,), dtype=bool)
 
     # ------------------------------------------------------------------ rollouts
-    def collect_rollouts(self, env: VecEnv, callback: BaseCallback, rollout_buffer: HarnessRolloutBuffer,
-                         n_rollout_steps: int) -> bool:
+    def collect_rollouts(
+        self, env: VecEnv, callback: BaseCallback, rollout_buffer: HarnessRolloutBuffer, n_rollout_steps: int
+    ) -> bool:
         """SB3's rollout loop with reward scaling, batched time-out bootstrap and the RND/SIL extras."""
         assert self._last_obs is not None, "No previous observation was provided"
         self.policy.set_training_mode(False)
@@ -256,8 +294,14 @@ class PPORNDSIL(PPO):
                     buffer_rewards[truncated] += self.gamma * terminal_values.cpu().numpy().reshape(-1)
 
             rollout_buffer.add_extras(dones, np.asarray(rewards) > 0, next_obs, values_int)
-            rollout_buffer.add(self._last_obs, actions, buffer_rewards, self._last_episode_starts,  # type: ignore[arg-type]
-                               values, log_probs)
+            rollout_buffer.add(
+                self._last_obs,
+                actions,
+                buffer_rewards,
+                self._last_episode_starts,  # type: ignore[arg-type]
+                values,
+                log_probs,
+            )
             self._last_obs = new_obs  # type: ignore[assignment]
             self._last_episode_starts = dones
 
@@ -269,8 +313,13 @@ class PPORNDSIL(PPO):
         if with_rnd:
             self._add_intrinsic_rewards(rollout_buffer, values_int)
         if self.sil_buffer is not None:
-            stats = self.sil_buffer.add_rollout(rollout_buffer.observations, rollout_buffer.actions,
-                                                rollout_buffer.rewards, rollout_buffer.positive, rollout_buffer.dones)
+            stats = self.sil_buffer.add_rollout(
+                rollout_buffer.observations,
+                rollout_buffer.actions,
+                rollout_buffer.rewards,
+                rollout_buffer.positive,
+                rollout_buffer.dones,
+            )
             self._log("sil/episodes_stored", stats["episodes_stored"])
             self._log("sil/buffer_size", self.sil_buffer.size)
         callback.update_locals(locals())
@@ -327,19 +376,27 @@ class PPORNDSIL(PPO):
         logs: dict[str, list[float]] = defaultdict(list)
         for _ in range(self.n_epochs):
             for data in self.rollout_buffer.get(self.batch_size):
-                actions = data.actions.long().flatten() if isinstance(self.action_space, spaces.Discrete) else data.actions
+                actions = (
+                    data.actions.long().flatten() if isinstance(self.action_space, spaces.Discrete) else data.actions
+                )
                 values, values_int, log_prob, entropy = self.policy.evaluate_actions_int(data.observations, actions)
                 advantages = data.advantages
                 if self.normalize_advantage and len(advantages) > 1:
                     advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
                 ratio = th.exp(log_prob - data.old_log_prob)
-                policy_loss = -th.min(advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range)).mean()
+                policy_loss = -th.min(
+                    advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range)
+                ).mean()
                 value_loss = F.mse_loss(data.returns, values.flatten())
                 value_loss_int = F.mse_loss(data.returns_int, values_int.flatten())
                 entropy_loss = -th.mean(entropy) if entropy is not None else th.mean(log_prob)
                 chosen = th.rand(len(data.rnd_obs), device=self.device) < cfg.rnd_update_proportion
-                rnd_loss = rnd.predictor_loss(data.rnd_obs[chosen]) if bool(chosen.any()) else th.zeros((), device=self.device)
-                loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * (value_loss + value_loss_int) + rnd_loss
+                rnd_loss = (
+                    rnd.predictor_loss(data.rnd_obs[chosen]) if bool(chosen.any()) else th.zeros((), device=self.device)
+                )
+                loss = (
+                    policy_loss + self.ent_coef * entropy_loss + self.vf_coef * (value_loss + value_loss_int) + rnd_loss
+                )
 
                 self.policy.optimizer.zero_grad()
                 loss.backward()
@@ -361,8 +418,10 @@ class PPORNDSIL(PPO):
                 self.logger.record(f"train/{key}", float(np.mean(values_list)))
         self._log("rnd/predictor_loss", float(np.mean(logs["rnd"])))
         self.logger.record("train/loss", loss.item())
-        self.logger.record("train/explained_variance",
-                           float(explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())))
+        self.logger.record(
+            "train/explained_variance",
+            float(explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())),
+        )
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/clip_range", clip_range)
 
@@ -383,8 +442,15 @@ class PPORNDSIL(PPO):
             actions = th.as_tensor(batch.actions, device=self.device)
             actions = actions.long().flatten() if discrete else actions
             values, log_prob, _ = self.policy.evaluate_actions(obs, actions)  # type: ignore[arg-type]
-            out = sil_losses(values, log_prob, th.as_tensor(batch.returns, device=self.device),
-                             th.as_tensor(batch.weights, device=self.device), cfg.sil_clip, cfg.sil_max_nlogp, cfg.sil_w_value)
+            out = sil_losses(
+                values,
+                log_prob,
+                th.as_tensor(batch.returns, device=self.device),
+                th.as_tensor(batch.weights, device=self.device),
+                cfg.sil_clip,
+                cfg.sil_max_nlogp,
+                cfg.sil_w_value,
+            )
             self.policy.optimizer.zero_grad()
             (cfg.sil_loss_coef * out.total).backward()
             th.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
@@ -403,8 +469,10 @@ class PPORNDSIL(PPO):
         state = {
             "format_version": np.array(1),
             "rng_torch": th.get_rng_state().numpy(),
-            "rng_numpy_keys": np_state[1], "rng_numpy_pos": np.array(np_state[2]),
-            "rng_numpy_has_gauss": np.array(np_state[3]), "rng_numpy_gauss": np.array(np_state[4]),
+            "rng_numpy_keys": np_state[1],
+            "rng_numpy_pos": np.array(np_state[2]),
+            "rng_numpy_has_gauss": np.array(np_state[3]),
+            "rng_numpy_gauss": np.array(np_state[4]),
         }
         if self.sil_buffer is not None:
             state.update({f"sil_{k}": v for k, v in self.sil_buffer.state_dict().items()})
@@ -415,8 +483,15 @@ class PPORNDSIL(PPO):
             self.sil_buffer.load_state_dict({k[4:]: v for k, v in state.items() if k.startswith("sil_")})
         if restore_rng:
             th.set_rng_state(th.from_numpy(state["rng_torch"].copy()))
-            np.random.set_state(("MT19937", state["rng_numpy_keys"], int(state["rng_numpy_pos"]),
-                                 int(state["rng_numpy_has_gauss"]), float(state["rng_numpy_gauss"])))
+            np.random.set_state(
+                (
+                    "MT19937",
+                    state["rng_numpy_keys"],
+                    int(state["rng_numpy_pos"]),
+                    int(state["rng_numpy_has_gauss"]),
+                    float(state["rng_numpy_gauss"]),
+                )
+            )
 
     def save(self, path: str | os.PathLike, exclude: Any = None, include: Any = None) -> None:  # type: ignore[override]
         """Atomically write everything needed to resume (see module docstring); ``.zip`` is appended if no suffix."""
@@ -447,8 +522,15 @@ class PPORNDSIL(PPO):
         For an exact resume pass the same env object with ``force_reset=False``; with a
         reset (the default) unfinished SIL episodes are dropped at the next ``learn``.
         """
-        model = super().load(path, env=env, device=device, custom_objects=custom_objects,
-                             print_system_info=print_system_info, force_reset=force_reset, **kwargs)
+        model = super().load(
+            path,
+            env=env,
+            device=device,
+            custom_objects=custom_objects,
+            print_system_info=print_system_info,
+            force_reset=force_reset,
+            **kwargs,
+        )
         p = pathlib.Path(path)
         if not p.exists() and pathlib.Path(f"{p}.zip").exists():
             p = pathlib.Path(f"{p}.zip")
@@ -459,7 +541,9 @@ class PPORNDSIL(PPO):
         return model
 
 
-def build_model(env: VecEnv, cfg: AlgoConfig, seed: int, tensorboard_log: str | None = None, verbose: int = 0) -> PPORNDSIL:
+def build_model(
+    env: VecEnv, cfg: AlgoConfig, seed: int, tensorboard_log: str | None = None, verbose: int = 0
+) -> PPORNDSIL:
     """Validate ``cfg`` against ``env``, set torch's thread count (process-wide) and build the model."""
     cfg.validate()
     rollout = cfg.n_steps * getattr(env, "num_envs", 1)
@@ -470,4 +554,6 @@ def build_model(env: VecEnv, cfg: AlgoConfig, seed: int, tensorboard_log: str | 
             "lower batch_size or raise n_steps / the env count"
         )
     th.set_num_threads(cfg.torch_threads)
-    return PPORNDSIL(ActorCriticRNDPolicy, env, algo_config=cfg, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose)
+    return PPORNDSIL(
+        ActorCriticRNDPolicy, env, algo_config=cfg, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose
+    )

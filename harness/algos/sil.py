@@ -198,7 +198,9 @@ class SILReplay:
         """
         T, E = rewards.shape
         if E != self.n_envs:
-            raise ValueError(f"rollout has {E} envs but the SIL replay tracks {self.n_envs}; rebuild the model for this env")
+            raise ValueError(
+                f"rollout has {E} envs but the SIL replay tracks {self.n_envs}; rebuild the model for this env"
+            )
         counts = self.pending_counts
         n_pend = int(counts.sum())
         n_total = n_pend + T * E
@@ -246,8 +248,9 @@ class SILReplay:
         kept = np.flatnonzero(keep)
         if kept.size:
             ret = discounted_returns(rew[kept], done[kept], self.gamma)
-            self._insert(gather(kept, self.pending_observations, observations),
-                         gather(kept, self.pending_actions, actions), ret)
+            self._insert(
+                gather(kept, self.pending_observations, observations), gather(kept, self.pending_actions, actions), ret
+            )
         new_pend = np.flatnonzero(pend)
         new_pending_obs = gather(new_pend, self.pending_observations, observations)
         new_pending_act = gather(new_pend, self.pending_actions, actions)
@@ -256,12 +259,20 @@ class SILReplay:
         self.pending_counts = np.bincount(np.searchsorted(env_first, new_pend, side="right") - 1, minlength=E)
         n_stored_eps = int((complete & seg_positive).sum())
         self.episodes_stored += n_stored_eps
-        return {"episodes_finished": int(complete.sum()), "episodes_stored": n_stored_eps, "transitions_stored": int(kept.size)}
+        return {
+            "episodes_finished": int(complete.sum()),
+            "episodes_stored": n_stored_eps,
+            "transitions_stored": int(kept.size),
+        }
 
     def _insert(self, observations: np.ndarray, actions: np.ndarray, returns: np.ndarray) -> None:
         n = len(returns)
         if n > self.capacity:
-            observations, actions, returns = observations[-self.capacity:], actions[-self.capacity:], returns[-self.capacity:]
+            observations, actions, returns = (
+                observations[-self.capacity :],
+                actions[-self.capacity :],
+                returns[-self.capacity :],
+            )
             n = self.capacity
         idx = (self.pos + np.arange(n)) % self.capacity
         self.observations[idx] = observations
@@ -297,12 +308,20 @@ class SILReplay:
         """Every array and counter needed to continue exactly (stored part only)."""
         n = self.size
         return {
-            "observations": self.observations[:n], "actions": self.actions[:n], "returns": self.returns[:n],
-            "priorities": self.priorities[:n], "pos": np.array(self.pos), "size": np.array(n),
-            "max_priority": np.array(self.max_priority), "episodes_stored": np.array(self.episodes_stored),
-            "capacity": np.array(self.capacity), "pending_observations": self.pending_observations,
-            "pending_actions": self.pending_actions, "pending_rewards": self.pending_rewards,
-            "pending_positive": self.pending_positive, "pending_counts": self.pending_counts,
+            "observations": self.observations[:n],
+            "actions": self.actions[:n],
+            "returns": self.returns[:n],
+            "priorities": self.priorities[:n],
+            "pos": np.array(self.pos),
+            "size": np.array(n),
+            "max_priority": np.array(self.max_priority),
+            "episodes_stored": np.array(self.episodes_stored),
+            "capacity": np.array(self.capacity),
+            "pending_observations": self.pending_observations,
+            "pending_actions": self.pending_actions,
+            "pending_rewards": self.pending_rewards,
+            "pending_positive": self.pending_positive,
+            "pending_counts": self.pending_counts,
         }
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None:

@@ -152,8 +152,9 @@ def run(args: argparse.Namespace) -> int:
     waypoints = collect_waypoints(args)
     from harness.missionscale import scale_env_config  # another airframe's own start and world box ([missions])
 
-    base = scale_env_config(make_env_config(dynamics=args.dynamics, aircraft=args.aircraft,
-                                            disturbance=disturbance_from_args(args)))
+    base = scale_env_config(
+        make_env_config(dynamics=args.dynamics, aircraft=args.aircraft, disturbance=disturbance_from_args(args))
+    )
     check_waypoints(waypoints, base.world)  # before loading a policy or starting JSBSim
     events = load_script(args.script, base.world, args.max_time_s) if args.script else []
     policy = make_policy(args.policy, deterministic=args.deterministic)

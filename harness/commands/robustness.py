@@ -17,13 +17,22 @@ from harness.disturbance import TURBULENCE_LEVELS
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--policy", nargs="+", default=["shipped", "scripted"],
-                   help="policies: shipped, scripted and/or policy files (default: shipped scripted)")
+    p.add_argument(
+        "--policy",
+        nargs="+",
+        default=["shipped", "scripted"],
+        help="policies: shipped, scripted and/or policy files (default: shipped scripted)",
+    )
     p.add_argument("--label", nargs="*", default=[], help="labels of the policies in the tables (one each)")
     p.add_argument("--backends", nargs="+", default=["pointmass", "jsbsim"], choices=["pointmass", "jsbsim"])
     p.add_argument("--scenarios", nargs="+", default=["scenario2"], help="scenario or scenario/case names")
-    p.add_argument("--wind-speeds", type=float, nargs="+", default=[0.0, 5.0, 10.0, 15.0, 20.0],
-                   help="wind speeds (m/s) of the wind series (no turbulence)")
+    p.add_argument(
+        "--wind-speeds",
+        type=float,
+        nargs="+",
+        default=[0.0, 5.0, 10.0, 15.0, 20.0],
+        help="wind speeds (m/s) of the wind series (no turbulence)",
+    )
     p.add_argument("--wind-from-deg", type=float, default=270.0, help="direction the wind blows from (deg)")
     p.add_argument("--turbulence-levels", nargs="+", default=list(TURBULENCE_LEVELS), choices=TURBULENCE_LEVELS)
     p.add_argument("--turbulence-wind-mps", type=float, default=10.0, help="steady wind of the turbulence series")
@@ -39,11 +48,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from harness.robustness import RobustnessPlan, run_sweep, write_robustness
 
-    plan = RobustnessPlan(policies=tuple(args.policy), backends=tuple(args.backends), scenarios=tuple(args.scenarios),
-                          wind_speeds_mps=tuple(args.wind_speeds), wind_from_deg=args.wind_from_deg,
-                          turbulence_levels=tuple(args.turbulence_levels), turbulence_wind_mps=args.turbulence_wind_mps,
-                          trials=args.trials, jsbsim_trials=args.jsbsim_trials, seed=args.seed, workers=args.workers,
-                          twin=args.twin, max_episode_steps=args.max_episode_steps, labels=tuple(args.label))
+    plan = RobustnessPlan(
+        policies=tuple(args.policy),
+        backends=tuple(args.backends),
+        scenarios=tuple(args.scenarios),
+        wind_speeds_mps=tuple(args.wind_speeds),
+        wind_from_deg=args.wind_from_deg,
+        turbulence_levels=tuple(args.turbulence_levels),
+        turbulence_wind_mps=args.turbulence_wind_mps,
+        trials=args.trials,
+        jsbsim_trials=args.jsbsim_trials,
+        seed=args.seed,
+        workers=args.workers,
+        twin=args.twin,
+        max_episode_steps=args.max_episode_steps,
+        labels=tuple(args.label),
+    )
     trials = run_sweep(plan, args.out)
     table = write_robustness(plan, trials, args.out)
     from harness.reporting.robustness import robustness_markdown

@@ -27,7 +27,9 @@ def register_backend(name: str, target: str | type) -> None:
 def backend_class(name: str) -> type[DynamicsBackend]:
     """Resolve a backend name to its class, with an error listing the known names."""
     if name not in BACKENDS:
-        raise ConfigError(f"unknown dynamics backend {name!r}; available: {sorted(BACKENDS)}; pass dynamics= one of those")
+        raise ConfigError(
+            f"unknown dynamics backend {name!r}; available: {sorted(BACKENDS)}; pass dynamics= one of those"
+        )
     target = BACKENDS[name]
     if isinstance(target, str):
         mod, cls = target.split(":")
@@ -35,11 +37,22 @@ def backend_class(name: str) -> type[DynamicsBackend]:
     return target
 
 
-def make_backend(name: str, aircraft: AircraftConfig | str, n: int = 1, agent_dt_s: float = 1.0, **options: Any) -> DynamicsBackend:
+def make_backend(
+    name: str, aircraft: AircraftConfig | str, n: int = 1, agent_dt_s: float = 1.0, **options: Any
+) -> DynamicsBackend:
     """Build backend ``name`` for ``n`` aircraft of ``aircraft`` (a config or an aircraft name)."""
     ac = load_aircraft(aircraft) if isinstance(aircraft, str) else aircraft
     return backend_class(name)(ac, n=n, agent_dt_s=agent_dt_s, **options)
 
 
-__all__ = ["BACKENDS", "INITIAL_FIELDS", "STATE_FIELDS", "BackendState", "Divergence",
-           "DynamicsBackend", "backend_class", "make_backend", "register_backend"]
+__all__ = [
+    "BACKENDS",
+    "INITIAL_FIELDS",
+    "STATE_FIELDS",
+    "BackendState",
+    "Divergence",
+    "DynamicsBackend",
+    "backend_class",
+    "make_backend",
+    "register_backend",
+]

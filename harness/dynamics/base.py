@@ -94,9 +94,7 @@ class BackendState:
         try:
             return self.fields[name]
         except KeyError:
-            raise KeyError(
-                f"unknown state field {name!r}; known fields: {', '.join(STATE_FIELDS)}"
-            ) from None
+            raise KeyError(f"unknown state field {name!r}; known fields: {', '.join(STATE_FIELDS)}") from None
 
 
 class DynamicsBackend(abc.ABC):

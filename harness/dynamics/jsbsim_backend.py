@@ -92,12 +92,20 @@ class JSBSimParams:
 
     def validate(self) -> None:
         require(0 < self.dt_s <= 0.1, f"jsbsim.dt_s={self.dt_s!r} must lie in (0, 0.1] seconds")
-        require(abs(self.reference_lat_deg) <= 80, f"jsbsim.reference_lat_deg={self.reference_lat_deg!r} must lie in [-80, 80]")
-        require(self.load_factor_max > 1 > self.load_factor_min,
-                f"jsbsim: need load_factor_min < 1 < load_factor_max, got {self.load_factor_min}, {self.load_factor_max}")
-        require(len(self.fuel_tanks) >= 1 and len(set(self.fuel_tanks)) == len(self.fuel_tanks)
-                and all(t >= 0 for t in self.fuel_tanks),
-                f"jsbsim.fuel_tanks={list(self.fuel_tanks)!r} must list distinct tank numbers >= 0 (e.g. [0, 1])")
+        require(
+            abs(self.reference_lat_deg) <= 80,
+            f"jsbsim.reference_lat_deg={self.reference_lat_deg!r} must lie in [-80, 80]",
+        )
+        require(
+            self.load_factor_max > 1 > self.load_factor_min,
+            f"jsbsim: need load_factor_min < 1 < load_factor_max, got {self.load_factor_min}, {self.load_factor_max}",
+        )
+        require(
+            len(self.fuel_tanks) >= 1
+            and len(set(self.fuel_tanks)) == len(self.fuel_tanks)
+            and all(t >= 0 for t in self.fuel_tanks),
+            f"jsbsim.fuel_tanks={list(self.fuel_tanks)!r} must list distinct tank numbers >= 0 (e.g. [0, 1])",
+        )
 
 
 def jsbsim_params(section: Mapping[str, Any]) -> JSBSimParams:
@@ -162,12 +170,15 @@ class _ModelDir:
     elements removed (no data-log files). Deleted on :meth:`cleanup` / interpreter exit.
     """
 
-    def __init__(self, model: str, ap: AutopilotParams, limits: MonitorLimits, dt_s: float,
-                 flaperon_lift_fix: bool = False) -> None:
+    def __init__(
+        self, model: str, ap: AutopilotParams, limits: MonitorLimits, dt_s: float, flaperon_lift_fix: bool = False
+    ) -> None:
         self.root = Path(jsbsim.get_default_root_dir())
         src = self.root / "aircraft" / model
         if not (src / f"{model}.xml").is_file():
-            raise ConfigError(f"jsbsim.model={model!r}: no {src / (model + '.xml')}; use a model folder of the jsbsim wheel")
+            raise ConfigError(
+                f"jsbsim.model={model!r}: no {src / (model + '.xml')}; use a model folder of the jsbsim wheel"
+            )
         text = (src / f"{model}.xml").read_text()
         engine = ET.fromstring(text).find("propulsion/engine")
         if engine is None:
@@ -178,14 +189,23 @@ class _ModelDir:
         self.thrust_mil_lbf = float(mil) if mil is not None else None
         self.tank_capacity_lb = [float(t.findtext("capacity")) for t in ET.fromstring(text).findall("propulsion/tank")]
         if "<flight_control" not in text:
-            raise ConfigError(f"jsbsim.model={model!r} has no <flight_control>; the autopilot builds on the model's FCS")
+            raise ConfigError(
+                f"jsbsim.model={model!r} has no <flight_control>; the autopilot builds on the model's FCS"
+            )
         text = text.replace("<flight_control", '<system file="uav_autopilot"/>\n <flight_control', 1)
         if flaperon_lift_fix:
-            text, n_sub = re.subn(r'(<pure_gain name="fcs/flaperon-mix-rad">.*?<gain>)[^<]*(</gain>)', r"\g<1>0.0\g<2>",
-                                  text, count=1, flags=re.S)
+            text, n_sub = re.subn(
+                r'(<pure_gain name="fcs/flaperon-mix-rad">.*?<gain>)[^<]*(</gain>)',
+                r"\g<1>0.0\g<2>",
+                text,
+                count=1,
+                flags=re.S,
+            )
             if n_sub != 1:
-                raise ConfigError(f"jsbsim.flaperon_lift_fix=true but model {model!r} has no fcs/flaperon-mix-rad gain; "
-                                  f"set flaperon_lift_fix = false for this model")
+                raise ConfigError(
+                    f"jsbsim.flaperon_lift_fix=true but model {model!r} has no fcs/flaperon-mix-rad gain; "
+                    f"set flaperon_lift_fix = false for this model"
+                )
         # data-log outputs carry attributes (name, type); component <output>s never do
         text = re.sub(r"<output\s[^>]*/>|<output\s[^>]*>.*?</output>", "", text, flags=re.S)
         self.path = Path(tempfile.mkdtemp(prefix="uav-harness-jsbsim-"))
@@ -207,9 +227,17 @@ class _ModelDir:
 # --------------------------------------------------------------------------------------
 
 _STATE_PROPS = (
-    "position/lat-geod-rad", "position/long-gc-rad", "position/h-sl-ft", "velocities/vt-fps",
-    "flight-path/psi-gt-rad", "flight-path/gamma-rad", "attitude/phi-rad", "ap/n-measured",
-    "propulsion/engine/thrust-lbs", "propulsion/total-fuel-lbs", "inertia/weight-lbs",
+    "position/lat-geod-rad",
+    "position/long-gc-rad",
+    "position/h-sl-ft",
+    "velocities/vt-fps",
+    "flight-path/psi-gt-rad",
+    "flight-path/gamma-rad",
+    "attitude/phi-rad",
+    "ap/n-measured",
+    "propulsion/engine/thrust-lbs",
+    "propulsion/total-fuel-lbs",
+    "inertia/weight-lbs",
 )
 _N_STATE = len(STATE_FIELDS)
 
@@ -235,8 +263,9 @@ class _Aircraft:
     def _build(self) -> None:
         fdm = jsbsim.FGFDMExec(str(self.md.root))
         fdm.set_debug_level(1 if self.verbose else 0)
-        ok = fdm.load_model_with_paths(self.md.model, str(self.md.path / "aircraft"), str(self.md.root / "engine"),
-                                       str(self.md.root / "systems"))
+        ok = fdm.load_model_with_paths(
+            self.md.model, str(self.md.path / "aircraft"), str(self.md.root / "engine"), str(self.md.root / "systems")
+        )
         if not ok:
             raise RuntimeError(f"JSBSim could not load model {self.md.model!r}: {_recent_jsbsim_messages()}")
         fdm.set_dt(self.p.dt_s)
@@ -249,9 +278,11 @@ class _Aircraft:
         if any(n is None for n in self._nodes + self._cmd_nodes + [self._code_node]):
             raise RuntimeError("JSBSim model lacks an expected property; is the autopilot system loaded?")
         # autopilot component outputs survive reset_to_initial_conditions: zeroed on every reset
-        self._ap_outputs = [pm.get_node(name) for name in
-                            (line.split(" ")[0] for line in fdm.get_property_catalog() if line.startswith("ap/"))
-                            if name not in ("ap/nz-cmd",)]
+        self._ap_outputs = [
+            pm.get_node(name)
+            for name in (line.split(" ")[0] for line in fdm.get_property_catalog() if line.startswith("ap/"))
+            if name not in ("ap/nz-cmd",)
+        ]
 
     def reset(self, init: Mapping[str, float], rebuild: bool = False) -> None:
         """Set the ic/ properties, re-initialise (reusing this FGFDMExec) and trim level."""
@@ -269,10 +300,19 @@ class _Aircraft:
         fdm["ap/nz-cmd"] = 1.0
         fdm["simulation/terminate"] = 0.0
         fdm["simulation/frame"] = 0.0
-        for k, v in (("ic/lat-geod-rad", lat), ("ic/long-gc-rad", lon), ("ic/h-sl-ft", float(init["altitude_m"]) * M_TO_FT),
-                     ("ic/vt-fps", float(init["airspeed_mps"]) * MPS_TO_FPS), ("ic/psi-true-rad", float(init["heading_rad"])),
-                     ("ic/gamma-rad", float(init["flight_path_rad"])), ("ic/phi-rad", 0.0), ("ic/beta-rad", 0.0),
-                     ("ic/p-rad_sec", 0.0), ("ic/q-rad_sec", 0.0), ("ic/r-rad_sec", 0.0)):
+        for k, v in (
+            ("ic/lat-geod-rad", lat),
+            ("ic/long-gc-rad", lon),
+            ("ic/h-sl-ft", float(init["altitude_m"]) * M_TO_FT),
+            ("ic/vt-fps", float(init["airspeed_mps"]) * MPS_TO_FPS),
+            ("ic/psi-true-rad", float(init["heading_rad"])),
+            ("ic/gamma-rad", float(init["flight_path_rad"])),
+            ("ic/phi-rad", 0.0),
+            ("ic/beta-rad", 0.0),
+            ("ic/p-rad_sec", 0.0),
+            ("ic/q-rad_sec", 0.0),
+            ("ic/r-rad_sec", 0.0),
+        ):
             fdm[k] = v
         if self.wind is not None:
             self.wind.set_ic(fdm, init)
@@ -405,8 +445,9 @@ class _WorkerPool:
     block out.
     """
 
-    def __init__(self, aircraft: AircraftConfig, n: int, agent_dt_s: float, n_workers: int, options: dict,
-                 verbose: bool) -> None:
+    def __init__(
+        self, aircraft: AircraftConfig, n: int, agent_dt_s: float, n_workers: int, options: dict, verbose: bool
+    ) -> None:
         self.blocks = [b for b in np.array_split(np.arange(n), min(n_workers, n)) if len(b)]
         self.conns: list[Connection] = []
         self.procs: list[subprocess.Popen] = []
@@ -415,8 +456,13 @@ class _WorkerPool:
         for block in self.blocks:
             parent, child = socket.socketpair()
             code = f"from harness.dynamics.jsbsim_backend import _worker_entry; _worker_entry({child.fileno()})"
-            proc = subprocess.Popen([sys.executable, "-c", code], pass_fds=(child.fileno(),), env=env,
-                                    stdin=subprocess.DEVNULL, stdout=None if verbose else subprocess.DEVNULL)
+            proc = subprocess.Popen(
+                [sys.executable, "-c", code],
+                pass_fds=(child.fileno(),),
+                env=env,
+                stdin=subprocess.DEVNULL,
+                stdout=None if verbose else subprocess.DEVNULL,
+            )
             child.close()
             conn = Connection(parent.detach())
             conn.send((aircraft, len(block), agent_dt_s, dict(options, index_offset=int(block[0]))))
@@ -463,7 +509,7 @@ class _WorkerPool:
             block = self.blocks[w]
             arr = np.frombuffer(msg, dtype=np.float64)
             code[block] = arr[: len(block)].astype(np.int8)
-            state[:, block] = arr[len(block):].reshape(state.shape[0], len(block))
+            state[:, block] = arr[len(block) :].reshape(state.shape[0], len(block))
         if error is not None:
             raise error
 
@@ -520,10 +566,20 @@ class JSBSimBackend(DynamicsBackend):
 
     name: ClassVar[str] = "jsbsim"
 
-    def __init__(self, aircraft: AircraftConfig, n: int = 1, agent_dt_s: float = 1.0, n_workers: int = 1,
-                 dt_s: float | None = None, verbose: bool = False, reuse_exec: bool = True,
-                 autopilot: Mapping[str, Any] | None = None, disturbance=None, twin: str = "paper",
-                 index_offset: int = 0) -> None:
+    def __init__(
+        self,
+        aircraft: AircraftConfig,
+        n: int = 1,
+        agent_dt_s: float = 1.0,
+        n_workers: int = 1,
+        dt_s: float | None = None,
+        verbose: bool = False,
+        reuse_exec: bool = True,
+        autopilot: Mapping[str, Any] | None = None,
+        disturbance=None,
+        twin: str = "paper",
+        index_offset: int = 0,
+    ) -> None:
         super().__init__(n, agent_dt_s)
         self.aircraft = aircraft
         from harness.dynamics.pointmass_ext import TWIN_MODES
@@ -540,8 +596,10 @@ class JSBSimBackend(DynamicsBackend):
         frames = self.agent_dt_s / self.params.dt_s
         self.frames_per_step = int(round(frames))
         if self.frames_per_step < 1 or abs(frames - self.frames_per_step) > 1e-6:
-            raise ValueError(f"agent_dt_s={agent_dt_s!r} is not a whole number of JSBSim steps dt_s={self.params.dt_s!r}; "
-                             f"choose agent_dt_s as a multiple of dt_s")
+            raise ValueError(
+                f"agent_dt_s={agent_dt_s!r} is not a whole number of JSBSim steps dt_s={self.params.dt_s!r}; "
+                f"choose agent_dt_s as a multiple of dt_s"
+            )
         self.reuse_exec = bool(reuse_exec)
         self._state = np.zeros((n_rows, self.n))  #: STATE_FIELDS, then WIND_FIELDS when disturbed
         self._code = np.zeros(self.n, dtype=np.int8)
@@ -550,19 +608,33 @@ class JSBSimBackend(DynamicsBackend):
         self._sims: list[_Aircraft] = []
         self._md: _ModelDir | None = None
         if int(n_workers) > 1 and self.n > 1:
-            options = dict(dt_s=dt_s, verbose=verbose, reuse_exec=reuse_exec, autopilot=dict(autopilot or {}),
-                           disturbance=self.disturbance, twin=twin)
+            options = dict(
+                dt_s=dt_s,
+                verbose=verbose,
+                reuse_exec=reuse_exec,
+                autopilot=dict(autopilot or {}),
+                disturbance=self.disturbance,
+                twin=twin,
+            )
             self._pool = _WorkerPool(aircraft, self.n, self.agent_dt_s, int(n_workers), options, verbose)
             self.n_workers = len(self._pool.blocks)
         else:
             self.n_workers = 1
             _silence_jsbsim(verbose)
             pm = aircraft.pointmass
-            limits = MonitorLimits(pm.airspeed_min_mps, pm.airspeed_max_mps, pm.flight_path_max_rad,
-                                   self.params.load_factor_min, self.params.load_factor_max)
-            self._md = _ModelDir(self.params.model, self.autopilot, limits, self.params.dt_s, self.params.flaperon_lift_fix)
-            self._sims = [_Aircraft(self._md, self.params, verbose, self.disturbance, index_offset + i)
-                          for i in range(self.n)]
+            limits = MonitorLimits(
+                pm.airspeed_min_mps,
+                pm.airspeed_max_mps,
+                pm.flight_path_max_rad,
+                self.params.load_factor_min,
+                self.params.load_factor_max,
+            )
+            self._md = _ModelDir(
+                self.params.model, self.autopilot, limits, self.params.dt_s, self.params.flaperon_lift_fix
+            )
+            self._sims = [
+                _Aircraft(self._md, self.params, verbose, self.disturbance, index_offset + i) for i in range(self.n)
+            ]
 
     def reset(self, index: np.ndarray, initial: Mapping[str, np.ndarray]) -> None:
         idx = np.atleast_1d(np.asarray(index, dtype=np.int64))
@@ -635,4 +707,3 @@ class JSBSimBackend(DynamicsBackend):
         if self._md is not None:
             self._md.cleanup()
             self._md = None
-

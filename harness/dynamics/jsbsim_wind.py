@@ -35,13 +35,19 @@ from harness.dynamics.pointmass_ext import stream_state
 from harness.units import FT_TO_M, M_TO_FT, MPS_TO_FPS
 
 #: Properties read back after every step, in the order of WIND_FIELDS.
-READ_PROPS = ("atmosphere/total-wind-north-fps", "atmosphere/total-wind-east-fps", "atmosphere/total-wind-down-fps",
-              "atmosphere/turb-north-fps", "atmosphere/turb-east-fps", "atmosphere/turb-down-fps")
+READ_PROPS = (
+    "atmosphere/total-wind-north-fps",
+    "atmosphere/total-wind-east-fps",
+    "atmosphere/total-wind-down-fps",
+    "atmosphere/turb-north-fps",
+    "atmosphere/turb-east-fps",
+    "atmosphere/turb-down-fps",
+)
 
 
 def jsbsim_seed(seed: int, index: int) -> int:
     """A non-negative 31-bit seed for JSBSim's ``atmosphere/randomseed`` (an int there)."""
-    return stream_state(seed, index) % (2 ** 31 - 1)
+    return stream_state(seed, index) % (2**31 - 1)
 
 
 class JSBSimWind:

@@ -42,8 +42,15 @@ from harness.dynamics.base import INITIAL_FIELDS, STATE_FIELDS, Divergence, Dyna
 # Row indices of the packed state array (7, n).
 _X, _Y, _Z, _V, _PSI, _GAM, _FUEL = range(7)
 _N_STATE = 7
-_ROWS = {"north_m": _X, "east_m": _Y, "altitude_m": _Z, "airspeed_mps": _V, "heading_rad": _PSI,
-         "flight_path_rad": _GAM, "fuel_kg": _FUEL}
+_ROWS = {
+    "north_m": _X,
+    "east_m": _Y,
+    "altitude_m": _Z,
+    "airspeed_mps": _V,
+    "heading_rad": _PSI,
+    "flight_path_rad": _GAM,
+    "fuel_kg": _FUEL,
+}
 #: Parallel kernel pays off only above this many aircraft (thread start-up ~10 us).
 _PARALLEL_MIN_N = 512
 #: Ground level (m above sea level); below it the backend flags ``Divergence.GROUND``.
@@ -51,9 +58,13 @@ _GROUND_M = 0.0
 #: Commanded load factors are clipped to +-this before integrating (no airframe comes near).
 _LOAD_FACTOR_ABS_MAX = 100.0
 # Divergence codes as plain ints for the kernel.
-_OK, _NON_FINITE, _AIRSPEED, _FLIGHT_PATH, _GROUND = (int(Divergence.OK), int(Divergence.NON_FINITE),
-                                                      int(Divergence.AIRSPEED), int(Divergence.FLIGHT_PATH),
-                                                      int(Divergence.GROUND))
+_OK, _NON_FINITE, _AIRSPEED, _FLIGHT_PATH, _GROUND = (
+    int(Divergence.OK),
+    int(Divergence.NON_FINITE),
+    int(Divergence.AIRSPEED),
+    int(Divergence.FLIGHT_PATH),
+    int(Divergence.GROUND),
+)
 
 
 @numba.njit(cache=True, inline="always")
@@ -103,12 +114,33 @@ def _rk4_one(s, i, t_cmd, phi, n_cmd, h, n_sub, p, euler):
         # a few hundred grams in a tank that ran dry during the substep (the episode then ends
         # one step late). The full-step stage's fuel (fuel + h k3) tells: dry means empty now.
         hh = 0.5 * h
-        k2 = _derivs(z + hh * k1[2], v + hh * k1[3], psi + hh * k1[4], gam + hh * k1[5],
-                     fuel + hh * k1[6], t_cmd, nsp, ncp, n_cmd, p)
-        k3 = _derivs(z + hh * k2[2], v + hh * k2[3], psi + hh * k2[4], gam + hh * k2[5],
-                     fuel + hh * k2[6], t_cmd, nsp, ncp, n_cmd, p)
-        k4 = _derivs(z + h * k3[2], v + h * k3[3], psi + h * k3[4], gam + h * k3[5],
-                     fuel + h * k3[6], t_cmd, nsp, ncp, n_cmd, p)
+        k2 = _derivs(
+            z + hh * k1[2],
+            v + hh * k1[3],
+            psi + hh * k1[4],
+            gam + hh * k1[5],
+            fuel + hh * k1[6],
+            t_cmd,
+            nsp,
+            ncp,
+            n_cmd,
+            p,
+        )
+        k3 = _derivs(
+            z + hh * k2[2],
+            v + hh * k2[3],
+            psi + hh * k2[4],
+            gam + hh * k2[5],
+            fuel + hh * k2[6],
+            t_cmd,
+            nsp,
+            ncp,
+            n_cmd,
+            p,
+        )
+        k4 = _derivs(
+            z + h * k3[2], v + h * k3[3], psi + h * k3[4], gam + h * k3[5], fuel + h * k3[6], t_cmd, nsp, ncp, n_cmd, p
+        )
         w = h / 6.0
         x += w * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
         y += w * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
@@ -184,8 +216,16 @@ class PointMassBackend(DynamicsBackend):
 
     name: ClassVar[str] = "pointmass"
 
-    def __init__(self, aircraft: AircraftConfig, n: int = 1, agent_dt_s: float = 1.0, substep_s: float | None = None,
-                 integrator: str | None = None, disturbance=None, twin: str = "paper") -> None:
+    def __init__(
+        self,
+        aircraft: AircraftConfig,
+        n: int = 1,
+        agent_dt_s: float = 1.0,
+        substep_s: float | None = None,
+        integrator: str | None = None,
+        disturbance=None,
+        twin: str = "paper",
+    ) -> None:
         """``disturbance`` (a :class:`harness.disturbance.Disturbance` or its table) and ``twin="lagged"``
         switch on the opt-in wind/turbulence/lagged-twin kernel of :mod:`harness.dynamics.pointmass_ext`;
         left at calm air and ``"paper"`` the paper model runs unchanged."""
@@ -201,9 +241,17 @@ class PointMassBackend(DynamicsBackend):
         self.integrator = pm.integrator if integrator is None else integrator
         if self.integrator not in ("rk4", "euler"):
             raise ValueError(f"integrator={self.integrator!r} is not known; use 'rk4' or 'euler'")
-        self._p = (pm.mass_empty_kg, pm.wing_area_m2, pm.cd0, pm.induced_drag_k, pm.thrust_max_sl_n,
-                   pm.thrust_lapse_exponent, pm.thrust_speed_coeff_per_mach, pm.tsfc_kg_per_n_s,
-                   pm.fuel_flow_idle_kgps)
+        self._p = (
+            pm.mass_empty_kg,
+            pm.wing_area_m2,
+            pm.cd0,
+            pm.induced_drag_k,
+            pm.thrust_max_sl_n,
+            pm.thrust_lapse_exponent,
+            pm.thrust_speed_coeff_per_mach,
+            pm.tsfc_kg_per_n_s,
+            pm.fuel_flow_idle_kgps,
+        )
         self._s = np.zeros((_N_STATE, self.n), dtype=np.float64)
         self._s[_V] = pm.airspeed_min_mps * 2
         self._s[_Z] = 1000.0
@@ -251,8 +299,21 @@ class PointMassBackend(DynamicsBackend):
             self._ext.step(t, phi, nz)
             return self._code
         pm = self.params
-        self._kernel(self._s, self._thrust, self._code, t, phi, nz, self.substep_s, self.n_substeps, self._p,
-                     self.integrator == "euler", pm.airspeed_min_mps, pm.airspeed_max_mps, pm.flight_path_max_rad)
+        self._kernel(
+            self._s,
+            self._thrust,
+            self._code,
+            t,
+            phi,
+            nz,
+            self.substep_s,
+            self.n_substeps,
+            self._p,
+            self.integrator == "euler",
+            pm.airspeed_min_mps,
+            pm.airspeed_max_mps,
+            pm.flight_path_max_rad,
+        )
         live = self._code == 0
         self._bank[live] = phi[live]
         self._nz[live] = nz[live]
@@ -279,4 +340,3 @@ class PointMassBackend(DynamicsBackend):
         if name in WIND_FIELDS:
             return np.zeros(self.n)
         raise KeyError(f"unknown state field {name!r}; known fields: {', '.join(STATE_FIELDS)}")
-

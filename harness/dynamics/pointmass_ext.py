@@ -52,9 +52,18 @@ from harness.dynamics.pointmass import _derivs
 _BANK, _NLAG, _NEFF, _XU, _XV, _XW, _GN, _GE, _GD, _HDG, _GAMG, _WN, _WE = range(13)
 _N_EXT = 13
 #: Reported fields the extension owns -> row: ground-relative track/flight path, lagged bank/n, winds.
-_EXT_FIELDS = {"heading_rad": _HDG, "flight_path_rad": _GAMG, "bank_rad": _BANK, "load_factor": _NEFF,
-               "wind_north_mps": _WN, "wind_east_mps": _WE, "wind_down_mps": _GD, "gust_north_mps": _GN,
-               "gust_east_mps": _GE, "gust_down_mps": _GD}
+_EXT_FIELDS = {
+    "heading_rad": _HDG,
+    "flight_path_rad": _GAMG,
+    "bank_rad": _BANK,
+    "load_factor": _NEFF,
+    "wind_north_mps": _WN,
+    "wind_east_mps": _WE,
+    "wind_down_mps": _GD,
+    "gust_north_mps": _GN,
+    "gust_east_mps": _GE,
+    "gust_down_mps": _GD,
+}
 #: Divergence codes (harness.dynamics.base.Divergence) as plain ints for the kernel.
 _OK, _NON_FINITE, _AIRSPEED, _FLIGHT_PATH, _GROUND = 0, 1, 2, 3, 4
 _GROUND_M = 0.0  #: ground level, as the paper kernel and the JSBSim monitor
@@ -80,15 +89,31 @@ class TwinParams:
     drag_rise_mach_max: float = 1.1  #: the rise stops growing here (held above)
 
     def validate(self) -> None:
-        for k in ("bank_time_constant_s", "load_factor_time_constant_s", "cl_max", "drag_rise_mach",
-                  "drag_rise_cd_per_mach"):
+        for k in (
+            "bank_time_constant_s",
+            "load_factor_time_constant_s",
+            "cl_max",
+            "drag_rise_mach",
+            "drag_rise_cd_per_mach",
+        ):
             require(getattr(self, k) >= 0, f"pointmass.twin.{k}={getattr(self, k)} must be >= 0")
-        require(self.drag_rise_mach_max >= self.drag_rise_mach,
-                f"pointmass.twin.drag_rise_mach_max={self.drag_rise_mach_max} must be >= drag_rise_mach")
+        require(
+            self.drag_rise_mach_max >= self.drag_rise_mach,
+            f"pointmass.twin.drag_rise_mach_max={self.drag_rise_mach_max} must be >= drag_rise_mach",
+        )
 
     def as_array(self) -> np.ndarray:
-        return np.array([self.bank_time_constant_s, self.load_factor_time_constant_s, self.cl_max, self.drag_rise_mach,
-                         self.drag_rise_cd_per_mach, self.drag_rise_mach_max], dtype=np.float64)
+        return np.array(
+            [
+                self.bank_time_constant_s,
+                self.load_factor_time_constant_s,
+                self.cl_max,
+                self.drag_rise_mach,
+                self.drag_rise_cd_per_mach,
+                self.drag_rise_mach_max,
+            ],
+            dtype=np.float64,
+        )
 
 
 PAPER_TWIN = TwinParams()
@@ -104,8 +129,10 @@ def twin_params(aircraft, twin: str) -> TwinParams:
         return PAPER_TWIN
     section: Mapping[str, Any] = getattr(aircraft.pointmass, "twin", {}) or {}
     if not section:
-        raise ConfigError(f"twin='lagged' needs a [pointmass.twin] table in aircraft {aircraft.name!r}; "
-                          f"run `uav-harness calibrate --aircraft {aircraft.name} --write` or use twin='paper'")
+        raise ConfigError(
+            f"twin='lagged' needs a [pointmass.twin] table in aircraft {aircraft.name!r}; "
+            f"run `uav-harness calibrate --aircraft {aircraft.name} --write` or use twin='paper'"
+        )
     return from_mapping(TwinParams, dict(section), where="pointmass.twin")
 
 
@@ -181,8 +208,9 @@ def _derivs_ext(z, v, psi, gam, fuel, t_cmd, phi, n_lag, p, tw, wind, gn, ge, gd
         if cl_max > 0.0:
             n_st = qs * cl_max / (mass * G0_MPS2)
             n_eff = min(max(n_lag, -n_st), n_st)
-    dx, dy, dz, dv, dpsi, dgam, dfuel, thrust = _derivs(z, v, psi, gam, fuel, t_cmd, n_eff * math.sin(phi),
-                                                        n_eff * math.cos(phi), n_eff, p)
+    dx, dy, dz, dv, dpsi, dgam, dfuel, thrust = _derivs(
+        z, v, psi, gam, fuel, t_cmd, n_eff * math.sin(phi), n_eff * math.cos(phi), n_eff, p
+    )
     if kcd > 0.0:
         mach = v / a_snd
         if mach > m0:
@@ -210,8 +238,9 @@ def _lag_factors(tau, h):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _ext_step_one(i, s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_sub, p, tw, wind, turb, tab_alt, tab_sig,
-                  lim):
+def _ext_step_one(
+    i, s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_sub, p, tw, wind, turb, tab_alt, tab_sig, lim
+):
     if code[i] != _OK:
         return
     t_i, phi_c, n_c = t_cmd[i], phi_cmd[i], n_cmd[i]
@@ -260,12 +289,54 @@ def _ext_step_one(i, s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_su
         k1 = _derivs_ext(z, v, psi, gam, fuel, t_i, bank, nlag, p, tw, wind, gn, ge, gd)
         thrust = k1[7]
         hh = 0.5 * h
-        k2 = _derivs_ext(z + hh * k1[2], v + hh * k1[3], psi + hh * k1[4], gam + hh * k1[5], fuel + hh * k1[6], t_i,
-                         phi_h, n_h, p, tw, wind, gn, ge, gd)
-        k3 = _derivs_ext(z + hh * k2[2], v + hh * k2[3], psi + hh * k2[4], gam + hh * k2[5], fuel + hh * k2[6], t_i,
-                         phi_h, n_h, p, tw, wind, gn, ge, gd)
-        k4 = _derivs_ext(z + h * k3[2], v + h * k3[3], psi + h * k3[4], gam + h * k3[5], fuel + h * k3[6], t_i,
-                         phi_f, n_f, p, tw, wind, gn, ge, gd)
+        k2 = _derivs_ext(
+            z + hh * k1[2],
+            v + hh * k1[3],
+            psi + hh * k1[4],
+            gam + hh * k1[5],
+            fuel + hh * k1[6],
+            t_i,
+            phi_h,
+            n_h,
+            p,
+            tw,
+            wind,
+            gn,
+            ge,
+            gd,
+        )
+        k3 = _derivs_ext(
+            z + hh * k2[2],
+            v + hh * k2[3],
+            psi + hh * k2[4],
+            gam + hh * k2[5],
+            fuel + hh * k2[6],
+            t_i,
+            phi_h,
+            n_h,
+            p,
+            tw,
+            wind,
+            gn,
+            ge,
+            gd,
+        )
+        k4 = _derivs_ext(
+            z + h * k3[2],
+            v + h * k3[3],
+            psi + h * k3[4],
+            gam + h * k3[5],
+            fuel + h * k3[6],
+            t_i,
+            phi_f,
+            n_f,
+            p,
+            tw,
+            wind,
+            gn,
+            ge,
+            gd,
+        )
         w = h / 6.0
         x += w * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
         y += w * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
@@ -317,16 +388,19 @@ def _ground_angles(i, s, e, wind):
 @numba.njit(cache=True, error_model="numpy")
 def _ext_serial(s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_sub, p, tw, wind, turb, tab_alt, tab_sig, lim):
     for i in range(s.shape[1]):
-        _ext_step_one(i, s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_sub, p, tw, wind, turb, tab_alt,
-                      tab_sig, lim)
+        _ext_step_one(
+            i, s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_sub, p, tw, wind, turb, tab_alt, tab_sig, lim
+        )
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def _ext_parallel(s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_sub, p, tw, wind, turb, tab_alt, tab_sig,
-                  lim):
+def _ext_parallel(
+    s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_sub, p, tw, wind, turb, tab_alt, tab_sig, lim
+):
     for i in numba.prange(s.shape[1]):
-        _ext_step_one(i, s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_sub, p, tw, wind, turb, tab_alt,
-                      tab_sig, lim)
+        _ext_step_one(
+            i, s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_sub, p, tw, wind, turb, tab_alt, tab_sig, lim
+        )
 
 
 @numba.njit(cache=True)
@@ -357,8 +431,15 @@ class PointMassExtension:
         self._wind = np.array(disturbance.kernel_params(), dtype=np.float64)
         t = turbulence_table()
         lvl = disturbance.turbulence
-        self._turb = np.array([1.0 if disturbance.has_turbulence else 0.0, t.wind_at_20ft_fps(lvl), t.scale_length_ft,
-                               t.low_altitude_max_ft, t.high_altitude_min_ft])
+        self._turb = np.array(
+            [
+                1.0 if disturbance.has_turbulence else 0.0,
+                t.wind_at_20ft_fps(lvl),
+                t.scale_length_ft,
+                t.low_altitude_max_ft,
+                t.high_altitude_min_ft,
+            ]
+        )
         self._tab_alt = np.ascontiguousarray(t.altitudes_ft)
         self._tab_sig = np.ascontiguousarray(t.sigma_row_fps(lvl))
         self._tw = twin.as_array()
@@ -378,8 +459,25 @@ class PointMassExtension:
         b = self.backend
         pm = b.params
         lim = np.array([pm.airspeed_min_mps, pm.airspeed_max_mps, pm.flight_path_max_rad])
-        self._kernel(b._s, self.e, self.rng, b._thrust, b._code, t, phi, nz, b.substep_s, b.n_substeps, b._p, self._tw,
-                     self._wind, self._turb, self._tab_alt, self._tab_sig, lim)
+        self._kernel(
+            b._s,
+            self.e,
+            self.rng,
+            b._thrust,
+            b._code,
+            t,
+            phi,
+            nz,
+            b.substep_s,
+            b.n_substeps,
+            b._p,
+            self._tw,
+            self._wind,
+            self._turb,
+            self._tab_alt,
+            self._tab_sig,
+            lim,
+        )
 
     def get(self, name: str) -> np.ndarray | None:
         """Fields the extension owns (None: the backend's own value applies)."""

@@ -13,6 +13,21 @@ from harness.envs.vec_env import UAVGoalVecEnv
 
 register_envs()
 
-__all__ = ["EnvConfig", "RewardConfig", "REASONS", "GoalCore", "N_ACTIONS", "decode_action", "encode_action",
-           "UAVGoalEnv", "make_env_config", "FixedMission", "Mission", "MissionSampler", "StartState", "UniformGoalSampler",
-           "WorldBox", "UAVGoalVecEnv"]
+__all__ = [
+    "EnvConfig",
+    "RewardConfig",
+    "REASONS",
+    "GoalCore",
+    "N_ACTIONS",
+    "decode_action",
+    "encode_action",
+    "UAVGoalEnv",
+    "make_env_config",
+    "FixedMission",
+    "Mission",
+    "MissionSampler",
+    "StartState",
+    "UniformGoalSampler",
+    "WorldBox",
+    "UAVGoalVecEnv",
+]

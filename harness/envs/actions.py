@@ -22,7 +22,7 @@ COMMANDS = ("thrust", "bank", "load_factor")
 #: Size of the discrete action space.
 N_ACTIONS = N_CHOICES ** len(COMMANDS)
 #: Place value of each command's choice in the action index (9, 3, 1).
-PLACE_VALUES = np.array([N_CHOICES ** 2, N_CHOICES, 1], np.int64)
+PLACE_VALUES = np.array([N_CHOICES**2, N_CHOICES, 1], np.int64)
 #: The action that holds every command.
 HOLD_ALL = int(HOLD * PLACE_VALUES.sum())
 
@@ -49,4 +49,3 @@ def decode_actions(actions: np.ndarray, out: np.ndarray | None = None) -> np.nda
     np.floor_divide(a[:, None], PLACE_VALUES, out=out)
     np.remainder(out, N_CHOICES, out=out)
     return out
-

@@ -57,8 +57,10 @@ class EnvConfig:
         require(self.goal_radius_m > 0, f"goal_radius_m={self.goal_radius_m} must be > 0")
         require(self.max_episode_steps >= 1, f"max_episode_steps={self.max_episode_steps} must be >= 1")
         require(self.initial_fuel_kg > 0, f"initial_fuel_kg={self.initial_fuel_kg} must be > 0")
-        require(self.miss_radius_m >= self.goal_radius_m,
-                f"miss_radius_m={self.miss_radius_m} must be >= goal_radius_m={self.goal_radius_m}")
+        require(
+            self.miss_radius_m >= self.goal_radius_m,
+            f"miss_radius_m={self.miss_radius_m} must be >= goal_radius_m={self.goal_radius_m}",
+        )
         self.world.validate()
         self.disturbance.validate()
         start = (self.start.north_m, self.start.east_m, self.start.altitude_m)

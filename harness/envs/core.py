@@ -134,8 +134,14 @@ def _post_one(i, s, code, ep, prm, out):
     radius = prm.goal_radius_m
     prev, goals, reached, active, min_dist = ep.prev_m, ep.goals_m, ep.reached, ep.active, ep.min_dist_m
     path_m, steps, ep_return, n_goals = ep.path_m, ep.steps, ep.ep_return, ep.n_goals
-    o_reward, o_term, o_trunc, o_reason, o_detail, o_obs = (out.reward, out.terminated, out.truncated, out.reason,
-                                                             out.detail, out.obs)
+    o_reward, o_term, o_trunc, o_reason, o_detail, o_obs = (
+        out.reward,
+        out.terminated,
+        out.truncated,
+        out.reason,
+        out.detail,
+        out.obs,
+    )
     n0, e0, h0 = prev[i, 0], prev[i, 1], prev[i, 2]
     n1, e1, h1 = s.north_m[i], s.east_m[i], s.altitude_m[i]
     sn, se, sh = n1 - n0, e1 - e0, h1 - h0
@@ -176,8 +182,12 @@ def _post_one(i, s, code, ep, prm, out):
             d = math.sqrt(dn * dn + de * de + dh * dh)
             if d < min_dist[i]:
                 min_dist[i] = d
-            elif (prm.skip_missed_subgoals and k < n_goals[i] - 1 and min_dist[i] <= prm.miss_radius_m
-                  and d > min_dist[i] + prm.miss_margin_m):
+            elif (
+                prm.skip_missed_subgoals
+                and k < n_goals[i] - 1
+                and min_dist[i] <= prm.miss_radius_m
+                and d > min_dist[i] + prm.miss_margin_m
+            ):
                 active[i] = k + 1
                 min_dist[i] = np.inf
         if not term:
@@ -252,11 +262,24 @@ def _encode(i, s, ep, prm, obs):
     k = min(ep.active[i], ep.n_goals[i] - 1)
     g = ep.goals_m
     n_lo, v_lo = prm.load_factor_min, prm.airspeed_min_mps
-    encode_one(obs[i], s.bank_rad[i], s.heading_rad[i], s.flight_path_rad[i], g[i, k, 0] - s.north_m[i],
-               g[i, k, 1] - s.east_m[i], g[i, k, 2] - s.altitude_m[i], prm.obs_mode,
-               ep.cmd_thrust_n[i] / prm.thrust_max_n, (ep.cmd_load_factor[i] - n_lo) / (prm.load_factor_max - n_lo),
-               (s.airspeed_mps[i] - v_lo) / (prm.airspeed_max_mps - v_lo), s.fuel_kg[i] / ep.fuel0_kg[i],
-               s.altitude_m[i], s.north_m[i], s.east_m[i], prm.box_m)
+    encode_one(
+        obs[i],
+        s.bank_rad[i],
+        s.heading_rad[i],
+        s.flight_path_rad[i],
+        g[i, k, 0] - s.north_m[i],
+        g[i, k, 1] - s.east_m[i],
+        g[i, k, 2] - s.altitude_m[i],
+        prm.obs_mode,
+        ep.cmd_thrust_n[i] / prm.thrust_max_n,
+        (ep.cmd_load_factor[i] - n_lo) / (prm.load_factor_max - n_lo),
+        (s.airspeed_mps[i] - v_lo) / (prm.airspeed_max_mps - v_lo),
+        s.fuel_kg[i] / ep.fuel0_kg[i],
+        s.altitude_m[i],
+        s.north_m[i],
+        s.east_m[i],
+        prm.box_m,
+    )
 
 
 @numba.njit(cache=True)
@@ -273,27 +296,44 @@ class GoalCore:
         self.config = config
         self.n = int(n)
         self.aircraft = load_aircraft(config.aircraft)
-        self.backend = backend if backend is not None else make_backend(
-            config.dynamics, self.aircraft, n=self.n, agent_dt_s=config.agent_dt_s, **config.backend_kwargs())
+        self.backend = (
+            backend
+            if backend is not None
+            else make_backend(
+                config.dynamics, self.aircraft, n=self.n, agent_dt_s=config.agent_dt_s, **config.backend_kwargs()
+            )
+        )
         if self.backend.n != self.n:
             raise ValueError(f"backend has n={self.backend.n} aircraft but the core was asked for n={self.n}")
         c = self.aircraft.commands
         pm = self.aircraft.pointmass
         self.obs_dim = OBS_DIM[config.obs_mode]
         self.increments = np.array([c.thrust_step_n, math.radians(c.bank_step_deg), c.load_factor_step])
-        self.limits = np.array([c.thrust_min_n, c.thrust_max_n, math.radians(c.bank_max_deg), c.load_factor_min,
-                              c.load_factor_max])
+        self.limits = np.array(
+            [c.thrust_min_n, c.thrust_max_n, math.radians(c.bank_max_deg), c.load_factor_min, c.load_factor_max]
+        )
         r = config.rewards
         self._box = config.world.as_array()
         self._prm = KernelParams(
-            goal_radius_m=float(config.goal_radius_m), miss_radius_m=float(config.miss_radius_m),
-            miss_margin_m=float(config.miss_margin_m), max_episode_steps=int(config.max_episode_steps),
-            skip_missed_subgoals=bool(config.skip_missed_subgoals), obs_mode=MODE_CODE[config.obs_mode],
-            box_m=self._box, reward_goal=float(r.goal), reward_out_of_bounds=float(r.out_of_bounds),
-            reward_ground=float(r.ground), reward_fuel_empty=float(r.fuel_empty), reward_step=float(r.step),
-            reward_diverged=float(r.diverged), thrust_max_n=float(c.thrust_max_n),
-            load_factor_min=float(c.load_factor_min), load_factor_max=float(c.load_factor_max),
-            airspeed_min_mps=float(pm.airspeed_min_mps), airspeed_max_mps=float(pm.airspeed_max_mps))
+            goal_radius_m=float(config.goal_radius_m),
+            miss_radius_m=float(config.miss_radius_m),
+            miss_margin_m=float(config.miss_margin_m),
+            max_episode_steps=int(config.max_episode_steps),
+            skip_missed_subgoals=bool(config.skip_missed_subgoals),
+            obs_mode=MODE_CODE[config.obs_mode],
+            box_m=self._box,
+            reward_goal=float(r.goal),
+            reward_out_of_bounds=float(r.out_of_bounds),
+            reward_ground=float(r.ground),
+            reward_fuel_empty=float(r.fuel_empty),
+            reward_step=float(r.step),
+            reward_diverged=float(r.diverged),
+            thrust_max_n=float(c.thrust_max_n),
+            load_factor_min=float(c.load_factor_min),
+            load_factor_max=float(c.load_factor_max),
+            airspeed_min_mps=float(pm.airspeed_min_mps),
+            airspeed_max_mps=float(pm.airspeed_max_mps),
+        )
         n = self.n
         self.goals = np.zeros((n, 1, 3))
         self.n_goals = np.ones(n, np.int64)
@@ -331,8 +371,20 @@ class GoalCore:
 
     def _episode_arrays(self) -> EpisodeArrays:
         """The kernel's view of the bookkeeping arrays (rebuilt whenever one is reallocated)."""
-        return EpisodeArrays(self.prev, self.goals, self.n_goals, self.active, self.reached, self.min_dist,
-                             self.steps, self.ep_return, self.path_m, self.fuel0, self.cmd_t, self.cmd_n)
+        return EpisodeArrays(
+            self.prev,
+            self.goals,
+            self.n_goals,
+            self.active,
+            self.reached,
+            self.min_dist,
+            self.steps,
+            self.ep_return,
+            self.path_m,
+            self.fuel0,
+            self.cmd_t,
+            self.cmd_n,
+        )
 
     def reset_indices(self, idx: Sequence[int], missions: Sequence[Mission]) -> None:
         """Start new episodes for aircraft ``idx`` flying ``missions`` (one per index)."""
@@ -352,8 +404,14 @@ class GoalCore:
                 self.goals[i, : len(a)] = a
             flat = np.concatenate(arrays)
         box = self._box
-        if not ((flat[:, 0] >= box[0]) & (flat[:, 0] <= box[1]) & (flat[:, 1] >= box[2]) & (flat[:, 1] <= box[3])
-                & (flat[:, 2] >= box[4]) & (flat[:, 2] <= box[5])).all():
+        if not (
+            (flat[:, 0] >= box[0])
+            & (flat[:, 0] <= box[1])
+            & (flat[:, 1] >= box[2])
+            & (flat[:, 1] <= box[3])
+            & (flat[:, 2] >= box[4])
+            & (flat[:, 2] <= box[5])
+        ).all():
             for m in missions:
                 m.check_inside(cfg.world)  # raises with the offending mission, goal and the fix
         self.n_goals[idx] = counts
@@ -362,16 +420,21 @@ class GoalCore:
         if all(m.start is None for m in missions):
             st = cfg.start
             k = len(idx)
-            init = {"north_m": np.full(k, st.north_m), "east_m": np.full(k, st.east_m),
-                    "altitude_m": np.full(k, st.altitude_m), "airspeed_mps": np.full(k, st.airspeed_mps),
-                    "heading_rad": np.full(k, math.radians(st.heading_deg)),
-                    "flight_path_rad": np.full(k, math.radians(st.flight_path_deg))}
+            init = {
+                "north_m": np.full(k, st.north_m),
+                "east_m": np.full(k, st.east_m),
+                "altitude_m": np.full(k, st.altitude_m),
+                "airspeed_mps": np.full(k, st.airspeed_mps),
+                "heading_rad": np.full(k, math.radians(st.heading_deg)),
+                "flight_path_rad": np.full(k, math.radians(st.flight_path_deg)),
+            }
         else:
             starts = [m.start or cfg.start for m in missions]
             for s in starts:
                 if not cfg.world.contains((s.north_m, s.east_m, s.altitude_m)):
-                    raise ConfigError(f"start point {(s.north_m, s.east_m, s.altitude_m)} lies outside the world box; "
-                                      f"move it inside")
+                    raise ConfigError(
+                        f"start point {(s.north_m, s.east_m, s.altitude_m)} lies outside the world box; move it inside"
+                    )
             init = {
                 "north_m": np.array([s.north_m for s in starts]),
                 "east_m": np.array([s.east_m for s in starts]),
@@ -404,8 +467,16 @@ class GoalCore:
 
     def _state_arrays(self) -> StateArrays:
         g = self.backend.get
-        return StateArrays(g("north_m"), g("east_m"), g("altitude_m"), g("airspeed_mps"), g("heading_rad"),
-                           g("flight_path_rad"), g("bank_rad"), g("fuel_kg"))
+        return StateArrays(
+            g("north_m"),
+            g("east_m"),
+            g("altitude_m"),
+            g("airspeed_mps"),
+            g("heading_rad"),
+            g("flight_path_rad"),
+            g("bank_rad"),
+            g("fuel_kg"),
+        )
 
     def set_max_episode_steps(self, steps: int) -> None:
         """Change the time limit of every aircraft (running episodes included)."""
@@ -450,10 +521,12 @@ class GoalCore:
         i = self._check_aircraft(i)
         k, n = int(self.active[i]), int(self.n_goals[i])
         if k >= n:
-            raise ConfigError(f"replace_next({i}, {goal!r}): aircraft {i} has reached all {n} goals, so there is "
-                              f"no next goal to replace; use append_goal to add one")
+            raise ConfigError(
+                f"replace_next({i}, {goal!r}): aircraft {i} has reached all {n} goals, so there is "
+                f"no next goal to replace; use append_goal to add one"
+            )
         new = self._checked_goals(i, [goal], keep=k)
-        self._write_goals(i, new + [tuple(g) for g in self.goals[i, k + 1: n].tolist()], active=k)
+        self._write_goals(i, new + [tuple(g) for g in self.goals[i, k + 1 : n].tolist()], active=k)
 
     def _check_aircraft(self, i: int) -> int:
         if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= int(i) < self.n:
@@ -527,15 +600,33 @@ class GoalCore:
         dist = np.linalg.norm(self.goals[idx, k] - self.prev[idx], axis=1).tolist()
         reached = self.reached[idx]
         fuel_used = (self.fuel0[idx] - self.backend.get("fuel_kg")[idx]).tolist()
-        cols = zip(ng.tolist(), self.reason[idx].tolist(), self.detail[idx].tolist(), self.active[idx].tolist(),
-                   self.ep_return[idx].tolist(), self.steps[idx].tolist(), self.path_m[idx].tolist(), dist, fuel_used)
+        cols = zip(
+            ng.tolist(),
+            self.reason[idx].tolist(),
+            self.detail[idx].tolist(),
+            self.active[idx].tolist(),
+            self.ep_return[idx].tolist(),
+            self.steps[idx].tolist(),
+            self.path_m[idx].tolist(),
+            dist,
+            fuel_used,
+        )
         out = []
         for j, (n, reason, detail, active, ret, length, path, d, fuel) in enumerate(cols):
             r = reached[j, :n]
-            out.append({
-                "termination_reason": REASONS[reason], "termination_detail": DETAILS[detail],
-                "subgoals_reached": r[:-1].copy(), "final_reached": bool(r[-1]),
-                "is_success": mission_success(r), "active_goal": active, "distance_to_goal_m": d,
-                "episode_return": ret, "episode_length": length, "path_length_m": path, "fuel_used_kg": fuel,
-            })
+            out.append(
+                {
+                    "termination_reason": REASONS[reason],
+                    "termination_detail": DETAILS[detail],
+                    "subgoals_reached": r[:-1].copy(),
+                    "final_reached": bool(r[-1]),
+                    "is_success": mission_success(r),
+                    "active_goal": active,
+                    "distance_to_goal_m": d,
+                    "episode_return": ret,
+                    "episode_length": length,
+                    "path_length_m": path,
+                    "fuel_used_kg": fuel,
+                }
+            )
         return out

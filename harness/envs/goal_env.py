@@ -112,17 +112,35 @@ class UAVGoalEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, mission: Mission | MissionSampler | list | None = None, config: EnvConfig | dict | None = None,
-                 *, dynamics: str | None = None, aircraft: str | None = None, obs_mode: str | None = None,
-                 action_mode: str | None = None, max_episode_steps: int | None = None, backend=None) -> None:
-        self.config = make_env_config(config, dynamics=dynamics, aircraft=aircraft, obs_mode=obs_mode,
-                                      action_mode=action_mode, max_episode_steps=max_episode_steps)
+    def __init__(
+        self,
+        mission: Mission | MissionSampler | list | None = None,
+        config: EnvConfig | dict | None = None,
+        *,
+        dynamics: str | None = None,
+        aircraft: str | None = None,
+        obs_mode: str | None = None,
+        action_mode: str | None = None,
+        max_episode_steps: int | None = None,
+        backend=None,
+    ) -> None:
+        self.config = make_env_config(
+            config,
+            dynamics=dynamics,
+            aircraft=aircraft,
+            obs_mode=obs_mode,
+            action_mode=action_mode,
+            max_episode_steps=max_episode_steps,
+        )
         self.sampler = as_sampler(mission, self.config.world) if mission is not None else UniformGoalSampler()
         self.core = GoalCore(self.config, n=1, backend=backend)
         low, high = observation_bounds(self.config.obs_mode)
         self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
-        self.action_space = (gym.spaces.Discrete(N_ACTIONS) if self.config.action_mode == "discrete"
-                             else gym.spaces.MultiDiscrete([3, 3, 3]))
+        self.action_space = (
+            gym.spaces.Discrete(N_ACTIONS)
+            if self.config.action_mode == "discrete"
+            else gym.spaces.MultiDiscrete([3, 3, 3])
+        )
         self._act = np.zeros((1, 3), np.int64)
         self._needs_reset = True
 
@@ -155,10 +173,26 @@ class UAVGoalEnv(gym.Env):
     def flight_state(self) -> dict[str, float]:
         """Named SI state of the aircraft plus held commands (for pilots, logging, plots)."""
         b = self.core.backend
-        out = {k: float(b.get(k)[0]) for k in ("north_m", "east_m", "altitude_m", "airspeed_mps", "heading_rad",
-                                                 "flight_path_rad", "bank_rad", "load_factor", "thrust_n", "fuel_kg")}
-        out.update(cmd_thrust_n=float(self.core.cmd_t[0]), cmd_bank_rad=float(self.core.cmd_b[0]),
-                   cmd_load_factor=float(self.core.cmd_n[0]))
+        out = {
+            k: float(b.get(k)[0])
+            for k in (
+                "north_m",
+                "east_m",
+                "altitude_m",
+                "airspeed_mps",
+                "heading_rad",
+                "flight_path_rad",
+                "bank_rad",
+                "load_factor",
+                "thrust_n",
+                "fuel_kg",
+            )
+        }
+        out.update(
+            cmd_thrust_n=float(self.core.cmd_t[0]),
+            cmd_bank_rad=float(self.core.cmd_b[0]),
+            cmd_load_factor=float(self.core.cmd_n[0]),
+        )
         return out
 
     # -- goals changed in flight (see GoalCore.set_goals) ---------------------------------------
@@ -187,9 +221,9 @@ class UAVGoalEnv(gym.Env):
 
     def _check_running(self, what: str) -> None:
         if self._needs_reset:
-            raise RuntimeError(f"{what}() called outside an episode (before reset() or after it ended); "
-                               f"call reset() first")
+            raise RuntimeError(
+                f"{what}() called outside an episode (before reset() or after it ended); call reset() first"
+            )
 
     def close(self) -> None:
         self.core.backend.close()
-

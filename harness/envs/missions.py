@@ -47,8 +47,11 @@ class WorldBox:
 
     def contains(self, point: Sequence[float]) -> bool:
         n, e, h = point
-        return (self.north_min_m <= n <= self.north_max_m and self.east_min_m <= e <= self.east_max_m
-                and self.altitude_min_m <= h <= self.altitude_max_m)
+        return (
+            self.north_min_m <= n <= self.north_max_m
+            and self.east_min_m <= e <= self.east_max_m
+            and self.altitude_min_m <= h <= self.altitude_max_m
+        )
 
     def violation(self, point: Sequence[float]) -> str | None:
         """Why ``point`` is outside the box (the first coordinate beyond its range), or None inside.
@@ -57,8 +60,11 @@ class WorldBox:
         ground limit"; every message names the value and the allowed range.
         """
         names = ("north_m", "east_m", "altitude_m")
-        ranges = ((self.north_min_m, self.north_max_m), (self.east_min_m, self.east_max_m),
-                  (self.altitude_min_m, self.altitude_max_m))
+        ranges = (
+            (self.north_min_m, self.north_max_m),
+            (self.east_min_m, self.east_max_m),
+            (self.altitude_min_m, self.altitude_max_m),
+        )
         for name, value, (lo, hi) in zip(names, point, ranges):
             if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) or not np.isfinite(value):
                 return f"{name} {value!r} is not a finite number (allowed {name} {_metres(lo)}..{_metres(hi)} m)"
@@ -72,12 +78,23 @@ class WorldBox:
 
     def describe(self) -> str:
         """The box as text: ``north [0, 200000] m, east [...] m, altitude [...] m``."""
-        return (f"north [{self.north_min_m:.0f}, {self.north_max_m:.0f}] m, east [{self.east_min_m:.0f}, "
-                f"{self.east_max_m:.0f}] m, altitude [{self.altitude_min_m:.0f}, {self.altitude_max_m:.0f}] m")
+        return (
+            f"north [{self.north_min_m:.0f}, {self.north_max_m:.0f}] m, east [{self.east_min_m:.0f}, "
+            f"{self.east_max_m:.0f}] m, altitude [{self.altitude_min_m:.0f}, {self.altitude_max_m:.0f}] m"
+        )
 
     def as_array(self) -> np.ndarray:
-        return np.array([self.north_min_m, self.north_max_m, self.east_min_m, self.east_max_m,
-                         self.altitude_min_m, self.altitude_max_m], dtype=np.float64)
+        return np.array(
+            [
+                self.north_min_m,
+                self.north_max_m,
+                self.east_min_m,
+                self.east_max_m,
+                self.altitude_min_m,
+                self.altitude_max_m,
+            ],
+            dtype=np.float64,
+        )
 
 
 @dataclass(frozen=True)
@@ -112,15 +129,21 @@ class Mission:
 
     def check_inside(self, world: WorldBox) -> None:
         """Raise :class:`ConfigError` naming the first goal outside ``world``."""
-        require(self.n_goals >= 1, f"mission {self.name!r} has no goals; give at least one (north_m, east_m, altitude_m)")
+        require(
+            self.n_goals >= 1, f"mission {self.name!r} has no goals; give at least one (north_m, east_m, altitude_m)"
+        )
         for i, g in enumerate(self.goals_m):
             if len(g) != 3:
-                raise ConfigError(f"mission {self.name!r} goal {i} = {tuple(g)} has {len(g)} values; give "
-                                  f"(north_m, east_m, altitude_m)")
+                raise ConfigError(
+                    f"mission {self.name!r} goal {i} = {tuple(g)} has {len(g)} values; give "
+                    f"(north_m, east_m, altitude_m)"
+                )
             why = world.violation(g)
             if why is not None:
-                raise ConfigError(f"mission {self.name!r} goal {i} = {tuple(g)} lies outside the world box: {why}; "
-                                  f"the box is {world.describe()}; move the waypoint inside the box")
+                raise ConfigError(
+                    f"mission {self.name!r} goal {i} = {tuple(g)} lies outside the world box: {why}; "
+                    f"the box is {world.describe()}; move the waypoint inside the box"
+                )
 
 
 def parse_goals(goals: object, where: str) -> tuple[tuple[float, float, float], ...]:
@@ -135,11 +158,15 @@ def parse_goals(goals: object, where: str) -> tuple[tuple[float, float, float], 
     out = []
     for i, g in enumerate(goals):
         if isinstance(g, (str, bytes)) or not isinstance(g, (Sequence, np.ndarray)) or len(g) != 3:
-            raise ConfigError(f"{where}: waypoint {i} = {g!r} is not three numbers (north_m, east_m, altitude_m); "
-                              f"{fix}")
+            raise ConfigError(
+                f"{where}: waypoint {i} = {g!r} is not three numbers (north_m, east_m, altitude_m); {fix}"
+            )
         for name, x in zip(("north_m", "east_m", "altitude_m"), g):
-            if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)) \
-                    or not np.isfinite(x):
+            if (
+                isinstance(x, (bool, np.bool_))
+                or not isinstance(x, (int, float, np.integer, np.floating))
+                or not np.isfinite(x)
+            ):
                 raise ConfigError(f"{where}: waypoint {i} {name} = {x!r} is not a finite number; {fix}")
         out.append((float(g[0]), float(g[1]), float(g[2])))
     return tuple(out)
@@ -191,6 +218,7 @@ class UniformGoalSampler:
 
     def sample(self, rng: np.random.Generator) -> Mission:
         u = rng.random(3).tolist()
-        g = tuple(lo + x * (hi - lo) for x, (lo, hi) in zip(u, (self.north_range_m, self.east_range_m,
-                                                               self.altitude_range_m)))
+        g = tuple(
+            lo + x * (hi - lo) for x, (lo, hi) in zip(u, (self.north_range_m, self.east_range_m, self.altitude_range_m))
+        )
         return Mission((g,), name=self.name)

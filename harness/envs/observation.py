@@ -137,8 +137,9 @@ def wall_distance_m(north_m, east_m, direction_rad, box):
 
 
 @numba.njit(cache=True)
-def encode_one(out, bank, psi, gam, dn, de, dh, mode, thrust_frac, nz_frac, v_frac, fuel_frac, alt_m, north_m,
-               east_m, box):
+def encode_one(
+    out, bank, psi, gam, dn, de, dh, mode, thrust_frac, nz_frac, v_frac, fuel_frac, alt_m, north_m, east_m, box
+):
     """Write one aircraft's observation into ``out`` (float32 row). d* = goal - aircraft, metres.
 
     ``mode`` is :data:`MODE_CODE` of the observation mode; ``alt_m`` is only read by the

@@ -43,23 +43,35 @@ def _bad_actions(a: np.ndarray | None, n: int, space: gym.Space) -> str:
         return "step_wait() called without step_async(actions); call step(actions)"
     want = f"{n} integers 0..{N_ACTIONS - 1}" if space.shape == () else f"{n} rows of three integers 0..2"
     sample = np.ravel(a)[:4].tolist()
-    return (f"actions {sample}{'...' if a.size > 4 else ''} (dtype {a.dtype}, {a.size} values) are not valid for "
-            f"{space}; pass {want}, e.g. np.asarray(actions, dtype=np.int64) after rounding")
+    return (
+        f"actions {sample}{'...' if a.size > 4 else ''} (dtype {a.dtype}, {a.size} values) are not valid for "
+        f"{space}; pass {want}, e.g. np.asarray(actions, dtype=np.int64) after rounding"
+    )
 
 
 class UAVGoalVecEnv(VecEnv):
     """N goal-conditioned UAV envs in one batch (see module docstring for the contract)."""
 
-    def __init__(self, num_envs: int, mission: Mission | MissionSampler | list | None = None,
-                 config: EnvConfig | dict | None = None, *, seed: int | None = None, backend=None,
-                 **overrides: Any) -> None:
+    def __init__(
+        self,
+        num_envs: int,
+        mission: Mission | MissionSampler | list | None = None,
+        config: EnvConfig | dict | None = None,
+        *,
+        seed: int | None = None,
+        backend=None,
+        **overrides: Any,
+    ) -> None:
         self.config = make_env_config(config, **overrides)
         self.sampler = as_sampler(mission, self.config.world) if mission is not None else UniformGoalSampler()
         self.core = GoalCore(self.config, n=num_envs, backend=backend)
         low, high = observation_bounds(self.config.obs_mode)
         obs_space = gym.spaces.Box(low, high, dtype=np.float32)
-        act_space = (gym.spaces.Discrete(N_ACTIONS) if self.config.action_mode == "discrete"
-                     else gym.spaces.MultiDiscrete([3, 3, 3]))
+        act_space = (
+            gym.spaces.Discrete(N_ACTIONS)
+            if self.config.action_mode == "discrete"
+            else gym.spaces.MultiDiscrete([3, 3, 3])
+        )
         self.render_mode = None
         super().__init__(num_envs, obs_space, act_space)
         self._seed = seed
@@ -120,7 +132,9 @@ class UAVGoalVecEnv(VecEnv):
             a = a.reshape(n)
             if a.min() < 0 or a.max() >= N_ACTIONS:
                 bad = a[(a < 0) | (a >= N_ACTIONS)][0]
-                raise ConfigError(f"action {int(bad)} is not in Discrete({N_ACTIONS}); pass integers 0..{N_ACTIONS - 1}")
+                raise ConfigError(
+                    f"action {int(bad)} is not in Discrete({N_ACTIONS}); pass integers 0..{N_ACTIONS - 1}"
+                )
             decode_actions(a, out=self._act3)
         else:
             a = a.reshape(n, 3)

@@ -10,5 +10,12 @@ writes), ``tables`` (the numbers behind each figure), ``figures`` (drawing), ``b
 from harness.reporting.build import FigureRecord, ReportSummary, add_report_arguments, build_report, run_report
 from harness.reporting.io import SchemaError, load_results
 
-__all__ = ["FigureRecord", "ReportSummary", "SchemaError", "add_report_arguments", "build_report",
-           "load_results", "run_report"]
+__all__ = [
+    "FigureRecord",
+    "ReportSummary",
+    "SchemaError",
+    "add_report_arguments",
+    "build_report",
+    "load_results",
+    "run_report",
+]

@@ -105,14 +105,21 @@ def _inputs_table(folders) -> pd.DataFrame:
     for f in folders:
         m, t = f.meta or {}, f.trials
         pol = t.groupby(["policy", "policy_stage"]).size()
-        rows.append(dict(
-            folder=str(f.path), backends=", ".join(sorted(t["backend"].unique(), key=T.backend_key)),
-            aircraft=", ".join(sorted(t["aircraft"].unique())), trials=len(t),
-            seeds=_compress_ints(m.get("seeds") or t["seed"].unique()),
-            commit=str(m.get("commit", "unknown")), created_utc=str(m.get("created_utc", "unknown")),
-            policies="; ".join(f"{p} {s}: {n}" for (p, s), n in sorted(
-                pol.items(), key=lambda kv: (T.policy_key(kv[0][0]), T.stage_key(kv[0][1])))),
-        ))
+        rows.append(
+            dict(
+                folder=str(f.path),
+                backends=", ".join(sorted(t["backend"].unique(), key=T.backend_key)),
+                aircraft=", ".join(sorted(t["aircraft"].unique())),
+                trials=len(t),
+                seeds=_compress_ints(m.get("seeds") or t["seed"].unique()),
+                commit=str(m.get("commit", "unknown")),
+                created_utc=str(m.get("created_utc", "unknown")),
+                policies="; ".join(
+                    f"{p} {s}: {n}"
+                    for (p, s), n in sorted(pol.items(), key=lambda kv: (T.policy_key(kv[0][0]), T.stage_key(kv[0][1])))
+                ),
+            )
+        )
     return pd.DataFrame(rows)
 
 
@@ -136,18 +143,30 @@ def _trajectory_pages(folders, final: pd.DataFrame, missing: list[str]) -> list[
     title = "Trajectories of representative missions"
     files = [f.trajectories_file for f in folders if f.trajectories_file is not None]
     if not files:
-        return [_Page("08_trajectories", title, None, None,
-                      "no trajectories.parquet in any results folder; run `uav-harness evaluate` with "
-                      "trajectory recording enabled")]
-    traj = pd.concat([load_trajectories(f.trajectories_file).assign(source=i) for i, f in enumerate(folders)
-                      if f.trajectories_file is not None], ignore_index=True)
+        return [
+            _Page(
+                "08_trajectories",
+                title,
+                None,
+                None,
+                "no trajectories.parquet in any results folder; run `uav-harness evaluate` with "
+                "trajectory recording enabled",
+            )
+        ]
+    traj = pd.concat(
+        [
+            load_trajectories(f.trajectories_file).assign(source=i)
+            for i, f in enumerate(folders)
+            if f.trajectories_file is not None
+        ],
+        ignore_index=True,
+    )
     first = final.groupby(TRIAL_KEY)["source"].min().rename("first_source").reset_index()
     traj = traj.merge(first, on=TRIAL_KEY, how="left")
     traj = traj[traj["source"] == traj["first_source"]].drop(columns=["source", "first_source"])
     final = final.sort_values("source", kind="stable").drop_duplicates(TRIAL_KEY)
     missions = [f.missions for f in folders if f.missions is not None]
-    goals_all = (pd.concat(missions).drop_duplicates(["scenario", "case", "goal_index"])
-                 if missions else None)
+    goals_all = pd.concat(missions).drop_duplicates(["scenario", "case", "goal_index"]) if missions else None
     if goals_all is None:
         missing.append("no missions.csv in any results folder: trajectory pages show no goals")
     fin = final[final["scenario"].isin(TRAJECTORY_SCENARIOS)]
@@ -155,8 +174,15 @@ def _trajectory_pages(folders, final: pd.DataFrame, missing: list[str]) -> list[
     available = set(map(tuple, traj[key].drop_duplicates().itertuples(index=False, name=None)))
     picks = T.representative_trials(fin, available)
     if not picks:
-        return [_Page("08_trajectories", title, None, None,
-                      "no trajectories of scenario1/scenario2 trials at the final policy_stage")]
+        return [
+            _Page(
+                "08_trajectories",
+                title,
+                None,
+                None,
+                "no trajectories of scenario1/scenario2 trials at the final policy_stage",
+            )
+        ]
     pages = []
     by_case: dict[tuple[str, str], list[dict]] = {}
     for p in picks:
@@ -165,9 +191,14 @@ def _trajectory_pages(folders, final: pd.DataFrame, missing: list[str]) -> list[
     for (scen, case), rows in by_case.items():
         pts = []
         for row in rows:
-            sel = traj[(traj["scenario"] == scen) & (traj["case"] == case) & (traj["policy"] == row["policy"])
-                       & (traj["policy_stage"] == row["policy_stage"]) & (traj["seed"] == row["seed"])
-                       & (traj["trial"] == row["trial"])]
+            sel = traj[
+                (traj["scenario"] == scen)
+                & (traj["case"] == case)
+                & (traj["policy"] == row["policy"])
+                & (traj["policy_stage"] == row["policy_stage"])
+                & (traj["seed"] == row["seed"])
+                & (traj["trial"] == row["trial"])
+            ]
             row["outcomes"] = {}
             for b, d in sorted(sel.groupby("backend"), key=lambda kv: T.backend_key(kv[0])):
                 key = (scen, case, b, row["policy"], row["policy_stage"], row["seed"], row["trial"])
@@ -178,14 +209,37 @@ def _trajectory_pages(folders, final: pd.DataFrame, missing: list[str]) -> list[
                 row["outcomes"][b] = _outcome(r)
                 pts.append(_thin(d).assign(role=row["role"], success=bool(r["success"])))
         points = pd.concat(pts, ignore_index=True)[
-            ["role", "scenario", "case", "backend", "policy", "policy_stage", "seed", "trial", "success",
-             "t_s", "north_m", "east_m", "altitude_m"]]
-        goals = None if goals_all is None else goals_all[
-            (goals_all["scenario"] == scen) & (goals_all["case"] == case)].sort_values("goal_index")
+            [
+                "role",
+                "scenario",
+                "case",
+                "backend",
+                "policy",
+                "policy_stage",
+                "seed",
+                "trial",
+                "success",
+                "t_s",
+                "north_m",
+                "east_m",
+                "altitude_m",
+            ]
+        ]
+        goals = (
+            None
+            if goals_all is None
+            else goals_all[(goals_all["scenario"] == scen) & (goals_all["case"] == case)].sort_values("goal_index")
+        )
         if goals is not None and goals.empty:
             missing.append(f"missions.csv has no goals for {scen} case {case}")
-        pages.append(_Page(f"08_trajectories_{scen}_{case}", f"Trajectories {scen} {case}", points,
-                           lambda p=points, g=goals, r=rows, s=scen, c=case: F.draw_trajectories(p, g, r, s, c)))
+        pages.append(
+            _Page(
+                f"08_trajectories_{scen}_{case}",
+                f"Trajectories {scen} {case}",
+                points,
+                lambda p=points, g=goals, r=rows, s=scen, c=case: F.draw_trajectories(p, g, r, s, c),
+            )
+        )
     return pages
 
 
@@ -213,8 +267,14 @@ def _run_pages(runs: Sequence[Path], missing: list[str]) -> list[_Page]:
             pages.append(_Page(f"07_learning_curve_{name}", f"Learning curve {run.name}", None, None, reason))
             continue
         curve, bounds = T.learning_curve(ep), T.stage_boundaries(ep)
-        pages.append(_Page(f"07_learning_curve_{name}", f"Learning curve {run.name}", curve,
-                           lambda c=curve, b=bounds, r=run: F.draw_learning_curve(c, b, r.name, str(r))))
+        pages.append(
+            _Page(
+                f"07_learning_curve_{name}",
+                f"Learning curve {run.name}",
+                curve,
+                lambda c=curve, b=bounds, r=run: F.draw_learning_curve(c, b, r.name, str(r)),
+            )
+        )
     return pages
 
 
@@ -226,19 +286,24 @@ def _collect(folders, runs: Sequence[Path], paper: dict[str, Any]) -> tuple[list
     trials = pd.concat([f.trials.assign(source=i) for i, f in enumerate(folders)], ignore_index=True)
     shared = trials.duplicated(TRIAL_KEY, keep=False)
     if shared.any():
-        missing.append(f"{int(shared.sum())} trials from different folders share the same "
-                       f"({', '.join(TRIAL_KEY)}), e.g. several training seeds of one policy: they are pooled "
-                       "in every rate; trajectories are drawn from the first folder")
+        missing.append(
+            f"{int(shared.sum())} trials from different folders share the same "
+            f"({', '.join(TRIAL_KEY)}), e.g. several training seeds of one policy: they are pooled "
+            "in every rate; trajectories are drawn from the first folder"
+        )
     final = T.final_stage_trials(trials)
     present = set(trials["backend"])
     for b, label in (("pointmass", "point-mass"), ("jsbsim", "JSBSim")):
         if b not in present:
-            missing.append(f"no {label} results (backend '{b}'): comparisons between backends and the "
-                           f"transfer gap are not drawn; evaluate with --backend {b} and pass that folder")
+            missing.append(
+                f"no {label} results (backend '{b}'): comparisons between backends and the "
+                f"transfer gap are not drawn; evaluate with --backend {b} and pass that folder"
+            )
     for m in paper["table1"]["methods"]:
         if m["project_policy"] not in set(final["policy"].map(T.policy_role)):
-            missing.append(f"no trials of policy '{m['project_policy']}' (compared with the paper's "
-                           f"'{m['name']}' in Table 1)")
+            missing.append(
+                f"no trials of policy '{m['project_policy']}' (compared with the paper's '{m['name']}' in Table 1)"
+            )
     for g in paper["table1"]["groups"]:
         for c in g["cases"]:
             if not ((final["scenario"] == g["scenario"]) & (final["case"] == c)).any():
@@ -251,34 +316,60 @@ def _collect(folders, runs: Sequence[Path], paper: dict[str, Any]) -> tuple[list
     t1 = T.table1(final, paper)
     pages.append(_Page("01_table1", "Table 1 beside this project's results", t1, lambda: F.draw_table1(t1)))
     sbc = T.success_by_case(final)
-    pages.append(_Page("02_success_by_case", "Success per scenario and case", sbc,
-                       lambda: F.draw_success_by_case(sbc)))
+    pages.append(_Page("02_success_by_case", "Success per scenario and case", sbc, lambda: F.draw_success_by_case(sbc)))
     gap = T.transfer_gap(sbc)
-    pages.append(_Page("03_transfer_gap", "Transfer gap JSBSim - point-mass", gap if len(gap) else None,
-                       (lambda: F.draw_transfer_gap(gap)) if len(gap) else None,
-                       None if len(gap) else "needs results of the same policy and cases on both backends "
-                       f"(pointmass and jsbsim); backends present: {sorted(present)}"))
+    pages.append(
+        _Page(
+            "03_transfer_gap",
+            "Transfer gap JSBSim - point-mass",
+            gap if len(gap) else None,
+            (lambda: F.draw_transfer_gap(gap)) if len(gap) else None,
+            None
+            if len(gap)
+            else "needs results of the same policy and cases on both backends "
+            f"(pointmass and jsbsim); backends present: {sorted(present)}",
+        )
+    )
     reach = T.subgoal_reach(final)
-    pages.append(_Page("04_subgoal_reach", "Goals reached per case (scenario2)", reach if len(reach) else None,
-                       (lambda: F.draw_subgoal_reach(reach)) if len(reach) else None,
-                       None if len(reach) else "no scenario2 trials in the results"))
+    pages.append(
+        _Page(
+            "04_subgoal_reach",
+            "Goals reached per case (scenario2)",
+            reach if len(reach) else None,
+            (lambda: F.draw_subgoal_reach(reach)) if len(reach) else None,
+            None if len(reach) else "no scenario2 trials in the results",
+        )
+    )
     cnt = T.subgoal_count(final, paper)
     pages.append(_Page("05_subgoal_count", "Success by number of subgoals", cnt, lambda: F.draw_subgoal_count(cnt)))
     steps = T.curriculum_steps(trials)
     if steps.empty:
-        reason = ("only one policy_stage per policy on scenario2: evaluate the checkpoints of each "
-                  "curriculum step (stage1, stage2_step1, ...) to compare steps (paper Figure 14)")
+        reason = (
+            "only one policy_stage per policy on scenario2: evaluate the checkpoints of each "
+            "curriculum step (stage1, stage2_step1, ...) to compare steps (paper Figure 14)"
+        )
         missing.append(reason)
-    pages.append(_Page("06_curriculum_steps", "Success after each curriculum step",
-                       None if steps.empty else steps,
-                       None if steps.empty else (lambda: F.draw_curriculum_steps(steps)),
-                       reason if steps.empty else None))
+    pages.append(
+        _Page(
+            "06_curriculum_steps",
+            "Success after each curriculum step",
+            None if steps.empty else steps,
+            None if steps.empty else (lambda: F.draw_curriculum_steps(steps)),
+            reason if steps.empty else None,
+        )
+    )
     pages += _run_pages(runs, missing)
     pages += _trajectory_pages(folders, final, missing)
     fail = T.failure_reasons(final)
-    pages.append(_Page("09_failure_reasons", "Termination reasons of failed trials", fail if len(fail) else None,
-                       (lambda: F.draw_failure_reasons(fail, final["policy"].unique())) if len(fail) else None,
-                       None if len(fail) else "no failed trials: every trial succeeded"))
+    pages.append(
+        _Page(
+            "09_failure_reasons",
+            "Termination reasons of failed trials",
+            fail if len(fail) else None,
+            (lambda: F.draw_failure_reasons(fail, final["policy"].unique())) if len(fail) else None,
+            None if len(fail) else "no failed trials: every trial succeeded",
+        )
+    )
     return pages, missing, trials
 
 
@@ -299,8 +390,9 @@ def build_report(
     writes are atomic. Raises :class:`SchemaError` for a missing or malformed table.
     """
     if not results:
-        raise SchemaError("no evaluation results folder given; pass at least one --out folder of "
-                          "`uav-harness evaluate`")
+        raise SchemaError(
+            "no evaluation results folder given; pass at least one --out folder of `uav-harness evaluate`"
+        )
     out = Path(out_dir)
     unique = list(dict.fromkeys(Path(p).resolve() for p in results))
     folders = [load_results(p) for p in unique]
@@ -317,16 +409,28 @@ def build_report(
         if card is not None and json.dumps(card, sort_keys=True, default=str) not in seen:
             seen.add(json.dumps(card, sort_keys=True, default=str))
             cards.append((str(f.path), card))
-    head = title or ("uav-harness report: " + ", ".join(sorted(set(trials["backend"]), key=T.backend_key))
-                     + " evaluation of " + ", ".join(sorted(set(trials["policy"]), key=T.policy_key)))
-    pages.insert(0, _Page("00_title", "Title page", inputs,
-                          lambda: F.draw_title(head, created, inputs, cards, missing)))
+    head = title or (
+        "uav-harness report: "
+        + ", ".join(sorted(set(trials["backend"]), key=T.backend_key))
+        + " evaluation of "
+        + ", ".join(sorted(set(trials["policy"]), key=T.policy_key))
+    )
+    pages.insert(
+        0, _Page("00_title", "Title page", inputs, lambda: F.draw_title(head, created, inputs, cards, missing))
+    )
 
     return write_pages(pages, out, head, missing, dpi=dpi)
 
 
-def write_pages(pages: Sequence[_Page], out: Path, head: str, missing: list[str], *, dpi: int = 150,
-                creator: str = "uav-harness report") -> ReportSummary:
+def write_pages(
+    pages: Sequence[_Page],
+    out: Path,
+    head: str,
+    missing: list[str],
+    *,
+    dpi: int = 150,
+    creator: str = "uav-harness report",
+) -> ReportSummary:
     """Draw ``pages`` into ``out``: report.pdf, ``NN_name.png`` and ``NN_name.csv`` per page, figures.csv.
 
     Stale ``NN_*.png/csv`` files of an earlier report are removed; every write is atomic.
@@ -353,8 +457,12 @@ def write_pages(pages: Sequence[_Page], out: Path, head: str, missing: list[str]
     for stale in out.iterdir():
         if re.fullmatch(r"\d\d_.*\.(png|csv)", stale.name) and stale.name not in written:
             stale.unlink()
-    manifest = pd.DataFrame([dict(name=r.name, title=r.title, png=r.png.name,
-                                  csv=r.csv.name if r.csv else "", missing=r.missing or "") for r in records])
+    manifest = pd.DataFrame(
+        [
+            dict(name=r.name, title=r.title, png=r.png.name, csv=r.csv.name if r.csv else "", missing=r.missing or "")
+            for r in records
+        ]
+    )
     with atomic_path(out / "figures.csv") as tmp:
         manifest.to_csv(tmp, index=False)
     return ReportSummary(out, pdf_path, len(records), records, missing)
@@ -363,18 +471,44 @@ def write_pages(pages: Sequence[_Page], out: Path, head: str, missing: list[str]
 # ----------------------------------------------------------------------------- CLI glue
 def add_report_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Arguments of ``uav-harness report RESULTS... --out reports/NAME [--run RUN_DIR ...]``."""
-    parser.add_argument("results", nargs="*", type=Path, metavar="RESULTS",
-                        help="evaluation results folders (the --out of `uav-harness evaluate`), e.g. one per backend")
-    parser.add_argument("--sweep", type=Path, default=None, metavar="SWEEP_DIR",
-                        help="a sweep folder (`uav-harness sweep ... --out SWEEP_DIR`): write its ablation pages "
-                             "(success per axis value, seeds as points, learning curves per cell)")
-    parser.add_argument("--out", required=True, type=out_dir("report folder"), metavar="DIR",
-                        help="report folder to write (report.pdf, PNGs, CSVs), e.g. reports/NAME")
-    parser.add_argument("--run", dest="runs", action="append", default=[], type=Path, metavar="RUN_DIR",
-                        help="training run folder with episodes.csv for learning curves (repeatable)")
+    parser.add_argument(
+        "results",
+        nargs="*",
+        type=Path,
+        metavar="RESULTS",
+        help="evaluation results folders (the --out of `uav-harness evaluate`), e.g. one per backend",
+    )
+    parser.add_argument(
+        "--sweep",
+        type=Path,
+        default=None,
+        metavar="SWEEP_DIR",
+        help="a sweep folder (`uav-harness sweep ... --out SWEEP_DIR`): write its ablation pages "
+        "(success per axis value, seeds as points, learning curves per cell)",
+    )
+    parser.add_argument(
+        "--out",
+        required=True,
+        type=out_dir("report folder"),
+        metavar="DIR",
+        help="report folder to write (report.pdf, PNGs, CSVs), e.g. reports/NAME",
+    )
+    parser.add_argument(
+        "--run",
+        dest="runs",
+        action="append",
+        default=[],
+        type=Path,
+        metavar="RUN_DIR",
+        help="training run folder with episodes.csv for learning curves (repeatable)",
+    )
     parser.add_argument("--title", default=None, help="title of the report (default: from the inputs)")
-    parser.add_argument("--dpi", type=int_range(10, 1200, "the PNG resolution in dots per inch"), default=150,
-                        help="resolution of the PNG files (default 150)")
+    parser.add_argument(
+        "--dpi",
+        type=int_range(10, 1200, "the PNG resolution in dots per inch"),
+        default=150,
+        help="resolution of the PNG files (default 150)",
+    )
     return parser
 
 
@@ -383,8 +517,10 @@ def run_report(args: argparse.Namespace) -> int:
     try:
         if getattr(args, "sweep", None) is not None:
             if args.results or args.runs:
-                raise SchemaError("--sweep writes a sweep's own report: drop the RESULTS folders and --run "
-                                  "(its cells' results and training logs are read from the sweep folder)")
+                raise SchemaError(
+                    "--sweep writes a sweep's own report: drop the RESULTS folders and --run "
+                    "(its cells' results and training logs are read from the sweep folder)"
+                )
             from harness.reporting.sweep import build_sweep_report
 
             summary = build_sweep_report(args.sweep, args.out, title=args.title, dpi=args.dpi)

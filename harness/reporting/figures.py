@@ -30,8 +30,15 @@ BACKEND_LABELS = {"pointmass": "point-mass (3-DoF)", "jsbsim": "JSBSim"}
 POLICY_COLORS = {"curriculum": "#009E73", "baseline": "#CC79A7", "scripted": "#7F7F7F"}
 _EXTRA_COLORS = ["#56B4E9", "#E69F00", "#000000", "#F0E442"]
 SCENARIO_SHORT = {"scenario1": "S1", "scenario2": "S2", "scenario2_gentle": "S2g", "random": "rand"}
-FONT = {"font.size": 9, "axes.titlesize": 10, "axes.labelsize": 9, "legend.fontsize": 8,
-        "xtick.labelsize": 8, "ytick.labelsize": 8, "figure.titlesize": 12}
+FONT = {
+    "font.size": 9,
+    "axes.titlesize": 10,
+    "axes.labelsize": 9,
+    "legend.fontsize": 8,
+    "xtick.labelsize": 8,
+    "ytick.labelsize": 8,
+    "figure.titlesize": 12,
+}
 
 
 def _fallback(name: str, table: dict[str, str]) -> str:
@@ -56,8 +63,9 @@ def case_label(scenario: str, case: str) -> str:
     return f"{SCENARIO_SHORT.get(scenario, scenario)} {case}"
 
 
-def new_figure(title: str, subtitle: str | None = None, size: tuple[float, float] = PAGE_IN,
-               layout: str | None = "constrained") -> Figure:
+def new_figure(
+    title: str, subtitle: str | None = None, size: tuple[float, float] = PAGE_IN, layout: str | None = "constrained"
+) -> Figure:
     """A page-sized figure with a bold title and an optional one-line subtitle."""
     with matplotlib.rc_context(FONT):
         fig = Figure(figsize=size, layout=layout)
@@ -110,16 +118,25 @@ def _percent_axis(ax, label: str = "success rate (%)") -> None:
     ax.set_axisbelow(True)
 
 
-def _bars(ax, x: np.ndarray, df: pd.DataFrame, width: float, color: Any, label: str | None = None,
-          ecolor: str = "0.15") -> None:
+def _bars(
+    ax, x: np.ndarray, df: pd.DataFrame, width: float, color: Any, label: str | None = None, ecolor: str = "0.15"
+) -> None:
     """Bars of ``success_rate`` (percent) with Wilson whiskers; a measured 0 reads "0", no data "n/a"."""
     r = _pct(df["success_rate"])
     ax.bar(x, r, width, color=color, label=label, edgecolor="white", lw=0.5)
     ax.errorbar(x, r, yerr=_err(df), fmt="none", ecolor=ecolor, elinewidth=0.7, capsize=min(2.0, 40 * width))
     for xx, rr in zip(np.atleast_1d(x), r):
         if np.isnan(rr) or rr == 0:
-            ax.text(xx, 1.0, "n/a" if np.isnan(rr) else "0", ha="center", va="bottom", fontsize=7,
-                    color="0.35", rotation=90 if np.isnan(rr) else 0)
+            ax.text(
+                xx,
+                1.0,
+                "n/a" if np.isnan(rr) else "0",
+                ha="center",
+                va="bottom",
+                fontsize=7,
+                color="0.35",
+                rotation=90 if np.isnan(rr) else 0,
+            )
 
 
 def _legend_right(fig: Figure, ax, title: str | None = None, handles=None) -> None:
@@ -130,13 +147,21 @@ def _legend_right(fig: Figure, ax, title: str | None = None, handles=None) -> No
 
 
 # ----------------------------------------------------------------------------- pages
-def draw_title(title: str, created_utc: str, inputs: pd.DataFrame, cards: list[tuple[str, Any]],
-               missing: list[str]) -> Figure:
+def draw_title(
+    title: str, created_utc: str, inputs: pd.DataFrame, cards: list[tuple[str, Any]], missing: list[str]
+) -> Figure:
     """Title page: inputs (backend, aircraft, trials, seeds, commit), policy cards, what is missing."""
     fig = new_figure(title, layout=None)
     y = 0.90
-    def line(text: str, size: float = 9, family: str = "sans-serif", weight: str = "normal",
-             color: str = "black", indent: float = 0.06) -> None:
+
+    def line(
+        text: str,
+        size: float = 9,
+        family: str = "sans-serif",
+        weight: str = "normal",
+        color: str = "black",
+        indent: float = 0.06,
+    ) -> None:
         nonlocal y
         if y < 0.03:
             return
@@ -144,14 +169,22 @@ def draw_title(title: str, created_utc: str, inputs: pd.DataFrame, cards: list[t
             text, size, color, weight = "... (more: see 00_inputs.csv and the report summary)", 8.5, "0.4", "normal"
         fig.text(indent, y, text, fontsize=size, family=family, weight=weight, color=color, va="top")
         y -= size / 72 / PAGE_IN[1] * 1.45
-    line(f"Report created {created_utc}. Reproduction of Kim et al., Drones 2025, 9(1), 26 "
-         "(doi:10.3390/drones9010026).", 9, color="0.3")
+
+    line(
+        f"Report created {created_utc}. Reproduction of Kim et al., Drones 2025, 9(1), 26 (doi:10.3390/drones9010026).",
+        9,
+        color="0.3",
+    )
     y -= 0.01
     line("Evaluation results", 11, weight="bold")
     for _, r in inputs.iterrows():
         line(f"{r['folder']}", 8.5, family="monospace")
-        line(f"backend {r['backends']}; aircraft {r['aircraft']}; {r['trials']} trials; "
-             f"seeds {r['seeds']}; commit {r['commit']}; evaluated {r['created_utc']}", 8.5, indent=0.08)
+        line(
+            f"backend {r['backends']}; aircraft {r['aircraft']}; {r['trials']} trials; "
+            f"seeds {r['seeds']}; commit {r['commit']}; evaluated {r['created_utc']}",
+            8.5,
+            indent=0.08,
+        )
         for w in textwrap.wrap(f"policies (stage: trials): {r['policies']}", 150):
             line(w, 8.5, indent=0.08)
     y -= 0.01
@@ -185,11 +218,13 @@ def _tint(color: str, amount: float = 0.18) -> str:
 
 def draw_table1(df: pd.DataFrame) -> Figure:
     """Paper Table 1 beside this project's results, as a table and as bars with Wilson CIs."""
-    fig = new_figure("Table 1 of the paper beside this project's results",
-                     "Project: success rate [Wilson 95% CI] successes/trials, pooled over the cases of each "
-                     "column (mapping in curriculum/paper_results.toml: Simple = scenario1 a-c, Case 1 & 2 = "
-                     "scenario2 a, b, Case 3 & 4 = scenario2 c, d). Paper: as published (30 trials per case, "
-                     "no CI given).")
+    fig = new_figure(
+        "Table 1 of the paper beside this project's results",
+        "Project: success rate [Wilson 95% CI] successes/trials, pooled over the cases of each "
+        "column (mapping in curriculum/paper_results.toml: Simple = scenario1 a-c, Case 1 & 2 = "
+        "scenario2 a, b, Case 3 & 4 = scenario2 c, d). Paper: as published (30 trials per case, "
+        "no CI given).",
+    )
     columns = list(dict.fromkeys(df["column"]))
     entries = []  # (label, counterpart, backend, per-column frame, color)
     for (source, method, policy, backend), g in df.groupby(["source", "method", "policy", "backend"], sort=False):
@@ -197,8 +232,9 @@ def draw_table1(df: pd.DataFrame) -> Figure:
         if source == "paper":
             entries.append(("Paper (Kim et al. 2025)", method, "", g, "#9E9E9E"))
         else:
-            entries.append((f"{policy} ({g['policy_stage'].iloc[0]})", method or "-", backend, g,
-                            backend_color(backend)))
+            entries.append(
+                (f"{policy} ({g['policy_stage'].iloc[0]})", method or "-", backend, g, backend_color(backend))
+            )
     top, bottom = fig.subfigures(2, 1, height_ratios=[1.0, 1.2])
     ax = top.add_subplot()
     ax.axis("off")
@@ -207,13 +243,22 @@ def draw_table1(df: pd.DataFrame) -> Figure:
         if not backend:
             cells = [f"{100 * r:.0f}%" for r in g["success_rate"]]
         else:
-            cells = [f"{100 * r['success_rate']:.0f}% [{100 * r['ci_low']:.0f}-{100 * r['ci_high']:.0f}]  "
-                     f"{int(r['successes'])}/{int(r['trials'])}" if r["trials"] > 0 else "no trials"
-                     for _, r in g.iterrows()]
+            cells = [
+                f"{100 * r['success_rate']:.0f}% [{100 * r['ci_low']:.0f}-{100 * r['ci_high']:.0f}]  "
+                f"{int(r['successes'])}/{int(r['trials'])}"
+                if r["trials"] > 0
+                else "no trials"
+                for _, r in g.iterrows()
+            ]
         text.append([label, method, backend_label(backend) if backend else "", *cells])
     header = ["source / policy (stage)", "paper counterpart", "backend", *columns]
-    tab = ax.table(cellText=text, colLabels=header, bbox=[0, 0, 1, 1], cellLoc="center",
-                   colWidths=[0.17, 0.23, 0.11] + [0.49 / len(columns)] * len(columns))
+    tab = ax.table(
+        cellText=text,
+        colLabels=header,
+        bbox=[0, 0, 1, 1],
+        cellLoc="center",
+        colWidths=[0.17, 0.23, 0.11] + [0.49 / len(columns)] * len(columns),
+    )
     tab.auto_set_font_size(False)
     tab.set_fontsize(8)
     for (r, c), cell in tab.get_celld().items():
@@ -237,8 +282,15 @@ def draw_table1(df: pd.DataFrame) -> Figure:
         colors = [c if b else "#BDBDBD" for _, _, b, _, c in entries]
         axb.barh(y, np.nan_to_num(rate), 0.7, color=colors)
         has = ~np.isnan(lo)
-        axb.errorbar(rate[has], y[has], xerr=np.vstack([rate - lo, hi - rate])[:, has], fmt="none",
-                     ecolor="0.15", elinewidth=0.7, capsize=2)
+        axb.errorbar(
+            rate[has],
+            y[has],
+            xerr=np.vstack([rate - lo, hi - rate])[:, has],
+            fmt="none",
+            ecolor="0.15",
+            elinewidth=0.7,
+            capsize=2,
+        )
         for yy, rr in zip(y, rate):
             if rr == 0:
                 axb.text(1, yy, "0", va="center", fontsize=6, color="0.35")
@@ -252,7 +304,8 @@ def draw_table1(df: pd.DataFrame) -> Figure:
     axes[0].invert_yaxis()
     handles = [Patch(color="#BDBDBD", label="paper (as published)")] + [
         Patch(color=backend_color(b), label=backend_label(b))
-        for b in dict.fromkeys(b for _, _, b, _, _ in entries if b)]
+        for b in dict.fromkeys(b for _, _, b, _, _ in entries if b)
+    ]
     bottom.legend(handles=handles, loc="outside right upper", title="bars")
     return fig
 
@@ -262,9 +315,11 @@ def draw_success_by_case(df: pd.DataFrame) -> Figure:
     policies = sorted(df["policy"].unique(), key=policy_key)
     backends = sorted(df["backend"].unique(), key=backend_key)
     cases = _cases(df)
-    fig = new_figure("Success rate per scenario and case: point-mass vs JSBSim",
-                     f"Whiskers: Wilson 95% CI; {_n_text(df['trials'])}. Success = every subgoal then the "
-                     "final goal reached in order within the goal radius (2 km).")
+    fig = new_figure(
+        "Success rate per scenario and case: point-mass vs JSBSim",
+        f"Whiskers: Wilson 95% CI; {_n_text(df['trials'])}. Success = every subgoal then the "
+        "final goal reached in order within the goal radius (2 km).",
+    )
     axes = fig.subplots(len(policies), 1, sharex=True, squeeze=False)[:, 0]
     width = 0.8 / len(backends)
     for ax, policy in zip(axes, policies):
@@ -284,9 +339,11 @@ def draw_success_by_case(df: pd.DataFrame) -> Figure:
 
 def draw_transfer_gap(df: pd.DataFrame) -> Figure:
     """JSBSim minus point-mass success per case and policy, Newcombe 95% CI whiskers."""
-    fig = new_figure("Transfer gap: JSBSim minus point-mass success rate per case",
-                     "Points: difference of success rates; whiskers: Newcombe (1998, method 10) 95% CI "
-                     "of the difference from the two Wilson intervals. Below 0: worse on JSBSim.")
+    fig = new_figure(
+        "Transfer gap: JSBSim minus point-mass success rate per case",
+        "Points: difference of success rates; whiskers: Newcombe (1998, method 10) 95% CI "
+        "of the difference from the two Wilson intervals. Below 0: worse on JSBSim.",
+    )
     ax = fig.add_subplot()
     cases = _cases(df)
     policies = sorted(df["policy"].unique(), key=policy_key)
@@ -295,8 +352,16 @@ def draw_transfer_gap(df: pd.DataFrame) -> Figure:
         d = df[df["policy"] == p].set_index(["scenario", "case"]).reindex(cases)
         x = np.arange(len(cases)) + (j - (len(policies) - 1) / 2) * step
         g, lo, hi = _pct(d["gap"]), _pct(d["gap_low"]), _pct(d["gap_high"])
-        ax.errorbar(x, g, yerr=np.vstack([g - lo, hi - g]), fmt="o", color=policy_color(p), ms=5,
-                    capsize=3, label=f"{p} ({d['policy_stage'].dropna().iloc[0]})")
+        ax.errorbar(
+            x,
+            g,
+            yerr=np.vstack([g - lo, hi - g]),
+            fmt="o",
+            color=policy_color(p),
+            ms=5,
+            capsize=3,
+            label=f"{p} ({d['policy_stage'].dropna().iloc[0]})",
+        )
     ax.axhline(0, color="0.3", lw=0.8)
     ax.set_ylim(-105, 105)
     ax.set_ylabel("success rate difference, JSBSim - point-mass (percentage points)")
@@ -311,9 +376,11 @@ def draw_subgoal_reach(df: pd.DataFrame) -> Figure:
     policies = sorted(df["policy"].unique(), key=policy_key)
     backends = sorted(df["backend"].unique(), key=backend_key)
     scen = df["scenario"].iloc[0]
-    fig = new_figure(f"Goals reached per case of {scen} (paper Figure 15 style)",
-                     f"Share of trials whose reached_mask marks each goal reached; whiskers: Wilson 95% CI; "
-                     f"{_n_text(df['trials'])}.")
+    fig = new_figure(
+        f"Goals reached per case of {scen} (paper Figure 15 style)",
+        f"Share of trials whose reached_mask marks each goal reached; whiskers: Wilson 95% CI; "
+        f"{_n_text(df['trials'])}.",
+    )
     axes = fig.subplots(len(policies), len(backends), sharex=True, sharey=True, squeeze=False)
     labels = sorted(df["goal"].unique(), key=lambda g: (g == "final goal", len(g), g))
     cmap = matplotlib.colormaps["Blues"]
@@ -338,10 +405,12 @@ def draw_subgoal_reach(df: pd.DataFrame) -> Figure:
             _case_axis(ax, cases)
             if i < len(policies) - 1:
                 ax.set_xlabel("")
-            ax.set_title(f"{p} ({d['policy_stage'].iloc[0] if len(d) else '-'}) on {backend_label(b)}",
-                         loc="left", color=policy_color(p))
-    fig.legend(handles=[Patch(color=colors[g], label=g) for g in labels], loc="outside right upper",
-               title="goal")
+            ax.set_title(
+                f"{p} ({d['policy_stage'].iloc[0] if len(d) else '-'}) on {backend_label(b)}",
+                loc="left",
+                color=policy_color(p),
+            )
+    fig.legend(handles=[Patch(color=colors[g], label=g) for g in labels], loc="outside right upper", title="goal")
     return fig
 
 
@@ -349,10 +418,12 @@ def draw_subgoal_count(df: pd.DataFrame) -> Figure:
     """Success by number of subgoals (all scenarios pooled) with the paper's lower bounds."""
     policies = sorted(df["policy"].unique(), key=policy_key)
     backends = sorted(df["backend"].unique(), key=backend_key)
-    fig = new_figure("Success rate by number of subgoals (all scenarios pooled)",
-                     f"Subgoals exclude the final goal. Whiskers: Wilson 95% CI; {_n_text(df['trials'])}. "
-                     "Black marks: the paper's lower "
-                     "bounds (section 6.2: >=95% with one, >=90% with two, >=75% with three subgoals).")
+    fig = new_figure(
+        "Success rate by number of subgoals (all scenarios pooled)",
+        f"Subgoals exclude the final goal. Whiskers: Wilson 95% CI; {_n_text(df['trials'])}. "
+        "Black marks: the paper's lower "
+        "bounds (section 6.2: >=95% with one, >=90% with two, >=75% with three subgoals).",
+    )
     axes = fig.subplots(1, len(policies), sharey=True, squeeze=False)[0]
     ns = sorted(df["n_subgoals"].unique())
     width = 0.8 / len(backends)
@@ -364,8 +435,16 @@ def draw_subgoal_count(df: pd.DataFrame) -> Figure:
             _bars(ax, x, db, width, backend_color(b), backend_label(b))
         bound = d.groupby("n_subgoals")["paper_min_success_rate"].first().reindex(ns)
         ok = bound.notna().to_numpy()
-        ax.scatter(np.arange(len(ns))[ok], _pct(bound[ok]), marker="_", s=900, color="black", lw=2,
-                   label="paper lower bound", zorder=5)
+        ax.scatter(
+            np.arange(len(ns))[ok],
+            _pct(bound[ok]),
+            marker="_",
+            s=900,
+            color="black",
+            lw=2,
+            label="paper lower bound",
+            zorder=5,
+        )
         ax.set_xticks(range(len(ns)), [str(n) for n in ns])
         ax.set_xlabel("number of subgoals")
         _percent_axis(ax, "success rate (%)" if ax is axes[0] else "")
@@ -382,9 +461,11 @@ def draw_curriculum_steps(df: pd.DataFrame) -> Figure:
     cmap = matplotlib.colormaps["viridis"]
     colors = {s: cmap(0.1 + 0.8 * i / max(len(stages) - 1, 1)) for i, s in enumerate(stages)}
     cases = _cases(df)
-    fig = new_figure(f"Success after each curriculum step on {df['scenario'].iloc[0]} (paper Figure 14 style)",
-                     f"Whiskers: Wilson 95% CI; {_n_text(df['trials'])}. stage1 corresponds to the paper's "
-                     "baseline without curriculum (goal-conditioned only).")
+    fig = new_figure(
+        f"Success after each curriculum step on {df['scenario'].iloc[0]} (paper Figure 14 style)",
+        f"Whiskers: Wilson 95% CI; {_n_text(df['trials'])}. stage1 corresponds to the paper's "
+        "baseline without curriculum (goal-conditioned only).",
+    )
     axes = fig.subplots(len(policies), len(backends), sharey=True, squeeze=False)
     for i, p in enumerate(policies):
         for j, b in enumerate(backends):
@@ -399,21 +480,30 @@ def draw_curriculum_steps(df: pd.DataFrame) -> Figure:
             _percent_axis(ax, "success rate (%)" if j == 0 else "")
             _case_axis(ax, cases)
             ax.set_title(f"{p} on {backend_label(b)}", loc="left", color=policy_color(p))
-    fig.legend(handles=[Patch(color=colors[s], label=s) for s in stages], loc="outside right upper",
-               title="policy_stage")
+    fig.legend(
+        handles=[Patch(color=colors[s], label=s) for s in stages], loc="outside right upper", title="policy_stage"
+    )
     return fig
 
 
 def draw_learning_curve(curve: pd.DataFrame, bounds: pd.DataFrame, run_name: str, source: str = "") -> Figure:
     """Paper Figure 10 style: rolling success, goal fraction and return vs episode."""
     w = int(curve["window_episodes"].iloc[0])
-    fig = new_figure(f"Learning curve of training run {run_name} (paper Figure 10 style)",
-                     f"Trailing means over {w} episodes, restarted at each stage; dashed lines: stage "
-                     f"boundaries (first episode of each stage). Source: {source or run_name}/episodes.csv.")
+    fig = new_figure(
+        f"Learning curve of training run {run_name} (paper Figure 10 style)",
+        f"Trailing means over {w} episodes, restarted at each stage; dashed lines: stage "
+        f"boundaries (first episode of each stage). Source: {source or run_name}/episodes.csv.",
+    )
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
     x = curve["episode"]
-    ax1.plot(x, _pct(curve["goals_fraction_rolling"]), color="#56B4E9", lw=1.0, ls="--",
-             label="goals reached / goals in mission")
+    ax1.plot(
+        x,
+        _pct(curve["goals_fraction_rolling"]),
+        color="#56B4E9",
+        lw=1.0,
+        ls="--",
+        label="goals reached / goals in mission",
+    )
     ax1.plot(x, _pct(curve["success_rate_rolling"]), color="#009E73", lw=1.4, label="mission success", zorder=3)
     _percent_axis(ax1, "rolling rate (%)")
     fig.legend(*ax1.get_legend_handles_labels(), loc="outside right center")
@@ -430,8 +520,16 @@ def draw_learning_curve(curve: pd.DataFrame, bounds: pd.DataFrame, run_name: str
                 ax.axvline(r["episode"], color="0.4", ls="--", lw=0.8)
         mid = (starts[k] + starts[k + 1]) / 2
         narrow = (starts[k + 1] - starts[k]) / span < 0.1
-        ax1.text(mid, 104, r["stage"], ha="center", va="bottom" if not narrow else "bottom",
-                 fontsize=8, rotation=90 if narrow else 0, color="0.25")
+        ax1.text(
+            mid,
+            104,
+            r["stage"],
+            ha="center",
+            va="bottom" if not narrow else "bottom",
+            fontsize=8,
+            rotation=90 if narrow else 0,
+            color="0.25",
+        )
     ax1.set_ylim(0, 118 if (np.diff(starts) / span < 0.1).any() else 109)
     return fig
 
@@ -450,16 +548,20 @@ def _draw_goals(ax3, axt, axs, goals: pd.DataFrame) -> None:
             continue
         e, n, h, r = (g[c].to_numpy(dtype=float) for c in ("east_m", "north_m", "altitude_m", "radius_m"))
         e, n, r = e / 1000, n / 1000, r / 1000
-        ax3.plot((e[:, None] + r[:, None] * np.sin(a)).ravel(), (n[:, None] + r[:, None] * np.cos(a)).ravel(),
-                 np.repeat(h, len(a)), color=col, lw=0.8)
+        ax3.plot(
+            (e[:, None] + r[:, None] * np.sin(a)).ravel(),
+            (n[:, None] + r[:, None] * np.cos(a)).ravel(),
+            np.repeat(h, len(a)),
+            color=col,
+            lw=0.8,
+        )
         axs.hlines(h, n - r, n + r, color=col, lw=0.8)
         axs.plot(n, h, marker=mk, color=col, ms=4, ls="none")
         tags = ["F"] * len(g) if kind == "final" else [str(int(i) + 1) for i in g["goal_index"]]
         for ee, nn, hh, rr, tag in zip(e, n, h, r, tags):
             axt.add_patch(Circle((ee, nn), rr, fc=col, alpha=0.12, ec=col, lw=0.8))
             axt.text(ee, nn, tag, ha="center", va="center", fontsize=8, weight="bold", color=col)
-            axs.annotate(tag, (nn, hh), xytext=(0, 5), textcoords="offset points", ha="center", fontsize=7,
-                         color=col)
+            axs.annotate(tag, (nn, hh), xytext=(0, 5), textcoords="offset points", ha="center", fontsize=7, color=col)
             ax3.text(ee, nn, hh, tag, fontsize=7, color=col)
     for _, g in goals[goals["kind"] == "start"].iterrows():
         ge, gn, gh = g["east_m"] / 1000, g["north_m"] / 1000, g["altitude_m"]
@@ -496,8 +598,9 @@ def style_trajectory_axes(ax3, axt, axs) -> None:
     ax3.set_title("3D (vertical scale exaggerated)", fontsize=9)
 
 
-def draw_trajectories(points: pd.DataFrame, goals: pd.DataFrame | None, rows: list[dict[str, Any]],
-                      scenario: str, case: str) -> Figure:
+def draw_trajectories(
+    points: pd.DataFrame, goals: pd.DataFrame | None, rows: list[dict[str, Any]], scenario: str, case: str
+) -> Figure:
     """Paper Figures 11/13 style: 3D, top and side views of chosen trials, backends overlaid.
 
     ``points``: the plotted (thinned) samples, with ``role``, ``backend`` and trial keys;
@@ -511,8 +614,11 @@ def draw_trajectories(points: pd.DataFrame, goals: pd.DataFrame | None, rows: li
         outcome = "; ".join(f"{backend_label(b)}: {o}" for b, o in row["outcomes"].items())
         ref = backend_label(next(iter(row["outcomes"]), ""))
         role = f"Succeeded on {ref}" if row["role"] == "success" else "Failed on a backend"
-        sub.suptitle(f"{role}: {row['policy']} ({row['policy_stage']}), seed {row['seed']}, trial {row['trial']}. "
-                     f"{outcome}", fontsize=9, color=policy_color(row["policy"]))
+        sub.suptitle(
+            f"{role}: {row['policy']} ({row['policy_stage']}), seed {row['seed']}, trial {row['trial']}. {outcome}",
+            fontsize=9,
+            color=policy_color(row["policy"]),
+        )
         ax3, axt, axs = trajectory_axes(sub)
         sel = points[points["role"] == row["role"]]
         for b, d in sorted(sel.groupby("backend"), key=lambda kv: backend_key(kv[0])):
@@ -531,13 +637,21 @@ def draw_trajectories(points: pd.DataFrame, goals: pd.DataFrame | None, rows: li
         if goals is not None and len(goals):
             _draw_goals(ax3, axt, axs, goals)
         style_trajectory_axes(ax3, axt, axs)
-    handles += [Line2D([], [], marker="^", color="black", ls="none", label="start"),
-                Patch(fc="0.45", alpha=0.3, ec="0.45", label="subgoal and 2 km radius"),
-                Patch(fc="#222222", alpha=0.3, ec="#222222", label="final goal and radius"),
-                Line2D([], [], marker="o", color="0.5", mec="black", ls="none", label="end: success"),
-                Line2D([], [], marker="X", color="0.5", mec="black", ls="none", label="end: failure")]
-    fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8,
-               title="numbers: subgoal order, F: final goal; a goal is reached within its radius", title_fontsize=8)
+    handles += [
+        Line2D([], [], marker="^", color="black", ls="none", label="start"),
+        Patch(fc="0.45", alpha=0.3, ec="0.45", label="subgoal and 2 km radius"),
+        Patch(fc="#222222", alpha=0.3, ec="#222222", label="final goal and radius"),
+        Line2D([], [], marker="o", color="0.5", mec="black", ls="none", label="end: success"),
+        Line2D([], [], marker="X", color="0.5", mec="black", ls="none", label="end: failure"),
+    ]
+    fig.legend(
+        handles=handles,
+        loc="outside lower center",
+        ncols=len(handles),
+        fontsize=8,
+        title="numbers: subgoal order, F: final goal; a goal is reached within its radius",
+        title_fontsize=8,
+    )
     return fig
 
 
@@ -550,11 +664,13 @@ def draw_failure_reasons(df: pd.DataFrame, all_policies: Sequence[str] = ()) -> 
     policies = sorted(df["policy"].unique(), key=policy_key)
     backends = sorted(df["backend"].unique(), key=backend_key)
     clean = sorted(set(all_policies) - set(policies), key=policy_key)
-    fig = new_figure("Why trials failed: termination reason of failed trials",
-                     "Counts of failed trials (final policy_stage, all scenarios); label: count and share of "
-                     f"all trials of that policy on that backend. '{SUBGOAL_MISSED}': final goal "
-                     "reached but a subgoal skipped (paper Figure 16)."
-                     + (f" No failed trial: {', '.join(clean)}." if clean else ""))
+    fig = new_figure(
+        "Why trials failed: termination reason of failed trials",
+        "Counts of failed trials (final policy_stage, all scenarios); label: count and share of "
+        f"all trials of that policy on that backend. '{SUBGOAL_MISSED}': final goal "
+        "reached but a subgoal skipped (paper Figure 16)."
+        + (f" No failed trial: {', '.join(clean)}." if clean else ""),
+    )
     axes = fig.subplots(1, len(policies), squeeze=False)[0]
     h = 0.8 / len(backends)
     for ax, p in zip(axes, policies):

@@ -16,8 +16,17 @@ from matplotlib.figure import Figure
 
 from harness.reporting.figures import BACKEND_COLORS, BACKEND_LABELS, FONT
 
-REQUIRED = ("jsbsim_steps", "pointmass_success", "pointmass_ci_low", "pointmass_ci_high", "jsbsim_success",
-            "jsbsim_ci_low", "jsbsim_ci_high", "gap_points", "trials")
+REQUIRED = (
+    "jsbsim_steps",
+    "pointmass_success",
+    "pointmass_ci_low",
+    "pointmass_ci_high",
+    "jsbsim_success",
+    "jsbsim_ci_low",
+    "jsbsim_ci_high",
+    "gap_points",
+    "trials",
+)
 
 
 def draw_gap(table: pd.DataFrame) -> Figure:
@@ -33,14 +42,17 @@ def draw_gap(table: pd.DataFrame) -> Figure:
         for backend in ("pointmass", "jsbsim"):
             c = BACKEND_COLORS[backend]
             top.plot(x, 100 * t[f"{backend}_success"], "o-", color=c, label=BACKEND_LABELS[backend])
-            top.fill_between(x, 100 * t[f"{backend}_ci_low"], 100 * t[f"{backend}_ci_high"], color=c, alpha=0.15,
-                             linewidth=0)
+            top.fill_between(
+                x, 100 * t[f"{backend}_ci_low"], 100 * t[f"{backend}_ci_high"], color=c, alpha=0.15, linewidth=0
+            )
         top.set_ylabel("success (%)")
         top.set_ylim(0, 102)
         top.legend(loc="lower right")
         trials = sorted(set(int(n) for n in t["trials"]))
-        top.set_title(f"Fine-tuning on JSBSim: success of the current policy ({'/'.join(map(str, trials))} trials "
-                      f"per backend, Wilson 95 % bands)")
+        top.set_title(
+            f"Fine-tuning on JSBSim: success of the current policy ({'/'.join(map(str, trials))} trials "
+            f"per backend, Wilson 95 % bands)"
+        )
         bottom.axhline(0.0, color="0.6", linewidth=0.8)
         bottom.plot(x, t["gap_points"], "s-", color="0.2")
         bottom.set_ylabel("gap (points)\npoint mass - JSBSim")

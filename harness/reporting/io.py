@@ -41,27 +41,65 @@ __all__ = [
 
 # Column -> type ("str", "int", "float", "bool"), in the order of docs/data-contracts.md.
 TRIALS_SCHEMA: dict[str, str] = {
-    "scenario": "str", "case": "str", "backend": "str", "aircraft": "str", "policy": "str",
-    "policy_stage": "str", "seed": "int", "trial": "int", "success": "bool",
-    "n_subgoals": "int", "subgoals_reached": "int", "reached_mask": "str",
-    "final_reached": "bool", "time_s": "float", "path_length_m": "float",
-    "fuel_used_kg": "float", "return": "float", "termination_reason": "str",
+    "scenario": "str",
+    "case": "str",
+    "backend": "str",
+    "aircraft": "str",
+    "policy": "str",
+    "policy_stage": "str",
+    "seed": "int",
+    "trial": "int",
+    "success": "bool",
+    "n_subgoals": "int",
+    "subgoals_reached": "int",
+    "reached_mask": "str",
+    "final_reached": "bool",
+    "time_s": "float",
+    "path_length_m": "float",
+    "fuel_used_kg": "float",
+    "return": "float",
+    "termination_reason": "str",
 }
 TRAJECTORIES_SCHEMA: dict[str, str] = {
-    "scenario": "str", "case": "str", "backend": "str", "policy": "str",
-    "policy_stage": "str", "seed": "int", "trial": "int", "t_s": "float",
-    "north_m": "float", "east_m": "float", "altitude_m": "float", "airspeed_mps": "float",
-    "heading_rad": "float", "flight_path_rad": "float", "bank_rad": "float",
+    "scenario": "str",
+    "case": "str",
+    "backend": "str",
+    "policy": "str",
+    "policy_stage": "str",
+    "seed": "int",
+    "trial": "int",
+    "t_s": "float",
+    "north_m": "float",
+    "east_m": "float",
+    "altitude_m": "float",
+    "airspeed_mps": "float",
+    "heading_rad": "float",
+    "flight_path_rad": "float",
+    "bank_rad": "float",
     "active_goal": "int",
 }
 MISSIONS_SCHEMA: dict[str, str] = {
-    "scenario": "str", "case": "str", "goal_index": "int", "kind": "str",
-    "north_m": "float", "east_m": "float", "altitude_m": "float", "radius_m": "float",
+    "scenario": "str",
+    "case": "str",
+    "goal_index": "int",
+    "kind": "str",
+    "north_m": "float",
+    "east_m": "float",
+    "altitude_m": "float",
+    "radius_m": "float",
 }
 EPISODES_SCHEMA: dict[str, str] = {
-    "episode": "int", "timesteps": "int", "wall_s": "float", "stage": "str",
-    "stage_index": "int", "success": "bool", "subgoals_reached": "int", "n_goals": "int",
-    "return": "float", "length": "int", "termination_reason": "str",
+    "episode": "int",
+    "timesteps": "int",
+    "wall_s": "float",
+    "stage": "str",
+    "stage_index": "int",
+    "success": "bool",
+    "subgoals_reached": "int",
+    "n_goals": "int",
+    "return": "float",
+    "length": "int",
+    "termination_reason": "str",
 }
 
 #: Columns that identify one trial (one mission flown once by one policy on one backend).
@@ -95,8 +133,16 @@ def _coerce(col: pd.Series, kind: str) -> tuple[pd.Series | None, Any]:
     if kind == "bool":
         if pd.api.types.is_bool_dtype(dt):
             return col.astype(bool), None
-        words = {True: True, False: False, "True": True, "False": False, "true": True, "false": False,
-                 "1": True, "0": False}  # 1 and 0 match the True/False keys
+        words = {
+            True: True,
+            False: False,
+            "True": True,
+            "False": False,
+            "true": True,
+            "false": False,
+            "1": True,
+            "0": False,
+        }  # 1 and 0 match the True/False keys
         ok = col.map(lambda v: isinstance(v, (bool, np.bool_, str, int, np.integer)) and v in words)
         return (col.map(words).astype(bool), None) if ok.all() else (None, _first_bad(col, ok))
     if kind == "int":
@@ -141,8 +187,10 @@ def validate_table(df: pd.DataFrame, schema: Mapping[str, str], path: Path, what
             ok &= out["reached_mask"].str.len() == out["n_subgoals"] + 1
         if not ok.all():
             r = out[~ok].iloc[0]
-            bad.append(f"reached_mask (expected one 0/1 character per goal, n_subgoals + 1; "
-                       f"{int((~ok).sum())} rows differ, e.g. {r['reached_mask']!r} with n_subgoals={r['n_subgoals']})")
+            bad.append(
+                f"reached_mask (expected one 0/1 character per goal, n_subgoals + 1; "
+                f"{int((~ok).sum())} rows differ, e.g. {r['reached_mask']!r} with n_subgoals={r['n_subgoals']})"
+            )
     if missing or bad:
         lines = [f"{path}: malformed {what} table"]
         if missing:
@@ -200,16 +248,19 @@ def load_results(folder: str | os.PathLike) -> ResultsFolder:
     """
     path = Path(folder)
     if not path.is_dir():
-        raise SchemaError(f"{path}: results folder does not exist (expected the --out folder of "
-                          "`uav-harness evaluate`)")
+        raise SchemaError(
+            f"{path}: results folder does not exist (expected the --out folder of `uav-harness evaluate`)"
+        )
     problems: list[str] = []
     for name in ("trials.parquet", "trials.csv"):
         if (path / name).is_file():
             trials = _read_table(path / name, TRIALS_SCHEMA, "trials")
             break
     else:
-        raise SchemaError(f"{path}: no trials.parquet or trials.csv; expected an evaluation "
-                          f"results folder with a trials table: {_schema_text(TRIALS_SCHEMA)}")
+        raise SchemaError(
+            f"{path}: no trials.parquet or trials.csv; expected an evaluation "
+            f"results folder with a trials table: {_schema_text(TRIALS_SCHEMA)}"
+        )
     if trials.empty:
         raise SchemaError(f"{path}: the trials table has no rows")
     missions = None
@@ -228,8 +279,10 @@ def load_results(folder: str | os.PathLike) -> ResultsFolder:
         except json.JSONDecodeError as e:
             raise SchemaError(f"{path / 'meta.json'}: not valid JSON: {e}") from e
         if not isinstance(meta, dict):
-            raise SchemaError(f"{path / 'meta.json'}: expected a JSON object with keys policy_card, "
-                              f"backend, aircraft, trials, seeds, commit, created_utc, got {type(meta).__name__}")
+            raise SchemaError(
+                f"{path / 'meta.json'}: expected a JSON object with keys policy_card, "
+                f"backend, aircraft, trials, seeds, commit, created_utc, got {type(meta).__name__}"
+            )
     else:
         problems.append(f"{path}: no meta.json (policy card, commit and seeds unknown)")
     return ResultsFolder(path, trials, missions, traj, meta, problems)
@@ -251,9 +304,8 @@ def load_episodes(run_dir: str | os.PathLike) -> pd.DataFrame:
     """Load and validate ``RUN_DIR/episodes.csv`` (raises :class:`SchemaError` if absent)."""
     p = Path(run_dir) / "episodes.csv"
     if not p.is_file():
-        raise SchemaError(f"{p}: no episodes.csv in run folder {Path(run_dir)} "
-                          f"(expected columns: {_schema_text(EPISODES_SCHEMA)})")
+        raise SchemaError(
+            f"{p}: no episodes.csv in run folder {Path(run_dir)} (expected columns: {_schema_text(EPISODES_SCHEMA)})"
+        )
     df = _read_table(p, EPISODES_SCHEMA, "episodes")
     return df.sort_values("episode", kind="stable").reset_index(drop=True)
-
-

@@ -27,8 +27,19 @@ from harness.stats import wilson_interval
 
 #: Turbulence levels on the page's x axis, in order.
 LEVELS: tuple[str, ...] = ("none", "light", "moderate", "severe")
-COLUMNS: tuple[str, ...] = ("sweep", "wind_mps", "wind_from_deg", "turbulence", "backend", "policy", "trials",
-                            "successes", "success_rate", "ci_low", "ci_high")
+COLUMNS: tuple[str, ...] = (
+    "sweep",
+    "wind_mps",
+    "wind_from_deg",
+    "turbulence",
+    "backend",
+    "policy",
+    "trials",
+    "successes",
+    "success_rate",
+    "ci_low",
+    "ci_high",
+)
 _MARKERS = ("o", "s", "^", "D", "v", "P")
 _STYLES = ("-", "--", ":", "-.")
 
@@ -46,9 +57,21 @@ def robustness_table(trials: pd.DataFrame, sweeps: dict[str, Sequence[tuple[floa
             for (backend, policy), g in sel.groupby(["backend", "policy"], sort=True):
                 n, k = len(g), int(g["success"].sum())
                 lo, hi = wilson_interval(k, n)
-                rows.append({"sweep": sweep, "wind_mps": float(wind), "wind_from_deg": float(g["wind_from_deg"].iloc[0]),
-                             "turbulence": level, "backend": backend, "policy": policy, "trials": n, "successes": k,
-                             "success_rate": k / n, "ci_low": float(lo), "ci_high": float(hi)})
+                rows.append(
+                    {
+                        "sweep": sweep,
+                        "wind_mps": float(wind),
+                        "wind_from_deg": float(g["wind_from_deg"].iloc[0]),
+                        "turbulence": level,
+                        "backend": backend,
+                        "policy": policy,
+                        "trials": n,
+                        "successes": k,
+                        "success_rate": k / n,
+                        "ci_low": float(lo),
+                        "ci_high": float(hi),
+                    }
+                )
     return pd.DataFrame(rows, columns=list(COLUMNS))
 
 
@@ -67,14 +90,20 @@ def draw_robustness(df: pd.DataFrame, subtitle: str | None = None) -> Figure:
     for j, (backend, policy) in enumerate(series):
         color = backend_color(backend)
         k = policies.index(policy)
-        style = dict(color=color, marker=_MARKERS[k % len(_MARKERS)], ls=_STYLES[k % len(_STYLES)], lw=1.2, ms=5,
-                     capsize=2.5, elinewidth=0.8)
+        style = dict(
+            color=color,
+            marker=_MARKERS[k % len(_MARKERS)],
+            ls=_STYLES[k % len(_STYLES)],
+            lw=1.2,
+            ms=5,
+            capsize=2.5,
+            elinewidth=0.8,
+        )
         w = df[(df["sweep"] == "wind") & (df["backend"] == backend) & (df["policy"] == policy)].sort_values("wind_mps")
         if len(w):
             r = 100 * w["success_rate"].to_numpy()
             err = np.vstack([r - 100 * w["ci_low"].to_numpy(), 100 * w["ci_high"].to_numpy() - r])
-            axw.errorbar(w["wind_mps"].to_numpy() + 0.4 * offsets[j] / 0.12 * (len(series) > 1), r, yerr=err,
-                         **style)
+            axw.errorbar(w["wind_mps"].to_numpy() + 0.4 * offsets[j] / 0.12 * (len(series) > 1), r, yerr=err, **style)
         t = df[(df["sweep"] == "turbulence") & (df["backend"] == backend) & (df["policy"] == policy)].copy()
         if len(t):
             t["x"] = t["turbulence"].map({lv: i for i, lv in enumerate(LEVELS)})
@@ -93,19 +122,29 @@ def draw_robustness(df: pd.DataFrame, subtitle: str | None = None) -> Figure:
     axt.set_xlabel("MIL-F-8785C Dryden turbulence level" + (f", wind {tw[0]:g} m/s" if len(tw) == 1 else ""))
     _percent_axis(axt)
     axt.set_title("success vs turbulence")
-    handles = [Line2D([], [], color=backend_color(b), lw=3, label=backend_label(b))
-               for b in sorted({b for b, _ in series}, key=lambda b: {"pointmass": 0, "jsbsim": 1}.get(b, 9))]
-    handles += [Line2D([], [], color="0.3", marker=_MARKERS[i % len(_MARKERS)], ls=_STYLES[i % len(_STYLES)], label=p)
-                for i, p in enumerate(policies)]
+    handles = [
+        Line2D([], [], color=backend_color(b), lw=3, label=backend_label(b))
+        for b in sorted({b for b, _ in series}, key=lambda b: {"pointmass": 0, "jsbsim": 1}.get(b, 9))
+    ]
+    handles += [
+        Line2D([], [], color="0.3", marker=_MARKERS[i % len(_MARKERS)], ls=_STYLES[i % len(_STYLES)], label=p)
+        for i, p in enumerate(policies)
+    ]
     n = df.groupby("backend")["trials"].agg(["min", "max"])
-    ntext = "; ".join(f"{backend_label(b)}: {int(r['min'])}" + (f"-{int(r['max'])}" if r["max"] != r["min"] else "")
-                      + " trials per point" for b, r in n.iterrows())
+    ntext = "; ".join(
+        f"{backend_label(b)}: {int(r['min'])}"
+        + (f"-{int(r['max'])}" if r["max"] != r["min"] else "")
+        + " trials per point"
+        for b, r in n.iterrows()
+    )
     fig.legend(handles=handles, loc="outside right upper", title="backend / policy")
     axw.text(0.0, -0.16, ntext + " (Wilson 95 % intervals)", transform=axw.transAxes, fontsize=7, color="0.3")
     return fig
 
 
-def write_robustness_page(table: pd.DataFrame, out: str | Path, subtitle: str | None = None, dpi: int = 150) -> list[Path]:
+def write_robustness_page(
+    table: pd.DataFrame, out: str | Path, subtitle: str | None = None, dpi: int = 150
+) -> list[Path]:
     """Draw the page into ``out/robustness.png`` and ``.pdf``; returns the paths."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -121,10 +160,15 @@ def robustness_markdown(table: pd.DataFrame) -> str:
     if table.empty:
         return "(no trials)\n"
     t = table.copy()
-    t["point"] = np.where(t["sweep"] == "wind", t["wind_mps"].map(lambda w: f"wind {w:g} m/s"),
-                          t["turbulence"] + t["wind_mps"].map(lambda w: f" (wind {w:g} m/s)"))
-    t["cell"] = [f"{100 * r:.0f} [{100 * lo:.0f}, {100 * hi:.0f}] (n={n})"
-                 for r, lo, hi, n in zip(t["success_rate"], t["ci_low"], t["ci_high"], t["trials"])]
+    t["point"] = np.where(
+        t["sweep"] == "wind",
+        t["wind_mps"].map(lambda w: f"wind {w:g} m/s"),
+        t["turbulence"] + t["wind_mps"].map(lambda w: f" (wind {w:g} m/s)"),
+    )
+    t["cell"] = [
+        f"{100 * r:.0f} [{100 * lo:.0f}, {100 * hi:.0f}] (n={n})"
+        for r, lo, hi, n in zip(t["success_rate"], t["ci_low"], t["ci_high"], t["trials"])
+    ]
     t["series"] = t["backend"] + " / " + t["policy"]
     out = []
     for sweep in ("wind", "turbulence"):
@@ -139,6 +183,8 @@ def robustness_markdown(table: pd.DataFrame) -> str:
         out.append("| point | " + " | ".join(cols) + " |")
         out.append("|---|" + "---|" * len(cols))
         for (_, point), row in piv.iterrows():
-            out.append(f"| {point} | " + " | ".join(str(row[c]) if isinstance(row[c], str) else "-" for c in cols) + " |")
+            out.append(
+                f"| {point} | " + " | ".join(str(row[c]) if isinstance(row[c], str) else "-" for c in cols) + " |"
+            )
         out.append("")
     return "\n".join(out) + "\n"

@@ -122,10 +122,24 @@ def table1(final: pd.DataFrame, paper: dict[str, Any]) -> pd.DataFrame:
     rows = []
     for m in t1["methods"]:
         for g, pct in zip(t1["groups"], m["success_percent"]):
-            rows.append(dict(source="paper", method=m["name"], policy="", policy_stage="", backend="",
-                             column=g["column"], scenario=g["scenario"], cases=",".join(g["cases"]),
-                             successes=np.nan, trials=np.nan, success_rate=pct / 100.0,
-                             ci_low=np.nan, ci_high=np.nan, paper_success_rate=pct / 100.0))
+            rows.append(
+                dict(
+                    source="paper",
+                    method=m["name"],
+                    policy="",
+                    policy_stage="",
+                    backend="",
+                    column=g["column"],
+                    scenario=g["scenario"],
+                    cases=",".join(g["cases"]),
+                    successes=np.nan,
+                    trials=np.nan,
+                    success_rate=pct / 100.0,
+                    ci_low=np.nan,
+                    ci_high=np.nan,
+                    paper_success_rate=pct / 100.0,
+                )
+            )
     for policy in sorted(final["policy"].unique(), key=policy_key):
         dp = final[final["policy"] == policy]
         role = policy_role(policy)
@@ -136,13 +150,26 @@ def table1(final: pd.DataFrame, paper: dict[str, Any]) -> pd.DataFrame:
                 sel = df[(df["scenario"] == g["scenario"]) & df["case"].isin(g["cases"])]
                 s, n = int(sel["success"].sum()), len(sel)
                 low, high = wilson_interval(s, n)
-                rows.append(dict(source="project", method=method, policy=policy,
-                                 policy_stage=df["policy_stage"].iloc[0], backend=backend,
-                                 column=g["column"], scenario=g["scenario"], cases=",".join(g["cases"]),
-                                 successes=s, trials=n, success_rate=s / n if n else np.nan,
-                                 ci_low=low, ci_high=high,
-                                 paper_success_rate=(by_policy[role]["success_percent"][i] / 100.0
-                                                     if role in by_policy else np.nan)))
+                rows.append(
+                    dict(
+                        source="project",
+                        method=method,
+                        policy=policy,
+                        policy_stage=df["policy_stage"].iloc[0],
+                        backend=backend,
+                        column=g["column"],
+                        scenario=g["scenario"],
+                        cases=",".join(g["cases"]),
+                        successes=s,
+                        trials=n,
+                        success_rate=s / n if n else np.nan,
+                        ci_low=low,
+                        ci_high=high,
+                        paper_success_rate=(
+                            by_policy[role]["success_percent"][i] / 100.0 if role in by_policy else np.nan
+                        ),
+                    )
+                )
     return pd.DataFrame(rows)
 
 
@@ -158,9 +185,20 @@ def transfer_gap(by_case: pd.DataFrame, a: str = "jsbsim", b: str = "pointmass")
     right = by_case[by_case["backend"] == b].set_index(key)[["successes", "trials", "success_rate"]]
     j = left.add_prefix(f"{a}_").join(right.add_prefix(f"{b}_"), how="inner").reset_index()
     if j.empty:
-        return pd.DataFrame(columns=key + [f"{a}_successes", f"{a}_trials", f"{a}_success_rate",
-                                           f"{b}_successes", f"{b}_trials", f"{b}_success_rate",
-                                           "gap", "gap_low", "gap_high"])
+        return pd.DataFrame(
+            columns=key
+            + [
+                f"{a}_successes",
+                f"{a}_trials",
+                f"{a}_success_rate",
+                f"{b}_successes",
+                f"{b}_trials",
+                f"{b}_success_rate",
+                "gap",
+                "gap_low",
+                "gap_high",
+            ]
+        )
     d, lo, hi = newcombe_interval(j[f"{a}_successes"], j[f"{a}_trials"], j[f"{b}_successes"], j[f"{b}_trials"])
     j["gap"], j["gap_low"], j["gap_high"] = np.atleast_1d(d), np.atleast_1d(lo), np.atleast_1d(hi)
     return sort_frame(j)
@@ -182,15 +220,46 @@ def subgoal_reach(final: pd.DataFrame, scenario: str = "scenario2") -> pd.DataFr
         n_goals = int(g["reached_mask"].str.len().max())
         masks = g["reached_mask"].str.pad(n_goals, side="right", fillchar="0")
         for k in range(n_goals):
-            rows.append(dict(policy=policy, policy_stage=stage, backend=backend, scenario=scenario, case=case,
-                             goal_index=k, goal=goal_label(k, n_goals),
-                             successes=int((masks.str[k] == "1").sum()), trials=len(g)))
+            rows.append(
+                dict(
+                    policy=policy,
+                    policy_stage=stage,
+                    backend=backend,
+                    scenario=scenario,
+                    case=case,
+                    goal_index=k,
+                    goal=goal_label(k, n_goals),
+                    successes=int((masks.str[k] == "1").sum()),
+                    trials=len(g),
+                )
+            )
     if not rows:
-        return pd.DataFrame(columns=["policy", "policy_stage", "backend", "scenario", "case", "goal_index",
-                                     "goal", "successes", "trials", "success_rate", "ci_low", "ci_high"])
+        return pd.DataFrame(
+            columns=[
+                "policy",
+                "policy_stage",
+                "backend",
+                "scenario",
+                "case",
+                "goal_index",
+                "goal",
+                "successes",
+                "trials",
+                "success_rate",
+                "ci_low",
+                "ci_high",
+            ]
+        )
     out = add_rates(pd.DataFrame(rows))
-    order = sorted(range(len(out)), key=lambda i: (policy_key(out["policy"][i]), backend_key(out["backend"][i]),
-                                                   case_key(scenario, out["case"][i]), out["goal_index"][i]))
+    order = sorted(
+        range(len(out)),
+        key=lambda i: (
+            policy_key(out["policy"][i]),
+            backend_key(out["backend"][i]),
+            case_key(scenario, out["case"][i]),
+            out["goal_index"][i],
+        ),
+    )
     return out.iloc[order].reset_index(drop=True)
 
 
@@ -200,8 +269,20 @@ def curriculum_steps(trials: pd.DataFrame, scenario: str = "scenario2") -> pd.Da
     multi = [p for p, g in df.groupby("policy") if g["policy_stage"].nunique() > 1]
     df = df[df["policy"].isin(multi)]
     if df.empty:
-        return pd.DataFrame(columns=["policy", "policy_stage", "scenario", "case", "backend",
-                                     "successes", "trials", "success_rate", "ci_low", "ci_high"])
+        return pd.DataFrame(
+            columns=[
+                "policy",
+                "policy_stage",
+                "scenario",
+                "case",
+                "backend",
+                "successes",
+                "trials",
+                "success_rate",
+                "ci_low",
+                "ci_high",
+            ]
+        )
     return rate_table(df, ["policy", "policy_stage", "scenario", "case", "backend"])
 
 
@@ -224,8 +305,9 @@ def failure_reasons(final: pd.DataFrame) -> pd.DataFrame:
     """
     totals = final.groupby(["policy", "backend"]).size().rename("trials_total")
     fail = final[~final["success"]].copy()
-    fail["reason"] = fail["termination_reason"].where(fail["termination_reason"] != Reason.SUCCESS.label,
-                                                      SUBGOAL_MISSED)
+    fail["reason"] = fail["termination_reason"].where(
+        fail["termination_reason"] != Reason.SUCCESS.label, SUBGOAL_MISSED
+    )
     out = fail.groupby(["policy", "policy_stage", "backend", "reason"]).size().rename("count").reset_index()
     out = out.join(totals, on=["policy", "backend"])
     out["fraction"] = out["count"] / out["trials_total"]
@@ -245,8 +327,9 @@ def learning_curve(episodes: pd.DataFrame, window: int | None = None) -> pd.Data
     mean across a boundary would blend two tasks).
     """
     w = window or rolling_window(len(episodes))
-    df = episodes[["episode", "timesteps", "stage", "stage_index", "success", "subgoals_reached",
-                   "n_goals", "return"]].copy()
+    df = episodes[
+        ["episode", "timesteps", "stage", "stage_index", "success", "subgoals_reached", "n_goals", "return"]
+    ].copy()
     df["goals_fraction"] = df["subgoals_reached"] / df["n_goals"].clip(lower=1)
     grp = df.groupby("stage_index", sort=False)
 
@@ -298,13 +381,28 @@ def representative_trials(final: pd.DataFrame, available: set[tuple]) -> list[di
         fails = per_key[per_key["any_fail"]]
         if chosen:
             first = chosen[0][1]
-            fails = fails[~((fails["policy"] == first["policy"]) & (fails["seed"] == first["seed"])
-                            & (fails["trial"] == first["trial"]))]
+            fails = fails[
+                ~(
+                    (fails["policy"] == first["policy"])
+                    & (fails["seed"] == first["seed"])
+                    & (fails["trial"] == first["trial"])
+                )
+            ]
             fails = fails.assign(same=fails["policy"] != first["policy"]).sort_values(
-                ["same", "pk", "full", "seed", "trial"], ascending=[True, True, False, True, True])
+                ["same", "pk", "full", "seed", "trial"], ascending=[True, True, False, True, True]
+            )
         if not fails.empty:
             chosen.append(("failure", fails.iloc[0]))
         for role, r in chosen:
-            picks.append(dict(scenario=scen, case=case, role=role, policy=r["policy"],
-                              policy_stage=r["policy_stage"], seed=int(r["seed"]), trial=int(r["trial"])))
+            picks.append(
+                dict(
+                    scenario=scen,
+                    case=case,
+                    role=role,
+                    policy=r["policy"],
+                    policy_stage=r["policy_stage"],
+                    seed=int(r["seed"]),
+                    trial=int(r["trial"]),
+                )
+            )
     return picks
