@@ -153,7 +153,8 @@ class _Trainer:
 
 
 def _run_until(args: list[str], fork: bool, run: Path, ready, what: str, timeout_s: float = 1800.0) -> None:
-    """Start ``train ARGS``; once ``ready(trainer_state)`` holds for the latest checkpoint, wait a moment, kill -9 it."""
+    """Start ``train ARGS``; once ``ready(trainer_state)`` holds for the latest checkpoint, wait a moment,
+    then kill -9 it."""
     proc = _Trainer(args, fork)
     t0 = time.time()
     try:

@@ -6,8 +6,9 @@ One :class:`JSBSimWind` per aircraft (FGFDMExec) applies a :class:`harness.distu
   so ground velocity = air velocity + wind). The initial condition is set so that the
   aircraft starts with the requested *air-relative* speed, heading and flight path and no
   sideslip: the IC's wind is cleared first (``ic/vw-mag-fps = 0``: the IC object outlives
-  resets) and the body turned onto the air velocity (``ic/beta-rad = 0``), the calm IC is set as usual, then ``ic/vw-mag-fps`` and ``ic/vw-dir-deg`` (the
-  direction the wind blows towards; these keep the ground velocity), then the ground velocity
+  resets) and the body turned onto the air velocity (``ic/beta-rad = 0``), the calm IC is set
+  as usual, then ``ic/vw-mag-fps`` and ``ic/vw-dir-deg`` (the direction the wind blows towards;
+  these keep the ground velocity), then the ground velocity
   ``ic/vn-fps, ic/ve-fps, ic/vd-fps`` = air velocity + wind (these keep the wind);
   ``reset_to_initial_conditions`` copies the IC's wind into ``atmosphere/wind-*``
   (``FGFDMExec::Initialize``), so JSBSim's trim is flown in the wind. With shear, the wind
