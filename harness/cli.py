@@ -16,7 +16,12 @@ from harness.config import ConfigError, RunInterrupted
 
 #: subcommand -> (module, add-arguments function, run function, help)
 COMMANDS: dict[str, tuple[str, str, str, str]] = {
-    "demo": ("harness.demo", "add_arguments", "run", "the README's main job: fly the test missions, write reports/"),
+    "demo": (
+        "harness.commands.demo",
+        "add_arguments",
+        "run",
+        "the README's main job: fly the test missions, write reports/",
+    ),
     "bench": ("harness.bench", "add_arguments", "run", "benchmarks (env / train); --json for one JSON object"),
     "evaluate": ("harness.evaluate", "add_arguments", "run", "evaluate a policy on the test missions -> tidy tables"),
     "train": ("harness.train", "add_arguments", "run", "train PPO(+RND+SIL) on a curriculum; --resume to continue"),
@@ -28,7 +33,12 @@ COMMANDS: dict[str, tuple[str, str, str, str]] = {
         "fit the point-mass twin of a JSBSim aircraft",
     ),
     "report": ("harness.report", "add_report_arguments", "run_report", "evaluation tables -> PDF/PNG/CSV report"),
-    "compare": ("harness.compare", "add_arguments", "run", "evaluate one policy on both backends and write the report"),
+    "compare": (
+        "harness.commands.compare",
+        "add_arguments",
+        "run",
+        "evaluate one policy on both backends and write the report",
+    ),
     "export-acmi": (
         "harness.acmi",
         "add_export_acmi_arguments",
