@@ -176,6 +176,32 @@ def test_missed_subgoal_is_skipped_and_mission_fails():
     assert info["subgoals_reached"].tolist() == [False]
 
 
+def test_training_without_the_give_up_rule_keeps_the_missed_subgoal_active():
+    """``skip_missed_subgoals = false`` (curriculum/full.toml's training env): flying past a subgoal
+    leaves it the active goal, so the final goal can never be reached first; evaluation keeps the
+    paper's give-up rule (the default), whatever the training config said."""
+    mission = [(40_000.0, 5_000.0, 5_000.0), (70_000.0, 0.0, 5_000.0)]
+    env = UAVGoalEnv(mission=mission, config={"skip_missed_subgoals": False}, max_episode_steps=400)
+    env.reset(seed=0)
+    active = []
+    while True:
+        obs, r, te, tr, info = env.step(HOLD)
+        active.append(info["active_goal"])
+        if te or tr:
+            break
+    assert set(active) == {0}, "the subgoal flown past at 5 km stays active"
+    assert tr and info["termination_reason"] == "time_limit" and not info["final_reached"]
+
+
+def test_full_curriculum_trains_without_the_give_up_rule_and_evaluation_keeps_it():
+    from harness.envs.config import EnvConfig
+    from harness.train import load_train_config
+
+    cfg = load_train_config("curriculum/full.toml", budget="paper")
+    assert cfg.env["skip_missed_subgoals"] is False
+    assert EnvConfig().skip_missed_subgoals is True, "evaluation's env (the defaults) keeps the paper's rule"
+
+
 @pytest.mark.parametrize(
     "bad, match",
     [
