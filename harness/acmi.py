@@ -37,7 +37,7 @@ import argparse
 import math
 import sys
 from pathlib import Path
-from typing import Sequence
+from typing import Sequence, overload
 
 import numpy as np
 import pandas as pd
@@ -66,6 +66,14 @@ _GOAL_ID0 = 0x10000
 _TRIAL_KEY = ["backend", "policy", "policy_stage", "scenario", "case", "seed", "trial"]
 
 
+@overload
+def local_to_geodetic(
+    north_m: float, east_m: float, reference_lat_deg: float = ..., reference_lon_deg: float = ...
+) -> tuple[float, float]: ...
+@overload
+def local_to_geodetic(
+    north_m: np.ndarray, east_m: np.ndarray, reference_lat_deg: float = ..., reference_lon_deg: float = ...
+) -> tuple[np.ndarray, np.ndarray]: ...
 def local_to_geodetic(
     north_m: np.ndarray | float,
     east_m: np.ndarray | float,
@@ -79,6 +87,14 @@ def local_to_geodetic(
     return (float(lat), float(lon)) if np.ndim(lat) == 0 else (lat, lon)
 
 
+@overload
+def geodetic_to_local(
+    latitude_deg: float, longitude_deg: float, reference_lat_deg: float = ..., reference_lon_deg: float = ...
+) -> tuple[float, float]: ...
+@overload
+def geodetic_to_local(
+    latitude_deg: np.ndarray, longitude_deg: np.ndarray, reference_lat_deg: float = ..., reference_lon_deg: float = ...
+) -> tuple[np.ndarray, np.ndarray]: ...
 def geodetic_to_local(
     latitude_deg: np.ndarray | float,
     longitude_deg: np.ndarray | float,

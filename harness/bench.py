@@ -49,7 +49,8 @@ def bench_env_pointmass(sizes: tuple[int, ...] = (1, 256, 4096), seconds: float 
 def _numba_threads() -> int:
     import numba
 
-    return int(numba.config.NUMBA_NUM_THREADS)
+    # numba.config sets its settings with globals() at import time, so mypy cannot see them.
+    return int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

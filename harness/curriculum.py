@@ -246,7 +246,7 @@ class StageSampler:
                 prev = g
                 goals.append(new)
             if len(goals) == n_goals and self._inside(goals[0]):
-                return Mission(tuple(tuple(map(float, g)) for g in goals), name=s.name)
+                return Mission(tuple((float(g[0]), float(g[1]), float(g[2])) for g in goals), name=s.name)
         raise ConfigError(
             f"stage {s.name!r}: cannot place {n_goals} goals inside the world box in 200 draws; "
             f"shorten leg_length_m or lower n_goals"

@@ -117,13 +117,13 @@ def _row(steps: int, policy: Path, runs: dict, train_wall_s: float, eval_wall_s:
     }
     for backend, tdf in runs.items():
         k, n = int(tdf["success"].sum()), len(tdf)
-        lo, hi = wilson_interval([k], [n])
+        lo, hi = wilson_interval(k, n)
         row.update(
             {
                 f"{backend}_successes": k,
                 f"{backend}_success": k / n,
-                f"{backend}_ci_low": float(lo[0]),
-                f"{backend}_ci_high": float(hi[0]),
+                f"{backend}_ci_low": float(lo),
+                f"{backend}_ci_high": float(hi),
                 "trials": n,
             }
         )

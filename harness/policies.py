@@ -11,13 +11,16 @@ result depends only on its own seed, whether it is evaluated alone or in a batch
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Protocol, Sequence
+from typing import TYPE_CHECKING, Protocol, Sequence, cast
 
 import numpy as np
 
 from harness.config import ConfigError
 from harness.envs.core import GoalCore
 from harness.pilots import ScriptedPilot
+
+if TYPE_CHECKING:
+    from torch.distributions import Categorical  # torch is imported only when a learned policy is used
 
 
 class Policy(Protocol):
@@ -86,7 +89,9 @@ class SB3Policy:
         with torch.no_grad():
             t = torch.as_tensor(obs, dtype=torch.float32)
             dist = self.policy.get_distribution(t)
-            return dist.distribution.probs.cpu().numpy().astype(np.float64)
+            # A Discrete action space (checked in __init__) gives SB3's CategoricalDistribution.
+            categorical = cast("Categorical", dist.distribution)
+            return categorical.probs.cpu().numpy().astype(np.float64)
 
     def act(self, obs, core, rngs):
         probs = self.probabilities(obs)

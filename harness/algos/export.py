@@ -28,7 +28,7 @@ import numpy as np
 import torch as th
 from stable_baselines3 import PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+from stable_baselines3.common.policies import ActorCriticPolicy
 
 from harness.atomic import atomic_path
 
@@ -69,7 +69,7 @@ def _is_sb3_checkpoint(path: pathlib.Path) -> bool:
     return {"data", "policy.pth"} <= names
 
 
-def load_policy(path: str | os.PathLike, device: th.device | str = "cpu") -> BasePolicy:
+def load_policy(path: str | os.PathLike, device: th.device | str = "cpu") -> ActorCriticPolicy:
     """Policy (in eval mode) from an :func:`export_policy` file or a full SB3/PPORNDSIL checkpoint zip."""
     path = pathlib.Path(path)
     if not path.exists() and pathlib.Path(f"{path}.zip").exists():

@@ -7,21 +7,21 @@ imported lazily so the point-mass path never loads JSBSim.
 from __future__ import annotations
 
 import importlib
-from typing import Any
+from typing import Any, Callable
 
 from harness.config import AircraftConfig, ConfigError, load_aircraft
 from harness.dynamics.base import INITIAL_FIELDS, STATE_FIELDS, BackendState, Divergence, DynamicsBackend
 
 #: name -> "module:Class"; register a new backend by adding a line (or call register_backend).
-BACKENDS: dict[str, str] = {
+BACKENDS: dict[str, str | type[DynamicsBackend]] = {
     "pointmass": "harness.dynamics.pointmass:PointMassBackend",
     "jsbsim": "harness.dynamics.jsbsim_backend:JSBSimBackend",
 }
 
 
-def register_backend(name: str, target: str | type) -> None:
+def register_backend(name: str, target: str | type[DynamicsBackend]) -> None:
     """Register a backend class (or ``"module:Class"`` path) under ``name``."""
-    BACKENDS[name] = target  # type: ignore[assignment]
+    BACKENDS[name] = target
 
 
 def backend_class(name: str) -> type[DynamicsBackend]:
@@ -42,7 +42,10 @@ def make_backend(
 ) -> DynamicsBackend:
     """Build backend ``name`` for ``n`` aircraft of ``aircraft`` (a config or an aircraft name)."""
     ac = load_aircraft(aircraft) if isinstance(aircraft, str) else aircraft
-    return backend_class(name)(ac, n=n, agent_dt_s=agent_dt_s, **options)
+    # Concrete backends take (aircraft, n=, agent_dt_s=, **options); the abstract base's
+    # __init__(n, agent_dt_s) is not their constructor signature.
+    cls: Callable[..., DynamicsBackend] = backend_class(name)
+    return cls(ac, n=n, agent_dt_s=agent_dt_s, **options)
 
 
 __all__ = [

@@ -268,9 +268,8 @@ def load_results(folder: str | os.PathLike) -> ResultsFolder:
         missions = load_missions(path / "missions.csv")
     else:
         problems.append(f"{path}: no missions.csv (goals cannot be drawn)")
-    traj = path / "trajectories.parquet"
-    if not traj.is_file():
-        traj = None
+    traj: Path | None = path / "trajectories.parquet" if (path / "trajectories.parquet").is_file() else None
+    if traj is None:
         problems.append(f"{path}: no trajectories.parquet (no trajectory plots)")
     meta = None
     if (path / "meta.json").is_file():
