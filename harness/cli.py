@@ -23,7 +23,12 @@ COMMANDS: dict[str, tuple[str, str, str, str]] = {
         "the README's main job: fly the test missions, write reports/",
     ),
     "bench": ("harness.bench", "add_arguments", "run", "benchmarks (env / train); --json for one JSON object"),
-    "evaluate": ("harness.evaluate", "add_arguments", "run", "evaluate a policy on the test missions -> tidy tables"),
+    "evaluate": (
+        "harness.commands.evaluate",
+        "add_arguments",
+        "run",
+        "evaluate a policy on the test missions -> tidy tables",
+    ),
     "train": ("harness.train", "add_arguments", "run", "train PPO(+RND+SIL) on a curriculum; --resume to continue"),
     "reproduce": ("harness.reproduce", "add_arguments", "run", "reproduce the paper's Table 1 and Figures 14-15"),
     "calibrate": (

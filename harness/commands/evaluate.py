@@ -1,0 +1,174 @@
+"""``uav-harness evaluate``: fly a policy on test missions into a results folder, print the summary.
+
+    uav-harness evaluate --policy shipped --out results/NAME [--dynamics jsbsim] [--trials N]
+    uav-harness evaluate --policy runs/X/final_policy.zip --random-missions hard --out results/NAME --json
+
+Command-line glue only: the flags become the arguments of
+:func:`harness.evaluate.evaluate_policy_to` (the one evaluation entry point), whose tables are
+then summarised on stdout (``--json``: one JSON object on stdout, the text on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import TYPE_CHECKING
+
+from harness.argtypes import out_dir
+from harness.config import ConfigError, from_mapping
+
+if TYPE_CHECKING:
+    from harness.disturbance import Disturbance
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--policy", required=True, help="'scripted', 'shipped', or a policy file (.zip)")
+    p.add_argument("--label", default=None, help="policy label in the tables (default: from the policy)")
+    p.add_argument("--policy-stage", default="final", help="curriculum step the policy comes from (Figure 14)")
+    p.add_argument(
+        "--scenarios",
+        nargs="*",
+        default=None,
+        help="scenario or scenario/case names (default: all, or none with --random-missions), "
+        "or 'random' for the legacy random missions (5 per subgoal count of the paper preset)",
+    )
+    p.add_argument("--scenarios-file", default=None, help="scenarios TOML (default curriculum/scenarios.toml)")
+    p.add_argument(
+        "--random-missions",
+        nargs="*",
+        default=[],
+        metavar="PRESET",
+        help="random-mission presets of curriculum/random_missions.toml (e.g. hard, paper)",
+    )
+    p.add_argument(
+        "--random-subgoals",
+        type=int,
+        nargs="*",
+        default=None,
+        help="subgoal counts of the random missions (default: the preset's; 1 2 3 for --scenarios random)",
+    )
+    p.add_argument("--random-n", type=int, default=100, help="random missions drawn per subgoal count and preset")
+    p.add_argument("--trials", type=int, default=30, help="trials per case and per random mission (paper: 30)")
+    p.add_argument(
+        "--seed", type=int, default=0, help="seed of trial 0 (trial t uses seed + t) and of the random-mission draws"
+    )
+    p.add_argument("--dynamics", default="pointmass", help="backend: pointmass or jsbsim")
+    p.add_argument("--aircraft", default=None, help="aircraft file (default: the policy card's, else f16)")
+    p.add_argument("--workers", type=int, default=2, help="JSBSim worker processes for a batch of trials")
+    p.add_argument("--obs-mode", default=None, help="observation mode (default: the policy card's, else full)")
+    p.add_argument("--deterministic", action="store_true", help="greedy actions instead of sampling")
+    p.add_argument("--max-episode-steps", type=int, default=2000)
+    p.add_argument("--no-trajectories", action="store_true", help="skip trajectories.parquet")
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON object (rates as fractions) on stdout; the human text goes to stderr",
+    )
+    add_disturbance_arguments(p)
+    p.add_argument("--out", required=True, type=out_dir("results folder"), help="results folder")
+
+
+def add_disturbance_arguments(p: argparse.ArgumentParser) -> None:
+    """``--wind-mps --wind-from-deg --wind-shear-mps-per-km --turbulence --twin`` (evaluate, robustness)."""
+    from harness.disturbance import TURBULENCE_LEVELS
+
+    p.add_argument("--wind-mps", type=float, default=0.0, help="steady wind speed, m/s (default 0: calm air)")
+    p.add_argument(
+        "--wind-from-deg",
+        type=float,
+        default=270.0,
+        help="direction the wind blows from, degrees clockwise from north (default 270: from the west)",
+    )
+    p.add_argument(
+        "--wind-shear-mps-per-km",
+        type=float,
+        default=0.0,
+        help="wind speed change per km above 5 km altitude (default 0)",
+    )
+    p.add_argument(
+        "--turbulence",
+        choices=TURBULENCE_LEVELS,
+        default="none",
+        help="MIL-F-8785C Dryden turbulence level (trial t's gusts come from its seed)",
+    )
+    p.add_argument(
+        "--twin",
+        choices=("paper", "lagged"),
+        default="paper",
+        help="point-mass twin: paper (instant bank/n) or lagged (the fitted [pointmass.twin])",
+    )
+
+
+def disturbance_from_args(args: argparse.Namespace) -> Disturbance:
+    """The :class:`Disturbance` of the ``--wind-*`` / ``--turbulence`` flags (validated, one-line errors)."""
+    from harness.disturbance import Disturbance
+
+    return from_mapping(
+        Disturbance,
+        {
+            "wind_mps": args.wind_mps,
+            "wind_from_deg": args.wind_from_deg,
+            "shear_mps_per_km": args.wind_shear_mps_per_km,
+            "turbulence": args.turbulence,
+        },
+        where="disturbance",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Check the counts, evaluate into ``--out`` and print the per-case summary, random tables and reasons."""
+    from harness.evaluate import evaluate_policy_to, summarize
+    from harness.results import evaluation_json, format_random_tables, is_random_scenario, median_path_efficiency
+
+    for flag, v, low in (
+        ("--trials", args.trials, 1),
+        ("--random-n", args.random_n, 1),
+        ("--seed", args.seed, 0),
+        ("--workers", args.workers, 1),
+        ("--max-episode-steps", args.max_episode_steps, 1),
+    ):
+        if v < low:
+            raise ConfigError(f"{flag} {v} must be an integer >= {low}")
+    for k in args.random_subgoals or []:
+        if k < 0:
+            raise ConfigError(f"--random-subgoals {k}: subgoal counts must be integers >= 0, e.g. 1 2 3")
+    text = sys.stderr if args.json else sys.stdout
+    res = evaluate_policy_to(
+        args.out,
+        args.policy,
+        args.dynamics,
+        scenarios=args.scenarios or None,
+        scenarios_file=args.scenarios_file,
+        random_missions=args.random_missions,
+        random_subgoals=args.random_subgoals,
+        random_n=args.random_n,
+        trials=args.trials,
+        seed=args.seed,
+        label=args.label,
+        policy_stage=args.policy_stage,
+        obs_mode=args.obs_mode,
+        aircraft=args.aircraft,
+        deterministic=args.deterministic,
+        max_episode_steps=args.max_episode_steps,
+        workers=args.workers,
+        record_trajectories=not args.no_trajectories,
+        disturbance=disturbance_from_args(args),
+        twin=args.twin,
+    )
+    tdf = res.trials
+    fixed = tdf[~tdf["scenario"].map(is_random_scenario)]
+    if len(fixed):
+        summary = summarize(fixed)
+        summary = summary.join(median_path_efficiency(fixed, ["scenario", "case"]), on=["scenario", "case"])
+        print(summary.to_string(index=False, float_format=lambda x: f"{x:.4f}"), file=text)
+    tables = format_random_tables(tdf)
+    if tables:
+        print(tables, file=text)
+    reasons = tdf["termination_reason"].value_counts()
+    print("termination reasons: " + ", ".join(f"{k} {v}" for k, v in reasons.items()), file=text)
+    written = ", ".join(f.name for f in sorted(res.out.iterdir()) if f.is_file())
+    print(f"wrote {res.out}/ ({written})", file=text)
+    if args.json:
+        print(json.dumps(evaluation_json(tdf, res.policy, res.dynamics), indent=2, sort_keys=False))
+    return 0
