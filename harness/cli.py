@@ -29,7 +29,12 @@ COMMANDS: dict[str, tuple[str, str, str, str]] = {
         "run",
         "evaluate a policy on the test missions -> tidy tables",
     ),
-    "train": ("harness.train", "add_arguments", "run", "train PPO(+RND+SIL) on a curriculum; --resume to continue"),
+    "train": (
+        "harness.commands.train",
+        "add_arguments",
+        "run",
+        "train PPO(+RND+SIL) on a curriculum; --resume to continue",
+    ),
     "reproduce": ("harness.reproduce", "add_arguments", "run", "reproduce the paper's Table 1 and Figures 14-15"),
     "calibrate": (
         "harness.calibrate",

@@ -35,7 +35,6 @@ warning), and only then cuts ``episodes.csv`` to the rows that checkpoint covers
 
 from __future__ import annotations
 
-import argparse
 import copy
 import csv
 import json
@@ -52,7 +51,6 @@ import numpy as np
 
 from harness import __version__
 from harness.algos.config import AlgoConfig
-from harness.argtypes import SEED, positive_int
 from harness.atomic import atomic_path, atomic_write_text
 from harness.config import ConfigError, RunInterrupted, dump_toml, from_mapping, load_toml, require, to_dict
 from harness.curriculum import CurriculumConfig, CurriculumState, StageSampler
@@ -607,81 +605,32 @@ def _np_state_from_json(d: dict):
     return (d["name"], np.array(d["keys"], dtype=np.uint32), d["pos"], d["has_gauss"], d["cached"])
 
 
-# -- CLI -----------------------------------------------------------------------------------
+def with_overrides(
+    cfg: TrainConfig, *, n_envs: int | None = None, dynamics: str | None = None, init: str | None = None
+) -> TrainConfig:
+    """``cfg`` with a run's own changes (``uav-harness train --n-envs/--dynamics/--init``), validated.
 
+    * ``n_envs``: batched aircraft per rollout;
+    * ``dynamics``: the backend to train on (:func:`harness.finetune.with_dynamics`; JSBSim gets workers);
+    * ``init``: ``shipped`` or a policy file to start from; its card fixes the observation mode and the
+      network (the weights only load into the same ones); a file is stored as its absolute path.
+    """
+    if n_envs is not None:
+        cfg = replace(cfg, n_envs=n_envs)
+    if dynamics or init:
+        from harness.finetune import with_dynamics
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", default=None, help="training config TOML (e.g. curriculum/paper.toml)")
-    p.add_argument("--run-dir", default=None, help="run folder to create (runs/NAME)")
-    p.add_argument("--seed", type=SEED, default=None, help="seed (default: the config's, 0)")
-    p.add_argument("--budget", default=None, help="episode budget: a name from [budgets] (paper, quick) or a factor")
-    p.add_argument(
-        "--n-envs",
-        type=positive_int("the number of batched aircraft"),
-        default=None,
-        help="batched aircraft per rollout (default: the config's n_envs)",
-    )
-    p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue an interrupted run")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument(
-        "--init",
-        default=None,
-        metavar="POLICY",
-        help="start from this trained policy ('shipped' or a .zip; fine-tuning, e.g. with --dynamics jsbsim)",
-    )
-    p.add_argument("--dynamics", default=None, help="backend to train on: pointmass or jsbsim (default: the config's)")
+        if dynamics:
+            cfg = replace(cfg, env=with_dynamics(cfg.env, dynamics))
+        if init:  # the weights fix the observation and network: take them from the policy card
+            from harness.finetune import init_policy_overrides
 
-
-def run(args: argparse.Namespace) -> int:
-    """``uav-harness train``: exit 0 when finished (or already finished), 128 + signal when stopped by one."""
-    if args.resume:
-        if (
-            args.config
-            or args.run_dir
-            or args.seed is not None
-            or args.budget
-            or args.n_envs
-            or args.init
-            or args.dynamics
-        ):
-            raise ConfigError(
-                "--resume continues a run with its own config.resolved.toml; drop "
-                "--config/--run-dir/--seed/--budget/--n-envs/--init/--dynamics"
+            env_over, algo_over = init_policy_overrides(init)
+            cfg = replace(
+                cfg,
+                init_policy=init if init == "shipped" else str(Path(init).resolve()),
+                env={**cfg.env, **env_over},
+                algo=replace(cfg.algo, **algo_over),
             )
-        trainer = Trainer.resume(args.resume, progress=not args.no_progress)
-        if trainer.already_finished:
-            trainer.close()
-            print(
-                f"run {args.resume} already finished ({trainer.state.total_episodes} episodes, {trainer.timesteps} "
-                f"steps); final policy: {trainer.run_dir / 'final_policy.zip'}"
-            )
-            return 0
-    else:
-        if not args.config or not args.run_dir:
-            raise ConfigError("give --config CONFIG.toml and --run-dir runs/NAME (or --resume runs/NAME)")
-        cfg = load_train_config(args.config, seed=args.seed, budget=args.budget or "paper")
-        if args.n_envs is not None:
-            cfg = replace(cfg, n_envs=args.n_envs)
-        if args.dynamics or args.init:
-            from harness.finetune import with_dynamics
-
-            if args.dynamics:
-                cfg = replace(cfg, env=with_dynamics(cfg.env, args.dynamics))
-            if args.init:  # the weights fix the observation and network: take them from the policy card
-                from harness.finetune import init_policy_overrides
-
-                env_over, algo_over = init_policy_overrides(args.init)
-                cfg = replace(
-                    cfg,
-                    init_policy=args.init if args.init == "shipped" else str(Path(args.init).resolve()),
-                    env={**cfg.env, **env_over},
-                    algo=replace(cfg.algo, **algo_over),
-                )
-            cfg.validate()
-        trainer = Trainer.create(cfg, args.run_dir, progress=not args.no_progress)
-    final = trainer.run()
-    print(
-        f"final policy: {final} ({trainer.state.total_episodes} episodes, {trainer.timesteps} steps, "
-        f"{trainer.wall_s:.0f} s)"
-    )
-    return 0
+        cfg.validate()
+    return cfg
