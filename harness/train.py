@@ -88,6 +88,20 @@ EPISODE_COLUMNS = [
 ]
 
 
+def extra_episode_columns(config: "TrainConfig") -> tuple[str, ...]:
+    """Columns ``episodes.csv`` adds after :data:`EPISODE_COLUMNS` for this config: the drawn
+    per-episode values (:data:`harness.randomize.EPISODE_PARAMETER_COLUMNS`) when ``[env.randomize]``
+    is on, none otherwise (so a calm run's file is exactly what it always was)."""
+    from harness.randomize import EPISODE_PARAMETER_COLUMNS
+
+    return EPISODE_PARAMETER_COLUMNS if make_env_config(config.env).randomize.enabled else ()
+
+
+def episode_header(config: "TrainConfig") -> list[str]:
+    """The header of ``episodes.csv`` for a run of ``config``."""
+    return EPISODE_COLUMNS + list(extra_episode_columns(config))
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """A training run: env overrides, algorithm, curriculum and run-time settings."""
@@ -232,6 +246,8 @@ class Trainer:
         self.timesteps = 0
         self.wall_s = 0.0
         self.episodes_logged = 0
+        #: info keys logged after EPISODE_COLUMNS in episodes.csv (the randomised values; empty when off)
+        self.extra_episode_columns = extra_episode_columns(config)
         self.model = None
         self.venv = None
         self.already_finished = False  #: resume found a finished run with its final policy: nothing to do
@@ -255,7 +271,7 @@ class Trainer:
                 )
             atomic_write_text(run / "config.resolved.toml", dump_toml(to_dict(config)))
             with atomic_path(run / "episodes.csv") as tmp, open(tmp, "w", newline="") as f:
-                csv.writer(f).writerow(EPISODE_COLUMNS)
+                csv.writer(f).writerow(episode_header(config))
         except BaseException:
             lock.release()
             raise
@@ -307,9 +323,9 @@ class Trainer:
                 f"from its config.resolved.toml"
             )
             with atomic_path(csv_path) as tmp, open(tmp, "w", newline="") as f:
-                csv.writer(f).writerow(EPISODE_COLUMNS)
+                csv.writer(f).writerow(episode_header(self.config))
             return
-        n_rows = episode_rows(csv_path, EPISODE_COLUMNS)
+        n_rows = episode_rows(csv_path, episode_header(self.config))
         for ckpt in candidates:
             try:
                 tstate = read_trainer_state(ckpt, CHECKPOINT_FORMAT, __version__)

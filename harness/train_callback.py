@@ -31,12 +31,18 @@ class CallbackHost(Protocol):
     timesteps: int  #: env steps of the whole run (updated by the callback)
     wall_s: float  #: training wall-clock of the whole run (updated by the callback)
     episodes_logged: int  #: rows in episodes.csv (updated by the callback)
+    extra_episode_columns: tuple[str, ...]  #: info keys logged after the fixed columns (randomised values)
 
     def export_stage_policy(self, stage_name: str) -> Path: ...
 
     def save_checkpoint(self, tag: str = "") -> Any: ...
 
     def apply_stage(self, venv: Any) -> None: ...
+
+
+def _cell(value: Any) -> Any:
+    """A CSV cell: floats to 6 decimals (the drawn wind, factors), anything else as it is."""
+    return round(value, 6) if isinstance(value, float) else value
 
 
 class CurriculumCallback(BaseCallback):
@@ -133,6 +139,7 @@ class CurriculumCallback(BaseCallback):
                     round(info["episode_return"], 4),
                     info["episode_length"],
                     info["termination_reason"],
+                    *(_cell(info[c]) for c in self.t.extra_episode_columns),
                 ]
             )
             t.episodes_logged += 1

@@ -103,9 +103,12 @@ def test_reader_schemas_match_the_document(name, schema):
 
 
 def test_training_writes_the_documented_episode_columns():
+    from harness.randomize import EPISODE_PARAMETER_COLUMNS
     from harness.train import EPISODE_COLUMNS
 
-    assert EPISODE_COLUMNS == [c for c, _, _ in DOCUMENTED["episodes.csv"]]
+    assert EPISODE_COLUMNS == [c for c, _, optional in DOCUMENTED["episodes.csv"] if not optional]
+    # a randomised run appends the drawn values (tests/test_randomize.py writes such a file)
+    assert list(EPISODE_PARAMETER_COLUMNS) == [c for c, _, optional in DOCUMENTED["episodes.csv"] if optional]
 
 
 def test_meta_keys_match_the_document(results):

@@ -35,7 +35,7 @@ import numba
 import numpy as np
 
 from harness.atmosphere import G0_MPS2, RHO0_KGPM3, isa_density_sound
-from harness.config import AircraftConfig, PointMassParams
+from harness.config import AircraftConfig, ConfigError, PointMassParams
 from harness.disturbance import WIND_FIELDS
 from harness.dynamics.base import INITIAL_FIELDS, STATE_FIELDS, Divergence, DynamicsBackend
 
@@ -196,14 +196,21 @@ def _step_parallel(s, out_thrust, code, t_cmd, phi, n_cmd, h, n_sub, p, euler, v
         _step_one(s, out_thrust, code, i, t_cmd, phi, n_cmd, h, n_sub, p, euler, v_min, v_max, gam_max)
 
 
-def level_flight_thrust_n(params: PointMassParams, altitude_m, airspeed_mps, fuel_kg) -> np.ndarray:
-    """Thrust that balances drag in steady level 1-g flight (T = D, closed form)."""
+def level_flight_thrust_n(
+    params: PointMassParams, altitude_m, airspeed_mps, fuel_kg, cd0=None, induced_drag_k=None
+) -> np.ndarray:
+    """Thrust that balances drag in steady level 1-g flight (T = D, closed form).
+
+    ``cd0`` / ``induced_drag_k`` (scalars or arrays) replace the aircraft file's values when given.
+    """
     rho = np.array([isa_density_sound(float(h))[0] for h in np.atleast_1d(altitude_m)])
     v = np.asarray(airspeed_mps, dtype=np.float64)
     mass = params.mass_empty_kg + np.asarray(fuel_kg, dtype=np.float64)
     qs = 0.5 * rho * v * v * params.wing_area_m2
     lift = mass * G0_MPS2
-    return qs * params.cd0 + params.induced_drag_k * lift * lift / qs
+    cd0 = params.cd0 if cd0 is None else cd0
+    k_ind = params.induced_drag_k if induced_drag_k is None else induced_drag_k
+    return qs * cd0 + k_ind * lift * lift / qs
 
 
 class PointMassBackend(DynamicsBackend):
@@ -225,10 +232,13 @@ class PointMassBackend(DynamicsBackend):
         integrator: str | None = None,
         disturbance=None,
         twin: str = "paper",
+        episode_parameters: bool = False,
     ) -> None:
         """``disturbance`` (a :class:`harness.disturbance.Disturbance` or its table) and ``twin="lagged"``
         switch on the opt-in wind/turbulence/lagged-twin kernel of :mod:`harness.dynamics.pointmass_ext`;
-        left at calm air and ``"paper"`` the paper model runs unchanged."""
+        left at calm air and ``"paper"`` the paper model runs unchanged. ``episode_parameters=True``
+        uses that kernel in any case, so that :meth:`set_episode_parameters` can give each aircraft its
+        own wind, turbulence and twin factors at its reset (domain randomisation, ``[env.randomize]``)."""
         super().__init__(n, agent_dt_s)
         self.aircraft = aircraft
         pm = aircraft.pointmass
@@ -261,10 +271,10 @@ class PointMassBackend(DynamicsBackend):
         self._code = np.zeros(self.n, dtype=np.int8)
         self._kernel = _step_parallel if self.n >= _PARALLEL_MIN_N else _step_serial
         self._ext = None  #: the opt-in extension (None: calm air and the paper twin)
-        if disturbance is not None or twin != "paper":
+        if disturbance is not None or twin != "paper" or episode_parameters:
             from harness.dynamics.pointmass_ext import make_extension
 
-            self._ext = make_extension(self, disturbance, twin)
+            self._ext = make_extension(self, disturbance, twin, episode_parameters=episode_parameters)
 
     def reset(self, index: np.ndarray, initial: Mapping[str, np.ndarray]) -> None:
         idx = np.asarray(index, dtype=np.int64)
@@ -281,10 +291,27 @@ class PointMassBackend(DynamicsBackend):
         s[_FUEL, idx] = np.minimum(initial["fuel_kg"], self.params.fuel_capacity_kg)
         self._bank[idx] = 0.0
         self._nz[idx] = 1.0
-        self._thrust[idx] = level_flight_thrust_n(self.params, s[_Z, idx], s[_V, idx], s[_FUEL, idx])
+        if self._ext is None:
+            self._thrust[idx] = level_flight_thrust_n(self.params, s[_Z, idx], s[_V, idx], s[_FUEL, idx])
+        else:  # the trim of each aircraft's own (possibly randomised) drag
+            cd0, k_ind = self._ext.drag_coefficients(idx)
+            self._thrust[idx] = level_flight_thrust_n(self.params, s[_Z, idx], s[_V, idx], s[_FUEL, idx], cd0, k_ind)
         self._code[idx] = 0
         if self._ext is not None:
             self._ext.reset(idx)
+
+    def set_episode_parameters(self, index: np.ndarray, params) -> None:
+        """Per-aircraft wind, turbulence level and twin factors (:class:`harness.randomize.EpisodeParameters`)
+        for the next episodes of aircraft ``index``; call it before :meth:`reset` of those aircraft.
+
+        Needs a backend built with ``episode_parameters=True`` (or with a disturbance or the lagged twin).
+        """
+        if self._ext is None:
+            raise ConfigError(
+                "set_episode_parameters needs PointMassBackend(..., episode_parameters=True); "
+                "build the env with [env.randomize] enabled = true"
+            )
+        self._ext.set_episode_parameters(index, params)
 
     def seed_disturbance(self, index: np.ndarray, seeds) -> None:
         """Restart the turbulence streams of aircraft ``index`` from ``seeds`` (no-op in calm air)."""

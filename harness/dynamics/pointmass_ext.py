@@ -45,8 +45,9 @@ import numpy as np
 
 from harness.atmosphere import G0_MPS2, isa_density_sound
 from harness.config import ConfigError, from_mapping, require
-from harness.disturbance import Disturbance, dryden_sigma_scale, turbulence_table
+from harness.disturbance import TURBULENCE_LEVELS, Disturbance, dryden_sigma_scale, turbulence_table
 from harness.dynamics.pointmass import _derivs
+from harness.randomize import EpisodeParameters, wind_unit_vectors
 
 # Rows of the extension state (13, n).
 _BANK, _NLAG, _NEFF, _XU, _XV, _XW, _GN, _GE, _GD, _HDG, _GAMG, _WN, _WE = range(13)
@@ -238,11 +239,19 @@ def _lag_factors(tau, h):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _ext_step_one(
-    i, s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_sub, p, tw, wind, turb, tab_alt, tab_sig, lim
-):
+def _ext_step_one(i, s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_sub, pa, twa, winda, turb, tab, lim):
+    """One agent step of aircraft ``i`` with its own parameter rows ``pa[i]``, ``twa[i]``, ``winda[i]``.
+
+    ``turb`` = (level index per aircraft (n,) int64, W20 per level (4,), (L_high_ft, low_max_ft,
+    high_min_ft)); ``tab`` = (Figure-7 altitudes in ft (m,), sigma rows per level (4, m)).
+    """
     if code[i] != _OK:
         return
+    p = (pa[i, 0], pa[i, 1], pa[i, 2], pa[i, 3], pa[i, 4], pa[i, 5], pa[i, 6], pa[i, 7], pa[i, 8])
+    tw, wind = twa[i], winda[i]
+    level, w20, tscale = turb
+    lv = level[i]
+    tab_alt, tab_sig = tab
     t_i, phi_c, n_c = t_cmd[i], phi_cmd[i], n_cmd[i]
     if not (math.isfinite(t_i) and math.isfinite(phi_c) and math.isfinite(n_c)):
         code[i] = _NON_FINITE
@@ -261,8 +270,8 @@ def _ext_step_one(
     un, ue, w0, shear, zref = wind[0], wind[1], wind[2], wind[3], wind[4]
     thrust, n_eff = 0.0, nlag
     for _ in range(n_sub):
-        if turb[0] > 0.0:  # advance the gusts; the air-relative velocity takes the jump
-            su, sw, lu, lw = dryden_sigma_scale(z, tab_alt, tab_sig, turb[1], turb[2], turb[3], turb[4])
+        if lv > 0:  # advance the gusts; the air-relative velocity takes the jump
+            su, sw, lu, lw = dryden_sigma_scale(z, tab_alt, tab_sig[lv], w20[lv], tscale[0], tscale[1], tscale[2])
             vv = max(v, 1.0)
             au, av, aw = math.exp(-h * vv / lu), math.exp(-2.0 * h * vv / lu), math.exp(-2.0 * h * vv / lw)
             n1, n2 = _normal_pair(rng, i)
@@ -359,7 +368,7 @@ def _ext_step_one(
     out_thrust[i] = thrust
     e[_BANK, i], e[_NLAG, i], e[_NEFF, i] = bank, nlag, n_eff
     e[_XU, i], e[_XV, i], e[_XW, i], e[_GN, i], e[_GE, i], e[_GD, i] = xu, xv, xw, gn, ge, gd
-    _ground_angles(i, s, e, wind)
+    _ground_angles(i, s, e, winda)
     if z < _GROUND_M:
         code[i] = _GROUND
     elif v < lim[0] or v > lim[1]:
@@ -369,11 +378,11 @@ def _ext_step_one(
 
 
 @numba.njit(cache=True, inline="always")
-def _ground_angles(i, s, e, wind):
+def _ground_angles(i, s, e, winda):
     """Ground-relative track and flight-path angles and the total wind of aircraft i into ``e``."""
     z, v, psi, gam = s[2, i], s[3, i], s[4, i], s[5, i]
-    spd = wind[2] + wind[3] * (z - wind[4])
-    wn, we, wd = spd * wind[0] + e[_GN, i], spd * wind[1] + e[_GE, i], e[_GD, i]
+    spd = winda[i, 2] + winda[i, 3] * (z - winda[i, 4])
+    wn, we, wd = spd * winda[i, 0] + e[_GN, i], spd * winda[i, 1] + e[_GE, i], e[_GD, i]
     e[_WN, i], e[_WE, i] = wn, we
     if wn == 0.0 and we == 0.0 and wd == 0.0:
         e[_HDG, i], e[_GAMG, i] = psi, gam
@@ -386,21 +395,15 @@ def _ground_angles(i, s, e, wind):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _ext_serial(s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_sub, p, tw, wind, turb, tab_alt, tab_sig, lim):
+def _ext_serial(s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_sub, pa, twa, winda, turb, tab, lim):
     for i in range(s.shape[1]):
-        _ext_step_one(
-            i, s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_sub, p, tw, wind, turb, tab_alt, tab_sig, lim
-        )
+        _ext_step_one(i, s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_sub, pa, twa, winda, turb, tab, lim)
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def _ext_parallel(
-    s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_sub, p, tw, wind, turb, tab_alt, tab_sig, lim
-):
+def _ext_parallel(s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_sub, pa, twa, winda, turb, tab, lim):
     for i in numba.prange(s.shape[1]):
-        _ext_step_one(
-            i, s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_sub, p, tw, wind, turb, tab_alt, tab_sig, lim
-        )
+        _ext_step_one(i, s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_sub, pa, twa, winda, turb, tab, lim)
 
 
 @numba.njit(cache=True)
@@ -419,7 +422,14 @@ def _reset_ext(idx, s, e, wind):
 
 
 class PointMassExtension:
-    """Wind, turbulence and lagged-twin state of a :class:`PointMassBackend`'s n aircraft."""
+    """Wind, turbulence and lagged-twin state of a :class:`PointMassBackend`'s n aircraft.
+
+    Every aircraft has its own parameter rows: model constants ``_pa`` (n, 9) (the paper model's
+    tuple, :attr:`PointMassBackend._p`), twin ``_tw`` (n, 6) (:meth:`TwinParams.as_array`), wind
+    ``_wind`` (n, 5) (:meth:`Disturbance.kernel_params`) and turbulence level ``_level`` (n,),
+    all equal to the fixed options until :meth:`set_episode_parameters` changes some rows
+    (domain randomisation, :mod:`harness.randomize`).
+    """
 
     def __init__(self, backend, disturbance: Disturbance, twin: TwinParams) -> None:
         self.backend = backend
@@ -428,29 +438,46 @@ class PointMassExtension:
         n = backend.n
         self.e = np.zeros((_N_EXT, n))
         self.e[_NLAG] = self.e[_NEFF] = 1.0
-        self._wind = np.array(disturbance.kernel_params(), dtype=np.float64)
+        self._wind = np.tile(np.array(disturbance.kernel_params(), dtype=np.float64), (n, 1))
         t = turbulence_table()
-        lvl = disturbance.turbulence
-        self._turb = np.array(
-            [
-                1.0 if disturbance.has_turbulence else 0.0,
-                t.wind_at_20ft_fps(lvl),
-                t.scale_length_ft,
-                t.low_altitude_max_ft,
-                t.high_altitude_min_ft,
-            ]
-        )
+        self._level = np.full(n, TURBULENCE_LEVELS.index(disturbance.turbulence), dtype=np.int64)
+        self._w20 = np.array([t.wind_at_20ft_fps(lv) for lv in TURBULENCE_LEVELS])
+        self._turb_scales = np.array([t.scale_length_ft, t.low_altitude_max_ft, t.high_altitude_min_ft])
         self._tab_alt = np.ascontiguousarray(t.altitudes_ft)
-        self._tab_sig = np.ascontiguousarray(t.sigma_row_fps(lvl))
-        self._tw = twin.as_array()
+        self._tab_sig = np.ascontiguousarray(np.stack([t.sigma_row_fps(lv) for lv in TURBULENCE_LEVELS]))
+        self._tw = np.tile(twin.as_array(), (n, 1))
+        self._pa = np.tile(np.array(backend._p, dtype=np.float64), (n, 1))
         self.rng = np.array([stream_state(disturbance.seed, i) for i in range(n)], dtype=np.uint64)
         self._kernel = _ext_parallel if n >= _PARALLEL_MIN_N else _ext_serial
-        self.lagged = twin.bank_time_constant_s > 0 or twin.load_factor_time_constant_s > 0 or twin.cl_max > 0
 
     def seed(self, index: np.ndarray, seeds) -> None:
         """Restart the turbulence streams of aircraft ``index`` from ``seeds`` (one each)."""
         for i, sd in zip(np.atleast_1d(index).tolist(), np.broadcast_to(np.asarray(seeds), np.shape(index)).tolist()):
             self.rng[i] = np.uint64(stream_state(int(sd), 0))
+
+    def set_episode_parameters(self, idx: np.ndarray, params: EpisodeParameters) -> None:
+        """Give aircraft ``idx`` their drawn wind, turbulence level and twin factors (before their reset).
+
+        Wind speed and direction replace the disturbance's (its shear and reference altitude stay);
+        the factors multiply the aircraft file's cd0, induced_drag_k, thrust_max_sl_n and the
+        twin's bank/load-factor time constants. A factor of exactly 1 leaves a value bit-identical.
+        """
+        idx = np.asarray(idx, dtype=np.int64)
+        un, ue = wind_unit_vectors(params.wind_from_deg)
+        self._wind[idx, 0], self._wind[idx, 1] = un, ue
+        self._wind[idx, 2] = params.wind_mps
+        self._level[idx] = params.turbulence
+        tw = self.twin
+        self._tw[idx, 0] = tw.bank_time_constant_s * params.bank_time_constant_scale
+        self._tw[idx, 1] = tw.load_factor_time_constant_s * params.load_factor_time_constant_scale
+        p = self.backend._p
+        self._pa[idx, 2] = p[2] * params.cd0_scale
+        self._pa[idx, 3] = p[3] * params.induced_drag_scale
+        self._pa[idx, 4] = p[4] * params.thrust_scale
+
+    def drag_coefficients(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(cd0, induced_drag_k) of aircraft ``idx`` (their level-flight trim at reset uses them)."""
+        return self._pa[idx, 2], self._pa[idx, 3]
 
     def reset(self, idx: np.ndarray) -> None:
         _reset_ext(np.asarray(idx, dtype=np.int64), self.backend._s, self.e, self._wind)
@@ -470,12 +497,11 @@ class PointMassExtension:
             nz,
             b.substep_s,
             b.n_substeps,
-            b._p,
+            self._pa,
             self._tw,
             self._wind,
-            self._turb,
-            self._tab_alt,
-            self._tab_sig,
+            (self._level, self._w20, self._turb_scales),
+            (self._tab_alt, self._tab_sig),
             lim,
         )
 
@@ -489,13 +515,17 @@ class PointMassExtension:
         return None
 
 
-def make_extension(backend, disturbance, twin: str) -> PointMassExtension | None:
-    """The extension for ``backend``, or None when the options ask for calm air and the paper twin."""
+def make_extension(backend, disturbance, twin: str, episode_parameters: bool = False) -> PointMassExtension | None:
+    """The extension for ``backend``, or None when the options ask for calm air and the paper twin.
+
+    ``episode_parameters=True`` builds it even then: per-aircraft values will be set at each
+    reset (:meth:`PointMassExtension.set_episode_parameters`, domain randomisation).
+    """
     from harness.disturbance import as_disturbance
 
     dist = as_disturbance(disturbance)
     tw = twin_params(backend.aircraft, twin)
-    if not dist.active and tw == PAPER_TWIN:
+    if not dist.active and tw == PAPER_TWIN and not episode_parameters:
         return None
     if backend.integrator != "rk4":
         raise ConfigError(f"integrator={backend.integrator!r}: wind, turbulence and the lagged twin need 'rk4'")

@@ -9,6 +9,7 @@ from harness.config import require
 from harness.disturbance import Disturbance
 from harness.envs.missions import StartState, WorldBox
 from harness.envs.observation import OBS_MODES
+from harness.randomize import Randomization
 
 
 @dataclass(frozen=True)
@@ -50,6 +51,8 @@ class EnvConfig:
     #: point-mass twin: ``paper`` (instant bank/n, no stall limit or drag rise: the paper's model) or ``lagged``
     #: (the fitted ``[pointmass.twin]`` of the aircraft file); JSBSim ignores it
     twin: Literal["paper", "lagged"] = "paper"
+    #: per-episode, per-aircraft domain randomisation (``[env.randomize]``; default off: nothing drawn)
+    randomize: Randomization = field(default_factory=Randomization)
 
     def validate(self) -> None:
         require(self.obs_mode in OBS_MODES, f"obs_mode={self.obs_mode!r} unknown; use one of {list(OBS_MODES)}")
@@ -63,8 +66,32 @@ class EnvConfig:
         )
         self.world.validate()
         self.disturbance.validate()
+        self._validate_randomize()
         start = (self.start.north_m, self.start.east_m, self.start.altitude_m)
         require(self.world.contains(start), f"start point {start} lies outside the world box; move it inside")
+
+    def _validate_randomize(self) -> None:
+        r, d = self.randomize, self.disturbance
+        r.validate()
+        if not r.enabled:
+            return
+        require(
+            self.dynamics == "pointmass",
+            f"randomize.enabled=true with dynamics={self.dynamics!r}: domain randomisation runs on the point mass "
+            f"only; set dynamics='pointmass' or randomize.enabled=false",
+        )
+        require(
+            d.wind_mps == 0.0 and d.turbulence == "none",
+            f"disturbance.wind_mps={d.wind_mps}, turbulence={d.turbulence!r} and randomize.enabled=true both set the "
+            f"wind: the draws replace them, so set disturbance.wind_mps=0 and turbulence='none' (its shear and seed "
+            f"still apply) or give the fixed values as randomize ranges, e.g. wind_mps=[{d.wind_mps}, {d.wind_mps}]",
+        )
+        require(
+            not r.spreads_twin_lags or self.twin == "lagged",
+            f"randomize.bank_time_constant_scale={list(r.bank_time_constant_scale)} / load_factor_time_constant_scale="
+            f"{list(r.load_factor_time_constant_scale)} spread response lags the paper twin does not have; set "
+            f"twin='lagged' or keep both at [1.0, 1.0]",
+        )
 
     def backend_kwargs(self) -> dict:
         """Keyword arguments for :func:`harness.dynamics.make_backend`: ``backend_options`` plus the
@@ -75,4 +102,7 @@ class EnvConfig:
             kwargs["disturbance"] = self.disturbance
         if self.twin != "paper":
             kwargs["twin"] = self.twin
+        if self.randomize.enabled:  # the per-aircraft kernel, its disturbance supplying shear and seed
+            kwargs["disturbance"] = self.disturbance
+            kwargs["episode_parameters"] = True
         return kwargs

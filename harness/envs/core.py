@@ -30,7 +30,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import types
-from typing import NamedTuple, Sequence
+from typing import Any, NamedTuple, Sequence
 
 import numba
 import numpy as np
@@ -41,6 +41,7 @@ from harness.envs.actions import HOLD
 from harness.envs.config import EnvConfig
 from harness.envs.missions import Mission, parse_goals
 from harness.envs.observation import MODE_CODE, OBS_DIM, encode_one
+from harness.randomize import EpisodeParameters
 from harness.reasons import DIVERGED, FUEL, GROUND, LABELS, OUT_OF_BOUNDS, RUNNING, SUCCESS, TIME_LIMIT, mission_success
 
 #: Termination-reason code -> label (``harness.reasons``; kept here for the env's importers).
@@ -358,6 +359,19 @@ class GoalCore:
         self._out = StepOutputs(self.obs, self.reward, self.terminated, self.truncated, self.reason, self.detail)
         self._ep = self._episode_arrays()
         self._post = _post_parallel if n >= 512 else _post_serial  # threads pay off only for large n
+        #: domain randomisation (``[env.randomize]``); None when off (then nothing below is used)
+        self.randomize = config.randomize if config.randomize.enabled else None
+        #: the values each aircraft's current episode drew (calm/nominal before its first reset)
+        self.episode_parameters: EpisodeParameters | None = None
+        if self.randomize is not None:
+            if not hasattr(self.backend, "set_episode_parameters"):
+                raise ConfigError(
+                    f"[env.randomize] enabled = true needs a backend with per-aircraft parameters (the point "
+                    f"mass); {type(self.backend).__name__} has none: set randomize.enabled = false"
+                )
+            self.episode_parameters = EpisodeParameters.nominal(n)
+            #: draws for callers that pass no generators (the envs pass their mission generators)
+            self._own_rng = np.random.default_rng(config.disturbance.seed)
 
     # -- resets ---------------------------------------------------------------------------
     def _ensure_capacity(self, k: int) -> None:
@@ -386,8 +400,18 @@ class GoalCore:
             self.cmd_n,
         )
 
-    def reset_indices(self, idx: Sequence[int], missions: Sequence[Mission]) -> None:
-        """Start new episodes for aircraft ``idx`` flying ``missions`` (one per index)."""
+    def reset_indices(
+        self,
+        idx: Sequence[int] | np.ndarray,
+        missions: Sequence[Mission],
+        rngs: Sequence[np.random.Generator] | None = None,
+    ) -> None:
+        """Start new episodes for aircraft ``idx`` flying ``missions`` (one per index).
+
+        With randomisation on, aircraft ``idx[j]`` draws its episode's wind, turbulence and twin
+        factors from ``rngs[j]`` (the env's mission generators; default: the core's own generator,
+        seeded by ``disturbance.seed``); with it off ``rngs`` is not touched.
+        """
         idx = np.asarray(idx, dtype=np.int64)
         if len(idx) == 0:
             return
@@ -445,6 +469,8 @@ class GoalCore:
             }
         init["fuel_kg"] = np.full(len(idx), cfg.initial_fuel_kg)
         b = self.backend
+        if self.randomize is not None:
+            self._draw_episode_parameters(idx, rngs)
         b.reset(idx, init)
         self.active[idx] = 0
         self.reached[idx] = False
@@ -460,6 +486,28 @@ class GoalCore:
         self.cmd_b[idx] = 0.0
         self.cmd_n[idx] = 1.0
         self._encode_obs(idx)
+
+    def _draw_episode_parameters(self, idx: np.ndarray, rngs: Sequence[np.random.Generator] | None) -> None:
+        """Draw (vectorised) and apply the randomised values of aircraft ``idx`` before their reset."""
+        assert self.randomize is not None and self.episode_parameters is not None
+        if rngs is None:
+            rngs = [self._own_rng] * len(idx)
+        elif len(rngs) != len(idx):
+            raise ValueError(f"{len(rngs)} generators for {len(idx)} aircraft; pass one per reset index")
+        drawn, seeds = self.randomize.draw_from(rngs)
+        for have, new in zip(self.episode_parameters, drawn):
+            have[idx] = new
+        backend: Any = self.backend  # the point mass: its per-aircraft methods were checked in __init__
+        backend.set_episode_parameters(idx, drawn)
+        if self.randomize.reseed_turbulence:
+            backend.seed_disturbance(idx, seeds)
+
+    def episode_parameter_rows(self, idx: np.ndarray) -> list[dict]:
+        """The drawn values of aircraft ``idx`` as dicts (:data:`harness.randomize.EPISODE_PARAMETER_COLUMNS`);
+        empty dicts when randomisation is off."""
+        if self.episode_parameters is None:
+            return [{} for _ in range(len(idx))]
+        return EpisodeParameters(*(a[idx] for a in self.episode_parameters)).rows()
 
     def _encode_obs(self, idx: np.ndarray) -> None:
         """Re-encode the observations of aircraft ``idx`` from their current state and active goal."""
@@ -579,7 +627,7 @@ class GoalCore:
         """
         ng = int(self.n_goals[i])
         reached = self.reached[i, :ng]
-        return {
+        info = {
             "termination_reason": REASONS[int(self.reason[i])],
             "termination_detail": DETAILS[int(self.detail[i])],
             "subgoals_reached": reached[:-1].copy(),
@@ -592,6 +640,9 @@ class GoalCore:
             "path_length_m": float(self.path_m[i]),
             "fuel_used_kg": float(self.fuel0[i] - self.backend.get("fuel_kg")[i]),
         }
+        if self.episode_parameters is not None:  # randomisation on: the values this episode drew
+            info.update(self.episode_parameter_rows(np.array([i]))[0])
+        return info
 
     def episode_infos(self, idx: np.ndarray) -> list[dict]:
         """:meth:`episode_info` for several aircraft at once (vectorised; the VecEnv's episode ends)."""
@@ -612,6 +663,7 @@ class GoalCore:
             fuel_used,
         )
         out = []
+        drawn = self.episode_parameter_rows(idx) if self.episode_parameters is not None else None
         for j, (n, reason, detail, active, ret, length, path, d, fuel) in enumerate(cols):
             r = reached[j, :n]
             out.append(
@@ -629,4 +681,6 @@ class GoalCore:
                     "fuel_used_kg": fuel,
                 }
             )
+            if drawn is not None:
+                out[-1].update(drawn[j])
         return out

@@ -151,7 +151,7 @@ class UAVGoalEnv(gym.Env):
             mission = self.sampler.sample(self.np_random)
         elif not isinstance(mission, Mission):
             mission = as_sampler(mission).sample(self.np_random)
-        self.core.reset_indices([0], [mission])
+        self.core.reset_indices([0], [mission], rngs=[self.np_random])
         self._needs_reset = False
         info = self.core.episode_info(0)
         return self.core.obs[0].copy(), info

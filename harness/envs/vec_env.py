@@ -6,8 +6,9 @@ SB3's ``DummyVecEnv`` (tested in ``tests/test_env.py``):
 * autoreset: when env i ends, ``infos[i]["terminal_observation"]`` holds its last
   observation, ``infos[i]["TimeLimit.truncated"]`` is True for a time limit, and the
   returned observation is the first of its next episode (SB3's autoreset mode);
-* env i draws its missions from its own generator seeded ``seed + i`` (SB3's convention),
-  so it replays exactly what a single env seeded ``seed + i`` would fly.
+* env i draws its missions (and, with ``[env.randomize]`` on, each episode's wind, turbulence
+  and twin factors, after the mission) from its own generator seeded ``seed + i`` (SB3's
+  convention), so it replays exactly what a single env seeded ``seed + i`` would fly.
 
 Speed: building N info dicts every step would cost more than the physics, so
 ``infos[i]`` is a full dict (the single env's info keys plus the two above) only on the
@@ -116,7 +117,7 @@ class UAVGoalVecEnv(VecEnv):
             self._rngs = [seeding.np_random(None if seed is None else seed + i)[0] for i in range(self.num_envs)]
         self._seed = None  # like SB3: a seed applies to the next reset only
         idx = np.arange(self.num_envs)
-        self.core.reset_indices(idx, [self.sampler.sample(r) for r in self._rngs])
+        self.core.reset_indices(idx, [self.sampler.sample(r) for r in self._rngs], rngs=self._rngs)
         return self.core.obs.copy()
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -156,7 +157,8 @@ class UAVGoalVecEnv(VecEnv):
                 infos[i] = info
             if not self._rngs:
                 self._rngs = [seeding.np_random(None)[0] for _ in range(n)]
-            core.reset_indices(done_idx, [self.sampler.sample(self._rngs[i]) for i in done_idx])
+            rngs = [self._rngs[i] for i in done_idx]  # mission first, then (randomisation on) the episode's draws
+            core.reset_indices(done_idx, [self.sampler.sample(r) for r in rngs], rngs=rngs)
             obs[done_idx] = core.obs[done_idx]
         return obs, rewards, dones, infos
 
