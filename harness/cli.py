@@ -35,7 +35,12 @@ COMMANDS: dict[str, tuple[str, str, str, str]] = {
         "run",
         "train PPO(+RND+SIL) on a curriculum; --resume to continue",
     ),
-    "reproduce": ("harness.reproduce", "add_arguments", "run", "reproduce the paper's Table 1 and Figures 14-15"),
+    "reproduce": (
+        "harness.commands.reproduce",
+        "add_arguments",
+        "run",
+        "reproduce the paper's Table 1 and Figures 14-15",
+    ),
     "calibrate": (
         "harness.calibrate",
         "add_calibrate_arguments",

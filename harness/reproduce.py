@@ -1,4 +1,4 @@
-"""``uav-harness reproduce``: the paper's experiments end to end, printed beside its numbers.
+"""The paper's experiments end to end, printed beside its numbers (:func:`reproduce`; ``uav-harness reproduce``).
 
 For each training seed: train the curriculum agent (``--config``, default
 ``curriculum/paper.toml``) and the goal-conditioned-only baseline (``--baseline-config``,
@@ -22,18 +22,19 @@ policy file, same scenario file) are not flown again.
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pandas as pd
 
-from harness.argtypes import out_dir, positive_int
 from harness.config import REPO_ROOT, ConfigError
+
+if TYPE_CHECKING:
+    from harness.reporting import ReportSummary
 
 #: Fixed test missions every final policy is evaluated on.
 SCENARIOS = ("scenario1", "scenario2", "scenario2_gentle")
@@ -41,6 +42,9 @@ SCENARIOS = ("scenario1", "scenario2", "scenario2_gentle")
 PRESETS = ("paper", "hard")
 #: Seed of the random-mission draws: the same missions for every policy, seed and label.
 MISSION_SEED = 0
+#: The curriculum agent's and the baseline's training configs.
+DEFAULT_CONFIG = str(Path("curriculum") / "paper.toml")
+DEFAULT_BASELINE_CONFIG = str(Path("curriculum") / "baseline.toml")
 
 
 def random_missions_per_count(trials: int) -> int:
@@ -206,48 +210,6 @@ class _Eval:
     presets: tuple[str, ...]
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--budget", default="quick", help="episode budget: paper (the paper's episode counts) or quick (x0.1)"
-    )
-    p.add_argument(
-        "--seeds",
-        type=positive_int("the number of training seeds"),
-        default=1,
-        help="number of training seeds (0..N-1)",
-    )
-    p.add_argument(
-        "--trials",
-        type=positive_int("trials per case"),
-        default=100,
-        help="evaluation trials per case; random missions: 300 per subgoal count at >= 100 (else 3 per "
-        "trial, at least 10), one trial each",
-    )
-    p.add_argument(
-        "--config",
-        default=str(Path("curriculum") / "paper.toml"),
-        help="curriculum training config (default curriculum/paper.toml)",
-    )
-    p.add_argument(
-        "--baseline-config",
-        default=str(Path("curriculum") / "baseline.toml"),
-        help="baseline training config, or 'none' to train no baseline (default curriculum/baseline.toml)",
-    )
-    p.add_argument(
-        "--label",
-        default="",
-        help="prefix of this config's runs, result folders and policy labels (LABEL:curriculum), so "
-        "several configs can share one --out; default: none",
-    )
-    p.add_argument("--runs-dir", default="runs/reproduce", help="where training runs go")
-    p.add_argument(
-        "--out",
-        type=out_dir("report folder"),
-        default="reports/reproduce",
-        help="report folder (results under OUT/results)",
-    )
-
-
 def _config_path(text: str) -> Path:
     p = Path(text)
     if not p.is_file() and (REPO_ROOT / p).is_file():
@@ -257,31 +219,55 @@ def _config_path(text: str) -> Path:
     return p
 
 
-def run(args: argparse.Namespace) -> int:
+@dataclass(frozen=True)
+class Reproduction:
+    """What :func:`reproduce` produced: the printed tables (also ``OUT/tables.txt``) and the report."""
+
+    tables: str
+    report: ReportSummary
+
+
+def reproduce(
+    out: str | Path,
+    *,
+    budget: str = "quick",
+    seeds: int = 1,
+    trials: int = 100,
+    config: str | Path = DEFAULT_CONFIG,
+    baseline_config: str | Path | None = DEFAULT_BASELINE_CONFIG,
+    label: str = "",
+    runs_dir: str | Path = "runs/reproduce",
+) -> Reproduction:
+    """Train ``seeds`` seeds of ``config`` (and of ``baseline_config`` unless None), evaluate, tabulate, report.
+
+    Training runs go to ``runs_dir/budget/[LABEL_]curriculum_sS`` (and ``..._baseline_sS``), results
+    to ``out/results/``, the tables to ``out/tables.txt`` and the report into ``out`` (module
+    docstring: what is evaluated and how reruns resume). Bad inputs raise :class:`ConfigError`
+    before anything trains.
+    """
     from harness.evaluate import evaluate_policy_to
     from harness.reporting import build_report
 
-    if args.seeds < 1 or args.trials < 1:
-        raise ConfigError(f"--seeds {args.seeds} and --trials {args.trials} must be >= 1")
-    label = args.label.strip()
+    if seeds < 1 or trials < 1:
+        raise ConfigError(f"--seeds {seeds} and --trials {trials} must be >= 1")
+    label = label.strip()
     if label and not all(ch.isalnum() or ch in "-_." for ch in label):
         raise ConfigError(f"--label {label!r}: use letters, digits, '-', '_' or '.' (it names folders)")
-    config = _config_path(args.config)
-    baseline = None if args.baseline_config.lower() == "none" else _config_path(args.baseline_config)
-    t0 = time.perf_counter()
+    config = _config_path(str(config))
+    baseline = None if baseline_config is None else _config_path(str(baseline_config))
     prefix = f"{label}_" if label else ""
     role = (lambda r: f"{label}:{r}") if label else (lambda r: r)
-    runs, out = Path(args.runs_dir) / args.budget, Path(args.out)
+    runs, out = Path(runs_dir) / budget, Path(out)
     res = out / "results"
     stages = _stage_names(config)
     evals: list[_Eval] = []
     run_dirs = []
-    for s in range(args.seeds):
+    for s in range(seeds):
         if baseline is not None:
-            base = _train(baseline, runs / f"{prefix}baseline_s{s}", s, args.budget)
+            base = _train(baseline, runs / f"{prefix}baseline_s{s}", s, budget)
             run_dirs.append(base.parent)
             evals.append(_Eval(f"{prefix}baseline_s{s}", base, role("baseline"), "final", s, SCENARIOS, PRESETS))
-        cur = _train(config, runs / f"{prefix}curriculum_s{s}", s, args.budget)
+        cur = _train(config, runs / f"{prefix}curriculum_s{s}", s, budget)
         run_dirs.append(cur.parent)
         evals.append(_Eval(f"{prefix}curriculum_s{s}", cur, role("curriculum"), "final", s, SCENARIOS, PRESETS))
         for stage in stages[:-1]:
@@ -291,7 +277,7 @@ def run(args: argparse.Namespace) -> int:
                     _Eval(f"{prefix}curriculum_s{s}_{stage}", pol, role("curriculum"), stage, s, ("scenario2",), ())
                 )
     evals.append(_Eval("scripted", "scripted", "scripted", "final", None, SCENARIOS, PRESETS))
-    n_random = random_missions_per_count(args.trials)
+    n_random = random_missions_per_count(trials)
     folders = []
     for ev in evals:
         folders.append(
@@ -304,7 +290,7 @@ def run(args: argparse.Namespace) -> int:
                 random_n=n_random,
                 random_trials=1,
                 mission_seed=MISSION_SEED,
-                trials=args.trials,
+                trials=trials,
                 seed=1000 * (ev.train_seed or 0),
                 label=ev.label,
                 policy_stage=ev.stage,
@@ -322,15 +308,12 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     text = print_tables(shown)
-    print(text)
     out.mkdir(parents=True, exist_ok=True)
     (out / "tables.txt").write_text(text + "\n")
     summary = build_report(
         shown,
         out,
         runs=run_dirs,
-        title=f"uav-harness reproduce ({args.budget} budget, {args.seeds} seed(s), {args.trials} trials per case)",
+        title=f"uav-harness reproduce ({budget} budget, {seeds} seed(s), {trials} trials per case)",
     )
-    print(summary.describe())
-    print(f"[reproduce] done in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
-    return 0
+    return Reproduction(text, summary)
