@@ -19,6 +19,8 @@ label              code  the episode ended because ...
                          terminated)
 ``diverged``       6     the backend left its flight envelope or failed; the env's
                          ``termination_detail`` names which limit (terminated)
+``missed_subgoal`` 7     a subgoal was flown past (the give-up rule) in an env with
+                         ``end_on_missed_subgoal`` (training only; terminated)
 =================  ====  =======================================================
 
 Code 0 (``running``, label ``""``) marks an episode that has not ended. The codes are
@@ -44,6 +46,7 @@ class Reason(enum.IntEnum):
     FUEL = 4
     TIME_LIMIT = 5
     DIVERGED = 6
+    MISSED_SUBGOAL = 7
 
     @property
     def label(self) -> str:
@@ -59,6 +62,7 @@ OUT_OF_BOUNDS = int(Reason.OUT_OF_BOUNDS)
 FUEL = int(Reason.FUEL)
 TIME_LIMIT = int(Reason.TIME_LIMIT)
 DIVERGED = int(Reason.DIVERGED)
+MISSED_SUBGOAL = int(Reason.MISSED_SUBGOAL)
 
 #: code -> label, for every code (``""`` for a running episode).
 LABELS: dict[int, str] = {int(r): r.label for r in Reason}

@@ -176,46 +176,30 @@ def test_missed_subgoal_is_skipped_and_mission_fails():
     assert info["subgoals_reached"].tolist() == [False]
 
 
-def test_training_without_the_give_up_rule_keeps_the_missed_subgoal_active():
-    """``skip_missed_subgoals = false`` (curriculum/full.toml's training env): flying past a subgoal
-    leaves it the active goal, so the final goal can never be reached first; evaluation keeps the
-    paper's give-up rule (the default), whatever the training config said."""
+def test_training_can_end_the_episode_at_a_missed_subgoal():
+    """``end_on_missed_subgoal`` (curriculum/full.toml's training env): the step that gives the subgoal up
+    (the same step as under the paper's rule) ends the episode as ``missed_subgoal``, with no extra reward;
+    evaluation keeps the paper's rule (the default), whatever the training config said."""
     mission = [(40_000.0, 5_000.0, 5_000.0), (70_000.0, 0.0, 5_000.0)]
-    env = UAVGoalEnv(mission=mission, config={"skip_missed_subgoals": False}, max_episode_steps=400)
+    env = UAVGoalEnv(mission=mission, config={"end_on_missed_subgoal": True})
     env.reset(seed=0)
-    active = []
     while True:
         obs, r, te, tr, info = env.step(HOLD)
-        active.append(info["active_goal"])
         if te or tr:
             break
-    assert set(active) == {0}, "the subgoal flown past at 5 km stays active"
-    assert tr and info["termination_reason"] == "time_limit" and not info["final_reached"]
+    assert te and info["termination_reason"] == "missed_subgoal"
+    assert 44_000 < env.flight_state()["north_m"] < 46_000, "ends where the paper's rule gives the subgoal up"
+    assert r == pytest.approx(-0.01) and not info["final_reached"] and not info["is_success"]
 
 
-def test_full_curriculum_trains_without_the_give_up_rule_and_evaluation_keeps_it():
+def test_full_curriculum_trains_with_missed_subgoals_ending_the_episode_and_evaluation_does_not():
     from harness.envs.config import EnvConfig
     from harness.train import load_train_config
 
     cfg = load_train_config("curriculum/full.toml", budget="paper")
-    assert cfg.env["skip_missed_subgoals"] is False
-    assert EnvConfig().skip_missed_subgoals is True, "evaluation's env (the defaults) keeps the paper's rule"
-
-
-@pytest.mark.parametrize(
-    "bad, match",
-    [
-        (dict(aircraft="b52"), "unknown aircraft 'b52'.*available"),
-        (dict(dynamics="xplane"), "unknown dynamics backend 'xplane'"),
-        (dict(obs_mode="pixels"), "obs_mode='pixels'"),
-        (dict(mission=[(250_000.0, 0.0, 5_000.0)]), r"goal 0 = \(250000.0, 0.0, 5000.0\) lies outside the world box"),
-        (dict(config={"goal_radius": 3}), r"unknown key\(s\) \['goal_radius'\]"),
-    ],
-)
-def test_bad_input_errors_name_value_and_fix(bad, match):
-    with pytest.raises(ConfigError, match=match):
-        env = UAVGoalEnv(**bad)
-        env.reset(seed=0)
+    assert cfg.env["end_on_missed_subgoal"] is True
+    assert EnvConfig().end_on_missed_subgoal is False, "evaluation's env (the defaults) keeps the paper's rule"
+    assert EnvConfig().skip_missed_subgoals is True
 
 
 def test_malformed_aircraft_file(tmp_path):

@@ -14,7 +14,7 @@ PUSH = encode_action(HOLD, HOLD, DOWN)  # load factor one step down, thrust and 
 
 
 def test_reason_labels_are_the_shared_six():
-    assert ENDED_LABELS == ("success", "ground", "out_of_bounds", "fuel", "time_limit", "diverged")
+    assert ENDED_LABELS == ("success", "ground", "out_of_bounds", "fuel", "time_limit", "diverged", "missed_subgoal")
     assert LABELS[0] == "" and Reason.GROUND.label == "ground"
 
 

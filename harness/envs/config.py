@@ -38,6 +38,9 @@ class EnvConfig:
     agent_dt_s: float = 1.0  #: agent step (s): commands change once per step
     goal_radius_m: float = 2000.0  #: a goal is reached within this distance (paper 6.2)
     skip_missed_subgoals: bool = True  #: a subgoal flown past is given up and the next one activated
+    #: ... or, with this set (and skip_missed_subgoals), the episode ends there (``missed_subgoal``): the mission
+    #: has failed, so training stops paying for the goals after it (curriculum/full.toml; evaluation: False)
+    end_on_missed_subgoal: bool = False
     miss_radius_m: float = 6000.0  #: ... once the aircraft came this close to it
     miss_margin_m: float = 2000.0  #: ... and then moved this much farther than its closest approach
     max_episode_steps: int = 1000  #: time limit (truncation, never termination)

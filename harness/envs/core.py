@@ -13,7 +13,9 @@ Episode rules (paper 3.5 and 6.2; see the env docstring for the full statement):
   the final goal terminates the episode (``success``);
 * a subgoal flown past (closest approach within ``miss_radius_m``, then the distance grows
   by ``miss_margin_m``) is given up and the next goal activated, with no reward; the
-  mission can then no longer succeed but the agent continues (paper Figure 16);
+  mission can then no longer succeed but the agent continues (paper Figure 16); with
+  ``end_on_missed_subgoal`` (a training option) the episode ends there instead
+  (``missed_subgoal``, terminated, no extra reward);
 * hitting the ground (the backend flags ``Divergence.GROUND``): ``-10``, terminated
   (``ground``); leaving the world box elsewhere: ``-10``, terminated (``out_of_bounds``);
   fuel exhausted during the step: ``-5``, terminated (``fuel``); any other envelope
@@ -42,7 +44,18 @@ from harness.envs.config import EnvConfig
 from harness.envs.missions import Mission, parse_goals
 from harness.envs.observation import MODE_CODE, OBS_DIM, encode_one
 from harness.randomize import EpisodeParameters
-from harness.reasons import DIVERGED, FUEL, GROUND, LABELS, OUT_OF_BOUNDS, RUNNING, SUCCESS, TIME_LIMIT, mission_success
+from harness.reasons import (
+    DIVERGED,
+    FUEL,
+    GROUND,
+    LABELS,
+    MISSED_SUBGOAL,
+    OUT_OF_BOUNDS,
+    RUNNING,
+    SUCCESS,
+    TIME_LIMIT,
+    mission_success,
+)
 
 #: Termination-reason code -> label (``harness.reasons``; kept here for the env's importers).
 REASONS: dict[int, str] = dict(LABELS)
@@ -99,6 +112,7 @@ class KernelParams(NamedTuple):
     miss_margin_m: float
     max_episode_steps: int
     skip_missed_subgoals: bool
+    end_on_missed_subgoal: bool
     obs_mode: int  #: :data:`harness.envs.observation.MODE_CODE` of the observation mode
     box_m: np.ndarray  #: (6,) world box: north min/max, east min/max, altitude min/max
     reward_goal: float
@@ -189,8 +203,12 @@ def _post_one(i, s, code, ep, prm, out):
                 and min_dist[i] <= prm.miss_radius_m
                 and d > min_dist[i] + prm.miss_margin_m
             ):
-                active[i] = k + 1
-                min_dist[i] = np.inf
+                if prm.end_on_missed_subgoal:
+                    term = True
+                    reason = MISSED_SUBGOAL
+                else:
+                    active[i] = k + 1
+                    min_dist[i] = np.inf
         if not term:
             if not (box[0] <= n1 <= box[1] and box[2] <= e1 <= box[3] and box[4] <= h1 <= box[5]):
                 term = True
@@ -321,6 +339,7 @@ class GoalCore:
             miss_margin_m=float(config.miss_margin_m),
             max_episode_steps=int(config.max_episode_steps),
             skip_missed_subgoals=bool(config.skip_missed_subgoals),
+            end_on_missed_subgoal=bool(config.end_on_missed_subgoal),
             obs_mode=MODE_CODE[config.obs_mode],
             box_m=self._box,
             reward_goal=float(r.goal),
@@ -574,7 +593,7 @@ class GoalCore:
                 f"no next goal to replace; use append_goal to add one"
             )
         new = self._checked_goals(i, [goal], keep=k)
-        self._write_goals(i, new + [tuple(g) for g in self.goals[i, k + 1 : n].tolist()], active=k)
+        self._write_goals(i, new + [(g[0], g[1], g[2]) for g in self.goals[i, k + 1 : n].tolist()], active=k)
 
     def _check_aircraft(self, i: int) -> int:
         if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= int(i) < self.n:
@@ -583,15 +602,15 @@ class GoalCore:
             raise ConfigError(f"aircraft {int(i)} has no mission yet; reset it before changing its goals")
         return int(i)
 
-    def _checked_goals(self, i: int, goals: Sequence[Sequence[float]], keep: int) -> list[tuple[float, ...]]:
+    def _checked_goals(self, i: int, goals: Sequence[Sequence[float]], keep: int) -> list[tuple[float, float, float]]:
         """The first ``keep`` goals of aircraft ``i`` followed by ``goals``, validated (ConfigError)."""
         new = parse_goals(goals, f"new goals of aircraft {i}")
-        out = [tuple(g) for g in self.goals[i, :keep].tolist()] + list(new)
+        out = [(g[0], g[1], g[2]) for g in self.goals[i, :keep].tolist()] + list(new)
         mission = self.missions[i]
         Mission(tuple(out), name=mission.name if mission else "mission").check_inside(self.config.world)
         return out
 
-    def _write_goals(self, i: int, goals: list[tuple[float, ...]], active: int) -> None:
+    def _write_goals(self, i: int, goals: list[tuple[float, float, float]], active: int) -> None:
         """Store a validated goal list for aircraft ``i`` with goal ``active`` active."""
         n = len(goals)
         old_active = int(self.active[i])
@@ -604,7 +623,9 @@ class GoalCore:
         self.active[i] = active
         if active != old_active or not np.array_equal(self.goals[i, min(active, n - 1)], old_goal):
             self.min_dist[i] = np.inf  # a new active goal: its closest approach starts afresh
-        self.missions[i] = dataclasses.replace(self.missions[i], goals_m=tuple(goals))
+        mission = self.missions[i]
+        assert mission is not None  # callers check the aircraft first (_check_aircraft)
+        self.missions[i] = dataclasses.replace(mission, goals_m=tuple(goals))
         self._encode_obs(np.array([i], np.int64))
 
     # -- stepping -------------------------------------------------------------------------
