@@ -42,9 +42,9 @@ COMMANDS: dict[str, tuple[str, str, str, str]] = {
         "reproduce the paper's Table 1 and Figures 14-15",
     ),
     "calibrate": (
-        "harness.calibrate",
-        "add_calibrate_arguments",
-        "run_calibrate",
+        "harness.commands.calibrate",
+        "add_arguments",
+        "run",
         "fit the point-mass twin of a JSBSim aircraft",
     ),
     "report": ("harness.report", "add_report_arguments", "run_report", "evaluation tables -> PDF/PNG/CSV report"),
