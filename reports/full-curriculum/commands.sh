@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The commands that produced reports/full-curriculum/ (issue 9), run from the repo root.
-# Training (one run per seed; wall-clock in each run's final_policy.card.json, `train_wall_s`):
+# Training (one run per seed; wall-clock in each run's final_policy.card.json, `train_wall_s`;
+# results of earlier full.toml variants: results/variants/README.md):
 #   uav-harness train --config curriculum/full.toml --run-dir runs/full_s$S --seed $S            # S = 0 1 2
 #   uav-harness train --config curriculum/paper_ecv.toml --run-dir runs/paper_ecv_s0 --seed 0    # paper-faithful
 # runs/paper_full_s0 holds the policy shipped before issue 9 (curriculum/paper.toml with the `full`
@@ -37,10 +38,16 @@ row() {
                   hard "$1:curriculum" runs/paper_ecv_s0/final_policy.zip ;;
     full-nofence-s0|full-nofence-s1)
       hard "$1:curriculum" "runs/full_nofence_s${1#full-nofence-s}/final_policy.zip" ;;
+    report)  # the committed report over the folders above (current full.toml seeds, references, scripted)
+      f=()
+      for x in full-s0 full-s1 full-s2 scripted paper-full-s0 paper-ecv-s0; do f+=("$OUT/$x"); done
+      for x in full-s0 full-s1 full-s2 scripted paper-full-s0 paper-ecv-s0; do f+=("$OUT/$x-hard"); done
+      $UH report "${f[@]}" --run runs/full_s0 --out reports/full-curriculum \
+        --title "Full curriculum (issue 9): redrawn scenario 2 and hard random missions" ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
   esac
 }
 
 rows=("$@")
-[ ${#rows[@]} -gt 0 ] || rows=(full-s0 full-s1 full-s2 scripted paper-full-s0 paper-ecv-s0 full-nofence-s0 full-nofence-s1)
+[ ${#rows[@]} -gt 0 ] || rows=(full-s0 full-s1 full-s2 scripted paper-full-s0 paper-ecv-s0 full-nofence-s0 full-nofence-s1 report)
 for r in "${rows[@]}"; do row "$r"; done
