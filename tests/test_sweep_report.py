@@ -10,8 +10,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from harness.commands.report import add_arguments as add_report_arguments
+from harness.commands.report import run as run_report
 from harness.reporting import SchemaError
-from harness.reporting.build import add_report_arguments, run_report
 from harness.reporting.sweep import build_sweep_report
 
 #: successes out of 10 trials per case, by (obs_mode, curriculum, seed): full + paper is best, seeds differ
@@ -117,15 +118,16 @@ def test_sweep_pages_pool_per_axis_value_and_show_the_seed_spread(tmp_path):
     ]
     assert all(r.png.stat().st_size > 10_000 for r in summary.figures) and summary.pdf.is_file()
     obs = pd.read_csv(tmp_path / "rep" / "11_success_by_env.obs_mode.csv")
-    s2 = obs[obs["column"] == "scenario2"].set_index("env.obs_mode")
+    s2 = obs[obs["column"] == "scenario2 a-b"].set_index("env.obs_mode")
     # obs_mode=full pools (9 + 9 + 10 + 7) successes per case over 2 cases: 70 of 80 trials
     assert s2.loc["full", "successes"] == 70 and s2.loc["full", "trials"] == 80
     assert s2.loc["full", "success_rate"] == pytest.approx(70 / 80)
     assert s2.loc["full", "ci_low"] < 70 / 80 < s2.loc["full", "ci_high"]
     assert s2.loc["paper", "cell_rate_min"] == pytest.approx(0.1) and s2.loc["paper", "n_cells"] == 4
-    assert set(obs["column"]) == {"scenario2", "random 1 sg"}
+    assert set(obs["column"]) == {"scenario2 a-b", "random 1 sg"}  # cases a, b: the "complex" column
     combo = pd.read_csv(tmp_path / "rep" / "12_success_by_combination.csv")
-    r = combo[(combo["column"] == "scenario2") & (combo["combination"] == "obs_mode=paper, curriculum=paper")].iloc[0]
+    pick = (combo["column"] == "scenario2 a-b") & (combo["combination"] == "obs_mode=paper, curriculum=paper")
+    r = combo[pick].iloc[0]
     assert (r["cell_rate_min"], r["cell_rate_max"], r["n_seeds"]) == (pytest.approx(0.2), pytest.approx(0.8), 2)
     curves = pd.read_csv(tmp_path / "rep" / "13_learning_curves.csv")
     assert curves["cell"].nunique() == 8 and curves.groupby("cell").size().max() <= 250

@@ -127,15 +127,20 @@ def add_columns(results: pd.DataFrame) -> pd.DataFrame:
     and ``column_order`` (sort key)."""
     r = results.copy()
     rnd = r["scenario"].astype(str).str.startswith("random")
-    base = np.where(rnd, r["scenario"].astype(str) + " " + r["n_subgoals"].astype(str) + " sg", r["scenario"])
+    # scenario 2 splits into the paper's two Table 1 columns: cases a-b (complex) and c-d (round trip)
+    s2 = r["scenario"].astype(str).eq("scenario2")
+    s2_part = np.where(r["case"].astype(str).isin(["a", "b"]), "scenario2 a-b", "scenario2 c-d")
+    random_label = r["scenario"].astype(str).str.replace("random_", "", regex=False) + " " + r["n_subgoals"].astype(str)
+    base = np.where(rnd, random_label + " sg", np.where(s2, s2_part, r["scenario"]))
     label = pd.Series(base, index=r.index)
     order = [
         tuple(
             T.case_key(
-                "random" if str(s).startswith("random") else s, f"{s}{n:03d}" if str(s).startswith("random") else ""
+                "random" if str(s).startswith("random") else s,
+                f"{s}{n:03d}" if str(s).startswith("random") else ("c" if s == "scenario2" and c not in "ab" else ""),
             )
         )
-        for s, n in zip(r["scenario"], r["n_subgoals"])
+        for s, n, c in zip(r["scenario"], r["n_subgoals"], r["case"].astype(str))
     ]
     extra = pd.Series("", index=r.index)
     for col, fmt in (
@@ -274,7 +279,7 @@ def draw_grouped(
                 for s in (pc["seed"] if "seed" in pc else [None] * len(pc))
             ]
             ax.scatter(xs, F._pct(pc["success_rate"]), s=16, c=colors, edgecolors="0.15", linewidths=0.5, zorder=4)
-    ax.set_xticks(range(len(cols)), cols)
+    ax.set_xticks(range(len(cols)), cols, rotation=35, ha="right", rotation_mode="anchor")
     ax.set_xlim(-0.6, len(cols) - 0.4)
     ax.set_xlabel("evaluation column (cases pooled; random missions by number of subgoals)")
     F._percent_axis(ax)
