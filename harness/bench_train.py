@@ -145,7 +145,7 @@ def bench_train(
     sampler = StageSampler(cfg.curriculum.stages[0], cfg.curriculum.candidates)
     env_cfg = make_env_config(cfg.env, max_episode_steps=cfg.curriculum.stages[0].max_episode_steps)
     default_threads = torch.get_num_threads()
-    ppo_kwargs = dict(
+    ppo_kwargs: dict[str, Any] = dict(
         n_steps=a.n_steps,
         batch_size=a.batch_size,
         n_epochs=a.n_epochs,

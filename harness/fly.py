@@ -56,7 +56,8 @@ Point = tuple[float, float, float]
 #: The reference latitude is limited so the flat-earth conversion (``N cos(lat0)``) stays sound.
 REFERENCE_LAT_LIMIT_DEG = 85.0
 SCENARIO = "fly"  #: ``scenario`` column of the flight's tables
-EVENT_ACTIONS = ("append", "replace_next", "set_goals")
+EventAction = Literal["append", "replace_next", "set_goals"]
+EVENT_ACTIONS: tuple[EventAction, ...] = ("append", "replace_next", "set_goals")
 
 
 @dataclass(frozen=True)
@@ -78,7 +79,7 @@ class GoalEvent:
     """A timed change of the goals (one ``[[event]]`` of a script)."""
 
     at_s: float  #: sim time (s) at which it is applied
-    action: Literal["append", "replace_next", "set_goals"]
+    action: EventAction
     goals: tuple[Point, ...]  #: one goal for append / replace_next, one or more for set_goals
     source: str  #: ``script.toml event 1``
 
@@ -266,7 +267,7 @@ def load_script(path: str | Path, world: WorldBox, max_time_s: float) -> list[Go
         else:
             goals = (_triple(ev[action], where),)
         check_waypoints([Waypoint(*g, where) for g in goals], world)
-        events.append(GoalEvent(float(at), action, goals, src))  # type: ignore[arg-type]
+        events.append(GoalEvent(float(at), action, goals, src))
     return sorted(events, key=lambda e: e.at_s)
 
 

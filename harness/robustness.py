@@ -24,11 +24,12 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
 import pandas as pd
 
 from harness.config import ConfigError, require
-from harness.disturbance import TURBULENCE_LEVELS, Disturbance
+from harness.disturbance import TURBULENCE_LEVELS, Disturbance, TurbulenceLevel
 
 
 @dataclass(frozen=True)
@@ -88,7 +89,7 @@ def run_sweep(plan: RobustnessPlan, out: str | Path, progress: bool = True) -> p
     points = sorted(
         {p for pts in plan.cells().values() for p in pts}, key=lambda p: (p[0], TURBULENCE_LEVELS.index(p[1]))
     )
-    labels = plan.labels or tuple(None for _ in plan.policies)
+    labels: tuple[str | None, ...] = plan.labels or tuple(None for _ in plan.policies)
     tables = []
     t0 = time.perf_counter()
     total = len(plan.backends) * len(plan.policies) * len(points)
@@ -98,7 +99,10 @@ def run_sweep(plan: RobustnessPlan, out: str | Path, progress: bool = True) -> p
         for spec, label in zip(plan.policies, labels):
             tag = label or (Path(spec).stem if spec not in ("shipped", "scripted") else spec)
             for wind, level in points:
-                dist = Disturbance(wind_mps=wind, wind_from_deg=plan.wind_from_deg, turbulence=level, seed=plan.seed)
+                turbulence = cast(TurbulenceLevel, level)  # a level: plan.validate() checked it
+                dist = Disturbance(
+                    wind_mps=wind, wind_from_deg=plan.wind_from_deg, turbulence=turbulence, seed=plan.seed
+                )
                 folder = out / "results" / backend / tag / cell_name(wind, level)
                 res = evaluate_policy_to(
                     folder,

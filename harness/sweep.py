@@ -488,7 +488,7 @@ def _log_to(path: Path) -> Iterator[None]:
     with open(path, "a") as f:
         f.write(f"\n--- {_utc()} pid {os.getpid()} on {os.uname().nodename}\n")
         tee = _Tee(f)
-        with contextlib.redirect_stdout(tee), contextlib.redirect_stderr(tee):  # type: ignore[type-var]
+        with contextlib.redirect_stdout(tee), contextlib.redirect_stderr(tee):
             yield
 
 
@@ -1022,12 +1022,13 @@ def _drive(
     while inflight:
         ready, _ = ray.wait(list(inflight), num_returns=1)
         for ref in ready:
-            kind, c, e = inflight.pop(ref)
+            kind, c, job = inflight.pop(ref)
+            eval_key = job[0] if job is not None else ""  # the evaluation's key; "" for a training
             run = o / "cells" / c.id
             try:
                 res = ray.get(ref)
             except Exception as exc:  # noqa: BLE001 - the worker died (OOM kill, node lost): record it
-                path = run / "train.json" if kind == "train" else run / "eval" / e[0] / "eval.json"
+                path = run / "train.json" if kind == "train" else run / "eval" / eval_key / "eval.json"
                 prev = _read_json(path) or {}
                 _write_json(
                     path,
@@ -1039,7 +1040,7 @@ def _drive(
                     },
                 )
                 res = {"ok": False, "error": str(exc)}
-            what = c.id if kind == "train" else f"{c.id} {e[0]}"
+            what = c.id if kind == "train" else f"{c.id} {eval_key}"
             if res.get("ok"):
                 log(f"[sweep {spec.name}] {kind} {what}: {'already done' if res.get('skipped') else 'done'}")
                 if kind == "train":

@@ -45,7 +45,7 @@ import signal
 import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -69,6 +69,11 @@ from harness.runfolder import (
     truncate_episodes,
     warn,
 )
+
+if TYPE_CHECKING:  # torch and the env are imported where they are first needed
+    from harness.algos import PPORNDSIL
+    from harness.envs.missions import MissionSampler
+    from harness.envs.vec_env import UAVGoalVecEnv
 
 #: Bump when the checkpoint layout changes; older run folders then fail to resume with a reason.
 CHECKPOINT_FORMAT = 1
@@ -248,8 +253,8 @@ class Trainer:
         self.episodes_logged = 0
         #: info keys logged after EPISODE_COLUMNS in episodes.csv (the randomised values; empty when off)
         self.extra_episode_columns = extra_episode_columns(config)
-        self.model = None
-        self.venv = None
+        self.model: PPORNDSIL | None = None
+        self.venv: UAVGoalVecEnv | None = None
         self.already_finished = False  #: resume found a finished run with its final policy: nothing to do
         self.stop_signal: int | None = None  #: set by SIGINT/SIGTERM: checkpoint and stop at the next safe point
         self.last_checkpoint: Path | None = None
@@ -366,7 +371,7 @@ class Trainer:
 
         return scale_env_config(make_env_config(self.config.env, max_episode_steps=self._stage().max_episode_steps))
 
-    def stage_sampler(self) -> StageSampler:
+    def stage_sampler(self) -> MissionSampler:
         """The mission sampler of the current stage (the last one once the curriculum is finished).
 
         Stages are drawn in the reference (f16) geometry; another airframe's missions are mapped by
@@ -379,7 +384,7 @@ class Trainer:
             self._stage(), self.config.curriculum.candidates, start=env_cfg.start, world=env_cfg.world
         )
         scale = mission_scale(env_cfg.aircraft)
-        return sampler if scale.is_identity else ScaledSampler(sampler, scale)  # type: ignore[return-value]
+        return sampler if scale.is_identity else ScaledSampler(sampler, scale)
 
     def apply_stage(self, venv) -> None:
         """Push the current stage into ``venv``: its missions for future episodes and its time limit."""
@@ -453,6 +458,7 @@ class Trainer:
         tmp = ck_root / f".{name}.tmp"
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir()
+        assert self.model is not None and self.venv is not None, "save_checkpoint needs a set-up trainer"
         self.model.save(tmp / "model.zip")
         torch.save(torch.get_rng_state(), tmp / "torch_rng.pt")
         tstate = {
@@ -489,6 +495,7 @@ class Trainer:
 
         (self.run_dir / "policies").mkdir(exist_ok=True)
         path = self.run_dir / "policies" / f"{stage_name}.zip"
+        assert self.model is not None, "export_stage_policy needs a set-up trainer"
         export_policy(self.model, path)
         self._write_card(path, stage_name)
         return path
@@ -562,7 +569,7 @@ class Trainer:
         if self.already_finished:
             self.close()
             return final
-        installed: dict[int, Any] = {}
+        installed: dict[signal.Signals, Any] = {}
         try:
             for sig in (signal.SIGINT, signal.SIGTERM):
                 installed[sig] = signal.signal(sig, self._on_signal)
@@ -579,6 +586,7 @@ class Trainer:
         if self.model is None:
             self._setup_new()
             self.save_checkpoint("start")
+        assert self.model is not None  # set up above or restored by resume()
         if self.stop_signal is not None:
             raise self._interrupted()
         from harness.train_callback import CurriculumCallback

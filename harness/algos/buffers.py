@@ -111,7 +111,7 @@ class HarnessRolloutBuffer(RolloutBuffer):
                 self.__dict__[name] = self.swap_and_flatten(self.__dict__[name])
         yield from super().get(batch_size)
 
-    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None):  # type: ignore[override]
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None):
         base = super()._get_samples(batch_inds, env)
         if not self.with_rnd:
             return base

@@ -75,6 +75,7 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
             {"params": self.actor_critic_parameters()},
             {"params": list(self.rnd.predictor.parameters()), "lr": self.rnd_learning_rate, "name": "rnd"},
         ]
+        # SB3 types optimizer_class as type[Optimizer], whose __init__ takes no lr; every torch optimiser does
         self.optimizer = self.optimizer_class(groups, lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
 
     def actor_critic_parameters(self) -> list[nn.Parameter]:
@@ -110,6 +111,7 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
         distribution = self._get_action_dist_from_latent(latent_pi)
         actions = distribution.get_actions()
         log_prob = distribution.log_prob(actions)
+        # as SB3's forward: gymnasium types Space.shape as Optional; Discrete/MultiDiscrete have one
         actions = actions.reshape((-1, *self.action_space.shape))  # type: ignore[misc]
         return actions, self.value_net(latent_vf), self.value_net_int(latent_vf), log_prob
 

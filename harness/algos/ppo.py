@@ -42,12 +42,13 @@ import pathlib
 import warnings
 import zipfile
 from collections import defaultdict
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3 import PPO
+from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import explained_variance, obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv
@@ -160,19 +161,23 @@ class PPORNDSIL(PPO):
             raise TypeError(
                 f"RND and SIL need a Box observation space, got {self.observation_space}; set rnd = sil = false"
             )
-        obs_dim = int(np.prod(self.observation_space.shape))
+        obs_shape = self.observation_space.shape
+        assert obs_shape is not None, f"observation space {self.observation_space} has no shape"
+        obs_dim = int(np.prod(obs_shape))
         self.rollout_buffer_kwargs = {"with_rnd": cfg.rnd, "rnd_obs_dim": obs_dim if cfg.rnd else 0}
         super()._setup_model()
         self.sil_buffer = None
         if cfg.sil:
+            obs_space = self.observation_space
+            assert isinstance(obs_space, spaces.Box)  # checked above
             self.sil_buffer = SILReplay(
                 cfg.sil_buffer_size,
-                self.observation_space.shape,
+                obs_space.shape,
                 self.rollout_buffer.action_dim,
                 self.n_envs,
                 cfg.gamma,
                 cfg.sil_alpha,
-                self.observation_space.dtype,
+                obs_space.dtype,
                 self.rollout_buffer.actions.dtype,
             )
         if self._rnd_return_filter is None or len(self._rnd_return_filter) != self.n_envs:
@@ -227,6 +232,7 @@ class PPORNDSIL(PPO):
         space = self.action_space
         if isinstance(space, spaces.Discrete):
             return space.start + np.random.randint(0, space.n, size=n)
+        assert isinstance(space, spaces.MultiDiscrete)  # the only other kind _setup_model accepts
         return space.start + np.random.randint(0, space.nvec, size=(n, *space.nvec.shape))
 
     def _rnd_warmup(self) -> None:
@@ -241,15 +247,18 @@ class PPORNDSIL(PPO):
             obs, _, _, _ = self.env.step(self._random_actions(self.env.num_envs))
             seen.append(np.asarray(obs))
         self.policy.rnd.update_obs_stats(np.concatenate(seen))
-        self._last_obs = self.env.reset()  # type: ignore[assignment]
+        self._last_obs = cast(np.ndarray, self.env.reset())  # arrays: a RolloutBuffer, see collect_rollouts
         self._last_episode_starts = np.ones((self.env.num_envs,), dtype=bool)
 
     # ------------------------------------------------------------------ rollouts
     def collect_rollouts(
-        self, env: VecEnv, callback: BaseCallback, rollout_buffer: HarnessRolloutBuffer, n_rollout_steps: int
+        self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int
     ) -> bool:
         """SB3's rollout loop with reward scaling, batched time-out bootstrap and the RND/SIL extras."""
-        assert self._last_obs is not None, "No previous observation was provided"
+        assert isinstance(rollout_buffer, HarnessRolloutBuffer), "rollout_buffer_class is HarnessRolloutBuffer"
+        # The buffer is a RolloutBuffer, not SB3's DictRolloutBuffer: observations are arrays.
+        assert isinstance(self._last_obs, np.ndarray), "No previous observation was provided"
+        assert self._last_episode_starts is not None  # set with _last_obs by _setup_learn
         self.policy.set_training_mode(False)
         n_steps = 0
         rollout_buffer.reset()
@@ -259,10 +268,11 @@ class PPORNDSIL(PPO):
         discrete = isinstance(self.action_space, spaces.Discrete)
         while n_steps < n_rollout_steps:
             with th.no_grad():
-                obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
-                actions, values, values_int, log_probs = self.policy.forward_rollout(obs_tensor)  # type: ignore[arg-type]
-            actions = actions.cpu().numpy()
-            new_obs, rewards, dones, infos = env.step(actions)
+                obs_tensor = th.as_tensor(self._last_obs, device=self.device)  # obs_as_tensor of an array
+                actions_t, values, values_int, log_probs = self.policy.forward_rollout(obs_tensor)
+            actions = actions_t.cpu().numpy()
+            step_obs, rewards, dones, infos = env.step(actions)
+            new_obs = cast(np.ndarray, step_obs)  # arrays: see the buffer check above
             self.num_timesteps += env.num_envs
             callback.update_locals(locals())
             if not callback.on_step():
@@ -298,19 +308,20 @@ class PPORNDSIL(PPO):
                 self._last_obs,
                 actions,
                 buffer_rewards,
-                self._last_episode_starts,  # type: ignore[arg-type]
+                self._last_episode_starts,
                 values,
                 log_probs,
             )
-            self._last_obs = new_obs  # type: ignore[assignment]
+            self._last_obs = new_obs
             self._last_episode_starts = dones
 
         with th.no_grad():
-            obs_tensor = obs_as_tensor(new_obs, self.device)  # type: ignore[arg-type]
-            values = self.policy.predict_values(obs_tensor)  # type: ignore[arg-type]
-            values_int = self.policy.predict_values_int(obs_tensor) if with_rnd else None  # type: ignore[arg-type]
+            obs_tensor = th.as_tensor(new_obs, device=self.device)
+            values = self.policy.predict_values(obs_tensor)
+            values_int = self.policy.predict_values_int(obs_tensor) if with_rnd else None
         rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
         if with_rnd:
+            assert values_int is not None
             self._add_intrinsic_rewards(rollout_buffer, values_int)
         if self.sil_buffer is not None:
             stats = self.sil_buffer.add_rollout(
@@ -336,10 +347,11 @@ class PPORNDSIL(PPO):
         with th.no_grad():
             norm_obs = rnd.normalize_obs(th.as_tensor(flat, device=self.device))
             # chunks keep the activations in cache: ~2.5x faster than one 100k-row pass on CPU
-            raw = th.cat([rnd.prediction_error(chunk) for chunk in th.split(norm_obs, _RND_CHUNK)])
-            raw = raw.cpu().numpy().reshape(n_steps, n_envs)
+            raw_t = th.cat([rnd.prediction_error(chunk) for chunk in th.split(norm_obs, _RND_CHUNK)])
+            raw = raw_t.cpu().numpy().reshape(n_steps, n_envs)
         filtered = np.empty(raw.shape, dtype=np.float64)  # non-episodic discounted forward filter per env
         running = self._rnd_return_filter
+        assert running is not None  # sized in _setup_model
         for t in range(n_steps):
             running = running * cfg.gamma_int + raw[t]
             filtered[t] = running
@@ -370,6 +382,7 @@ class PPORNDSIL(PPO):
         assert rnd is not None
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
+        # SB3 declares clip_range as float | Schedule; PPO._setup_model turns it into a Schedule
         clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
         ac_params = self.policy.actor_critic_parameters()
         predictor_params = list(rnd.predictor.parameters())
@@ -441,7 +454,7 @@ class PPORNDSIL(PPO):
             obs = obs_as_tensor(batch.observations, self.device)
             actions = th.as_tensor(batch.actions, device=self.device)
             actions = actions.long().flatten() if discrete else actions
-            values, log_prob, _ = self.policy.evaluate_actions(obs, actions)  # type: ignore[arg-type]
+            values, log_prob, _ = self.policy.evaluate_actions(obs, actions)
             out = sil_losses(
                 values,
                 log_prob,
@@ -465,7 +478,8 @@ class PPORNDSIL(PPO):
 
     # ------------------------------------------------------------------ persistence
     def _harness_state(self) -> dict[str, np.ndarray]:
-        np_state = np.random.get_state()
+        # numpy's stubs pick the legacy=False overload for a bare call; the default (legacy=True) is this tuple
+        np_state = cast("tuple[str, np.ndarray, int, int, float]", np.random.get_state())
         state = {
             "format_version": np.array(1),
             "rng_torch": th.get_rng_state().numpy(),
@@ -493,6 +507,7 @@ class PPORNDSIL(PPO):
                 )
             )
 
+    # override: SB3's save takes str | Path | BufferedIOBase (this one: paths only, written atomically)
     def save(self, path: str | os.PathLike, exclude: Any = None, include: Any = None) -> None:  # type: ignore[override]
         """Atomically write everything needed to resume (see module docstring); ``.zip`` is appended if no suffix."""
         path = pathlib.Path(path)
@@ -501,12 +516,12 @@ class PPORNDSIL(PPO):
         with atomic_path(path, suffix=".tmp.zip") as tmp:  # ends in .zip so SB3 appends nothing
             super().save(tmp, exclude=exclude, include=include)
             blob = io.BytesIO()
-            np.savez(blob, **self._harness_state())
+            np.savez(blob, allow_pickle=True, **self._harness_state())  # allow_pickle: numpy's default
             with zipfile.ZipFile(tmp, "a") as archive:
                 archive.writestr(HARNESS_STATE_MEMBER, blob.getvalue())
 
     @classmethod
-    def load(  # type: ignore[override]
+    def load(  # type: ignore[override]  # paths only, and the extra restore_rng argument
         cls,
         path: str | os.PathLike,
         env: VecEnv | None = None,
@@ -523,7 +538,7 @@ class PPORNDSIL(PPO):
         reset (the default) unfinished SIL episodes are dropped at the next ``learn``.
         """
         model = super().load(
-            path,
+            pathlib.Path(path),
             env=env,
             device=device,
             custom_objects=custom_objects,

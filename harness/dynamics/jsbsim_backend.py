@@ -187,7 +187,12 @@ class _ModelDir:
         self.engine_file = engine.get("file")
         mil = eng_xml.findtext("milthrust")  # turbines only; None for a piston engine (autopilot fcs = "direct")
         self.thrust_mil_lbf = float(mil) if mil is not None else None
-        self.tank_capacity_lb = [float(t.findtext("capacity")) for t in ET.fromstring(text).findall("propulsion/tank")]
+        self.tank_capacity_lb: list[float] = []
+        for tank in ET.fromstring(text).findall("propulsion/tank"):
+            capacity = tank.findtext("capacity")
+            if capacity is None:
+                raise ConfigError(f"jsbsim.model={model!r} has a <tank> without <capacity>; the fuel model needs one")
+            self.tank_capacity_lb.append(float(capacity))
         if "<flight_control" not in text:
             raise ConfigError(
                 f"jsbsim.model={model!r} has no <flight_control>; the autopilot builds on the model's FCS"
@@ -242,6 +247,14 @@ _STATE_PROPS = (
 _N_STATE = len(STATE_FIELDS)
 
 
+def _node(pm: jsbsim.FGPropertyManager, name: str) -> jsbsim.FGPropertyNode:
+    """Property node ``name`` of a loaded model; RuntimeError when the model lacks it."""
+    node = pm.get_node(name)
+    if node is None:
+        raise RuntimeError(f"JSBSim model lacks the property {name!r}; is the autopilot system loaded?")
+    return node
+
+
 class _Aircraft:
     """One FGFDMExec with the autopilot; converts between SI fields and JSBSim properties."""
 
@@ -272,14 +285,12 @@ class _Aircraft:
         fdm.disable_output()
         self.fdm = fdm
         pm = fdm.get_property_manager()
-        self._nodes = [pm.get_node(k) for k in _STATE_PROPS]
-        self._code_node = pm.get_node("ap/divergence-code")
-        self._cmd_nodes = [pm.get_node(k) for k in ("ap/thrust-cmd-lbs", "ap/bank-cmd-rad", "ap/nz-cmd")]
-        if any(n is None for n in self._nodes + self._cmd_nodes + [self._code_node]):
-            raise RuntimeError("JSBSim model lacks an expected property; is the autopilot system loaded?")
+        self._nodes = [_node(pm, k) for k in _STATE_PROPS]
+        self._code_node = _node(pm, "ap/divergence-code")
+        self._cmd_nodes = [_node(pm, k) for k in ("ap/thrust-cmd-lbs", "ap/bank-cmd-rad", "ap/nz-cmd")]
         # autopilot component outputs survive reset_to_initial_conditions: zeroed on every reset
         self._ap_outputs = [
-            pm.get_node(name)
+            _node(pm, name)
             for name in (line.split(" ")[0] for line in fdm.get_property_catalog() if line.startswith("ap/"))
             if name not in ("ap/nz-cmd",)
         ]
@@ -495,7 +506,7 @@ class _WorkerPool:
 
     def _receive_all(self, workers: list[int], code: np.ndarray, state: np.ndarray) -> None:
         """Read one reply from each of ``workers`` (all of them, so the pipes stay in step), then raise any error."""
-        error = None
+        error: Exception | None = None
         for w in workers:
             try:
                 msg = self.conns[w].recv_bytes()

@@ -201,7 +201,7 @@ def as_sampler(mission_or_sampler: object, world: WorldBox | None = None) -> Mis
             mission_or_sampler.check_inside(world)
         return FixedMission(mission_or_sampler)
     if hasattr(mission_or_sampler, "sample"):
-        return mission_or_sampler  # type: ignore[return-value]
+        return mission_or_sampler
     raise ConfigError(
         f"mission={mission_or_sampler!r} is not a Mission, a sampler with .sample(rng), or a list of waypoints"
     )

@@ -35,7 +35,7 @@ from harness.envs.goal_env import make_env_config
 from harness.envs.missions import Mission, MissionSampler, UniformGoalSampler, as_sampler
 from harness.envs.observation import observation_bounds
 
-_EMPTY_INFO = types.MappingProxyType({})
+_EMPTY_INFO: types.MappingProxyType[str, Any] = types.MappingProxyType({})
 
 
 def _bad_actions(a: np.ndarray | None, n: int, space: gym.Space) -> str:
@@ -95,7 +95,7 @@ class UAVGoalVecEnv(VecEnv):
 
     def rng_states(self) -> list[dict]:
         """Bit-generator states of the per-env mission generators (for checkpoints)."""
-        return [r.bit_generator.state for r in self._rngs]
+        return [dict(r.bit_generator.state) for r in self._rngs]  # a fresh dict each call; stubs say Mapping
 
     def set_rng_states(self, states: list[dict]) -> None:
         """Restore :meth:`rng_states`; the next :meth:`reset` continues these streams."""

@@ -19,11 +19,10 @@ says what is missing; the title page lists every such gap. Nothing here runs a s
 
 from __future__ import annotations
 
-import argparse
 import datetime as _dt
+import functools
 import json
 import re
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -33,7 +32,6 @@ import pandas as pd
 from matplotlib.backends.backend_pdf import PdfPages
 from matplotlib.figure import Figure
 
-from harness.argtypes import int_range, out_dir
 from harness.reasons import SUBGOAL_MISSED, Reason
 from harness.reporting import figures as F
 from harness.reporting import tables as T
@@ -201,11 +199,11 @@ def _trajectory_pages(folders, final: pd.DataFrame, missing: list[str]) -> list[
             ]
             row["outcomes"] = {}
             for b, d in sorted(sel.groupby("backend"), key=lambda kv: T.backend_key(kv[0])):
-                key = (scen, case, b, row["policy"], row["policy_stage"], row["seed"], row["trial"])
-                if key not in outcomes.index:  # trajectory without a trials row: say so, do not guess
-                    missing.append(f"trajectory of {key} has no row in the trials table; not drawn")
+                trial = (scen, case, b, row["policy"], row["policy_stage"], row["seed"], row["trial"])
+                if trial not in outcomes.index:  # trajectory without a trials row: say so, do not guess
+                    missing.append(f"trajectory of {trial} has no row in the trials table; not drawn")
                     continue
-                r = outcomes.loc[key]
+                r = outcomes.loc[trial]
                 row["outcomes"][b] = _outcome(r)
                 pts.append(_thin(d).assign(role=row["role"], success=bool(r["success"])))
         points = pd.concat(pts, ignore_index=True)[
@@ -237,7 +235,7 @@ def _trajectory_pages(folders, final: pd.DataFrame, missing: list[str]) -> list[
                 f"08_trajectories_{scen}_{case}",
                 f"Trajectories {scen} {case}",
                 points,
-                lambda p=points, g=goals, r=rows, s=scen, c=case: F.draw_trajectories(p, g, r, s, c),
+                functools.partial(F.draw_trajectories, points, goals, rows, scen, case),
             )
         )
     return pages
@@ -272,7 +270,7 @@ def _run_pages(runs: Sequence[Path], missing: list[str]) -> list[_Page]:
                 f"07_learning_curve_{name}",
                 f"Learning curve {run.name}",
                 curve,
-                lambda c=curve, b=bounds, r=run: F.draw_learning_curve(c, b, r.name, str(r)),
+                functools.partial(F.draw_learning_curve, curve, bounds, run.name, str(run)),
             )
         )
     return pages
@@ -466,68 +464,3 @@ def write_pages(
     with atomic_path(out / "figures.csv") as tmp:
         manifest.to_csv(tmp, index=False)
     return ReportSummary(out, pdf_path, len(records), records, missing)
-
-
-# ----------------------------------------------------------------------------- CLI glue
-def add_report_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Arguments of ``uav-harness report RESULTS... --out reports/NAME [--run RUN_DIR ...]``."""
-    parser.add_argument(
-        "results",
-        nargs="*",
-        type=Path,
-        metavar="RESULTS",
-        help="evaluation results folders (the --out of `uav-harness evaluate`), e.g. one per backend",
-    )
-    parser.add_argument(
-        "--sweep",
-        type=Path,
-        default=None,
-        metavar="SWEEP_DIR",
-        help="a sweep folder (`uav-harness sweep ... --out SWEEP_DIR`): write its ablation pages "
-        "(success per axis value, seeds as points, learning curves per cell)",
-    )
-    parser.add_argument(
-        "--out",
-        required=True,
-        type=out_dir("report folder"),
-        metavar="DIR",
-        help="report folder to write (report.pdf, PNGs, CSVs), e.g. reports/NAME",
-    )
-    parser.add_argument(
-        "--run",
-        dest="runs",
-        action="append",
-        default=[],
-        type=Path,
-        metavar="RUN_DIR",
-        help="training run folder with episodes.csv for learning curves (repeatable)",
-    )
-    parser.add_argument("--title", default=None, help="title of the report (default: from the inputs)")
-    parser.add_argument(
-        "--dpi",
-        type=int_range(10, 1200, "the PNG resolution in dots per inch"),
-        default=150,
-        help="resolution of the PNG files (default 150)",
-    )
-    return parser
-
-
-def run_report(args: argparse.Namespace) -> int:
-    """Run the ``report`` subcommand; returns the exit status (2 on a bad input table)."""
-    try:
-        if getattr(args, "sweep", None) is not None:
-            if args.results or args.runs:
-                raise SchemaError(
-                    "--sweep writes a sweep's own report: drop the RESULTS folders and --run "
-                    "(its cells' results and training logs are read from the sweep folder)"
-                )
-            from harness.reporting.sweep import build_sweep_report
-
-            summary = build_sweep_report(args.sweep, args.out, title=args.title, dpi=args.dpi)
-        else:
-            summary = build_report(args.results, args.out, runs=args.runs, title=args.title, dpi=args.dpi)
-    except SchemaError as e:
-        print(f"uav-harness report: error: {e}", file=sys.stderr)
-        return 2
-    print(summary.describe())
-    return 0

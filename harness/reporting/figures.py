@@ -10,13 +10,14 @@ colour-blind-safe palette), curriculum steps and goal indices on ordered colour 
 from __future__ import annotations
 
 import textwrap
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Literal, Sequence, cast
 
 import matplotlib
 import matplotlib.colors
 import matplotlib.ticker
 import numpy as np
 import pandas as pd
+from matplotlib.artist import Artist
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
@@ -24,13 +25,16 @@ from matplotlib.patches import Circle, Patch
 from harness.reasons import SUBGOAL_MISSED
 from harness.reporting.tables import backend_key, case_key, policy_key, stage_key
 
+if TYPE_CHECKING:
+    from matplotlib.typing import RcKeyType
+
 PAGE_IN = (11.69, 8.27)  # A4 landscape, inches
 BACKEND_COLORS = {"pointmass": "#0072B2", "jsbsim": "#D55E00"}
 BACKEND_LABELS = {"pointmass": "point-mass (3-DoF)", "jsbsim": "JSBSim"}
 POLICY_COLORS = {"curriculum": "#009E73", "baseline": "#CC79A7", "scripted": "#7F7F7F"}
 _EXTRA_COLORS = ["#56B4E9", "#E69F00", "#000000", "#F0E442"]
 SCENARIO_SHORT = {"scenario1": "S1", "scenario2": "S2", "scenario2_gentle": "S2g", "random": "rand"}
-FONT = {
+FONT: dict[RcKeyType, Any] = {
     "font.size": 9,
     "axes.titlesize": 10,
     "axes.labelsize": 9,
@@ -64,7 +68,10 @@ def case_label(scenario: str, case: str) -> str:
 
 
 def new_figure(
-    title: str, subtitle: str | None = None, size: tuple[float, float] = PAGE_IN, layout: str | None = "constrained"
+    title: str,
+    subtitle: str | None = None,
+    size: tuple[float, float] = PAGE_IN,
+    layout: Literal["constrained", "compressed", "tight"] | None = "constrained",
 ) -> Figure:
     """A page-sized figure with a bold title and an optional one-line subtitle."""
     with matplotlib.rc_context(FONT):
@@ -213,7 +220,8 @@ def draw_title(
 
 
 def _tint(color: str, amount: float = 0.18) -> str:
-    return matplotlib.colors.to_hex(np.array(matplotlib.colors.to_rgb(color)) * amount + (1 - amount))
+    r, g, b = matplotlib.colors.to_rgb(color)
+    return matplotlib.colors.to_hex((r * amount + (1 - amount), g * amount + (1 - amount), b * amount + (1 - amount)))
 
 
 def draw_table1(df: pd.DataFrame) -> Figure:
@@ -235,7 +243,7 @@ def draw_table1(df: pd.DataFrame) -> Figure:
             entries.append(
                 (f"{policy} ({g['policy_stage'].iloc[0]})", method or "-", backend, g, backend_color(backend))
             )
-    top, bottom = fig.subfigures(2, 1, height_ratios=[1.0, 1.2])
+    top, bottom = cast(np.ndarray, fig.subfigures(2, 1, height_ratios=[1.0, 1.2]))  # 2 x 1: an array
     ax = top.add_subplot()
     ax.axis("off")
     text = []
@@ -609,7 +617,7 @@ def draw_trajectories(
     """
     fig = new_figure(f"Trajectories of {scenario}, case {case}: the same mission (seed, trial) on each backend")
     subs = fig.subfigures(len(rows), 1, squeeze=False)[:, 0]
-    handles = []
+    handles: list[Artist] = []
     for sub, row in zip(subs, rows):
         outcome = "; ".join(f"{backend_label(b)}: {o}" for b, o in row["outcomes"].items())
         ref = backend_label(next(iter(row["outcomes"]), ""))

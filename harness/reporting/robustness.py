@@ -15,7 +15,7 @@ that table; nothing here imports simulation code.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -44,7 +44,7 @@ _MARKERS = ("o", "s", "^", "D", "v", "P")
 _STYLES = ("-", "--", ":", "-.")
 
 
-def robustness_table(trials: pd.DataFrame, sweeps: dict[str, Sequence[tuple[float, str]]]) -> pd.DataFrame:
+def robustness_table(trials: pd.DataFrame, sweeps: Mapping[str, Sequence[tuple[float, str]]]) -> pd.DataFrame:
     """Success per sweep point, backend and policy from concatenated trials tables.
 
     ``sweeps`` maps ``wind`` / ``turbulence`` to the (wind_mps, turbulence) points of that
