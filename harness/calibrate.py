@@ -180,7 +180,8 @@ def _level_turn(be, v_target: float, bank_rad: float, seconds: float, t0_n: floa
     kp, ki = 0.8 * m, 0.08 * m  # N per (m/s), N per (m/s s)
     k_h, k_vs = 2e-3, 2e-2  # g per m of altitude error, g per m/s of climb rate
     h0 = float(be.get("altitude_m")[0])
-    integ, rows, dt = 0.0, [], be.agent_dt_s
+    integ, dt = 0.0, be.agent_dt_s
+    rows: list[tuple[float, ...]] = []
     fdm = be.fdm(0)
     for k in range(int(round(seconds / dt))):
         v = float(be.get("airspeed_mps")[0])
@@ -292,7 +293,7 @@ def fit_thrust(
     lt = np.log([p["thrust_n"] for p in pts])
     ls = np.log([p["sigma"] for p in pts])
     mach = np.array([p["mach"] for p in pts])
-    best = None
+    best: tuple[float, float, float, float] | None = None  # (sse, T_sl_n, lapse, k_mach)
     for k_m in np.arange(k_mach_range[0], k_mach_range[1], 0.001):
         y = lt - np.log1p(k_m * mach)
         a = np.stack([np.ones_like(ls), ls], axis=1)
@@ -300,6 +301,8 @@ def fit_thrust(
         sse = float(np.sum((a @ coef - y) ** 2))
         if best is None or sse < best[0]:
             best = (sse, math.exp(coef[0]), float(coef[1]), float(k_m))
+    if best is None:
+        raise ValueError(f"k_mach_range={k_mach_range} holds no grid point; give (low, high) with low < high")
     return best[1], best[2], best[3]
 
 
@@ -385,7 +388,9 @@ def calibrate(aircraft_name: str = "f16") -> dict[str, Any]:
         fdm = probe.fdm(0)
         s_m2 = fdm["metrics/Sw-sqft"] * FT_TO_M**2
         probe.reset(np.array([0]), _init(plan.twin_altitude_m, plan.twin_airspeed_mps, plan.fuel_kg))
-        caps = probe._md.tank_capacity_lb
+        md = probe._md
+        assert md is not None  # set by JSBSimBackend.__init__, cleared only by close()
+        caps = md.tank_capacity_lb
         for t in range(len(caps)):
             fdm[f"propulsion/tank[{t}]/contents-lbs"] = 0.0
         fdm.run()
@@ -417,7 +422,7 @@ def calibrate(aircraft_name: str = "f16") -> dict[str, Any]:
     thrust_pred = np.array([t_sl * p["sigma"] ** lapse * (1 + k_m * p["mach"]) for p in thr_fit])
     fuel_pts = [p for p in level + full if p["thrust_n"] > 0 and math.isfinite(p["fuel_flow_kgps"])]
     fuel_pred = np.array([ff0 + tsfc * p["thrust_n"] for p in fuel_pts])
-    fitted = dict(
+    fitted: dict[str, Any] = dict(
         mass_empty_kg=mass_empty_kg,
         fuel_capacity_kg=fuel_capacity_kg,
         wing_area_m2=s_m2,
