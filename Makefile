@@ -19,10 +19,12 @@ $(STAMP): pyproject.toml constraints.txt
 demo: $(STAMP)
 	$(VENV)/bin/uav-harness demo
 
-test: $(STAMP)
+# CI (.ci/run) runs `make test` on a clean clone: lint and types first (fail fast), then pytest.
+test: lint
 	$(PY) -m pytest -q
 
-# Lint and types (issue 10 item 7): configured in pyproject.toml, not yet clean, so not part of `make test`.
+# Lint and types (config in pyproject.toml, pins in constraints.txt): ruff format --check and
+# ruff check on harness/ and tests/, mypy on harness/. `make test` runs this first.
 lint: $(STAMP)
 	$(VENV)/bin/ruff format --check harness tests
 	$(VENV)/bin/ruff check harness tests
