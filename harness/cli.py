@@ -47,7 +47,7 @@ COMMANDS: dict[str, tuple[str, str, str, str]] = {
         "run",
         "fit the point-mass twin of a JSBSim aircraft",
     ),
-    "report": ("harness.report", "add_report_arguments", "run_report", "evaluation tables -> PDF/PNG/CSV report"),
+    "report": ("harness.commands.report", "add_arguments", "run", "evaluation tables -> PDF/PNG/CSV report"),
     "compare": (
         "harness.commands.compare",
         "add_arguments",

@@ -20,7 +20,7 @@ HEAVY = (
 )
 
 
-@pytest.mark.parametrize("module", ["harness", "harness.reporting", "harness.report", "harness.reasons"])
+@pytest.mark.parametrize("module", ["harness", "harness.reporting", "harness.commands.report", "harness.reasons"])
 def test_light_modules_import_nothing_heavy(module):
     code = (
         f"import sys, {module}\n"

@@ -17,8 +17,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from harness.commands.report import add_arguments as add_report_arguments
+from harness.commands.report import run as run_report
 from harness.reasons import SUBGOAL_MISSED, normalize_label
-from harness.report import SchemaError, add_report_arguments, build_report, run_report
+from harness.reporting import SchemaError, build_report
 from harness.stats import newcombe_interval, wilson_interval
 
 FIX = Path(__file__).parent / "fixtures"
@@ -376,7 +378,12 @@ def test_cli_glue(tmp_path, capsys):
 def test_report_modules_import_no_simulation_code():
     """Static check of every import (including ones inside functions) of the plotting code."""
     root = Path(__file__).parent.parent / "harness"
-    files = [root / "report.py", root / "acmi.py", root / "stats.py", *sorted((root / "reporting").glob("*.py"))]
+    files = [
+        root / "commands" / "report.py",
+        root / "acmi.py",
+        root / "stats.py",
+        *sorted((root / "reporting").glob("*.py")),
+    ]
     forbidden = ("harness.dynamics", "harness.envs", "harness.algos", "harness.evaluate")
     for f in files:
         for node in ast.walk(ast.parse(f.read_text())):
