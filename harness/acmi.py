@@ -33,16 +33,12 @@ with a committed reference file.
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
 from pathlib import Path
-from typing import Sequence, overload
+from typing import overload
 
 import numpy as np
 import pandas as pd
-
-from harness.argtypes import SEED, existing_dir, float_range, nonneg_int
 
 __all__ = [
     "DEFAULT_REFERENCE_LAT_DEG",
@@ -51,8 +47,6 @@ __all__ = [
     "local_to_geodetic",
     "geodetic_to_local",
     "export_acmi",
-    "add_export_acmi_arguments",
-    "run_export_acmi",
 ]
 
 DEFAULT_REFERENCE_LAT_DEG = 36.0
@@ -240,92 +234,3 @@ def export_acmi(
     with atomic_path(out) as tmp:
         tmp.write_text("\n".join(lines) + "\n", encoding="utf-8", newline="\n")
     return out
-
-
-# ----------------------------------------------------------------------------- CLI glue
-def _acmi_out(text: str) -> Path:
-    """``--out``: a file to write (not an existing folder)."""
-    p = Path(text)
-    if p.is_dir():
-        raise argparse.ArgumentTypeError(f"{text!r} is a folder; give the .acmi file to write, e.g. {text}/replay.acmi")
-    return p
-
-
-def add_export_acmi_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Arguments of ``uav-harness export-acmi RESULTS_DIR --out FILE.acmi [filters]``."""
-    parser.add_argument(
-        "results_dir",
-        type=existing_dir("results folder"),
-        metavar="RESULTS_DIR",
-        help="evaluation results folder holding trajectories.parquet and missions.csv",
-    )
-    parser.add_argument("--out", required=True, type=_acmi_out, metavar="FILE.acmi", help="ACMI file to write")
-    parser.add_argument("--scenario", help="keep only this scenario, e.g. scenario2")
-    parser.add_argument("--case", help="keep only this case, e.g. c")
-    parser.add_argument("--trial", type=nonneg_int("a trial index"), help="keep only this trial index")
-    parser.add_argument("--seed", type=SEED, help="keep only this seed")
-    parser.add_argument("--backend", help="keep only this backend: pointmass or jsbsim")
-    parser.add_argument("--policy", help="keep only this policy label, e.g. curriculum")
-    parser.add_argument("--policy-stage", dest="policy_stage", help="keep only this policy_stage, e.g. final")
-    parser.add_argument(
-        "--ref-lat",
-        dest="reference_lat_deg",
-        default=DEFAULT_REFERENCE_LAT_DEG,
-        type=float_range(-85.0, 85.0, "the reference latitude in degrees (flat-earth frame: away from the poles)"),
-        help=f"latitude of the local origin in degrees (default {DEFAULT_REFERENCE_LAT_DEG})",
-    )
-    parser.add_argument(
-        "--ref-lon",
-        dest="reference_lon_deg",
-        default=DEFAULT_REFERENCE_LON_DEG,
-        type=float_range(-180.0, 180.0, "the reference longitude in degrees"),
-        help=f"longitude of the local origin in degrees (default {DEFAULT_REFERENCE_LON_DEG})",
-    )
-    return parser
-
-
-def run_export_acmi(args: argparse.Namespace) -> int:
-    """Run ``export-acmi``; returns 0, or 2 with a message naming the problem."""
-    from harness.reporting.io import SchemaError, load_missions, load_trajectories
-
-    folder = Path(args.results_dir)
-    try:
-        traj = (
-            load_trajectories(folder / "trajectories.parquet") if (folder / "trajectories.parquet").is_file() else None
-        )
-        if traj is None:
-            raise SchemaError(f"{folder}: no trajectories.parquet; evaluate with trajectory recording enabled")
-        missions = load_missions(folder / "missions.csv") if (folder / "missions.csv").is_file() else None
-    except SchemaError as e:
-        print(f"uav-harness export-acmi: error: {e}", file=sys.stderr)
-        return 2
-    sel = traj
-    for col in ("scenario", "case", "trial", "seed", "backend", "policy", "policy_stage"):
-        want = getattr(args, col, None)
-        if want is None:
-            continue
-        keep = sel[col] == want
-        if not keep.any():
-            print(
-                f"uav-harness export-acmi: error: no trajectory with {col}={want!r} among the selected rows; "
-                f"available: {sorted(map(str, sel[col].unique()))}",
-                file=sys.stderr,
-            )
-            return 2
-        sel = sel[keep]
-    path = export_acmi(
-        sel, args.out, missions, reference_lat_deg=args.reference_lat_deg, reference_lon_deg=args.reference_lon_deg
-    )
-    n = sel.groupby(_TRIAL_KEY).ngroups
-    print(f"wrote {path}: {n} trajectories, {len(sel)} samples")
-    return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Standalone entry point: ``python -m harness.acmi RESULTS_DIR --out FILE.acmi``."""
-    parser = add_export_acmi_arguments(argparse.ArgumentParser(prog="uav-harness export-acmi"))
-    return run_export_acmi(parser.parse_args(argv))
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -55,9 +55,9 @@ COMMANDS: dict[str, tuple[str, str, str, str]] = {
         "evaluate one policy on both backends and write the report",
     ),
     "export-acmi": (
-        "harness.acmi",
-        "add_export_acmi_arguments",
-        "run_export_acmi",
+        "harness.commands.export_acmi",
+        "add_arguments",
+        "run",
         "export trajectories to Tacview ACMI",
     ),
     "fly": (

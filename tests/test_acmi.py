@@ -10,7 +10,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from harness.acmi import add_export_acmi_arguments, export_acmi, local_to_geodetic, run_export_acmi
+from harness.acmi import export_acmi, local_to_geodetic
+from harness.commands.export_acmi import add_arguments as add_export_acmi_arguments
+from harness.commands.export_acmi import run as run_export_acmi
 
 FIX = Path(__file__).parent / "fixtures"
 PM, JSB = FIX / "results_pointmass", FIX / "results_jsbsim"

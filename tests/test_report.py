@@ -380,6 +380,7 @@ def test_report_modules_import_no_simulation_code():
     root = Path(__file__).parent.parent / "harness"
     files = [
         root / "commands" / "report.py",
+        root / "commands" / "export_acmi.py",
         root / "acmi.py",
         root / "stats.py",
         *sorted((root / "reporting").glob("*.py")),
