@@ -24,6 +24,10 @@ disturbance=..., twin="lagged")``; otherwise the backend never calls it):
   exactly within each substep (``phi(t) = phi_c + (phi_0 - phi_c) exp(-t / tau_bank)``, the same
   for n with ``tau_n``); a lift limit ``|n| <= q S CL_max / W``; the drag rise with Mach
   ``dCD = k (min(M, M_max) - M_0)`` above ``M_0``.
+* **Per-aircraft parameters** (domain randomisation, ``PointMassBackend(...,
+  episode_parameters=True)`` and :mod:`harness.randomize`): every aircraft has its own rows of
+  model constants, twin, wind and turbulence level; they start equal to the fixed options and
+  :meth:`PointMassExtension.set_episode_parameters` changes them per aircraft at its reset.
 
 With only a constant wind and the paper twin the air-relative equations are evaluated by the
 paper model's own ``_derivs``, so the trajectory relative to the air is the calm one bit for bit
