@@ -1,15 +1,14 @@
-"""Benchmarks (``uav-harness bench env|train``). Each prints a table, or one JSON object with ``--json``."""
+"""The point-mass env benchmark (``uav-harness bench env``): agent-steps/s of the single env and the VecEnv.
+
+The training benchmarks are :mod:`harness.bench_train`, the JSBSim one :mod:`harness.bench_jsbsim`.
+"""
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import time
 
 import numpy as np
-
-from harness.argtypes import positive_float, positive_int
 
 
 def bench_env_pointmass(sizes: tuple[int, ...] = (1, 256, 4096), seconds: float = 3.0) -> dict:
@@ -51,56 +50,3 @@ def _numba_threads() -> int:
 
     # numba.config sets its settings with globals() at import time, so mypy cannot see them.
     return int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "what",
-        choices=["env", "train", "learn"],
-        help="env: env steps/s; train: trainer env-steps/s vs plain SB3; "
-        "learn: wall-clock until stage 1 reaches 95%% success",
-    )
-    p.add_argument("--dynamics", default="pointmass", choices=["pointmass", "jsbsim"])
-    p.add_argument(
-        "--sizes",
-        type=positive_int("a number of aircraft"),
-        nargs="+",
-        default=[1, 256, 4096],
-        help="numbers of aircraft (env bench)",
-    )
-    p.add_argument(
-        "--seconds", type=positive_float("the measuring time in seconds"), default=3.0, help="measuring time per size"
-    )
-    p.add_argument("--json", action="store_true", help="print one JSON object of named figures")
-
-
-def run(args: argparse.Namespace) -> int:
-    if args.what == "env" and args.dynamics == "pointmass":
-        res = bench_env_pointmass(tuple(args.sizes), args.seconds)
-    elif args.what == "env":
-        from harness.bench_jsbsim import bench_jsbsim
-
-        res = bench_jsbsim()
-    elif args.what == "learn":
-        from harness.bench_train import bench_learn
-
-        res = bench_learn()
-    else:
-        from harness.bench_train import bench_train, format_bench_train
-
-        res = bench_train(seconds=args.seconds)
-        if not args.json:
-            print(format_bench_train(res))
-            return 0
-    if args.json:
-        print(json.dumps(res, sort_keys=True))
-    else:
-        for k, v in res.items():
-            print(
-                f"{k:>40}: {v:,.0f}"
-                if isinstance(v, float) and abs(v) >= 100
-                else f"{k:>40}: {v:.3g}"
-                if isinstance(v, float)
-                else f"{k:>40}: {v}"
-            )
-    return 0

@@ -22,7 +22,7 @@ COMMANDS: dict[str, tuple[str, str, str, str]] = {
         "run",
         "the README's main job: fly the test missions, write reports/",
     ),
-    "bench": ("harness.bench", "add_arguments", "run", "benchmarks (env / train); --json for one JSON object"),
+    "bench": ("harness.commands.bench", "add_arguments", "run", "benchmarks (env / train); --json for one JSON object"),
     "evaluate": (
         "harness.commands.evaluate",
         "add_arguments",

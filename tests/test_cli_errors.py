@@ -167,7 +167,7 @@ def test_bad_input_is_one_line_without_traceback(tmp, capsys, argv, code, phrase
 
 
 def test_unexpected_exceptions_are_one_line_and_debug_shows_the_traceback(monkeypatch, capsys):
-    import harness.bench as bench
+    import harness.commands.bench as bench
 
     def broken(args):
         raise RuntimeError("disk on fire\nsecond line")
