@@ -1,6 +1,6 @@
 """Ship a trained policy inside the package, with a card of its config, provenance and measured results.
 
-``python -m harness.ship POLICY.zip RESULTS_DIR [RESULTS_DIR ...]`` copies the policy to
+``python -m harness.commands.ship POLICY.zip RESULTS_DIR [RESULTS_DIR ...]`` (:func:`ship`) copies the policy to
 ``harness/data/policies/curriculum.zip`` and writes ``curriculum.card.json`` beside it: the
 training card written by the trainer (config, seed, budget, commit, training wall-clock)
 plus the success rates measured in the given evaluation folders (per case with Wilson 95%
@@ -10,10 +10,8 @@ card is typed by hand.
 
 from __future__ import annotations
 
-import argparse
 import json
 import shutil
-import sys
 from pathlib import Path
 
 import pandas as pd
@@ -66,6 +64,7 @@ def measured_results(folders: list[Path]) -> dict:
 
 
 def ship(policy: Path, results: list[Path], dest: Path | None = None) -> Path:
+    """Copy ``policy`` to ``dest`` (default: the shipped policy path) with its card and :func:`measured_results`."""
     dest = dest or shipped_policy_path()
     dest.parent.mkdir(parents=True, exist_ok=True)
     train_card = policy.with_suffix(".card.json")
@@ -75,17 +74,3 @@ def ship(policy: Path, results: list[Path], dest: Path | None = None) -> Path:
     shutil.copyfile(policy, dest)
     dest.with_suffix(".card.json").write_text(json.dumps(card, indent=2, sort_keys=True) + "\n")
     return dest
-
-
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m harness.ship", description=__doc__.splitlines()[0])
-    p.add_argument("policy", type=Path)
-    p.add_argument("results", type=Path, nargs="+", help="evaluation folders of this policy")
-    args = p.parse_args(argv)
-    out = ship(args.policy, args.results)
-    print(f"shipped {args.policy} -> {out} (+ {out.with_suffix('.card.json').name})", file=sys.stderr)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
