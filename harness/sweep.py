@@ -827,6 +827,10 @@ class SweepPlan:
         return "\n".join(lines)
 
 
+#: Config keys that label a run rather than change its training (the cell check ignores them).
+_LABEL_KEYS = frozenset({"name", "description", "derived_from"})
+
+
 def _write_cell_sources(spec: SweepSpec, out: Path, cells: list[Cell]) -> None:
     """sweep.toml, sweep.json and each cell's cell.toml; refuses cells whose finished config differs."""
     from harness.config import to_dict
@@ -839,9 +843,10 @@ def _write_cell_sources(spec: SweepSpec, out: Path, cells: list[Cell]) -> None:
             with _temporary_toml(c.data) as tmp:
                 new = load_train_config(tmp, seed=c.seed, budget=c.budget)
             old = load_resolved_config(resolved)
-            if old != new:
-                a, b = _flatten(to_dict(old)), _flatten(to_dict(new))
-                diff = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)][:4]
+            a, b = _flatten(to_dict(old)), _flatten(to_dict(new))
+            # labels and provenance (absolute paths of the sweep file's checkout) do not change what trains
+            diff = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k) and k not in _LABEL_KEYS][:4]
+            if diff:
                 raise ConfigError(
                     f"cell {c.id} in {out} was trained with another config (differs in {diff}); "
                     f"use a new --out, or delete {run} to retrain it"

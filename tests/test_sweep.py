@@ -117,6 +117,32 @@ def test_failed_training_is_recorded_with_its_error(tmp_path):
     assert st["state"] == "failed" and "curriculum" in st["error"] and "Traceback" in st["traceback"]
 
 
+def test_a_cell_trained_elsewhere_is_kept_unless_a_training_key_differs(tmp_path):
+    """The finished-cell check ignores labels and provenance (``name``, ``description``, ``derived_from``:
+    the latter holds the checkout's absolute paths, so a moved checkout or another clone must still resume),
+    and refuses any key that changes training."""
+    import dataclasses
+
+    from harness.config import dump_toml, to_dict
+    from harness.sweep import _temporary_toml, _write_cell_sources
+    from harness.train import load_train_config
+
+    spec = load_sweep(_write(tmp_path, batch_sizes=(128,)))
+    (cell,) = expand_cells(spec)
+    run = tmp_path / "out" / "cells" / cell.id
+    run.mkdir(parents=True)
+    with _temporary_toml(cell.data) as tmp:
+        cfg = load_train_config(tmp, seed=cell.seed, budget=cell.budget)
+    moved = dataclasses.replace(
+        cfg, name="renamed", description="trained elsewhere", derived_from=["/elsewhere/x.toml"]
+    )
+    (run / "config.resolved.toml").write_text(dump_toml(to_dict(moved)))
+    _write_cell_sources(spec, tmp_path / "out", [cell])  # accepted
+    (run / "config.resolved.toml").write_text(dump_toml(to_dict(dataclasses.replace(moved, n_envs=16))))
+    with pytest.raises(ConfigError, match=r"trained with another config \(differs in \['n_envs'\]\)"):
+        _write_cell_sources(spec, tmp_path / "out", [cell])
+
+
 def _sweep_cmd(sweep: Path, out: Path) -> list[str]:
     return [
         sys.executable,
