@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from harness.argtypes import positive_float, positive_int
+from harness.commands.argtypes import positive_float, positive_int
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -10,7 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from harness.argtypes import SEED, nonneg_int, out_dir, positive_int
+from harness.commands.argtypes import SEED, nonneg_int, out_dir, positive_int
 from harness.config import ConfigError
 
 

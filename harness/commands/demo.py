@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from harness.argtypes import SEED, nonneg_int, out_dir, positive_int
+from harness.commands.argtypes import SEED, nonneg_int, out_dir, positive_int
 
 #: The paper's test missions (Figures 8 and 9): scenario 1 and the redrawn scenario 2.
 DEMO_SCENARIOS = ("scenario1", "scenario2")

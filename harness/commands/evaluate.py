@@ -15,7 +15,7 @@ import json
 import sys
 from typing import TYPE_CHECKING
 
-from harness.argtypes import out_dir
+from harness.commands.argtypes import out_dir
 from harness.config import ConfigError, from_mapping
 
 if TYPE_CHECKING:

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from harness.acmi import DEFAULT_REFERENCE_LAT_DEG, DEFAULT_REFERENCE_LON_DEG
-from harness.argtypes import SEED, existing_dir, float_range, nonneg_int
+from harness.commands.argtypes import SEED, existing_dir, float_range, nonneg_int
 
 
 def _acmi_out(text: str) -> Path:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import argparse
 
-from harness.argtypes import SEED, nonneg_int, out_dir, positive_int
+from harness.commands.argtypes import SEED, nonneg_int, out_dir, positive_int
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

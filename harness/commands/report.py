@@ -14,7 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from harness.argtypes import int_range, out_dir
+from harness.commands.argtypes import int_range, out_dir
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:

@@ -12,7 +12,7 @@ import argparse
 import sys
 import time
 
-from harness.argtypes import out_dir, positive_int
+from harness.commands.argtypes import out_dir, positive_int
 from harness.reproduce import DEFAULT_BASELINE_CONFIG, DEFAULT_CONFIG
 
 

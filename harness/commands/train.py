@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import argparse
 
-from harness.argtypes import SEED, positive_int
+from harness.commands.argtypes import SEED, positive_int
 from harness.config import ConfigError
 
 

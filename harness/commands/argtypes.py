@@ -80,21 +80,6 @@ def positive_float(what: str = "the value") -> Callable[[str], float]:
     return float_range(0.0, math.inf, what, low_open=True, high_open=True)
 
 
-def existing_file(what: str = "file") -> Callable[[str], Path]:
-    """A path to an existing regular file."""
-
-    def convert(text: str) -> Path:
-        p = Path(text)
-        if not p.exists():
-            raise argparse.ArgumentTypeError(f"{what} {text!r} does not exist; check the path")
-        if not p.is_file():
-            raise argparse.ArgumentTypeError(f"{what} {text!r} is a folder, not a file; give the file's path")
-        return p
-
-    convert.__name__ = "existing file"
-    return convert
-
-
 def existing_dir(what: str = "folder") -> Callable[[str], Path]:
     """A path to an existing folder."""
 
@@ -122,17 +107,4 @@ def out_dir(what: str = "output folder") -> Callable[[str], Path]:
         return p
 
     convert.__name__ = "output folder"
-    return convert
-
-
-def choice(allowed: Callable[[], list[str]] | list[str], what: str) -> Callable[[str], str]:
-    """One of ``allowed`` (a list, or a function returning it, for choices read from data folders)."""
-
-    def convert(text: str) -> str:
-        names = allowed() if callable(allowed) else allowed
-        if text not in names:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a known {what}; use one of {sorted(names)}")
-        return text
-
-    convert.__name__ = what
     return convert
