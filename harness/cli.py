@@ -1,8 +1,8 @@
 """The ``uav-harness`` command: one subcommand per pipeline stage.
 
-Each subcommand lives in its own module exposing ``add_arguments(parser)`` and
-``run(args) -> int`` (or the named pair below); heavy imports (torch, JSBSim) happen
-inside ``run`` so ``uav-harness --help`` stays fast.
+Each subcommand lives in its own module ``harness/commands/<name>.py`` exposing
+``add_arguments(parser)`` and ``run(args) -> int`` (one line in :data:`COMMANDS` registers it);
+heavy imports (torch, JSBSim) happen inside ``run`` so ``uav-harness --help`` stays fast.
 """
 
 from __future__ import annotations
@@ -14,82 +14,22 @@ from typing import NoReturn
 
 from harness.config import ConfigError, RunInterrupted
 
-#: subcommand -> (module, add-arguments function, run function, help)
-COMMANDS: dict[str, tuple[str, str, str, str]] = {
-    "demo": (
-        "harness.commands.demo",
-        "add_arguments",
-        "run",
-        "the README's main job: fly the test missions, write reports/",
-    ),
-    "bench": ("harness.commands.bench", "add_arguments", "run", "benchmarks (env / train); --json for one JSON object"),
-    "evaluate": (
-        "harness.commands.evaluate",
-        "add_arguments",
-        "run",
-        "evaluate a policy on the test missions -> tidy tables",
-    ),
-    "train": (
-        "harness.commands.train",
-        "add_arguments",
-        "run",
-        "train PPO(+RND+SIL) on a curriculum; --resume to continue",
-    ),
-    "reproduce": (
-        "harness.commands.reproduce",
-        "add_arguments",
-        "run",
-        "reproduce the paper's Table 1 and Figures 14-15",
-    ),
-    "calibrate": (
-        "harness.commands.calibrate",
-        "add_arguments",
-        "run",
-        "fit the point-mass twin of a JSBSim aircraft",
-    ),
-    "report": ("harness.commands.report", "add_arguments", "run", "evaluation tables -> PDF/PNG/CSV report"),
-    "compare": (
-        "harness.commands.compare",
-        "add_arguments",
-        "run",
-        "evaluate one policy on both backends and write the report",
-    ),
-    "export-acmi": (
-        "harness.commands.export_acmi",
-        "add_arguments",
-        "run",
-        "export trajectories to Tacview ACMI",
-    ),
-    "fly": (
-        "harness.commands.fly",
-        "add_arguments",
-        "run",
-        "fly your own waypoints (timed goal changes, several copies)",
-    ),
-    "missions": (
-        "harness.commands.missions",
-        "add_arguments",
-        "run",
-        "show missions: legs, signed turns, altitudes (--json, --plot)",
-    ),
-    "robustness": (
-        "harness.commands.robustness",
-        "add_arguments",
-        "run",
-        "success vs wind and turbulence, both backends",
-    ),
-    "sweep": (
-        "harness.commands.sweep",
-        "add_arguments",
-        "run",
-        "grid of training runs + evaluations on Ray -> one table",
-    ),
-    "finetune-gap": (
-        "harness.commands.finetune_gap",
-        "add_arguments",
-        "run",
-        "fine-tune on JSBSim in chunks; gap per 1e5 steps",
-    ),
+#: subcommand -> (module exposing ``add_arguments(parser)`` and ``run(args) -> int``, help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("harness.commands.demo", "the README's main job: fly the test missions, write reports/"),
+    "bench": ("harness.commands.bench", "benchmarks (env / train); --json for one JSON object"),
+    "evaluate": ("harness.commands.evaluate", "evaluate a policy on the test missions -> tidy tables"),
+    "train": ("harness.commands.train", "train PPO(+RND+SIL) on a curriculum; --resume to continue"),
+    "reproduce": ("harness.commands.reproduce", "reproduce the paper's Table 1 and Figures 14-15"),
+    "calibrate": ("harness.commands.calibrate", "fit the point-mass twin of a JSBSim aircraft"),
+    "report": ("harness.commands.report", "evaluation tables -> PDF/PNG/CSV report"),
+    "compare": ("harness.commands.compare", "evaluate one policy on both backends and write the report"),
+    "export-acmi": ("harness.commands.export_acmi", "export trajectories to Tacview ACMI"),
+    "fly": ("harness.commands.fly", "fly your own waypoints (timed goal changes, several copies)"),
+    "missions": ("harness.commands.missions", "show missions: legs, signed turns, altitudes (--json, --plot)"),
+    "robustness": ("harness.commands.robustness", "success vs wind and turbulence, both backends"),
+    "sweep": ("harness.commands.sweep", "grid of training runs + evaluations on Ray -> one table"),
+    "finetune-gap": ("harness.commands.finetune_gap", "fine-tune on JSBSim in chunks; gap per 1e5 steps"),
 }
 
 
@@ -106,7 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--debug", action="store_true", help="show the Python traceback of an error instead of the one-line message"
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    for name, (mod_name, add_fn, run_fn, help_) in COMMANDS.items():
+    for name, (mod_name, help_) in COMMANDS.items():
         try:
             mod = importlib.import_module(mod_name)
         except ModuleNotFoundError as e:
@@ -114,8 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
                 raise
             continue  # not built yet in this checkout
         p = sub.add_parser(name, help=help_, description=help_)
-        getattr(mod, add_fn)(p)
-        p.set_defaults(_run=getattr(mod, run_fn))
+        mod.add_arguments(p)
+        p.set_defaults(_run=mod.run)
     return parser
 
 
