@@ -504,18 +504,29 @@ def draw_learning_curve(curve: pd.DataFrame, bounds: pd.DataFrame, run_name: str
     )
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
     x = curve["episode"]
-    ax1.plot(
-        x,
-        _pct(curve["goals_fraction_rolling"]),
-        color="#56B4E9",
-        lw=1.0,
-        ls="--",
-        label="goals reached / goals in mission",
-    )
-    ax1.plot(x, _pct(curve["success_rate_rolling"]), color="#009E73", lw=1.4, label="mission success", zorder=3)
+    # one line per stage: episodes drawn in a stage that end after the next stage began keep their own
+    # stage's mean (one line through both stages would zigzag between the two means)
+    for k, (_, seg) in enumerate(curve.groupby("stage_index", sort=True)):
+        first = k == 0
+        ax1.plot(
+            seg["episode"],
+            _pct(seg["goals_fraction_rolling"]),
+            color="#56B4E9",
+            lw=1.0,
+            ls="--",
+            label="goals reached / goals in mission" if first else None,
+        )
+        ax1.plot(
+            seg["episode"],
+            _pct(seg["success_rate_rolling"]),
+            color="#009E73",
+            lw=1.4,
+            label="mission success" if first else None,
+            zorder=3,
+        )
+        ax2.plot(seg["episode"], seg["return_rolling"], color="0.2", lw=1.0)
     _percent_axis(ax1, "rolling rate (%)")
     fig.legend(*ax1.get_legend_handles_labels(), loc="outside right center")
-    ax2.plot(x, curve["return_rolling"], color="0.2", lw=1.0)
     ax2.set_ylabel("rolling extrinsic return per episode")
     ax2.set_xlabel("training episode")
     ax2.grid(axis="y", color="0.9", lw=0.6)
