@@ -456,7 +456,9 @@ def draw_subgoal_count(df: pd.DataFrame) -> Figure:
         ax.set_xticks(range(len(ns)), [str(n) for n in ns])
         ax.set_xlabel("number of subgoals")
         _percent_axis(ax, "success rate (%)" if ax is axes[0] else "")
-        ax.set_title(f"{p} ({d['policy_stage'].iloc[0]})", color=policy_color(p), loc="left")
+        # long labels ("full-s0:curriculum") break after the colon so neighbouring panel titles do not overlap
+        title = f"{p} ({d['policy_stage'].iloc[0]})".replace(":", ":\n", 1)
+        ax.set_title(title, color=policy_color(p), fontsize=9 if len(axes) > 3 else None)
     _legend_right(fig, axes[0])
     return fig
 
