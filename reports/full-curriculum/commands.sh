@@ -44,6 +44,8 @@ row() {
       for x in full-s0 full-s1 full-s2 scripted paper-full-s0 paper-ecv-s0; do f+=("$OUT/$x-hard"); done
       $UH report "${f[@]}" --run runs/full_s0 --out reports/full-curriculum \
         --title "Full curriculum (issue 9): redrawn scenario 2 and hard random missions" ;;
+    ship)  # the shipped policy: the seed best on the validation missions (499 / 492 / 498 of 500 for seeds 0 / 1 / 2)
+      "${PY:-python}" -m harness.commands.ship runs/full_s0/final_policy.zip "$OUT/full-s0" ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
   esac
 }
