@@ -94,6 +94,34 @@ def _derivs(z, v, psi, gam, fuel, t_cmd, n_sin_phi, n_cos_phi, n_cmd, p):
 
 
 @numba.njit(cache=True, inline="always")
+def rk4_stage_state(z, v, psi, gam, fuel, k, c):
+    """(z, V, psi, gamma, fuel) + ``c`` times the derivatives ``k``: where an RK4 stage evaluates the next ones.
+
+    North and east do not enter the derivatives, so they are left out.
+    """
+    return z + c * k[2], v + c * k[3], psi + c * k[4], gam + c * k[5], fuel + c * k[6]
+
+
+@numba.njit(cache=True, inline="always")
+def rk4_update(x, y, z, v, psi, gam, fuel, k1, k2, k3, k4, h):
+    """The state after one RK4 substep of ``h`` seconds from the four stages' derivatives ``k1..k4``.
+
+    The fuel flow stops at an empty tank; RK4 averages across that kink and would leave a few
+    hundred grams in a tank that ran dry during the substep (the episode then ends one step
+    late). The full-step stage's fuel (fuel + h k3) tells: dry means empty now.
+    """
+    w = h / 6.0
+    x += w * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+    y += w * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    z += w * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+    v += w * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3])
+    psi += w * (k1[4] + 2 * k2[4] + 2 * k3[4] + k4[4])
+    gam += w * (k1[5] + 2 * k2[5] + 2 * k3[5] + k4[5])
+    fuel = 0.0 if fuel + h * k3[6] <= 0.0 else fuel + w * (k1[6] + 2 * k2[6] + 2 * k3[6] + k4[6])
+    return x, y, z, v, psi, gam, fuel
+
+
+@numba.njit(cache=True, inline="always")
 def _rk4_one(s, i, t_cmd, phi, n_cmd, h, n_sub, p, euler):
     x, y, z, v, psi, gam, fuel = s[0, i], s[1, i], s[2, i], s[3, i], s[4, i], s[5, i], s[6, i]
     nsp, ncp = n_cmd * math.sin(phi), n_cmd * math.cos(phi)
@@ -110,48 +138,31 @@ def _rk4_one(s, i, t_cmd, phi, n_cmd, h, n_sub, p, euler):
             gam += h * k1[5]
             fuel = max(fuel + h * k1[6], 0.0)
             continue
-        # The fuel flow stops at an empty tank; RK4 averages across that kink and would leave
-        # a few hundred grams in a tank that ran dry during the substep (the episode then ends
-        # one step late). The full-step stage's fuel (fuel + h k3) tells: dry means empty now.
         hh = 0.5 * h
-        k2 = _derivs(
-            z + hh * k1[2],
-            v + hh * k1[3],
-            psi + hh * k1[4],
-            gam + hh * k1[5],
-            fuel + hh * k1[6],
-            t_cmd,
-            nsp,
-            ncp,
-            n_cmd,
-            p,
-        )
-        k3 = _derivs(
-            z + hh * k2[2],
-            v + hh * k2[3],
-            psi + hh * k2[4],
-            gam + hh * k2[5],
-            fuel + hh * k2[6],
-            t_cmd,
-            nsp,
-            ncp,
-            n_cmd,
-            p,
-        )
-        k4 = _derivs(
-            z + h * k3[2], v + h * k3[3], psi + h * k3[4], gam + h * k3[5], fuel + h * k3[6], t_cmd, nsp, ncp, n_cmd, p
-        )
-        w = h / 6.0
-        x += w * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        y += w * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-        z += w * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
-        v += w * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3])
-        psi += w * (k1[4] + 2 * k2[4] + 2 * k3[4] + k4[4])
-        gam += w * (k1[5] + 2 * k2[5] + 2 * k3[5] + k4[5])
-        fuel = 0.0 if fuel + h * k3[6] <= 0.0 else fuel + w * (k1[6] + 2 * k2[6] + 2 * k3[6] + k4[6])
+        z2, v2, psi2, gam2, fuel2 = rk4_stage_state(z, v, psi, gam, fuel, k1, hh)
+        k2 = _derivs(z2, v2, psi2, gam2, fuel2, t_cmd, nsp, ncp, n_cmd, p)
+        z3, v3, psi3, gam3, fuel3 = rk4_stage_state(z, v, psi, gam, fuel, k2, hh)
+        k3 = _derivs(z3, v3, psi3, gam3, fuel3, t_cmd, nsp, ncp, n_cmd, p)
+        z4, v4, psi4, gam4, fuel4 = rk4_stage_state(z, v, psi, gam, fuel, k3, h)
+        k4 = _derivs(z4, v4, psi4, gam4, fuel4, t_cmd, nsp, ncp, n_cmd, p)
+        x, y, z, v, psi, gam, fuel = rk4_update(x, y, z, v, psi, gam, fuel, k1, k2, k3, k4, h)
     # wrap heading into [-pi, pi)
     psi = (psi + math.pi) % (2.0 * math.pi) - math.pi
     return x, y, z, v, psi, gam, max(fuel, 0.0), thrust
+
+
+@numba.njit(cache=True, inline="always")
+def divergence_code(z, v, gam, v_min, v_max, gam_max):
+    """The :class:`Divergence` code of a finite state after a step: ground first (as the JSBSim monitor:
+    a crash is a crash whatever the speed), then airspeed outside ``[v_min, v_max]``, then
+    ``|gamma| > gam_max``; ``OK`` otherwise."""
+    if z < _GROUND_M:
+        return _GROUND
+    if v < v_min or v > v_max:
+        return _AIRSPEED
+    if abs(gam) > gam_max:
+        return _FLIGHT_PATH
+    return _OK
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -176,12 +187,7 @@ def _step_one(s, out_thrust, code, i, t_cmd, phi, n_cmd, h, n_sub, p, euler, v_m
     for k in range(_N_STATE):
         s[k, i] = r[k]
     out_thrust[i] = r[7]
-    if r[2] < _GROUND_M:
-        code[i] = _GROUND  # ground first, as the JSBSim monitor: a crash is a crash whatever the speed
-    elif r[3] < v_min or r[3] > v_max:
-        code[i] = _AIRSPEED
-    elif abs(r[5]) > gam_max:
-        code[i] = _FLIGHT_PATH
+    code[i] = divergence_code(r[2], r[3], r[5], v_min, v_max, gam_max)
 
 
 @numba.njit(cache=True, error_model="numpy")

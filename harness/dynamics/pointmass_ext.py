@@ -50,7 +50,16 @@ import numpy as np
 from harness.atmosphere import G0_MPS2, isa_density_sound
 from harness.config import ConfigError, from_mapping, require
 from harness.disturbance import TURBULENCE_LEVELS, Disturbance, dryden_sigma_scale, turbulence_table
-from harness.dynamics.pointmass import _derivs
+from harness.dynamics.pointmass import (
+    _LOAD_FACTOR_ABS_MAX,
+    _NON_FINITE,
+    _OK,
+    _PARALLEL_MIN_N,
+    _derivs,
+    divergence_code,
+    rk4_stage_state,
+    rk4_update,
+)
 from harness.randomize import EpisodeParameters, wind_unit_vectors
 
 # Rows of the extension state (13, n).
@@ -69,11 +78,6 @@ _EXT_FIELDS = {
     "gust_east_mps": _GE,
     "gust_down_mps": _GD,
 }
-#: Divergence codes (harness.dynamics.base.Divergence) as plain ints for the kernel.
-_OK, _NON_FINITE, _AIRSPEED, _FLIGHT_PATH, _GROUND = 0, 1, 2, 3, 4
-_GROUND_M = 0.0  #: ground level, as the paper kernel and the JSBSim monitor
-_LOAD_FACTOR_ABS_MAX = 100.0  #: commanded |n| clip, as the paper kernel
-_PARALLEL_MIN_N = 512
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -178,20 +182,6 @@ def _normal_pair(state, i):
     r = math.sqrt(-2.0 * math.log(_uniform(state, i)))
     t = 2.0 * math.pi * _uniform(state, i)
     return r * math.cos(t), r * math.sin(t)
-
-
-@numba.njit(cache=True)
-def normals(state, i, k):
-    """``k`` standard normals from stream ``i`` (for tests of the generator)."""
-    out = np.empty(k)
-    j = 0
-    while j < k:
-        a, b = _normal_pair(state, i)
-        out[j] = a
-        if j + 1 < k:
-            out[j + 1] = b
-        j += 2
-    return out
 
 
 # --------------------------------------------------------------------------------------
@@ -302,63 +292,14 @@ def _ext_step_one(i, s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_su
         k1 = _derivs_ext(z, v, psi, gam, fuel, t_i, bank, nlag, p, tw, wind, gn, ge, gd)
         thrust = k1[7]
         hh = 0.5 * h
-        k2 = _derivs_ext(
-            z + hh * k1[2],
-            v + hh * k1[3],
-            psi + hh * k1[4],
-            gam + hh * k1[5],
-            fuel + hh * k1[6],
-            t_i,
-            phi_h,
-            n_h,
-            p,
-            tw,
-            wind,
-            gn,
-            ge,
-            gd,
-        )
-        k3 = _derivs_ext(
-            z + hh * k2[2],
-            v + hh * k2[3],
-            psi + hh * k2[4],
-            gam + hh * k2[5],
-            fuel + hh * k2[6],
-            t_i,
-            phi_h,
-            n_h,
-            p,
-            tw,
-            wind,
-            gn,
-            ge,
-            gd,
-        )
-        k4 = _derivs_ext(
-            z + h * k3[2],
-            v + h * k3[3],
-            psi + h * k3[4],
-            gam + h * k3[5],
-            fuel + h * k3[6],
-            t_i,
-            phi_f,
-            n_f,
-            p,
-            tw,
-            wind,
-            gn,
-            ge,
-            gd,
-        )
-        w = h / 6.0
-        x += w * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        y += w * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-        z += w * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
-        v += w * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3])
-        psi += w * (k1[4] + 2 * k2[4] + 2 * k3[4] + k4[4])
-        gam += w * (k1[5] + 2 * k2[5] + 2 * k3[5] + k4[5])
-        # an empty tank stops the fuel flow inside the substep (see the paper kernel)
-        fuel = 0.0 if fuel + h * k3[6] <= 0.0 else fuel + w * (k1[6] + 2 * k2[6] + 2 * k3[6] + k4[6])
+        z2, v2, psi2, gam2, fuel2 = rk4_stage_state(z, v, psi, gam, fuel, k1, hh)
+        k2 = _derivs_ext(z2, v2, psi2, gam2, fuel2, t_i, phi_h, n_h, p, tw, wind, gn, ge, gd)
+        z3, v3, psi3, gam3, fuel3 = rk4_stage_state(z, v, psi, gam, fuel, k2, hh)
+        k3 = _derivs_ext(z3, v3, psi3, gam3, fuel3, t_i, phi_h, n_h, p, tw, wind, gn, ge, gd)
+        z4, v4, psi4, gam4, fuel4 = rk4_stage_state(z, v, psi, gam, fuel, k3, h)
+        k4 = _derivs_ext(z4, v4, psi4, gam4, fuel4, t_i, phi_f, n_f, p, tw, wind, gn, ge, gd)
+        # the paper kernel's RK4 update (an empty tank stops the fuel flow inside the substep)
+        x, y, z, v, psi, gam, fuel = rk4_update(x, y, z, v, psi, gam, fuel, k1, k2, k3, k4, h)
         bank, nlag = phi_f, n_f
         n_eff = k4[8]
     psi = (psi + math.pi) % (2.0 * math.pi) - math.pi
@@ -373,12 +314,7 @@ def _ext_step_one(i, s, e, rng, out_thrust, code, t_cmd, phi_cmd, n_cmd, h, n_su
     e[_BANK, i], e[_NLAG, i], e[_NEFF, i] = bank, nlag, n_eff
     e[_XU, i], e[_XV, i], e[_XW, i], e[_GN, i], e[_GE, i], e[_GD, i] = xu, xv, xw, gn, ge, gd
     _ground_angles(i, s, e, winda)
-    if z < _GROUND_M:
-        code[i] = _GROUND
-    elif v < lim[0] or v > lim[1]:
-        code[i] = _AIRSPEED
-    elif abs(gam) > lim[2]:
-        code[i] = _FLIGHT_PATH
+    code[i] = divergence_code(z, v, gam, lim[0], lim[1], lim[2])  # as the paper kernel
 
 
 @numba.njit(cache=True, inline="always")
