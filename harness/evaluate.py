@@ -38,7 +38,7 @@ from harness.envs.core import REASONS, GoalCore
 from harness.envs.goal_env import make_env_config
 from harness.envs.missions import Mission, StartState
 from harness.envs.observation import observation_bounds
-from harness.missiongeom import max_turn_deg, polyline_length_m
+from harness.missiongeom import max_turn_deg, point_rows, polyline_length_m
 from harness.provenance import git_commit, package_versions
 from harness.reasons import mission_success
 from harness.results import is_random_scenario, success_rates
@@ -231,32 +231,9 @@ def missions_table(cases: Sequence[tuple[str, str, Mission]], env_config: EnvCon
     """The goals flown, plus each case's nominal start point (``goal_index`` -1)."""
     rows = []
     for scen, case, m in cases:
-        s = m.start or env_config.start
-        rows.append(
-            dict(
-                scenario=scen,
-                case=case,
-                goal_index=-1,
-                kind="start",
-                north_m=s.north_m,
-                east_m=s.east_m,
-                altitude_m=s.altitude_m,
-                radius_m=0.0,
-            )
-        )
-        for k, g in enumerate(m.goals_m):
-            rows.append(
-                dict(
-                    scenario=scen,
-                    case=case,
-                    goal_index=k,
-                    kind="final" if k == m.n_goals - 1 else "subgoal",
-                    north_m=g[0],
-                    east_m=g[1],
-                    altitude_m=g[2],
-                    radius_m=env_config.goal_radius_m,
-                )
-            )
+        for r in point_rows(m, m.start or env_config.start):
+            radius_m = 0.0 if r["kind"] == "start" else env_config.goal_radius_m
+            rows.append(dict(scenario=scen, case=case, **r, radius_m=radius_m))
     return pd.DataFrame(rows)
 
 

@@ -33,6 +33,7 @@ __all__ = [
     "MissionGeometry",
     "goals_array",
     "points_m",
+    "point_rows",
     "leg_lengths_m",
     "bearings_deg",
     "start_turn_deg",
@@ -78,6 +79,22 @@ def points_m(mission: Any, start: StartLike) -> np.ndarray:
     """``(n + 1, 3)`` points: the start position, then every goal in order."""
     s = np.array([[start.north_m, start.east_m, start.altitude_m]], dtype=np.float64)
     return np.concatenate([s, goals_array(mission)])
+
+
+def point_rows(mission: Any, start: StartLike) -> list[dict[str, Any]]:
+    """The start (``goal_index`` -1, ``kind`` ``start``), then every goal (``subgoal``, the last ``final``).
+
+    Rows of ``goal_index, kind, north_m, east_m, altitude_m``: the points of ``missions.csv``
+    (``docs/data-contracts.md``) and of ``uav-harness missions --plot``.
+    """
+    rows: list[dict[str, Any]] = [
+        dict(goal_index=-1, kind="start", north_m=start.north_m, east_m=start.east_m, altitude_m=start.altitude_m)
+    ]
+    goals = mission.goals_m
+    for k, g in enumerate(goals):
+        kind = "final" if k == len(goals) - 1 else "subgoal"
+        rows.append(dict(goal_index=k, kind=kind, north_m=g[0], east_m=g[1], altitude_m=g[2]))
+    return rows
 
 
 def leg_lengths_m(mission: Any, start: StartLike) -> list[float]:

@@ -27,7 +27,7 @@ import pandas as pd
 from harness.config import ConfigError
 from harness.envs.goal_env import make_env_config
 from harness.envs.missions import Mission, StartState
-from harness.missiongeom import mission_geometry, turn_sign_changes
+from harness.missiongeom import mission_geometry, point_rows, turn_sign_changes
 
 Labelled = list[tuple[str, Mission]]
 
@@ -120,29 +120,8 @@ def goals_table(missions: Labelled, start: StartState) -> pd.DataFrame:
     rows = []
     for label, m in missions:
         s = m.start or start
-        rows.append(
-            dict(
-                mission=label,
-                goal_index=-1,
-                kind="start",
-                north_m=s.north_m,
-                east_m=s.east_m,
-                altitude_m=s.altitude_m,
-                heading_deg=s.heading_deg,
-            )
-        )
-        for k, g in enumerate(m.goals_m):
-            rows.append(
-                dict(
-                    mission=label,
-                    goal_index=k,
-                    kind="final" if k == m.n_goals - 1 else "subgoal",
-                    north_m=g[0],
-                    east_m=g[1],
-                    altitude_m=g[2],
-                    heading_deg=np.nan,
-                )
-            )
+        for r in point_rows(m, s):
+            rows.append(dict(mission=label, **r, heading_deg=s.heading_deg if r["kind"] == "start" else np.nan))
     return pd.DataFrame(rows)
 
 
