@@ -42,15 +42,7 @@ STATE_FIELDS: tuple[str, ...] = (
 
 #: Fields a caller must give to :meth:`DynamicsBackend.reset` (others take backend defaults:
 #: bank 0, load factor 1 and thrust for level flight are the backend's choice to trim).
-INITIAL_FIELDS: tuple[str, ...] = (
-    "north_m",
-    "east_m",
-    "altitude_m",
-    "airspeed_mps",
-    "heading_rad",
-    "flight_path_rad",
-    "fuel_kg",
-)
+INITIAL_FIELDS: tuple[str, ...] = (*STATE_FIELDS[:6], "fuel_kg")
 
 
 class Divergence(enum.IntEnum):

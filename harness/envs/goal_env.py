@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 from harness.config import from_mapping
+from harness.dynamics.base import STATE_FIELDS
 from harness.envs.actions import N_ACTIONS, decode_action
 from harness.envs.config import EnvConfig
 from harness.envs.core import GoalCore
@@ -173,21 +174,7 @@ class UAVGoalEnv(gym.Env):
     def flight_state(self) -> dict[str, float]:
         """Named SI state of the aircraft plus held commands (for pilots, logging, plots)."""
         b = self.core.backend
-        out = {
-            k: float(b.get(k)[0])
-            for k in (
-                "north_m",
-                "east_m",
-                "altitude_m",
-                "airspeed_mps",
-                "heading_rad",
-                "flight_path_rad",
-                "bank_rad",
-                "load_factor",
-                "thrust_n",
-                "fuel_kg",
-            )
-        }
+        out = {k: float(b.get(k)[0]) for k in STATE_FIELDS if k != "mass_kg"}
         out.update(
             cmd_thrust_n=float(self.core.cmd_t[0]),
             cmd_bank_rad=float(self.core.cmd_b[0]),
