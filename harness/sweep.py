@@ -423,6 +423,21 @@ class _StatusFile:
             self.data["heartbeat_unix"] = time.time()
             _write_json(self.path, self.data)
 
+    def failed(self, e: BaseException) -> dict:
+        """Record the task as failed (exception type, message, traceback tail): the Ray task's result.
+
+        Call it from the ``except`` block that caught ``e``; a KeyboardInterrupt is recorded, then re-raised.
+        """
+        self.update(
+            state="failed",
+            error=f"{type(e).__name__}: {e}",
+            traceback=traceback.format_exc()[-4000:],
+            finished_utc=_utc(),
+        )
+        if isinstance(e, KeyboardInterrupt):
+            raise e
+        return {"ok": False, "error": self.data["error"]}
+
     def __enter__(self) -> "_StatusFile":
         self.update()
 
@@ -545,15 +560,7 @@ def train_cell(cell_dir: str, seed: int | None, budget: str) -> dict:
             )
         return {"ok": True, "skipped": False, **status.data}
     except BaseException as e:  # noqa: BLE001 - recorded, never lost; KeyboardInterrupt re-raised
-        status.update(
-            state="failed",
-            error=f"{type(e).__name__}: {e}",
-            traceback=traceback.format_exc()[-4000:],
-            finished_utc=_utc(),
-        )
-        if isinstance(e, KeyboardInterrupt):
-            raise
-        return {"ok": False, "error": status.data["error"]}
+        return status.failed(e)
 
 
 def policy_file(cell_dir: Path, stage: str) -> Path:
@@ -623,15 +630,7 @@ def eval_cell(cell_dir: str, key: str, ev: EvaluationSpec, backend: str, stage: 
             status.update(state="done", wall_s=round(time.perf_counter() - t0, 2), finished_utc=_utc())
         return {"ok": True, "skipped": False, **status.data}
     except BaseException as e:  # noqa: BLE001
-        status.update(
-            state="failed",
-            error=f"{type(e).__name__}: {e}",
-            traceback=traceback.format_exc()[-4000:],
-            finished_utc=_utc(),
-        )
-        if isinstance(e, KeyboardInterrupt):
-            raise
-        return {"ok": False, "error": status.data["error"]}
+        return status.failed(e)
 
 
 # ----------------------------------------------------------------------------- status of a sweep folder
