@@ -102,7 +102,8 @@ def calibration_plan(ac: AircraftConfig) -> CalibrationPlan:
     return from_mapping(CalibrationPlan, dict(ac.calibration_flights), where="calibration_flights")
 
 
-def _init(altitude_m: float, airspeed_mps: float, fuel_kg: float = FUEL_KG) -> dict[str, np.ndarray]:
+def start_state(altitude_m: float, airspeed_mps: float, fuel_kg: float = FUEL_KG) -> dict[str, np.ndarray]:
+    """The reset of one calibration aircraft: at the origin, heading north, level, with ``fuel_kg``."""
     vals = dict(
         north_m=0.0,
         east_m=0.0,
@@ -146,7 +147,7 @@ def fly_level_points(ac: AircraftConfig) -> tuple[list[dict[str, float]], list[d
         for h in plan.level_altitudes_m:
             for v in plan.level_speeds_mps:
                 try:
-                    be.reset(np.array([0]), _init(h, v, plan.fuel_kg))
+                    be.reset(np.array([0]), start_state(h, v, plan.fuel_kg))
                 except ValueError:
                     continue  # outside the trimmable envelope
                 fdm = be.fdm(0)
@@ -224,7 +225,7 @@ def fly_turns(ac: AircraftConfig) -> list[dict[str, float]]:
     out = []
     try:
         for h, v, bank_deg in plan.turns:
-            be.reset(np.array([0]), _init(h, v, plan.fuel_kg))
+            be.reset(np.array([0]), start_state(h, v, plan.fuel_kg))
             phi = math.radians(bank_deg)
             rows = np.array(_level_turn(be, v, phi, 60.0, float(be.get("thrust_n")[0])))
             tail = rows[rows[:, 0] > 40.0]
@@ -246,7 +247,7 @@ def fly_accelerations(ac: AircraftConfig) -> list[dict[str, float]]:
     out = []
     try:
         for h, v0 in plan.accelerations:
-            be.reset(np.array([0]), _init(h, v0, plan.fuel_kg))
+            be.reset(np.array([0]), start_state(h, v0, plan.fuel_kg))
             fdm = be.fdm(0)
             prev = None
             for k in range(plan.accel_max_s):
@@ -353,7 +354,7 @@ def twin_check(
     for name in ("jsbsim", "pointmass"):
         be = make_backend(name, ac, n=1)
         try:
-            be.reset(np.array([0]), _init(altitude_m, airspeed_mps, fuel_kg))
+            be.reset(np.array([0]), start_state(altitude_m, airspeed_mps, fuel_kg))
             thrust0 = float(be.get("thrust_n")[0]) if thrust0 is None else thrust0
             rows = []
             for k in range(seconds):
@@ -387,7 +388,7 @@ def calibrate(aircraft_name: str = "f16") -> dict[str, Any]:
     try:
         fdm = probe.fdm(0)
         s_m2 = fdm["metrics/Sw-sqft"] * FT_TO_M**2
-        probe.reset(np.array([0]), _init(plan.twin_altitude_m, plan.twin_airspeed_mps, plan.fuel_kg))
+        probe.reset(np.array([0]), start_state(plan.twin_altitude_m, plan.twin_airspeed_mps, plan.fuel_kg))
         md = probe._md
         assert md is not None  # set by JSBSimBackend.__init__, cleared only by close()
         caps = md.tank_capacity_lb

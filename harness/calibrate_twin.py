@@ -35,6 +35,7 @@ from typing import Any, Callable
 import numpy as np
 
 from harness.atmosphere import G0_MPS2
+from harness.calibrate import start_state
 from harness.config import AircraftConfig, data_dir, load_aircraft
 
 #: Flight conditions (altitude_m, airspeed_mps) of the response fits.
@@ -43,19 +44,6 @@ RESPONSE_POINTS = ((2_000.0, 180.0), (5_000.0, 250.0), (9_000.0, 230.0))
 STALL_POINTS = ((6_000.0, 130.0), (8_000.0, 150.0), (10_000.0, 170.0))
 DT_S = 0.05
 DRAG_RISE_MACH_MAX = 1.1  #: JSBSim f16 CDmach table peak (not fitted: no level-flight data above ~M 0.92)
-
-
-def _init(altitude_m: float, airspeed_mps: float) -> dict[str, np.ndarray]:
-    vals = dict(
-        north_m=0.0,
-        east_m=0.0,
-        altitude_m=altitude_m,
-        airspeed_mps=airspeed_mps,
-        heading_rad=0.0,
-        flight_path_rad=0.0,
-        fuel_kg=1_600.0,
-    )
-    return {k: np.array([v]) for k, v in vals.items()}
 
 
 def bank_staircase(t_s: float, bank_max_deg: float = 45.0) -> float:
@@ -129,13 +117,13 @@ def fly_responses(ac: AircraftConfig) -> dict[str, list]:
     try:
         fdm = be.fdm(0)
         for h, v in RESPONSE_POINTS:
-            be.reset(np.array([0]), _init(h, v))
+            be.reset(np.array([0]), start_state(h, v))
             t0 = float(be.get("thrust_n")[0])
             cmd = lambda t: (t0, bank_staircase(t), 1.0 / math.cos(bank_staircase(t)))  # noqa: E731
             y = _fly(be, 20.0, cmd, lambda b: [float(b.get("bank_rad")[0])])[:, 0]
             c = np.array([bank_staircase(k * DT_S) for k in range(len(y))])
             bank_runs.append((c, y, 0.0))
-            be.reset(np.array([0]), _init(h, v))
+            be.reset(np.array([0]), start_state(h, v))
             cmd = lambda t: (t0, 0.0, nz_staircase(t))  # noqa: E731
             y = _fly(be, 20.0, cmd, lambda b: [float(b.get("load_factor")[0]) / fdm["ap/n-level"]])[:, 0]
             c = np.array([nz_staircase(k * DT_S) for k in range(len(y))])
@@ -156,7 +144,7 @@ def fly_stall_pulls(ac: AircraftConfig) -> list[dict[str, float]]:
         s_m2 = ac.pointmass.wing_area_m2
         for h, v in STALL_POINTS:
             try:
-                be.reset(np.array([0]), _init(h, v))
+                be.reset(np.array([0]), start_state(h, v))
             except ValueError:
                 continue
             t0 = float(be.get("thrust_n")[0])
@@ -212,7 +200,7 @@ def _metrics(ac: AircraftConfig, name: str, twin: str) -> dict[str, float]:
     be = make_backend(name, ac, n=1, agent_dt_s=1.0, **opts)
     try:
         for bank in (45.0, 60.0):  # steady level turn: rate from 15 to 35 s
-            be.reset(np.array([0]), _init(5_000.0, 250.0))
+            be.reset(np.array([0]), start_state(5_000.0, 250.0))
             t0 = float(be.get("thrust_n")[0])
             phi = math.radians(bank)
             psi = []
@@ -220,7 +208,7 @@ def _metrics(ac: AircraftConfig, name: str, twin: str) -> dict[str, float]:
                 be.step(np.array([t0]), np.array([phi]), np.array([1 / math.cos(phi)]))
                 psi.append(float(be.get("heading_rad")[0]))
             out[f"turn_rate_{bank:g}deg_radps"] = float((np.unwrap(psi)[-1] - np.unwrap(psi)[14]) / 20.0)
-        be.reset(np.array([0]), _init(5_000.0, 250.0))  # the env's roll-in to 45 deg: climb and heading
+        be.reset(np.array([0]), start_state(5_000.0, 250.0))  # the env's roll-in to 45 deg: climb and heading
         t0 = float(be.get("thrust_n")[0])
         h0 = float(be.get("altitude_m")[0])
         for k in range(10):
@@ -228,13 +216,13 @@ def _metrics(ac: AircraftConfig, name: str, twin: str) -> dict[str, float]:
             be.step(np.array([t0]), np.array([phi]), np.array([1 / math.cos(phi)]))
         out["climb_through_rollin_m"] = float(be.get("altitude_m")[0]) - h0
         out["heading_after_rollin_rad"] = float(be.get("heading_rad")[0])
-        be.reset(np.array([0]), _init(5_000.0, 250.0))  # 60-deg turn at level-flight thrust: speed decay
+        be.reset(np.array([0]), start_state(5_000.0, 250.0))  # 60-deg turn at level-flight thrust: speed decay
         t0 = float(be.get("thrust_n")[0])
         v0 = float(be.get("airspeed_mps")[0])
         for _ in range(30):
             be.step(np.array([t0]), np.array([math.radians(60.0)]), np.array([2.0]))
         out["speed_decay_60deg_30s_mps"] = float(be.get("airspeed_mps")[0]) - v0
-        be.reset(np.array([0]), _init(5_000.0, 250.0))  # the 60 s twin sequence
+        be.reset(np.array([0]), start_state(5_000.0, 250.0))  # the 60 s twin sequence
         t0 = float(be.get("thrust_n")[0])
         for k in range(60):
             t, phi, n = twin_sequence(k, t0)
