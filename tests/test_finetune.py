@@ -83,6 +83,7 @@ def test_with_dynamics_gives_jsbsim_two_workers_unless_set():
 def test_train_cli_records_init_and_dynamics(tmp_path, monkeypatch):
     """`train --init P --dynamics jsbsim` resolves into the run's config (checked before any env is built)."""
     from harness import train as train_mod
+    from harness.commands import train as train_cmd
 
     seen = {}
 
@@ -109,7 +110,7 @@ def test_train_cli_records_init_and_dynamics(tmp_path, monkeypatch):
         ),
     )()
     with pytest.raises(SystemExit):
-        train_mod.run(args)
+        train_cmd.run(args)
     cfg = seen["cfg"]
     assert cfg.init_policy == str(policy.resolve()) and cfg.env["dynamics"] == "jsbsim"
     assert cfg.env["backend_options"] == {"n_workers": 2} and [s.name for s in cfg.curriculum.stages] == [
