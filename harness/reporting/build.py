@@ -89,6 +89,13 @@ class _Page:
     missing: str | None = None
 
 
+def _page_or_placeholder(name: str, title: str, data: pd.DataFrame, draw: Callable[[], Figure], missing: str) -> _Page:
+    """The page of ``data`` drawn by ``draw``, or, when ``data`` has no rows, a placeholder saying ``missing``."""
+    if data.empty:
+        return _Page(name, title, None, None, missing)
+    return _Page(name, title, data, draw)
+
+
 def _compress_ints(values: Sequence[int]) -> str:
     v = sorted({int(x) for x in values})
     if not v:
@@ -317,55 +324,53 @@ def _collect(folders, runs: Sequence[Path], paper: dict[str, Any]) -> tuple[list
     pages.append(_Page("02_success_by_case", "Success per scenario and case", sbc, lambda: F.draw_success_by_case(sbc)))
     gap = T.transfer_gap(sbc)
     pages.append(
-        _Page(
+        _page_or_placeholder(
             "03_transfer_gap",
             "Transfer gap JSBSim - point-mass",
-            gap if len(gap) else None,
-            (lambda: F.draw_transfer_gap(gap)) if len(gap) else None,
-            None
-            if len(gap)
-            else "needs results of the same policy and cases on both backends "
+            gap,
+            lambda: F.draw_transfer_gap(gap),
+            "needs results of the same policy and cases on both backends "
             f"(pointmass and jsbsim); backends present: {sorted(present)}",
         )
     )
     reach = T.subgoal_reach(final)
     pages.append(
-        _Page(
+        _page_or_placeholder(
             "04_subgoal_reach",
             "Goals reached per case (scenario2)",
-            reach if len(reach) else None,
-            (lambda: F.draw_subgoal_reach(reach)) if len(reach) else None,
-            None if len(reach) else "no scenario2 trials in the results",
+            reach,
+            lambda: F.draw_subgoal_reach(reach),
+            "no scenario2 trials in the results",
         )
     )
     cnt = T.subgoal_count(final, paper)
     pages.append(_Page("05_subgoal_count", "Success by number of subgoals", cnt, lambda: F.draw_subgoal_count(cnt)))
     steps = T.curriculum_steps(trials)
+    reason = (
+        "only one policy_stage per policy on scenario2: evaluate the checkpoints of each "
+        "curriculum step (stage1, stage2_step1, ...) to compare steps (paper Figure 14)"
+    )
     if steps.empty:
-        reason = (
-            "only one policy_stage per policy on scenario2: evaluate the checkpoints of each "
-            "curriculum step (stage1, stage2_step1, ...) to compare steps (paper Figure 14)"
-        )
         missing.append(reason)
     pages.append(
-        _Page(
+        _page_or_placeholder(
             "06_curriculum_steps",
             "Success after each curriculum step",
-            None if steps.empty else steps,
-            None if steps.empty else (lambda: F.draw_curriculum_steps(steps)),
-            reason if steps.empty else None,
+            steps,
+            lambda: F.draw_curriculum_steps(steps),
+            reason,
         )
     )
     pages += _run_pages(runs, missing)
     pages += _trajectory_pages(folders, final, missing)
     fail = T.failure_reasons(final)
     pages.append(
-        _Page(
+        _page_or_placeholder(
             "09_failure_reasons",
             "Termination reasons of failed trials",
-            fail if len(fail) else None,
-            (lambda: F.draw_failure_reasons(fail, final["policy"].unique())) if len(fail) else None,
-            None if len(fail) else "no failed trials: every trial succeeded",
+            fail,
+            lambda: F.draw_failure_reasons(fail, final["policy"].unique()),
+            "no failed trials: every trial succeeded",
         )
     )
     return pages, missing, trials
