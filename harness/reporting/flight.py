@@ -25,6 +25,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
+from harness.reasons import mission_success
 from harness.reporting.figures import (
     _draw_goals,
     backend_color,
@@ -39,9 +40,10 @@ FLIGHT_FIGSIZE_IN = (13.0, 6.2)
 
 
 def flight_success(goals: pd.DataFrame) -> pd.Series:
-    """Per copy (index ``trial``): True when every goal of its final mission was reached."""
+    """Per copy (index ``trial``): the success rule (:func:`harness.reasons.mission_success`) on the goals
+    of its final mission, a goal counting as reached when it has a reach time."""
     flown = goals[goals["kind"].isin(FLOWN_KINDS)]
-    return flown.groupby("trial")["reach_time_s"].apply(lambda t: bool(t.notna().all()))
+    return flown.groupby("trial")["reach_time_s"].apply(lambda t: mission_success(t.notna()))
 
 
 def unique_goals(goals: pd.DataFrame) -> pd.DataFrame:
