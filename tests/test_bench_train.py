@@ -5,25 +5,7 @@ from __future__ import annotations
 import pytest
 
 from harness.bench_train import SECTIONS, SectionTimer, bench_train, format_bench_train
-from harness.config import REPO_ROOT
-
-TINY = """
-extends = "{paper}"
-name = "tiny"
-n_envs = 16
-[algo]
-n_steps = 16
-batch_size = 128
-n_epochs = 1
-net_arch = [16, 16]
-rnd_net_arch = [16]
-rnd_output_dim = 8
-rnd_obs_warmup_steps = 2
-sil_batch_size = 32
-sil_updates_per_iteration = 2
-sil_min_buffer_size = 16
-torch_threads = 1
-"""
+from tests.tiny_config import write_tiny_config
 
 
 class _Clock:
@@ -63,8 +45,7 @@ def test_section_timer_charges_nested_calls_to_their_own_section():
 
 
 def test_bench_train_measures_plain_ppo_and_the_trainer_on_the_same_env(tmp_path):
-    cfg = tmp_path / "tiny.toml"
-    cfg.write_text(TINY.format(paper=(REPO_ROOT / "curriculum" / "paper.toml").as_posix()))
+    cfg = write_tiny_config(tmp_path, n_envs=16, n_steps=16, episodes=None)
     res = bench_train(seconds=0.2, plain_envs=2, threads=(1,), config=cfg)
     for name in ("reference", "plain_ppo_t1", "harness_t1"):
         assert res[name]["steps_per_s"] > 0 and res[name]["steps"] > 0

@@ -15,35 +15,7 @@ import pytest
 
 from harness.config import REPO_ROOT, ConfigError
 from harness.sweep import cell_id, expand_cells, format_status, load_sweep, sweep_status, train_cell
-
-TINY_BASE = """
-extends = "{paper}"
-name = "tiny"
-n_envs = 8
-checkpoint_interval_s = 0.2
-[algo]
-n_steps = 32
-batch_size = 128
-n_epochs = 1
-net_arch = [16, 16]
-rnd_net_arch = [16]
-rnd_output_dim = 8
-rnd_obs_warmup_steps = 2
-sil_batch_size = 32
-sil_updates_per_iteration = 2
-sil_min_buffer_size = 16
-torch_threads = 1
-[[curriculum.stages]]
-name = "stage1"
-episodes = {e1}
-n_goals = 1
-max_episode_steps = 60
-[[curriculum.stages]]
-name = "stage2_step1"
-episodes = {e2}
-n_goals = 2
-max_episode_steps = 80
-"""
+from tests.tiny_config import write_tiny_config
 
 SWEEP = """
 name = "kill-rerun"
@@ -60,9 +32,7 @@ max_episode_steps = 200
 
 
 def _write(tmp_path: Path, batch_sizes=(128, 64), e1: int = 60, e2: int = 20) -> Path:
-    (tmp_path / "tiny.toml").write_text(
-        TINY_BASE.format(paper=(REPO_ROOT / "curriculum" / "paper.toml").as_posix(), e1=e1, e2=e2)
-    )
+    write_tiny_config(tmp_path, episodes=(e1, e2), checkpoint_interval_s=0.2)
     p = tmp_path / "sweep.toml"
     p.write_text(SWEEP.format(batch_sizes=json.dumps(list(batch_sizes))))
     return p

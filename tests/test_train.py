@@ -3,7 +3,6 @@
 import json
 import multiprocessing
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -18,44 +17,14 @@ import torch
 from harness import cli
 from harness.config import REPO_ROOT, ConfigError, load_toml
 from harness.train import Trainer, TrainingInterrupted, load_train_config
-
-TINY = """
-extends = "paper.toml"
-name = "tiny"
-n_envs = 8
-checkpoint_interval_s = {interval}
-first_checkpoint_s = {first}
-[algo]
-n_steps = 32
-batch_size = 128
-n_epochs = 1
-net_arch = [16, 16]
-rnd_net_arch = [16]
-rnd_output_dim = 8
-rnd_obs_warmup_steps = 2
-sil_batch_size = 32
-sil_updates_per_iteration = 2
-sil_min_buffer_size = 16
-torch_threads = 1
-[[curriculum.stages]]
-name = "stage1"
-episodes = {e1}
-n_goals = 1
-max_episode_steps = 60
-[[curriculum.stages]]
-name = "stage2_step1"
-episodes = {e2}
-n_goals = 2
-max_episode_steps = 80
-"""
+from tests.tiny_config import write_tiny_config
 
 
 def tiny_config(tmp_path: Path, e1=16, e2=8, interval=1000.0, first=1000.0) -> Path:
     """A tiny two-stage config that `extends` a copy of curriculum/paper.toml by a relative path."""
-    shutil.copy(REPO_ROOT / "curriculum" / "paper.toml", tmp_path / "paper.toml")
-    p = tmp_path / "tiny.toml"
-    p.write_text(TINY.format(e1=e1, e2=e2, interval=interval, first=first))
-    return p
+    return write_tiny_config(
+        tmp_path, relative_extends=True, episodes=(e1, e2), checkpoint_interval_s=interval, first_checkpoint_s=first
+    )
 
 
 def _latest_state(run: Path) -> dict:
