@@ -11,70 +11,29 @@ from harness.cli import main
 from harness.reporting.robustness import COLUMNS, draw_robustness, robustness_markdown, robustness_table
 
 
+def _evaluate_scripted(out, trials: int, *flags: str) -> int:
+    """``uav-harness evaluate`` of the scripted pilot on scenario 1 case a, ``trials`` trials, more ``flags``."""
+    argv = ["evaluate", "--policy", "scripted", "--scenarios", "scenario1/a", "--trials", str(trials), *flags]
+    return main([*argv, "--out", str(out)])
+
+
 def test_evaluate_flags_reach_the_trials_and_meta(tmp_path, capsys):
     out = tmp_path / "ev"
-    rc = main(
-        [
-            "evaluate",
-            "--policy",
-            "scripted",
-            "--scenarios",
-            "scenario1/a",
-            "--trials",
-            "2",
-            "--wind-mps",
-            "12",
-            "--wind-from-deg",
-            "90",
-            "--turbulence",
-            "light",
-            "--no-trajectories",
-            "--out",
-            str(out),
-        ]
-    )
-    assert rc == 0
+    flags = ("--wind-mps", "12", "--wind-from-deg", "90", "--turbulence", "light", "--no-trajectories")
+    assert _evaluate_scripted(out, 2, *flags) == 0
     t = pd.read_parquet(out / "trials.parquet")
     assert (t["wind_mps"] == 12.0).all() and (t["wind_from_deg"] == 90.0).all() and (t["turbulence"] == "light").all()
     meta = json.loads((out / "meta.json").read_text())
     assert meta["disturbance"]["wind_mps"] == 12.0 and meta["disturbance"]["turbulence"] == "light"
     assert meta["twin"] == "paper"
     # calm air is recorded too
-    rc = main(
-        [
-            "evaluate",
-            "--policy",
-            "scripted",
-            "--scenarios",
-            "scenario1/a",
-            "--trials",
-            "1",
-            "--no-trajectories",
-            "--out",
-            str(tmp_path / "calm"),
-        ]
-    )
-    assert rc == 0
+    assert _evaluate_scripted(tmp_path / "calm", 1, "--no-trajectories") == 0
     c = pd.read_parquet(tmp_path / "calm" / "trials.parquet")
     assert (c["wind_mps"] == 0.0).all() and (c["turbulence"] == "none").all()
 
 
 def test_evaluate_rejects_bad_wind_with_one_line(tmp_path, capsys):
-    rc = main(
-        [
-            "evaluate",
-            "--policy",
-            "scripted",
-            "--scenarios",
-            "scenario1/a",
-            "--trials",
-            "1",
-            "--wind-mps",
-            "-4",
-            "--out",
-            str(tmp_path / "x"),
-        ]
-    )
+    rc = _evaluate_scripted(tmp_path / "x", 1, "--wind-mps", "-4")
     err = capsys.readouterr().err.strip()
     assert rc == 2 and len(err.splitlines()) == 1 and "wind_mps" in err, err
 
