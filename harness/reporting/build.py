@@ -148,16 +148,11 @@ def _trajectory_pages(folders, final: pd.DataFrame, missing: list[str]) -> list[
     title = "Trajectories of representative missions"
     files = [f.trajectories_file for f in folders if f.trajectories_file is not None]
     if not files:
-        return [
-            _Page(
-                "08_trajectories",
-                title,
-                None,
-                None,
-                "no trajectories.parquet in any results folder; run `uav-harness evaluate` with "
-                "trajectory recording enabled",
-            )
-        ]
+        why = (
+            "no trajectories.parquet in any results folder; run `uav-harness evaluate` with "
+            "trajectory recording enabled"
+        )
+        return [_Page("08_trajectories", title, None, None, why)]
     traj = pd.concat(
         [
             load_trajectories(f.trajectories_file).assign(source=i)
@@ -179,15 +174,8 @@ def _trajectory_pages(folders, final: pd.DataFrame, missing: list[str]) -> list[
     available = set(map(tuple, traj[key].drop_duplicates().itertuples(index=False, name=None)))
     picks = T.representative_trials(fin, available)
     if not picks:
-        return [
-            _Page(
-                "08_trajectories",
-                title,
-                None,
-                None,
-                "no trajectories of scenario1/scenario2 trials at the final policy_stage",
-            )
-        ]
+        why = "no trajectories of scenario1/scenario2 trials at the final policy_stage"
+        return [_Page("08_trajectories", title, None, None, why)]
     pages = []
     by_case: dict[tuple[str, str], list[dict]] = {}
     for p in picks:
