@@ -151,7 +151,9 @@ def test_kill_9_early_after_first_checkpoint_and_mid_stage_then_resume_finishes(
     (3) in the middle of stage 2. The finished episodes.csv counts episodes 0..N-1 without gaps or
     repeats, and every row a checkpoint covered at a kill is still there, unchanged.
     """
-    cfg_path = tiny_config(tmp_path, e1=24, e2=16, interval=0.4, first=0.2)
+    # stage 2 is long enough (160 episodes, a few seconds) that a periodic checkpoint lands in it even on a
+    # fast idle machine; with 16 episodes the run could finish before the poller saw one (a race)
+    cfg_path = tiny_config(tmp_path, e1=48, e2=160, interval=0.4, first=0.2)
     run = tmp_path / "run"
     # the first run is the real console entry (python -m harness.cli); the resumes are forked from this
     # process, so they start on modules already imported (torch imports torch._dynamo on its first optimiser)
