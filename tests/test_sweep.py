@@ -195,8 +195,13 @@ def test_sweep_killed_midway_and_rerun_trains_no_cell_twice(tmp_path):
     assert (first / "final_policy.zip").stat().st_mtime_ns == first_policy_mtime
     assert json.loads((first / "eval" / "smoke-pointmass-final" / "eval.json").read_text())["attempts"] == 1
     starts_third = json.loads((third / "train.json").read_text())["starts"]
-    assert [s["mode"] for s in starts_third] == ["new", "resume"]
-    assert starts_third[1]["from_timesteps"] >= killed_at > 0
+    modes = [s["mode"] for s in starts_third]
+    # the rerun resumed it from its checkpoint; or (on a fast idle machine) the killed driver's Ray worker
+    # outlived it for the second the tiny cell needed and finished it, and the rerun skipped it: trained once
+    # either way, never started anew
+    assert modes in (["new", "resume"], ["new"]), modes
+    if modes == ["new", "resume"]:
+        assert starts_third[1]["from_timesteps"] >= killed_at > 0
     eps = pd.read_csv(third / "episodes.csv")
     assert eps["episode"].tolist() == list(range(len(eps))) and eps["timesteps"].is_monotonic_increasing
     assert [s["mode"] for s in json.loads((failing / "train.json").read_text())["starts"]] == ["new", "new"]  # retried
