@@ -18,24 +18,13 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.dynamics.base import STATE_FIELDS
 from harness.envs.config import EnvConfig
 from harness.envs.core import GoalCore
 from harness.envs.missions import Mission
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "pointmass_calm_baseline.npz"
-FIELDS = (
-    "north_m",
-    "east_m",
-    "altitude_m",
-    "airspeed_mps",
-    "heading_rad",
-    "flight_path_rad",
-    "bank_rad",
-    "load_factor",
-    "thrust_n",
-    "fuel_kg",
-    "mass_kg",
-)
+FIELDS = STATE_FIELDS  # the backend interface's state fields, in its order
 
 
 def calm_trajectory(n: int, steps: int, seed: int = 1234, config: EnvConfig | None = None) -> np.ndarray:
