@@ -310,3 +310,10 @@ def test_parallel_kernel_equals_serial_kernel(obs_mode="extended"):
     for name in ("steps", "ep_return", "path_m", "active", "reached", "min_dist", "reason", "truncated"):
         np.testing.assert_array_equal(getattr(par.core, name), getattr(ser.core, name), err_msg=name)
     assert ends > n, "every aircraft ends at least one episode (the 60-step time limit included)"
+
+
+def test_ending_at_a_miss_without_the_give_up_rule_is_a_config_error():
+    from harness.config import ConfigError
+
+    with pytest.raises(ConfigError, match="end_on_missed_subgoal = true needs skip_missed_subgoals = true"):
+        UAVGoalEnv(config={"skip_missed_subgoals": False, "end_on_missed_subgoal": True})

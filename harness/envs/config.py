@@ -61,6 +61,11 @@ class EnvConfig:
         require(self.obs_mode in OBS_MODES, f"obs_mode={self.obs_mode!r} unknown; use one of {list(OBS_MODES)}")
         require(self.agent_dt_s > 0, f"agent_dt_s={self.agent_dt_s} must be > 0")
         require(self.goal_radius_m > 0, f"goal_radius_m={self.goal_radius_m} must be > 0")
+        require(
+            self.skip_missed_subgoals or not self.end_on_missed_subgoal,
+            "end_on_missed_subgoal = true needs skip_missed_subgoals = true (the give-up rule decides the miss); "
+            "set one of them false",
+        )
         require(self.max_episode_steps >= 1, f"max_episode_steps={self.max_episode_steps} must be >= 1")
         require(self.initial_fuel_kg > 0, f"initial_fuel_kg={self.initial_fuel_kg} must be > 0")
         require(
