@@ -722,7 +722,7 @@ def merge_results(out: str | os.PathLike) -> tuple["Any", "Any"]:
     o = Path(out)
     meta = _sweep_json(o)
     axis_keys = [a["key"] for a in meta["axes"]]
-    rows, eps = [], []
+    rows, eps, reasons = [], [], []
     for cell in meta["cells"]:
         run = o / "cells" / cell["id"]
         train = _read_json(run / "train.json") or {}
@@ -744,6 +744,8 @@ def merge_results(out: str | os.PathLike) -> tuple["Any", "Any"]:
             if st.get("state") != "done" or not (folder / "trials.parquet").is_file():
                 continue
             t = pd.read_parquet(folder / "trials.parquet")
+            labels = {k: common[k] for k in ("sweep", "cell", *axis_keys, "seed")}
+            reasons.append(_failure_counts(t, {**labels, "evaluation": st.get("evaluation", key)}))
             g = (
                 t.groupby(["backend", "policy_stage", "scenario", "case"], sort=True)
                 .agg(n_subgoals=("n_subgoals", "max"), trials=("success", "size"), successes=("success", "sum"))
@@ -796,9 +798,44 @@ def merge_results(out: str | os.PathLike) -> tuple["Any", "Any"]:
         res.to_csv(tmp, index=False)
     with atomic_path(o / "episodes.parquet") as tmp:
         episodes.to_parquet(tmp, index=False)
+    reason_cols = ["sweep", "cell", *axis_keys] + ([] if "seed" in axis_keys else ["seed"]) + REASON_COLUMNS
+    why = pd.concat(reasons, ignore_index=True) if reasons else pd.DataFrame(columns=reason_cols)
+    for k in axis_keys:
+        if len(why):
+            why[k] = _axis_frame_value(list(why[k]))
+    why = why[reason_cols]
+    with atomic_path(o / "reasons.parquet") as tmp:
+        why.to_parquet(tmp, index=False)
+    with atomic_path(o / "reasons.csv") as tmp:
+        why.to_csv(tmp, index=False)
     with atomic_path(o / "cells.csv") as tmp:
         sweep_status(o).to_csv(tmp, index=False)
     return res, episodes
+
+
+#: Columns of ``reasons.parquet`` after the sweep, cell and axis columns.
+REASON_COLUMNS = ["evaluation", "backend", "policy_stage", "scenario", "reason", "failures", "trials"]
+
+
+def _failure_counts(trials: "Any", labels: dict) -> "Any":
+    """Failed trials of one evaluation per (backend, policy stage, scenario, reason), with the group's trial count.
+
+    ``reason`` is the trial's termination reason, except that a failed trial which ended
+    ``success`` (final goal reached, a subgoal skipped) reads :data:`harness.reasons.SUBGOAL_MISSED`,
+    as on the report's failure page. ``labels`` (cell, axis values, evaluation) become constant columns.
+    """
+    from harness.reasons import SUBGOAL_MISSED, Reason
+
+    by = ["backend", "policy_stage", "scenario"]
+    totals = trials.groupby(by).size().rename("trials")
+    fail = trials[~trials["success"].astype(bool)].copy()
+    fail["reason"] = fail["termination_reason"].where(
+        fail["termination_reason"] != Reason.SUCCESS.label, SUBGOAL_MISSED
+    )
+    out = fail.groupby([*by, "reason"]).size().rename("failures").reset_index().join(totals, on=by)
+    for k, v in labels.items():
+        out[k] = v
+    return out
 
 
 # ----------------------------------------------------------------------------- the driver

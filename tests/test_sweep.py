@@ -216,5 +216,12 @@ def test_sweep_killed_midway_and_rerun_trains_no_cell_twice(tmp_path):
     pd.testing.assert_frame_equal(pd.read_csv(out / "results.csv"), res, check_dtype=False)
     ep_all = pd.read_parquet(out / "episodes.parquet")
     assert set(ep_all["cell"]) == {"batch_size-128", "batch_size-64"}
+    # failure reasons per cell: every failed trial of the merged evaluations, counted once, by reason
+    why = pd.read_parquet(out / "reasons.parquet")
+    for cell, r in res.groupby("cell"):
+        w = why[why["cell"] == cell]
+        assert w["failures"].sum() == (r["trials"] - r["successes"]).sum()
+        assert (w["trials"] == r["trials"].sum()).all() and (w["algo.batch_size"] == r["algo.batch_size"].iloc[0]).all()
+    assert "success" not in set(why["reason"])  # a failure that ended "success" skipped a subgoal
     # every cell is an ordinary run folder
     assert (third / "config.resolved.toml").is_file() and (third / "checkpoints" / "latest.json").is_file()

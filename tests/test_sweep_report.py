@@ -12,6 +12,7 @@ import pytest
 
 from harness.commands.report import add_arguments as add_report_arguments
 from harness.commands.report import run as run_report
+from harness.reasons import SUBGOAL_MISSED
 from harness.reporting import SchemaError
 from harness.reporting.sweep import build_sweep_report
 
@@ -102,6 +103,28 @@ def make_sweep_folder(root: Path) -> Path:
     pd.DataFrame(rows).to_parquet(out / "results.parquet", index=False)
     pd.concat(eps, ignore_index=True).to_parquet(out / "episodes.parquet", index=False)
     pd.DataFrame(states).to_csv(out / "cells.csv", index=False)
+    # failures: per cell, half of scenario 2's failed trials hit the ground, half skipped a subgoal; random: fuel
+    why = []
+    for row in rows:
+        fails = row["trials"] - row["successes"]
+        split = [("ground", fails // 2), (SUBGOAL_MISSED, fails - fails // 2)] if row["scenario"] == "scenario2" else []
+        for reason, n in split or [("fuel", fails)]:
+            if n:
+                why.append(
+                    {k: row[k] for k in ("sweep", "cell", "env.obs_mode", "curriculum", "seed")}
+                    | {
+                        "evaluation": "t",
+                        "backend": "pointmass",
+                        "policy_stage": "final",
+                        "scenario": row["scenario"],
+                        "reason": reason,
+                        "failures": n,
+                        "trials": 10,
+                    }
+                )
+    # one row per (cell, scenario, reason), as merge_results writes it
+    w = pd.DataFrame(why).groupby([c for c in why[0] if c not in ("failures", "trials")], as_index=False)
+    w.agg(failures=("failures", "sum"), trials=("trials", "sum")).to_parquet(out / "reasons.parquet", index=False)
     return out
 
 
@@ -115,6 +138,7 @@ def test_sweep_pages_pool_per_axis_value_and_show_the_seed_spread(tmp_path):
         "11_success_by_curriculum",
         "12_success_by_combination",
         "13_learning_curves",
+        "14_failure_reasons",
     ]
     assert all(r.png.stat().st_size > 10_000 for r in summary.figures) and summary.pdf.is_file()
     obs = pd.read_csv(tmp_path / "rep" / "11_success_by_env.obs_mode.csv")
@@ -133,6 +157,13 @@ def test_sweep_pages_pool_per_axis_value_and_show_the_seed_spread(tmp_path):
     assert curves["cell"].nunique() == 8 and curves.groupby("cell").size().max() <= 250
     last = curves.groupby("cell")["success_rate_rolling"].last()
     assert last["obs_mode-full_curriculum-paper_seed-0"] == pytest.approx(1.0)
+    why = pd.read_csv(tmp_path / "rep" / "14_failure_reasons.csv", keep_default_na=False)
+    # obs paper, curriculum paper, seed 0: 2 of 10 per case succeed, so scenario 2 (cases a, b) fails 16 of 20
+    w = why[(why["cell"] == "obs_mode-paper_curriculum-paper_seed-0") & (why["scenario"] == "scenario2")]
+    assert dict(zip(w["reason"], w["failures"])) == {"ground": 8, SUBGOAL_MISSED: 8}
+    assert (w["trials"] == 20).all() and w["fraction"].sum() == pytest.approx(16 / 20)
+    clean = why[(why["cell"] == "obs_mode-full_curriculum-paper_seed-0") & (why["scenario"] == "scenario2")]
+    assert clean[["reason", "failures"]].values.tolist() == [["", 0]]  # no failed trial: still listed
 
 
 def test_report_cli_with_sweep_and_its_errors(tmp_path, capsys):

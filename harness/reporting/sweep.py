@@ -1,7 +1,7 @@
 """Ablation pages of a sweep (``uav-harness report --sweep sweeps/NAME --out reports/NAME``).
 
 Reads only the sweep folder's tables (``sweep.json``, ``results.parquet``, ``episodes.parquet``,
-``cells.csv``; written by ``harness.sweep.merge_results``) and never imports simulation code.
+``cells.csv``, ``reasons.parquet``; written by ``harness.sweep.merge_results``) and never imports simulation code.
 
 Pages (file stems in brackets; each has a PNG and the CSV it plots):
 
@@ -12,6 +12,8 @@ Pages (file stems in brackets; each has a PNG and the CSV it plots):
     each seed as a point and the min-max over seeds in the CSV                  [12_success_by_combination]
 13. learning curves: rolling training success per cell over env steps, one panel per
     combination of the non-seed axes, one line per seed                         [13_learning_curves]
+14. why cells fail: failed trials per cell by termination reason, as a share of the cell's
+    trials, one panel per scenario (``reasons.parquet``)                        [14_failure_reasons]
 
 Columns of the success pages: one per scenario (cases pooled) and per number of subgoals of
 the random missions, split further by backend / policy stage / evaluation when a sweep has
@@ -20,6 +22,7 @@ several.
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import functools
 import json
@@ -75,6 +78,7 @@ class SweepTables:
     results: pd.DataFrame
     episodes: pd.DataFrame
     cells: pd.DataFrame | None
+    reasons: pd.DataFrame = dataclasses.field(default_factory=pd.DataFrame)
 
     @property
     def axes(self) -> list[str]:
@@ -108,7 +112,8 @@ def load_sweep_tables(folder: str | Path) -> SweepTables:
         )
     eps = pd.read_parquet(p / "episodes.parquet") if (p / "episodes.parquet").is_file() else pd.DataFrame()
     cells = pd.read_csv(p / "cells.csv") if (p / "cells.csv").is_file() else None
-    return SweepTables(p, meta, res, eps, cells)
+    why = pd.read_parquet(p / "reasons.parquet") if (p / "reasons.parquet").is_file() else pd.DataFrame()
+    return SweepTables(p, meta, res, eps, cells, why)
 
 
 def _value_order(meta: dict, axis: str) -> list:
@@ -335,6 +340,64 @@ def draw_curves(curves: pd.DataFrame, factors: list[str], meta: dict) -> Figure:
     return fig
 
 
+def reasons_table(reasons: pd.DataFrame, results: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
+    """Failed trials per cell, scenario and reason, as a share of the cell's trials in that scenario.
+
+    Every cell and scenario of ``results`` appears (``reason`` empty, 0 failures, when none failed),
+    so a clean cell shows as a bar of zero rather than vanishing.
+    """
+    keep = ["cell", *[a for a in axes if a in results.columns]]
+    if "seed" not in keep and "seed" in results.columns:
+        keep.append("seed")
+    totals = results.groupby([*keep, "scenario"], sort=False)["trials"].sum().reset_index()
+    if reasons.empty:
+        out = totals.assign(reason="", failures=0)
+    else:
+        fails = reasons.groupby(["cell", "scenario", "reason"], sort=False)["failures"].sum().reset_index()
+        out = totals.merge(fails, on=["cell", "scenario"], how="left")
+        out["reason"] = out["reason"].fillna("")
+        out["failures"] = out["failures"].fillna(0).astype(int)
+    out["fraction"] = out["failures"] / out["trials"]
+    return out.sort_values(["scenario", "cell", "reason"], kind="stable").reset_index(drop=True)
+
+
+_REASON_COLORS = ["#D55E00", "#0072B2", "#E69F00", "#009E73", "#CC79A7", "#56B4E9", "#7F7F7F", "#F0E442"]
+
+
+def draw_failure_reasons(why: pd.DataFrame, order: list[str], labels: dict[str, str], meta: dict) -> Figure:
+    """Stacked bars per cell (rows, named by ``labels``) and scenario (panels): share of trials failed per reason."""
+    fig = F.new_figure(
+        f"Why cells fail (sweep {meta['name']})",
+        "Failed trials of each cell by termination reason, as % of that cell's trials in the scenario "
+        f"(all cases or subgoal counts pooled). '{T.SUBGOAL_MISSED}': the final goal was reached after a "
+        "subgoal was skipped. Source: reasons.parquet.",
+    )
+    scenarios = sorted(
+        why["scenario"].unique(), key=lambda sc: (str(sc).startswith("random"), sc != "random_paper", sc)
+    )
+    reasons = sorted(r for r in why["reason"].unique() if r)
+    axs = fig.subplots(1, len(scenarios), sharey=True, squeeze=False)[0]
+    y = np.arange(len(order))
+    for ax, sc in zip(axs, scenarios):
+        d = why[why["scenario"] == sc]
+        left = np.zeros(len(order))
+        for j, r in enumerate(reasons):
+            frac = d[d["reason"] == r].set_index("cell")["fraction"].reindex(order).fillna(0.0).to_numpy()
+            ax.barh(y, 100 * frac, left=left, color=_REASON_COLORS[j % len(_REASON_COLORS)], label=r, height=0.75)
+            left += 100 * frac
+        for yy, tot in zip(y, left):
+            ax.text(tot, yy, f" {tot:.0f}", va="center", fontsize=6.5)
+        ax.set_title(sc, fontsize=9, loc="left")
+        ax.set_xlim(0, 105)
+        ax.set_xlabel("% failed")
+        ax.grid(axis="x", color="0.9", lw=0.6)
+    axs[0].set_yticks(y, [labels.get(c, c) for c in order], fontsize=7)
+    axs[0].invert_yaxis()
+    handles = [Patch(facecolor=_REASON_COLORS[j % len(_REASON_COLORS)], label=r) for j, r in enumerate(reasons)]
+    fig.legend(handles=handles, loc="outside right upper", title="termination reason")
+    return fig
+
+
 def draw_sweep_title(meta: dict, cells: pd.DataFrame, created: str, missing: list[str]) -> Figure:
     """Title page: sweep name, description, axes, evaluations, one line per cell (state, steps, wall-clock)."""
     fig = F.new_figure(f"Sweep {meta['name']}", layout=None)
@@ -467,6 +530,27 @@ def build_sweep_report(folder: str | Path, out_dir: str | Path, title: str | Non
         pages.append(_Page("13_learning_curves", "Learning curves", None, None, reason))
     else:
         pages.append(_Page("13_learning_curves", "Learning curves", curves, lambda: draw_curves(curves, factors, meta)))
+
+    if st.reasons.empty and not (Path(folder) / "reasons.parquet").is_file():
+        reason = f"no reasons.parquet: run `uav-harness sweep merge {folder}` with this version"
+        missing.append(reason)
+        pages.append(_Page("14_failure_reasons", "Failure reasons per cell", None, None, reason))
+    else:
+        why = reasons_table(st.reasons, res, st.axes)
+        order = [c["id"] for c in meta["cells"] if c["id"] in set(why["cell"])]
+        labels = {
+            c["id"]: ", ".join(f"{k.split('.')[-1]}={_fmt(c['axes'][k])}" for k in st.axes if k != "seed")
+            + (f", seed {c['axes']['seed']}" if "seed" in c["axes"] else "")
+            for c in meta["cells"]
+        }
+        pages.append(
+            _Page(
+                "14_failure_reasons",
+                "Failure reasons per cell",
+                why,
+                lambda: draw_failure_reasons(why, order, labels, meta),
+            )
+        )
 
     out = Path(out_dir)
     head = title or f"uav-harness sweep report: {meta['name']}"
