@@ -245,6 +245,98 @@ def format_bench_train(res: dict) -> str:
     return "\n".join(lines)
 
 
+def bench_learn_curriculum(
+    config: str | Path, seed: int = 0, run_dir: str | Path | None = None, budget: str = "paper"
+) -> dict:
+    """Train ``config`` to the end of its curriculum; wall-clock and steps to each stage promotion and to the end.
+
+    ``bench learn --config CONFIG``. The run is an ordinary run folder (``run_dir``, or a temporary
+    one that is deleted). A promotion is recorded at the episode that ends a stage: its
+    ``timesteps``, ``train_wall_s`` (the trainer's clock), ``wall_s`` (since this call began,
+    set-up and checkpoints included), episodes so far, the stage's recent success rate, and
+    whether the success gate (``success_threshold`` over ``success_window`` episodes) was met or
+    the stage's episode budget ran out first. ``reached`` is True when the last stage ended at its
+    success gate: the curriculum's acceptance level; ``wall_to_end_s`` / ``timesteps_to_end`` are
+    the last promotion's. ``cpu_s`` / ``cpu_per_wall`` (process CPU time) tell a contended run
+    (well below ``torch_threads``) from an idle one.
+    """
+    import tempfile
+
+    import torch
+
+    from harness.train import Trainer, load_train_config
+
+    cfg = load_train_config(config, seed=seed, budget=budget)
+    cur = cfg.curriculum
+    promotions: list[dict[str, Any]] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        c0, t0 = time.process_time(), time.perf_counter()
+        t = Trainer.create(cfg, run_dir if run_dir is not None else Path(tmp) / "run", progress=False)
+        st = t.state
+        advance = st.advance
+
+        def recorded_advance() -> None:
+            """Note the promotion (the callback calls this right after the stage's last counted episode)."""
+            stage = st.stage
+            threshold = stage.success_threshold or cur.success_threshold
+            rate = st.recent_success_rate()
+            promotions.append(
+                {
+                    "stage": stage.name,
+                    "stage_index": st.stage_index,
+                    "timesteps": t.timesteps,
+                    "train_wall_s": round(t.wall_s, 3),
+                    "wall_s": round(time.perf_counter() - t0, 3),
+                    "episodes": st.total_episodes,
+                    "episodes_in_stage": st.episodes_in_stage,
+                    "recent_success_rate": rate,
+                    "success_gate_met": cur.promotion == "success"
+                    and len(st.recent) >= cur.success_window
+                    and rate >= threshold,
+                    "budget_spent": st.episodes_in_stage >= stage.episodes,
+                }
+            )
+            advance()
+
+        st.advance = recorded_advance  # type: ignore[method-assign]  # instance-level wrap, as SectionTimer
+        t.run()
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    last = promotions[-1] if promotions else None
+    return {
+        "config": str(config),
+        "config_name": cfg.name,
+        "seed": cfg.seed,
+        "budget": cfg.budget,
+        "n_envs": cfg.n_envs,
+        "torch_threads": cfg.algo.torch_threads,
+        "torch_threads_used": torch.get_num_threads(),
+        "cpu_count": os.cpu_count(),
+        "promotion": cur.promotion,
+        "success_threshold": cur.success_threshold,
+        "success_window_episodes": cur.success_window,
+        "stages": [
+            {
+                "name": s.name,
+                "episodes_budget": s.episodes,
+                "success_threshold": s.success_threshold or cur.success_threshold,
+            }
+            for s in cur.stages
+        ],
+        "promotions": promotions,
+        "reached": bool(last is not None and last["stage_index"] == len(cur.stages) - 1 and last["success_gate_met"]),
+        "wall_to_end_s": last["wall_s"] if last else None,
+        "train_wall_to_end_s": last["train_wall_s"] if last else None,
+        "timesteps_to_end": last["timesteps"] if last else None,
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "cpu_per_wall": cpu / wall,
+        "timesteps": t.timesteps,
+        "episodes": st.total_episodes,
+        "steps_per_s": t.timesteps / wall,
+        "run_dir": str(run_dir) if run_dir is not None else None,
+    }
+
+
 def bench_learn(threshold: float = 0.95, window: int = 1000, seed: int = 0, run_dir: str | None = None) -> dict:
     """Wall-clock for stage 1 to reach ``threshold`` success over the last ``window`` episodes (``bench learn``).
 

@@ -63,3 +63,61 @@ def test_bench_train_measures_plain_ppo_and_the_trainer_on_the_same_env(tmp_path
     )
     assert res["harness_at_config_threads_vs_best_plain_ppo"] == pytest.approx(res["harness_vs_best_plain_ppo"])
     assert "trainer / best plain PPO" in format_bench_train(res)
+
+
+# -- bench learn --config: to the end of a curriculum ---------------------------------------------------------------
+
+
+def _easy_gated_config(tmp_path, threshold: float = 0.3, window: int = 10):
+    """The tiny config with goals 3 km straight ahead and promotion by success: both stages pass their gate fast."""
+    path = write_tiny_config(tmp_path, n_envs=8, episodes=(400, 400))
+    stage2 = "max_episode_steps = 80\nleg_length_m = [2500.0, 3000.0]\nturn_deg = [0.0, 10.0]\n"
+    text = path.read_text().replace("max_episode_steps = 80\n", stage2)
+    text += (
+        f'[curriculum]\npromotion = "success"\nsuccess_threshold = {threshold}\nsuccess_window = {window}\n'
+        "[curriculum.candidates]\noffsets_m = [[3000.0, 0.0, 0.0]]\nnoise_north_m = 0.0\nnoise_east_m = 0.0\n"
+        "noise_altitude_m = 0.0\n"
+    )
+    path.write_text(text)
+    return path
+
+
+def test_bench_learn_curriculum_reports_each_promotion_and_the_end(tmp_path, capsys):
+    import json
+
+    from harness import cli
+
+    cfg = _easy_gated_config(tmp_path)
+    run = tmp_path / "run"
+    assert cli.main(["bench", "learn", "--config", str(cfg), "--seed", "3", "--out", str(run), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert (run / "final_policy.zip").is_file()  # --out keeps an ordinary run folder
+    assert res["seed"] == 3 and res["n_envs"] == 8 and res["torch_threads"] == 1 and res["cpu_count"] >= 1
+    assert res["config"] == str(cfg) and res["promotion"] == "success"
+    proms = res["promotions"]
+    assert [p["stage"] for p in proms] == ["stage1", "stage2_step1"] and [p["stage_index"] for p in proms] == [0, 1]
+    assert all(p["success_gate_met"] and not p["budget_spent"] for p in proms)
+    assert all(p["recent_success_rate"] >= 0.3 for p in proms)
+    assert 0 < proms[0]["timesteps"] < proms[1]["timesteps"] <= res["timesteps"]
+    assert 0 < proms[0]["wall_s"] <= proms[1]["wall_s"] <= res["wall_s"]
+    assert proms[0]["episodes"] == proms[0]["episodes_in_stage"] < proms[1]["episodes"]
+    assert res["reached"] is True
+    assert res["timesteps_to_end"] == proms[-1]["timesteps"] and res["wall_to_end_s"] == proms[-1]["wall_s"]
+    assert res["cpu_s"] > 0 and res["cpu_per_wall"] > 0
+    # the episode log agrees: the promotion is stage 1's last counted episode, after a window at the gate
+    import pandas as pd
+
+    stage1 = pd.read_csv(run / "episodes.csv").query("stage == 'stage1'").iloc[: proms[0]["episodes_in_stage"]]
+    assert stage1["timesteps"].iloc[-1] == proms[0]["timesteps"]
+    assert stage1["success"].iloc[-10:].mean() == pytest.approx(proms[0]["recent_success_rate"])
+
+
+def test_bench_learn_curriculum_ends_not_reached_when_a_budget_runs_out(tmp_path):
+    from harness.bench_train import bench_learn_curriculum
+
+    cfg = write_tiny_config(tmp_path, n_envs=8, episodes=(16, 8))  # budget promotion, goals out of reach
+    res = bench_learn_curriculum(cfg, seed=0)
+    assert [p["budget_spent"] for p in res["promotions"]] == [True, True]
+    assert not any(p["success_gate_met"] for p in res["promotions"])
+    assert res["reached"] is False and res["run_dir"] is None
+    assert res["promotions"][1]["episodes"] == 24 and res["timesteps_to_end"] == res["promotions"][1]["timesteps"]

@@ -9,7 +9,8 @@ from __future__ import annotations
 import argparse
 import json
 
-from harness.commands.argtypes import positive_float, positive_int
+from harness.commands.argtypes import SEED, positive_float, positive_int
+from harness.config import ConfigError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -17,7 +18,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "what",
         choices=["env", "train", "learn"],
         help="env: env steps/s; train: trainer env-steps/s vs plain SB3; "
-        "learn: wall-clock until stage 1 reaches 95%% success",
+        "learn: wall-clock until stage 1 reaches 95%% success, or with --config to the end of that curriculum",
     )
     p.add_argument("--dynamics", default="pointmass", choices=["pointmass", "jsbsim"])
     p.add_argument(
@@ -31,10 +32,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--seconds", type=positive_float("the measuring time in seconds"), default=3.0, help="measuring time per size"
     )
     p.add_argument("--json", action="store_true", help="print one JSON object of named figures")
+    p.add_argument(
+        "--config",
+        default=None,
+        help="learn: train this config (e.g. curriculum/full.toml) to its last stage's success gate and report "
+        "wall-clock and steps to each stage promotion; train: the config to profile (default curriculum/paper.toml)",
+    )
+    p.add_argument("--seed", type=SEED, default=0, help="learn: training seed")
+    p.add_argument("--out", default=None, metavar="RUN_DIR", help="learn: keep the run in this new folder")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark ``args.what`` names; print its figures as a table, or one JSON object with ``--json``."""
+    if args.what == "env" and (args.config or args.out):
+        raise ConfigError("--config and --out belong to `bench train` / `bench learn`, not `bench env`; drop them")
+    if args.what == "train" and args.out:
+        raise ConfigError("--out belongs to `bench learn` (it keeps the run folder), not `bench train`; drop it")
     if args.what == "env" and args.dynamics == "pointmass":
         from harness.bench import bench_env_pointmass
 
@@ -43,14 +56,18 @@ def run(args: argparse.Namespace) -> int:
         from harness.bench_jsbsim import bench_jsbsim
 
         res = bench_jsbsim()
+    elif args.what == "learn" and args.config:
+        from harness.bench_train import bench_learn_curriculum
+
+        res = bench_learn_curriculum(args.config, seed=args.seed, run_dir=args.out)
     elif args.what == "learn":
         from harness.bench_train import bench_learn
 
-        res = bench_learn()
+        res = bench_learn(seed=args.seed, run_dir=args.out)
     else:
         from harness.bench_train import bench_train, format_bench_train
 
-        res = bench_train(seconds=args.seconds)
+        res = bench_train(seconds=args.seconds, config=args.config)
         if not args.json:
             print(format_bench_train(res))
             return 0
