@@ -50,6 +50,7 @@ import itertools
 import json
 import os
 import re
+import signal
 import sys
 import threading
 import time
@@ -59,7 +60,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterator
 
 from harness.atomic import atomic_path, atomic_write_text
-from harness.config import ConfigError, data_dir, dump_toml, load_toml, require
+from harness.config import ConfigError, RunInterrupted, data_dir, dump_toml, load_toml, require
 
 #: A running task rewrites its status file this often (seconds) ...
 HEARTBEAT_S = 5.0
@@ -508,13 +509,65 @@ def _log_to(path: Path) -> Iterator[None]:
 
 
 # ----------------------------------------------------------------------------- the tasks
-def train_cell(cell_dir: str, seed: int | None, budget: str) -> dict:
+#: How often a training task checks that the sweep's driver process is still alive.
+DRIVER_POLL_S = 2.0
+
+
+def _driver_alive(driver: tuple[str, int]) -> bool:
+    """True unless ``driver`` (host name, pid) is a process on this host that no longer exists."""
+    host, pid = driver
+    if host != os.uname().nodename:  # a cluster node: Ray itself ends the tasks of a dead driver
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by another user
+        return True
+    try:  # a killed driver not yet reaped by its parent is a zombie: dead all the same
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):  # no /proc (macOS): the signal test above is all there is
+        return True
+
+
+@contextlib.contextmanager
+def _stop_with_driver(
+    driver: tuple[str, int] | None, stop: Callable[[], None], poll_s: float = DRIVER_POLL_S
+) -> Iterator[None]:
+    """Call ``stop()`` once if the driver process dies while the block runs (a daemon thread polls it).
+
+    A sweep driver killed with SIGKILL cannot tell its Ray workers; without this a training
+    task would go on writing its run folder while a rerun of the sweep starts the same cell.
+    """
+    done = threading.Event()
+
+    def watch() -> None:
+        while not done.wait(poll_s):
+            if not _driver_alive(driver):  # type: ignore[arg-type]
+                stop()
+                return
+
+    t = threading.Thread(target=watch, name="sweep-driver-watch", daemon=True) if driver else None
+    if t is not None:
+        t.start()
+    try:
+        yield
+    finally:
+        done.set()
+
+
+def train_cell(
+    cell_dir: str, seed: int | None, budget: str, driver: tuple[str, int] | None = None, poll_s: float = DRIVER_POLL_S
+) -> dict:
     """Train one cell in its run folder: skip if trained, resume from its checkpoint, else start.
 
     Runs inside a Ray task (or directly). ``cell_dir/cell.toml`` must hold the cell's config.
     Writes ``train.json``: state, heartbeat, ``starts`` (one entry per training start, with
     ``mode`` new/resume and the step count it resumed from), and at the end the steps,
     episodes and wall-clock. Never raises: a failure is recorded with its traceback.
+    ``driver`` (host, pid of the sweep's driver): if that process dies, the training saves a
+    checkpoint at the end of its rollout and stops, recorded as ``interrupted`` (the cell is
+    pending again and the next run of the sweep resumes it).
     """
     from harness.train import Trainer, load_train_config
 
@@ -550,7 +603,8 @@ def train_cell(cell_dir: str, seed: int | None, budget: str) -> dict:
                 }
             )
             status.update(starts=starts, started_utc=_utc())
-            trainer.run()
+            with _stop_with_driver(driver, lambda: trainer.request_stop(signal.SIGTERM), poll_s):
+                trainer.run()
             status.update(
                 state="done",
                 finished_utc=_utc(),
@@ -559,6 +613,9 @@ def train_cell(cell_dir: str, seed: int | None, budget: str) -> dict:
                 wall_s=round(trainer.wall_s, 2),
             )
         return {"ok": True, "skipped": False, **status.data}
+    except RunInterrupted as e:  # stopped on purpose after a checkpoint: pending, not failed
+        status.update(state="interrupted", error=None, interrupted=str(e), finished_utc=_utc())
+        return {"ok": False, "interrupted": True, "error": str(e)}
     except BaseException as e:  # noqa: BLE001 - recorded, never lost; KeyboardInterrupt re-raised
         return status.failed(e)
 
@@ -1054,7 +1111,7 @@ def _drive(
             else:
                 c = todo_train.pop(0)
                 ref = train_task.options(num_cpus=c.train_cpus, name=f"train:{c.id}").remote(
-                    str(o / "cells" / c.id), c.seed, c.budget
+                    str(o / "cells" / c.id), c.seed, c.budget, (os.uname().nodename, os.getpid())
                 )
                 inflight[ref] = ("train", c, None)
                 log(f"[sweep {spec.name}] training {c.id} ({c.train_cpus} CPU)")
@@ -1088,6 +1145,8 @@ def _drive(
                     todo_eval.extend((c, ev) for ev in c.evaluations)
                 else:
                     merge_results(o)
+            elif res.get("interrupted"):
+                log(f"[sweep {spec.name}] {kind} {what} interrupted (rerun the sweep to resume): {res.get('error')}")
             else:
                 log(f"[sweep {spec.name}] {kind} {what} FAILED: {res.get('error')}")
         submit()

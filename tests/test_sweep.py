@@ -7,12 +7,14 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
+from harness import sweep as sweep_mod
 from harness.config import REPO_ROOT, ConfigError
 from harness.sweep import cell_id, expand_cells, format_status, load_sweep, sweep_status, train_cell
 from tests.tiny_config import write_tiny_config
@@ -225,3 +227,32 @@ def test_sweep_killed_midway_and_rerun_trains_no_cell_twice(tmp_path):
     assert "success" not in set(why["reason"])  # a failure that ended "success" skipped a subgoal
     # every cell is an ordinary run folder
     assert (third / "config.resolved.toml").is_file() and (third / "checkpoints" / "latest.json").is_file()
+
+
+def test_a_training_task_checkpoints_and_stops_when_its_driver_dies(tmp_path):
+    """The driver-watch: a cell trained for a driver process that then dies stops at a checkpoint,
+    is recorded ``interrupted`` (pending again: the next run of the sweep resumes it), not failed."""
+    write_tiny_config(tmp_path, episodes=(20_000, 20), checkpoint_interval_s=0.2)  # minutes: longer than the test
+    run = tmp_path / "cell"
+    run.mkdir()
+    (run / "cell.toml").write_text(f'extends = "{(tmp_path / "tiny.toml").as_posix()}"\nname = "cell"\n')
+    driver = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(600)"])
+    try:
+        threading.Timer(8.0, driver.kill).start()  # the "driver" dies while the cell trains (a zombie: not reaped)
+        t0 = time.time()
+        res = train_cell(str(run), 0, "paper", driver=(os.uname().nodename, driver.pid), poll_s=0.2)
+    finally:
+        driver.kill()
+        driver.wait()
+    assert time.time() - t0 < 120, "training did not stop after its driver died"
+    assert res["ok"] is False and res["interrupted"] and "resume" in res["error"]
+    st = json.loads((run / "train.json").read_text())
+    assert st["state"] == "interrupted" and st["error"] is None
+    from harness.sweep import task_state
+
+    assert task_state(st) == "pending"
+    latest = json.loads((run / "checkpoints" / "latest.json").read_text())
+    assert latest["timesteps"] >= 0 and not (run / "final_policy.zip").exists()  # stopped at a checkpoint
+    assert sweep_mod._driver_alive((os.uname().nodename, os.getpid()))
+    assert not sweep_mod._driver_alive((os.uname().nodename, driver.pid))  # reaped now: no such process
+    assert sweep_mod._driver_alive(("another-host", driver.pid))  # not ours to judge
