@@ -101,7 +101,7 @@ def _check_type(where: str, value: Any, tp: Any) -> Any:
         inner = args[0] if args else Any
         out = [_check_type(f"{where}[{i}]", v, inner) for i, v in enumerate(value)]
         return tuple(out) if origin is tuple else out
-    if origin is dict:
+    if origin is dict or tp is dict:  # ``dict[str, Any]`` and a bare ``dict`` annotation
         if not isinstance(value, Mapping):
             raise ConfigError(f"{where}={value!r} must be a table")
         return dict(value)

@@ -60,6 +60,7 @@ class RobustnessPlan:
                 lv in TURBULENCE_LEVELS, f"robustness: turbulence level {lv!r} unknown; use {list(TURBULENCE_LEVELS)}"
             )
         require(self.trials >= 1 and self.jsbsim_trials >= 1, "robustness: --trials and --jsbsim-trials must be >= 1")
+        require(self.workers >= 1, f"robustness: workers={self.workers} must be >= 1 (JSBSim worker processes)")
         require(
             not self.labels or len(self.labels) == len(self.policies),
             f"robustness: {len(self.labels)} labels for {len(self.policies)} policies; give one per policy",

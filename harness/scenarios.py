@@ -51,12 +51,20 @@ def load_scenarios(path: str | Path | None = None, world: WorldBox | None = None
             raise ConfigError(
                 f"{p}: scenario {scen!r} needs a [{scen}.cases.<name>] table with goals = [[n, e, h], ...]"
             )
+        unknown = sorted(set(body) - {"description", "cases"})
+        require(not unknown, f"{p}: unknown key(s) {unknown} in [{scen}]; a scenario holds description and cases")
         out[scen] = {}
         if not isinstance(body["cases"], dict):
             raise ConfigError(f"{p}: {scen}.cases must be a table of [{scen}.cases.<name>] entries with goals")
         for case, cbody in body["cases"].items():
             if not isinstance(cbody, dict) or "goals" not in cbody:
                 raise ConfigError(f"{p}: {scen}.cases.{case} needs goals = [[north_m, east_m, altitude_m], ...]")
+            unknown = sorted(set(cbody) - {"description", "goals"})
+            require(
+                not unknown,
+                f"{p}: unknown key(s) {unknown} in [{scen}.cases.{case}]; a case holds description and goals "
+                f"(every goal counts within the env's goal_radius_m, and the start is the env's)",
+            )
             goals = parse_goals(cbody["goals"], f"{p}: {scen}.cases.{case}.goals")
             m = Mission(goals, name=f"{scen}/{case}")
             m.check_inside(world)

@@ -138,6 +138,17 @@ class TrainConfig:
         for s in self.only_stages:
             require(s in names, f"only_stages entry {s!r} is not a stage of the curriculum; stages: {names}")
         make_env_config(self.env)  # validates the env overrides
+        check_budgets(self.budgets)
+
+
+def check_budgets(budgets: object) -> dict[str, float]:
+    """The ``[budgets]`` table (name -> positive factor on every stage's episode budget), checked."""
+    if not isinstance(budgets, dict):
+        raise ConfigError(f"budgets={budgets!r} must be a table: [budgets] NAME = FACTOR, e.g. quick = 0.1")
+    for name, factor in budgets.items():
+        ok = isinstance(factor, (int, float)) and not isinstance(factor, bool) and math.isfinite(factor) and factor > 0
+        require(ok, f"budgets.{name}={factor!r} must be a positive number (the factor on every stage's episode budget)")
+    return dict(budgets)
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -186,7 +197,10 @@ def load_train_config(path: str | Path, seed: int | None = None, budget: str | N
     if seed is not None:
         data["seed"] = seed
     if budget is not None:
-        budgets = data.get("budgets", {"paper": 1.0})
+        try:
+            budgets = check_budgets(data.get("budgets", {"paper": 1.0}))
+        except ConfigError as e:
+            raise ConfigError(f"config {str(p)!r}: {e}") from None
         try:
             scale = float(budgets[budget] if budget in budgets else budget)
         except (TypeError, ValueError):

@@ -36,6 +36,12 @@ ROWS: list[tuple[list[str], int, str]] = [
     (["train", "--config", "{tmp}/bad_env.toml", "--run-dir", "{tmp}/r", *R], 2, "obs_mode='sonar'"),
     (["train", "--config", "{tmp}/bad_extends.toml", "--run-dir", "{tmp}/r", *R], 2, "extends = 'nope.toml' but"),
     (["train", "--config", "{tmp}/bad_stage.toml", "--run-dir", "{tmp}/r", *R], 2, "episodes=0 must be >= 1"),
+    (["train", "--config", "{tmp}/env_not_table.toml", "--run-dir", "{tmp}/r", *R], 2, "env=5 must be a table"),
+    (
+        ["train", "--config", "{tmp}/bad_budget.toml", "--run-dir", "{tmp}/r", *R],
+        2,
+        "budgets.paper=-1.0 must be a positive number",
+    ),
     # -- train: flags
     (["train", "--config", PAPER, "--run-dir", "{tmp}/r", "--seed", "-1", *R], 2, "--seed: -1 is not allowed"),
     (["train", "--config", PAPER, "--run-dir", "{tmp}/r", "--seed", "x", *R], 2, "'x' is not an integer"),
@@ -77,6 +83,52 @@ ROWS: list[tuple[list[str], int, str]] = [
         2,
         "lies outside the world box",
     ),
+    (
+        ["evaluate", "--policy", "scripted", "--scenarios-file", "{tmp}/case_key.toml", "--out", "{tmp}/e"],
+        2,
+        "unknown key(s) ['radius_m'] in [s.cases.a]",
+    ),
+    (
+        ["evaluate", "--policy", "scripted", "--aircraft", "{tmp}/bad_cd0.toml", "--out", "{tmp}/e"],
+        2,
+        "pointmass.cd0=-0.02 must be >= 0",
+    ),
+    # -- missions
+    (["missions", "--scenarios-file", "{tmp}/scenario_key.toml"], 2, "unknown key(s) ['descriptio'] in [s]"),
+    (["missions", "--n", "-1"], 2, "--n: -1 is not allowed"),
+    (["missions", "--max-rows", "-1"], 2, "--max-rows: -1 is not allowed"),
+    (["missions", "--seed", "-1"], 2, "--seed: -1 is not allowed"),
+    (["missions", "--plot", "{tmp}/file.txt/top.png"], 2, "'{tmp}/file.txt' is a file, not a folder"),
+    (["missions", "--plot", "{tmp}/empty"], 2, "is a folder; give the image file to write"),
+    # -- robustness (each would otherwise fly for minutes before failing, or not fail at all)
+    (["robustness", "--workers", "0"], 2, "--workers: 0 is not allowed"),
+    (["robustness", "--trials", "0"], 2, "--trials: 0 is not allowed"),
+    (["robustness", "--jsbsim-trials", "0"], 2, "--jsbsim-trials: 0 is not allowed"),
+    (["robustness", "--seed", "-1"], 2, "--seed: -1 is not allowed"),
+    (["robustness", "--out", "{tmp}/file.txt"], 2, "is an existing file"),
+    (["robustness", "--wind-speeds", "500", "--out", "{tmp}/rob"], 2, "wind_mps=500.0 is above 100 m/s"),
+    # -- fly
+    (["fly", "--out", "{tmp}/f"], 2, "no waypoints given"),
+    (["fly", "--goal", "1,2", "--out", "{tmp}/f"], 2, "'1,2' has 2 values"),
+    (["fly", "--goal", "nan,0,5000", "--out", "{tmp}/f"], 2, "N 'nan' is not a finite number"),
+    (["fly", "--goal", "999999999,0,5000", "--out", "{tmp}/f"], 2, "north_m 999999999 is above the limit"),
+    (["fly", "--latlon", "95,0,5000", "--out", "{tmp}/f"], 2, "latitude 95 is outside the allowed -90..90 deg"),
+    (["fly", "--goal", "55000,0,5000", "--ref-lat", "95", "--out", "{tmp}/f"], 2, "--ref-lat 95.0 is outside"),
+    (["fly", "--goal", "55000,0,5000", "--seed", "-1", "--out", "{tmp}/f"], 2, "--seed: -1 is not allowed"),
+    (["fly", "--goal", "55000,0,5000", "--out", "{tmp}/file.txt"], 2, "is an existing file"),
+    (["fly", "--goal", "55000,0,5000", "--trials", "0", "--out", "{tmp}/f"], 2, "--trials 0 must be an integer >= 1"),
+    (
+        ["fly", "--goal", "55000,0,5000", "--script", "{tmp}/script_key.toml", "--out", "{tmp}/f"],
+        2,
+        "unknown key(s) ['teleport']",
+    ),
+    (["fly", "--waypoints", "{tmp}/file.txt", "--out", "{tmp}/f"], 2, "must end in .toml or .csv"),
+    # -- sweep, finetune-gap
+    (["sweep", "status"], 2, "needs the sweep folder"),
+    (["sweep", "status", "{tmp}/empty"], 2, "is not a sweep folder (no sweep.json)"),
+    (["sweep", "{tmp}/missing.toml", "--dry-run"], 2, "missing.toml' does not exist"),
+    (["finetune-gap", "--init", "{tmp}/missing.zip", "--out", "{tmp}/fg"], 2, "is not a policy file"),
+    (["finetune-gap", "--init", "shipped", "--out", "{tmp}/fg", "--chunks", "-1"], 2, "--chunks: -1 is not allowed"),
     # -- report
     (["report", "{tmp}/results", "--out", "{tmp}/rep", "--dpi", "0"], 2, "--dpi: 0 is not allowed"),
     (["report", "{tmp}/no_such_results", "--out", "{tmp}/rep"], 2, "does not exist"),
@@ -115,6 +167,14 @@ def tmp(tmp_path_factory) -> Path:
     (d / "bad_env.toml").write_text('extends = "paper.toml"\n[env]\nobs_mode = "sonar"\n')
     (d / "bad_extends.toml").write_text('extends = "nope.toml"\nname = "x"\n')
     (d / "bad_stage.toml").write_text('extends = "paper.toml"\n[[curriculum.stages]]\nname = "s"\nepisodes = 0\n')
+    (d / "env_not_table.toml").write_text('extends = "paper.toml"\nenv = 5\n')
+    (d / "bad_budget.toml").write_text('extends = "paper.toml"\n[budgets]\npaper = -1.0\n')
+    (d / "case_key.toml").write_text("[s.cases.a]\ngoals = [[60000.0, 0.0, 5000.0]]\nradius_m = 500.0\n")
+    (d / "scenario_key.toml").write_text('[s]\ndescriptio = "x"\n[s.cases.a]\ngoals = [[60000.0, 0.0, 5000.0]]\n')
+    (d / "script_key.toml").write_text("[[event]]\nat_s = 5\nteleport = [60000.0, 0.0, 5000.0]\n")
+    f16 = (REPO_ROOT / "aircraft" / "f16.toml").read_text()
+    assert f16.count("\ncd0 = ") == 1
+    (d / "bad_cd0.toml").write_text(f16.replace("\ncd0 = ", "\ncd0 = -0.02 # ", 1))
     (d / "words.toml").write_text('[s.cases.a]\ngoals = [["far", 0.0, 5000.0]]\n')
     (d / "outside.toml").write_text("[s.cases.a]\ngoals = [[60000.0, 0.0, 5000.0], [60000.0, 0.0, 99000.0]]\n")
     (d / "notzip.zip").write_text("this is not a zip file\n")

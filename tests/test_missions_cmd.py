@@ -96,7 +96,10 @@ def test_plot_writes_png(tmp_path, capsys):
         (["missions", "--stage", "stage9"], "is not a stage of"),
         (["missions", "--stage", "stage1", "--preset", "hard"], "choose one"),
         (["missions", "--preset", "nope"], "unknown random-mission preset 'nope'"),
-        (["missions", "--preset", "hard", "--n", "0"], "--n 0 must be an integer >= 1"),
+        (
+            ["missions", "--preset", "hard", "--n", "0"],
+            "--n: 0 is not allowed: missions to draw must be an integer >= 1",
+        ),
     ],
 )
 def test_bad_input_is_one_line(argv, phrase, capsys):

@@ -108,3 +108,25 @@ def out_dir(what: str = "output folder") -> Callable[[str], Path]:
 
     convert.__name__ = "output folder"
     return convert
+
+
+def out_file(what: str = "the file", example: str = "out.png") -> Callable[[str], Path]:
+    """A file to write: not an existing folder, and no folder on its path may be an existing file.
+
+    ``what`` names the file in the message (``"the .acmi file"``), ``example`` is a file name
+    to suggest inside a folder given by mistake (``"replay.acmi"``).
+    """
+
+    def convert(text: str) -> Path:
+        p = Path(text)
+        if p.is_dir():
+            raise argparse.ArgumentTypeError(f"{text!r} is a folder; give {what} to write, e.g. {text}/{example}")
+        for parent in p.parents:
+            if parent.exists() and not parent.is_dir():
+                raise argparse.ArgumentTypeError(
+                    f"{text!r} cannot be written: {str(parent)!r} is a file, not a folder; choose another path"
+                )
+        return p
+
+    convert.__name__ = "output file"
+    return convert

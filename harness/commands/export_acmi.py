@@ -14,15 +14,7 @@ import sys
 from pathlib import Path
 
 from harness.acmi import DEFAULT_REFERENCE_LAT_DEG, DEFAULT_REFERENCE_LON_DEG
-from harness.commands.argtypes import SEED, existing_dir, float_range, nonneg_int
-
-
-def _acmi_out(text: str) -> Path:
-    """``--out``: a file to write (not an existing folder)."""
-    p = Path(text)
-    if p.is_dir():
-        raise argparse.ArgumentTypeError(f"{text!r} is a folder; give the .acmi file to write, e.g. {text}/replay.acmi")
-    return p
+from harness.commands.argtypes import SEED, existing_dir, float_range, nonneg_int, out_file
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
@@ -33,7 +25,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         metavar="RESULTS_DIR",
         help="evaluation results folder holding trajectories.parquet and missions.csv",
     )
-    parser.add_argument("--out", required=True, type=_acmi_out, metavar="FILE.acmi", help="ACMI file to write")
+    parser.add_argument(
+        "--out",
+        required=True,
+        type=out_file("the .acmi file", "replay.acmi"),
+        metavar="FILE.acmi",
+        help="ACMI file to write",
+    )
     parser.add_argument("--scenario", help="keep only this scenario, e.g. scenario2")
     parser.add_argument("--case", help="keep only this case, e.g. c")
     parser.add_argument("--trial", type=nonneg_int("a trial index"), help="keep only this trial index")

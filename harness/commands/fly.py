@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 from harness.acmi import DEFAULT_REFERENCE_LAT_DEG, DEFAULT_REFERENCE_LON_DEG
+from harness.commands.argtypes import SEED, out_dir
 from harness.config import ConfigError
 
 EXAMPLE = "uav-harness fly --goal 55000,0,5000 --goal 70000,20000,6000 --goal 26000,8000,5000 --out flights/x"
@@ -87,7 +88,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--deterministic", action="store_true", help="greedy actions instead of sampling")
     p.add_argument("--dynamics", default="pointmass", choices=["pointmass", "jsbsim"], help="flight model")
     p.add_argument("--aircraft", default="f16", help="aircraft file in aircraft/ (default f16)")
-    p.add_argument("--seed", type=int, default=0, help="seed of copy 0; copy t uses seed + t")
+    p.add_argument("--seed", type=SEED, default=0, help="seed of copy 0; copy t uses seed + t")
     p.add_argument(
         "--trials", type=int, default=1, help="seeded copies flown together (starts perturbed like evaluation trials)"
     )
@@ -96,7 +97,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--obs-mode", default=None, help="observation mode (default: the policy card's, else full)")
     p.add_argument("--name", default="mission", help="mission name in the tables, figure and ACMI file")
     p.add_argument("--quiet", action="store_true", help="no live progress")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--out", type=out_dir(), required=True, metavar="DIR", help="output folder")
     w = p.add_argument_group("wind and turbulence (harness.disturbance; default calm air, the paper's setting)")
     w.add_argument("--wind-mps", type=float, default=0.0, help="steady wind speed (m/s, 0..100)")
     w.add_argument(

@@ -18,6 +18,7 @@ import argparse
 import json
 import sys
 
+from harness.commands.argtypes import SEED, nonneg_int, out_file, positive_int
 from harness.config import ConfigError
 
 
@@ -33,11 +34,24 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--subgoals", type=int, nargs="*", default=None, help="subgoal counts of --preset (default: the preset's)"
     )
-    p.add_argument("--n", type=int, default=100, help="missions to draw (--stage), or per subgoal count (--preset)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the draws (--preset: the same as evaluate --seed)")
-    p.add_argument("--plot", default=None, metavar="FILE.png", help="draw the missions from above into FILE.png")
+    p.add_argument(
+        "--n",
+        type=positive_int("missions to draw"),
+        default=100,
+        help="missions to draw (--stage), or per subgoal count (--preset)",
+    )
+    p.add_argument("--seed", type=SEED, default=0, help="seed of the draws (--preset: the same as evaluate --seed)")
+    p.add_argument(
+        "--plot",
+        type=out_file("the image file", "missions.png"),
+        default=None,
+        metavar="FILE.png",
+        help="draw the missions from above into FILE.png",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
-    p.add_argument("--max-rows", type=int, default=50, help="most table lines printed (the JSON covers all)")
+    p.add_argument(
+        "--max-rows", type=nonneg_int("table lines"), default=50, help="most table lines printed (the JSON covers all)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -80,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(out, indent=2))
         return 0
     print(title)
-    shown = table.head(max(0, args.max_rows))
+    shown = table.head(args.max_rows)
     print(M.format_table(shown))
     if len(table) > len(shown):
         print(f"... {len(table) - len(shown)} more missions (--max-rows, or --json for all)")

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 
+from harness.commands.argtypes import SEED, out_dir, positive_int
 from harness.disturbance import TURBULENCE_LEVELS
 
 
@@ -36,13 +37,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--wind-from-deg", type=float, default=270.0, help="direction the wind blows from (deg)")
     p.add_argument("--turbulence-levels", nargs="+", default=list(TURBULENCE_LEVELS), choices=TURBULENCE_LEVELS)
     p.add_argument("--turbulence-wind-mps", type=float, default=10.0, help="steady wind of the turbulence series")
-    p.add_argument("--trials", type=int, default=30, help="trials per case on the point mass")
-    p.add_argument("--jsbsim-trials", type=int, default=10, help="trials per case on JSBSim (small: 2-3)")
-    p.add_argument("--seed", type=int, default=0, help="trial t of every cell uses seed + t (also its gusts)")
-    p.add_argument("--workers", type=int, default=2, help="JSBSim worker processes")
+    p.add_argument(
+        "--trials", type=positive_int("trials per case"), default=30, help="trials per case on the point mass"
+    )
+    p.add_argument(
+        "--jsbsim-trials",
+        type=positive_int("JSBSim trials per case"),
+        default=10,
+        help="trials per case on JSBSim (small: 2-3)",
+    )
+    p.add_argument("--seed", type=SEED, default=0, help="trial t of every cell uses seed + t (also its gusts)")
+    p.add_argument("--workers", type=positive_int("JSBSim worker processes"), default=2, help="JSBSim worker processes")
     p.add_argument("--twin", choices=("paper", "lagged"), default="paper", help="point-mass twin")
-    p.add_argument("--max-episode-steps", type=int, default=2000)
-    p.add_argument("--out", default="reports/robustness", help="output folder")
+    p.add_argument("--max-episode-steps", type=positive_int("steps per episode"), default=2000)
+    p.add_argument("--out", type=out_dir(), default="reports/robustness", help="output folder")
 
 
 def run(args: argparse.Namespace) -> int:
