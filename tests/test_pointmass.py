@@ -170,6 +170,36 @@ def test_extreme_commands_end_diverged_not_in_an_error(load_factor):
         assert np.all(np.isfinite(b.get(k))), f"n={load_factor}: {k} = {b.get(k)} must stay finite"
 
 
+KERNELS = {
+    "paper-rk4": {},
+    "paper-euler": {"integrator": "euler"},
+    "lagged-twin": {"twin": "lagged"},
+    "wind-turbulence": {"disturbance": {"wind_mps": 10.0, "wind_from_deg": 90.0, "turbulence": "severe"}},
+}
+
+
+@pytest.mark.parametrize("kernel", KERNELS, ids=list(KERNELS))
+@pytest.mark.parametrize("load_factor", [1e6, -1e6, 1e300, math.inf, math.nan])
+def test_every_kernel_survives_extreme_commands(kernel, load_factor):
+    """The paper kernel and the opt-in one (harness/dynamics/pointmass_ext.py: lagged twin, wind, turbulence)
+    share the guard: five steps of absurd commands raise nothing, every code is a Divergence, the state stays
+    finite, and a non-finite command is NON_FINITE."""
+    from harness.disturbance import as_disturbance
+
+    opts = dict(KERNELS[kernel])
+    if "disturbance" in opts:
+        opts["disturbance"] = as_disturbance(opts["disturbance"])
+    b = _backend(n=2, **opts)
+    b.reset(np.arange(2), _init(n=2))
+    for _ in range(5):
+        code = b.step(np.array([3e4, 1e12]), np.array([0.0, 1e9]), np.full(2, load_factor))
+        assert {int(c) for c in code} <= {int(d) for d in Divergence}, code
+        for k in ("north_m", "east_m", "altitude_m", "airspeed_mps", "heading_rad", "flight_path_rad", "fuel_kg"):
+            assert np.all(np.isfinite(b.get(k))), f"{kernel}, n={load_factor}: {k} = {b.get(k)} must stay finite"
+    if not math.isfinite(load_factor):
+        assert np.all(code == Divergence.NON_FINITE), code
+
+
 def test_ground_is_flagged_before_the_envelope():
     b = _backend()
     b.reset([0], _init(h=50.0, gam=-0.3))
