@@ -11,8 +11,12 @@ rollout and minibatch sizes):
 - ``harness_t1`` / ``harness_t2``: the trainer's algorithm (``build_model``: PPO + RND + SIL as
   configured) on the same env at 1 and 2 torch threads.
 
-Each is warmed up with one ``learn`` call (compilation, RND warm-up, first rollout) and then
-timed over whole iterations (rollout + update) for ``seconds``. For every measurement the
+Each is warmed up with one ``learn`` call (compilation, RND warm-up, first rollout); the
+trainer's SIL replay is then filled to its capacity with the warm-up rollout's transitions
+(early stage-1 rollouts hold almost no successful episode, and a long run's replay is full,
+so ``sil_update`` costs what it costs in training). Then the measurements take turns, one
+whole iteration (rollout + update) each, for ``seconds`` per measurement in all: every one sees
+the same share of whatever else runs on the machine. For every measurement the
 profile splits the wall-clock into ``env_step`` (VecEnv.step), ``policy_inference`` (actions,
 values, time-out bootstraps during the rollout), ``rnd_rollout`` (RND bonus, normalisers and
 intrinsic GAE), ``sil_store`` (SIL episode bookkeeping), ``ppo_update`` (the PPO epochs, with
@@ -96,29 +100,94 @@ def instrument(model: Any) -> SectionTimer:
     return t
 
 
-def _timed_learning(model: Any, steps_per_iter: int, seconds: float, timer: SectionTimer | None) -> dict:
-    """Warm up, then run whole iterations for ``seconds``; env-steps/s, CPU/wall and the profile."""
-    model.learn(total_timesteps=steps_per_iter)  # warm-up: compilation, RND warm-up, first rollout
-    if timer is not None:
-        timer.reset()
-    done = 0
-    c0, t0 = time.process_time(), time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        model.learn(total_timesteps=steps_per_iter, reset_num_timesteps=False)
-        done += steps_per_iter
-    wall = time.perf_counter() - t0
-    cpu = time.process_time() - c0
-    out: dict[str, Any] = {"steps_per_s": done / wall, "wall_s": wall, "steps": done, "cpu_per_wall": cpu / wall}
-    if timer is not None:
-        prof = {k: v / wall for k, v in timer.wall_s.items()}
-        prof["other"] = max(0.0, 1.0 - sum(prof.values()))
-        out["profile_fraction"] = {k: round(v, 4) for k, v in prof.items()}
-        out["profile_us_per_step"] = {k: round(1e6 * v * wall / done, 3) for k, v in prof.items()}
-        cpu_prof = {k: 1e6 * v / done for k, v in timer.cpu_s.items()}
-        cpu_prof["other"] = max(0.0, 1e6 * cpu / done - sum(cpu_prof.values()))
-        out["profile_cpu_us_per_step"] = {k: round(v, 3) for k, v in cpu_prof.items()}
-        out["steps_per_cpu_s"] = done / cpu
-    return out
+@dataclasses.dataclass
+class _Measured:
+    """One measurement of :func:`bench_train`: a model, its torch thread count, its timer and its counters."""
+
+    model: Any
+    steps_per_iter: int
+    torch_threads: int
+    timer: SectionTimer | None
+    steps: int = 0
+    wall_s: float = 0.0
+    cpu_s: float = 0.0
+    iter_cpu_s: list[float] = dataclasses.field(default_factory=list)
+
+    def iterate(self) -> None:
+        """One whole iteration (rollout + update) at this measurement's thread count, timed."""
+        import torch
+
+        torch.set_num_threads(self.torch_threads)
+        c0, t0 = time.process_time(), time.perf_counter()
+        self.model.learn(total_timesteps=self.steps_per_iter, reset_num_timesteps=False)
+        self.wall_s += time.perf_counter() - t0
+        cpu = time.process_time() - c0
+        self.cpu_s += cpu
+        self.iter_cpu_s.append(cpu)
+        self.steps += self.steps_per_iter
+
+    def result(self) -> dict:
+        """env-steps/s, CPU/wall and (with a timer) the section profile, as JSON-friendly numbers."""
+        import numpy as np
+
+        wall, cpu, done = self.wall_s, self.cpu_s, self.steps
+        out: dict[str, Any] = {
+            "steps_per_s": done / wall,
+            "wall_s": wall,
+            "steps": done,
+            "iterations": len(self.iter_cpu_s),
+            "cpu_per_wall": cpu / wall,
+            "steps_per_cpu_s": done / cpu,
+            "steps_per_cpu_s_median_iteration": self.steps_per_iter / float(np.median(self.iter_cpu_s)),
+            "torch_threads": self.torch_threads,
+        }
+        if self.timer is not None:
+            timer = self.timer
+            prof = {k: v / wall for k, v in timer.wall_s.items()}
+            prof["other"] = max(0.0, 1.0 - sum(prof.values()))
+            out["profile_fraction"] = {k: round(v, 4) for k, v in prof.items()}
+            out["profile_us_per_step"] = {k: round(1e6 * v * wall / done, 3) for k, v in prof.items()}
+            cpu_prof = {k: 1e6 * v / done for k, v in timer.cpu_s.items()}
+            cpu_prof["other"] = max(0.0, 1e6 * cpu / done - sum(cpu_prof.values()))
+            out["profile_cpu_us_per_step"] = {k: round(v, 3) for k, v in cpu_prof.items()}
+        return out
+
+
+def _fill_sil_replay(model: Any) -> None:
+    """Fill a trainer's SIL replay to capacity with its last rollout's transitions (no-op without SIL)."""
+    replay = getattr(model, "sil_buffer", None)
+    if replay is None:
+        return
+    buf = model.rollout_buffer
+    obs = buf.observations.reshape(-1, *replay.obs_shape)
+    actions = buf.actions.reshape(len(obs), -1)
+    returns = buf.returns.reshape(-1)
+    while replay.size < replay.capacity:
+        n = min(len(obs), replay.capacity - replay.size)
+        replay._insert(obs[:n], actions[:n], returns[:n])
+
+
+def _round_robin(runs: dict[str, _Measured], seconds: float) -> dict[str, dict]:
+    """Warm each run up (one ``learn``), then time one iteration of each in turn for ``seconds`` per run.
+
+    Taking turns, every measurement sees the same share of whatever else the machine runs, so the
+    ratios between them hold on a contended machine too (each gets at least one iteration).
+    """
+    import torch
+
+    for r in runs.values():
+        torch.set_num_threads(r.torch_threads)
+        r.model.learn(total_timesteps=r.steps_per_iter)  # warm-up: compilation, RND warm-up, first rollout
+        _fill_sil_replay(r.model)
+        if r.timer is not None:
+            r.timer.reset()
+    t0 = time.perf_counter()
+    while True:
+        for r in runs.values():
+            r.iterate()
+        if time.perf_counter() - t0 >= seconds * len(runs):
+            break
+    return {name: r.result() for name, r in runs.items()}
 
 
 def bench_train(
@@ -189,25 +258,21 @@ def bench_train(
         device="cpu",
         policy_kwargs={"net_arch": list(a.net_arch)},
     )
-    res["reference"] = {
-        **_timed_learning(ref, 128 * plain_envs, seconds, None),
-        "n_envs": plain_envs,
-        "torch_threads": default_threads,
-        "what": "PPO('MlpPolicy', DummyVecEnv([UAVGoalEnv]*16))",
-    }
+    runs = {"reference": _Measured(ref, 128 * plain_envs, default_threads, None)}
     steps_per_iter = a.n_steps * cfg.n_envs
+    venvs = []
     for n in threads:
         torch.set_num_threads(n)
-        venv = UAVGoalVecEnv(cfg.n_envs, mission=sampler, config=env_cfg, seed=0)
-        model = PPO("MlpPolicy", venv, policy_kwargs=policy_kwargs, **ppo_kwargs)
-        timer = instrument(model)
-        res[f"plain_ppo_t{n}"] = {**_timed_learning(model, steps_per_iter, seconds, timer), "torch_threads": n}
-        venv.close()
+        venvs.append(UAVGoalVecEnv(cfg.n_envs, mission=sampler, config=env_cfg, seed=0))
+        model = PPO("MlpPolicy", venvs[-1], policy_kwargs=policy_kwargs, **ppo_kwargs)
+        runs[f"plain_ppo_t{n}"] = _Measured(model, steps_per_iter, n, instrument(model))
     for n in threads:
-        venv = UAVGoalVecEnv(cfg.n_envs, mission=sampler, config=env_cfg, seed=0)
-        model = build_model(venv, dataclasses.replace(a, torch_threads=n), seed=0)
-        timer = instrument(model)
-        res[f"harness_t{n}"] = {**_timed_learning(model, steps_per_iter, seconds, timer), "torch_threads": n}
+        venvs.append(UAVGoalVecEnv(cfg.n_envs, mission=sampler, config=env_cfg, seed=0))
+        model = build_model(venvs[-1], dataclasses.replace(a, torch_threads=n), seed=0)
+        runs[f"harness_t{n}"] = _Measured(model, steps_per_iter, n, instrument(model))
+    res.update(_round_robin(runs, seconds))
+    res["reference"].update(n_envs=plain_envs, what="PPO('MlpPolicy', DummyVecEnv([UAVGoalEnv]*16))")
+    for venv in venvs:
         venv.close()
     torch.set_num_threads(default_threads)
     best_plain = max(res[f"plain_ppo_t{n}"]["steps_per_s"] for n in threads)
@@ -219,6 +284,11 @@ def bench_train(
         res[f"harness_t{a.torch_threads}"]["steps_per_s"] / best_plain if a.torch_threads in threads else None
     )
     res["speedup_vs_reference"] = best_ours / res["reference"]["steps_per_s"]
+    # by CPU time: on a contended machine (cpu_per_wall well below the thread count) the fairer ratio
+    best_plain_cpu = max(res[f"plain_ppo_t{n}"]["steps_per_cpu_s"] for n in threads)
+    res["harness_vs_best_plain_ppo_per_cpu_s"] = (
+        max(res[f"harness_t{n}"]["steps_per_cpu_s"] for n in threads) / best_plain_cpu
+    )
     # flat keys kept from the first version of this benchmark
     res["plain_sb3_ppo_dummyvecenv_steps_per_s"] = res["reference"]["steps_per_s"]
     res["harness_ppo_rnd_sil_steps_per_s"] = (

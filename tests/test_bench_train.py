@@ -53,8 +53,14 @@ def test_bench_train_measures_plain_ppo_and_the_trainer_on_the_same_env(tmp_path
     prof = res["harness_t1"]["profile_fraction"]
     assert set(prof) == {*SECTIONS, "other"} and sum(prof.values()) == pytest.approx(1.0, abs=1e-3)
     us = res["harness_t1"]["profile_us_per_step"]
-    # RND and SIL are on in the tiny config (SIL's update may have nothing to replay yet)
-    assert all(us[s] > 0 for s in SECTIONS if s != "sil_update") and us["sil_update"] >= 0
+    # RND and SIL are on in the tiny config; the SIL replay is filled after the warm-up, so SIL updates run
+    assert all(us[s] > 0 for s in SECTIONS)
+    # the measurements take turns: one iteration each per round, so all have the same count
+    assert len({res[n]["iterations"] for n in ("reference", "plain_ppo_t1", "harness_t1")}) == 1
+    assert res["harness_t1"]["steps"] == res["harness_t1"]["iterations"] * 16 * 16
+    assert res["harness_vs_best_plain_ppo_per_cpu_s"] == pytest.approx(
+        res["harness_t1"]["steps_per_cpu_s"] / res["plain_ppo_t1"]["steps_per_cpu_s"]
+    )
     plain = res["plain_ppo_t1"]["profile_us_per_step"]
     assert plain["rnd_rollout"] == plain["sil_store"] == plain["sil_update"] == 0
     assert plain["env_step"] > 0 and plain["ppo_update"] > 0 and plain["policy_inference"] > 0
