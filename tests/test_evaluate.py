@@ -156,7 +156,6 @@ def test_summary_has_wilson_intervals():
     assert s.loc[0, "ci_low"] == pytest.approx(0.5101, abs=1e-4) and s.loc[0, "ci_high"] == pytest.approx(1.0)
 
 
-@pytest.mark.skipif(not shipped_policy_path().is_file(), reason="no shipped policy in this checkout")
 def _fewest_successes(n: int, p: float, alpha: float = 0.01) -> int:
     """Largest k with P(X < k) <= alpha for X ~ Binomial(n, p): fewer successes than k means the rate fell below p."""
     cdf, k = 0.0, 0
