@@ -157,6 +157,11 @@ def test_sweep_pages_pool_per_axis_value_and_show_the_seed_spread(tmp_path):
     assert curves["cell"].nunique() == 8 and curves.groupby("cell").size().max() <= 250
     last = curves.groupby("cell")["success_rate_rolling"].last()
     assert last["obs_mode-full_curriculum-paper_seed-0"] == pytest.approx(1.0)
+    table = pd.read_csv(tmp_path / "rep" / "cells_success.csv").set_index("cell")
+    assert list(table.columns[:5]) == ["env.obs_mode", "curriculum", "seed", "scenario2 a-b", "random 1 sg"]
+    assert table.loc["obs_mode-paper_curriculum-paper_seed-1", "scenario2 a-b"] == 80.0  # 8 of 10 per case
+    assert table.loc["obs_mode-paper_curriculum-paper_seed-1", "trials_scenario2 a-b"] == 20
+    assert table.index[0] == "obs_mode-paper_curriculum-baseline_seed-0"  # sweep file order
     why = pd.read_csv(tmp_path / "rep" / "14_failure_reasons.csv", keep_default_na=False)
     # obs paper, curriculum paper, seed 0: 2 of 10 per case succeed, so scenario 2 (cases a, b) fails 16 of 20
     w = why[(why["cell"] == "obs_mode-paper_curriculum-paper_seed-0") & (why["scenario"] == "scenario2")]

@@ -15,6 +15,9 @@ Pages (file stems in brackets; each has a PNG and the CSV it plots):
 14. why cells fail: failed trials per cell by termination reason, as a share of the cell's
     trials, one panel per scenario (``reasons.parquet``)                        [14_failure_reasons]
 
+Beside the pages: ``results.csv`` (the sweep's table) and ``cells_success.csv`` (one row per cell,
+success % per figure column: the per-seed table).
+
 Columns of the success pages: one per scenario (cases pooled) and per number of subgoals of
 the random missions, split further by backend / policy stage / evaluation when a sweep has
 several.
@@ -557,4 +560,20 @@ def build_sweep_report(folder: str | Path, out_dir: str | Path, title: str | Non
     summary = write_pages(pages, out, head, missing, dpi=dpi, creator="uav-harness report --sweep")
     with atomic_path(out / "results.csv") as tmp:
         res.to_csv(tmp, index=False)  # the sweep's table beside its pages
+    with atomic_path(out / "cells_success.csv") as tmp:
+        cell_table(points, st.axes, meta).to_csv(tmp, index=False)
     return summary
+
+
+def cell_table(points: pd.DataFrame, axes: list[str], meta: dict) -> pd.DataFrame:
+    """One row per cell (sweep file order), one column per figure column: success in percent, 1 decimal.
+
+    The per-seed table a paper's results section quotes; ``trials_<column>`` give each rate's denominator.
+    """
+    keys = ["cell", *[a for a in axes if a in points.columns]]
+    cols = points.drop_duplicates("column").sort_values("column_order")["column"].tolist()
+    rate = points.pivot_table(index=keys, columns="column", values="success_rate", aggfunc="first")
+    n = points.pivot_table(index=keys, columns="column", values="trials", aggfunc="first")
+    out = (100 * rate[cols]).round(1).join(n[cols].add_prefix("trials_")).reset_index()
+    order = {c["id"]: i for i, c in enumerate(meta["cells"])}
+    return out.sort_values("cell", key=lambda s: s.map(order)).reset_index(drop=True)
