@@ -138,6 +138,16 @@ class EvaluationSpec:
         require(len(self.stages) >= 1, f'evaluation {self.name!r}: stages is empty; use ["final"]')
         require(self.workers >= 1, f"evaluation {self.name!r}: workers={self.workers} must be >= 1")
         require(self.max_episode_steps >= 1, f"evaluation {self.name!r}: max_episode_steps must be >= 1")
+        require(self.seed >= 0, f"evaluation {self.name!r}: seed={self.seed} must be >= 0")
+        # names checked now, not after the first cell has trained for hours
+        from harness.scenarios import load_scenarios, random_preset, select_cases
+
+        try:
+            select_cases(load_scenarios(), [s for s in self.scenarios if s != "random"] or ["scenario1"])
+            for preset in self.random_missions:
+                random_preset(preset)
+        except ConfigError as e:
+            raise ConfigError(f"evaluation {self.name!r}: {e}") from None
 
 
 @dataclass(frozen=True)
@@ -194,6 +204,11 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
     known = {"name", "description", "base", "budget", "axes", "overrides", "evaluations", "resources"}
     unknown = sorted(set(data) - known)
     require(not unknown, f"sweep file {str(p)!r}: unknown key(s) {unknown}; allowed: {sorted(known)}")
+    for table in ("axes", "overrides", "resources"):
+        require(
+            isinstance(data.get(table, {}), dict),
+            f"sweep file {str(p)!r}: {table} = {data.get(table)!r} must be a table: [{table}] KEY = VALUE",
+        )
     axes_raw = _flatten(data.get("axes", {}))
     require(bool(axes_raw), f"sweep file {str(p)!r} has no [axes]; add e.g. seed = [0, 1, 2]")
     axes = []
@@ -207,8 +222,8 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
         require(key not in RESULT_COLUMNS, f"axis {key!r} clashes with a results column; rename it")
         if key == "seed":
             require(
-                all(isinstance(v, int) and not isinstance(v, bool) for v in values),
-                f"axis seed = {values!r} must list integers",
+                all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in values),
+                f"axis seed = {values!r} must list integers >= 0",
             )
         if key == "curriculum":
             require(

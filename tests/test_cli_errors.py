@@ -127,6 +127,9 @@ ROWS: list[tuple[list[str], int, str]] = [
     (["sweep", "status"], 2, "needs the sweep folder"),
     (["sweep", "status", "{tmp}/empty"], 2, "is not a sweep folder (no sweep.json)"),
     (["sweep", "{tmp}/missing.toml", "--dry-run"], 2, "missing.toml' does not exist"),
+    (["sweep", "{tmp}/sweep_axes.toml", "--dry-run"], 2, "axes = 5 must be a table"),
+    (["sweep", "{tmp}/sweep_seed.toml", "--dry-run"], 2, "axis seed = [-1] must list integers >= 0"),
+    (["sweep", "{tmp}/sweep_scenario.toml", "--dry-run"], 2, "evaluation 'e': unknown scenario 'scenario9'"),
     (["finetune-gap", "--init", "{tmp}/missing.zip", "--out", "{tmp}/fg"], 2, "is not a policy file"),
     (["finetune-gap", "--init", "shipped", "--out", "{tmp}/fg", "--chunks", "-1"], 2, "--chunks: -1 is not allowed"),
     # -- report
@@ -175,6 +178,11 @@ def tmp(tmp_path_factory) -> Path:
     f16 = (REPO_ROOT / "aircraft" / "f16.toml").read_text()
     assert f16.count("\ncd0 = ") == 1
     (d / "bad_cd0.toml").write_text(f16.replace("\ncd0 = ", "\ncd0 = -0.02 # ", 1))
+    sweep = f'name = "x"\nbase = "{PAPER}"\n'
+    (d / "sweep_axes.toml").write_text(sweep + "axes = 5\n")
+    (d / "sweep_seed.toml").write_text(sweep + "[axes]\nseed = [-1]\n")
+    evaluation = '[[evaluations]]\nname = "e"\nscenarios = ["scenario9"]\n'
+    (d / "sweep_scenario.toml").write_text(sweep + "[axes]\nseed = [0]\n" + evaluation)
     (d / "words.toml").write_text('[s.cases.a]\ngoals = [["far", 0.0, 5000.0]]\n')
     (d / "outside.toml").write_text("[s.cases.a]\ngoals = [[60000.0, 0.0, 5000.0], [60000.0, 0.0, 99000.0]]\n")
     (d / "notzip.zip").write_text("this is not a zip file\n")
