@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Iterable, Literal
 
 import numpy as np
 
@@ -262,6 +262,7 @@ class CurriculumState:
         self.episodes_in_stage = 0
         self.total_episodes = 0
         self.recent: deque[bool] = deque(maxlen=config.success_window)
+        self._recent_successes = 0  #: ``sum(self.recent)``, kept as episodes come and go (no pass per episode)
 
     @property
     def stage(self) -> StageConfig:
@@ -272,13 +273,24 @@ class CurriculumState:
         return self.stage_index >= len(self.config.stages)
 
     def recent_success_rate(self) -> float:
-        return float(np.mean(self.recent)) if self.recent else 0.0
+        """Success share of the last ``success_window`` episodes of this stage (0 before the first).
+
+        The same float as ``np.mean(self.recent)``: an exact count over the exact length.
+        """
+        return self._recent_successes / len(self.recent) if self.recent else 0.0
+
+    def _remember(self, successes: Iterable[bool]) -> None:
+        for s in successes:
+            if len(self.recent) == self.recent.maxlen:
+                self._recent_successes -= self.recent[0]  # the append below drops it
+            self.recent.append(bool(s))
+            self._recent_successes += bool(s)
 
     def record(self, success: bool) -> bool:
         """Count one finished episode; return True when the stage is complete."""
         self.episodes_in_stage += 1
         self.total_episodes += 1
-        self.recent.append(bool(success))
+        self._remember((success,))
         cfg = self.config
         if self.episodes_in_stage >= self.stage.episodes:
             return True
@@ -293,6 +305,7 @@ class CurriculumState:
         self.stage_index += 1
         self.episodes_in_stage = 0
         self.recent.clear()
+        self._recent_successes = 0
 
     def state_dict(self) -> dict:
         return {
@@ -313,4 +326,5 @@ class CurriculumState:
         self.stage_index, self.episodes_in_stage = int(d["stage_index"]), int(d["episodes_in_stage"])
         self.total_episodes = int(d["total_episodes"])
         self.recent.clear()
-        self.recent.extend(d["recent"])
+        self._recent_successes = 0
+        self._remember(d["recent"])

@@ -198,3 +198,24 @@ def test_a_stage_can_set_its_own_promotion_threshold():
     out = [st.record(i % 20 != 0) for i in range(60)]  # every 20-episode window: 19/20 = 95 %, below 0.97
     assert not any(out)
     assert [st.record(True) for _ in range(20)][-1], "100 % over the window reaches 0.97"
+
+
+def test_recent_success_rate_is_the_window_mean_through_wraps_stage_changes_and_resume():
+    from dataclasses import replace
+
+    cfg = replace(load_train_config(PAPER, budget="paper").curriculum, promotion="success", success_window=7)
+    st = CurriculumState(cfg)
+    seen: list[bool] = []  # this stage's outcomes
+    for i, ok in enumerate(np.random.default_rng(0).random(60) < 0.4):
+        st.record(bool(ok))
+        seen.append(bool(ok))
+        assert st.recent_success_rate() == float(np.mean(seen[-7:]))  # the same float as the window's mean
+        if i == 30:
+            st.advance()  # a new stage starts with an empty window
+            assert st.recent_success_rate() == 0.0
+            seen = []
+    resumed = CurriculumState(cfg)
+    resumed.load_state_dict(st.state_dict())
+    assert resumed.recent_success_rate() == st.recent_success_rate()
+    resumed.record(True)
+    assert resumed.recent_success_rate() == float(np.mean([*list(st.recent)[1:], True]))
