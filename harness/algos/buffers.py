@@ -22,6 +22,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.type_aliases import RolloutBufferSamples
 from stable_baselines3.common.vec_env import VecNormalize
 
 
@@ -112,12 +113,24 @@ class HarnessRolloutBuffer(RolloutBuffer):
         yield from super().get(batch_size)
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None):
-        base = super()._get_samples(batch_inds, env)
+        """SB3's minibatch (plus the RND extras), each array copied once, not twice.
+
+        Fancy indexing already makes fresh arrays, so they become tensors without SB3's second
+        copy (``th.tensor``); the values are SB3's exactly. ``env`` (VecNormalize) is unused, as in SB3.
+        """
+        data = [
+            self.observations[batch_inds],
+            self.actions[batch_inds].astype(np.float32, copy=False),  # SB3's cast (a no-op for its float32 actions)
+            self.values[batch_inds].reshape(-1),
+            self.log_probs[batch_inds].reshape(-1),
+            self.advantages[batch_inds].reshape(-1),
+            self.returns[batch_inds].reshape(-1),
+        ]
         if not self.with_rnd:
-            return base
-        extra = (
-            self.values_int[batch_inds].flatten(),
-            self.returns_int[batch_inds].flatten(),
+            return RolloutBufferSamples(*(th.as_tensor(a, device=self.device) for a in data))
+        data += [
+            self.values_int[batch_inds].reshape(-1),
+            self.returns_int[batch_inds].reshape(-1),
             self.rnd_obs[batch_inds],
-        )
-        return RNDRolloutBufferSamples(*base, *map(self.to_torch, extra))
+        ]
+        return RNDRolloutBufferSamples(*(th.as_tensor(a, device=self.device) for a in data))
