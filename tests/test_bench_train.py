@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from harness.bench_train import SECTIONS, SectionTimer, bench_train, format_bench_train
@@ -127,3 +129,16 @@ def test_bench_learn_curriculum_ends_not_reached_when_a_budget_runs_out(tmp_path
     assert not any(p["success_gate_met"] for p in res["promotions"])
     assert res["reached"] is False and res["run_dir"] is None
     assert res["promotions"][1]["episodes"] == 24 and res["timesteps_to_end"] == res["promotions"][1]["timesteps"]
+
+
+def test_fill_sil_replay_fills_the_trainer_replay_to_capacity():
+    from harness.algos import AlgoConfig, build_model
+    from harness.bench_train import _fill_sil_replay
+    from tests.toy_envs import GoalLineVecEnv
+
+    cfg = AlgoConfig(n_steps=8, batch_size=32, n_epochs=1, net_arch=(8,), rnd=False, sil_buffer_size=100)
+    cfg = dataclasses.replace(cfg, sil_min_buffer_size=1)
+    model = build_model(GoalLineVecEnv(4, size=10, max_steps=50, obs_dim=6, n_actions=3), cfg, seed=0)
+    model.learn(32)
+    _fill_sil_replay(model)
+    assert model.sil_buffer is not None and model.sil_buffer.size == 100
