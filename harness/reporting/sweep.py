@@ -323,7 +323,7 @@ def draw_curves(curves: pd.DataFrame, factors: list[str], meta: dict) -> Figure:
             color = _SEED_COLORS[seeds.index(s) % len(_SEED_COLORS)] if seeds else "0.2"
             ax.plot(c["timesteps"] / 1e6, F._pct(c["success_rate_rolling"]), color=color, lw=1.1)
         ax.set_title(
-            ", ".join(f"{f.split('.')[-1]}={_fmt(v)}" for f, v in zip(factors, combo)) or "all cells",
+            "\n".join(f"{f.split('.')[-1]}={_fmt(v)}" for f, v in zip(factors, combo)) or "all cells",
             fontsize=9,
             loc="left",
         )
@@ -425,7 +425,8 @@ def draw_sweep_title(meta: dict, cells: pd.DataFrame, created: str, missing: lis
     line("Evaluations", 11, "bold")
     for e in meta.get("evaluations", []):
         line(
-            f"{e['name']}: scenarios {e['scenarios']}, random subgoals {e['random_subgoals']}, backends "
+            f"{e['name']}: scenarios {e['scenarios']}, random subgoals {e['random_subgoals']}, random presets "
+            f"{e.get('random_missions', [])} x {e.get('random_n', '')} missions per count, backends "
             f"{e['backends']}, {e['trials']} trials per case, seed {e['seed']}, stages {e['stages']}",
             8.5,
         )
@@ -515,7 +516,8 @@ def build_sweep_report(folder: str | Path, out_dir: str | Path, title: str | Non
                 "12_success_by_combination",
                 "Success by combination of the axes",
                 combo,
-                lambda: draw_grouped(
+                functools.partial(  # bound now: a lambda would see later pages' variables
+                    draw_grouped,
                     combo,
                     pts,
                     "combination",
@@ -540,8 +542,8 @@ def build_sweep_report(folder: str | Path, out_dir: str | Path, title: str | Non
         pages.append(_Page("14_failure_reasons", "Failure reasons per cell", None, None, reason))
     else:
         why = reasons_table(st.reasons, res, st.axes)
-        order = [c["id"] for c in meta["cells"] if c["id"] in set(why["cell"])]
-        labels = {
+        cell_order = [c["id"] for c in meta["cells"] if c["id"] in set(why["cell"])]
+        cell_labels = {
             c["id"]: ", ".join(f"{k.split('.')[-1]}={_fmt(c['axes'][k])}" for k in st.axes if k != "seed")
             + (f", seed {c['axes']['seed']}" if "seed" in c["axes"] else "")
             for c in meta["cells"]
@@ -551,7 +553,7 @@ def build_sweep_report(folder: str | Path, out_dir: str | Path, title: str | Non
                 "14_failure_reasons",
                 "Failure reasons per cell",
                 why,
-                lambda: draw_failure_reasons(why, order, labels, meta),
+                functools.partial(draw_failure_reasons, why, cell_order, cell_labels, meta),
             )
         )
 
