@@ -31,7 +31,7 @@ constants below: never renumber them (numba caches compiled kernels across runs)
 from __future__ import annotations
 
 import enum
-from typing import Iterable
+from typing import Any, Iterable
 
 import numpy as np
 
@@ -71,6 +71,16 @@ ENDED_LABELS: tuple[str, ...] = tuple(r.label for r in Reason if r is not Reason
 
 #: How a report names a failed trial that ended ``success``: final goal reached after a skipped subgoal.
 SUBGOAL_MISSED = "final goal, subgoal missed"
+
+
+def failure_reasons_of(termination_reasons: "Any") -> "Any":
+    """The reasons of *failed* trials as a report names them (a pandas Series in, one out).
+
+    A failed trial that ended ``success`` reached the final goal after skipping a subgoal:
+    it reads :data:`SUBGOAL_MISSED`; every other label is kept.
+    """
+    return termination_reasons.where(termination_reasons != Reason.SUCCESS.label, SUBGOAL_MISSED)
+
 
 #: Labels written before the reasons were unified (result folders made by older versions).
 _LEGACY: dict[str, str] = {"goal_reached": "success", "fuel_empty": "fuel", "diverged_ground": "ground"}

@@ -554,17 +554,18 @@ def _stop_with_driver(
     A sweep driver killed with SIGKILL cannot tell its Ray workers; without this a training
     task would go on writing its run folder while a rerun of the sweep starts the same cell.
     """
-    done = threading.Event()
+    if driver is None:
+        yield
+        return
+    watched, done = driver, threading.Event()
 
     def watch() -> None:
         while not done.wait(poll_s):
-            if not _driver_alive(driver):  # type: ignore[arg-type]
+            if not _driver_alive(watched):
                 stop()
                 return
 
-    t = threading.Thread(target=watch, name="sweep-driver-watch", daemon=True) if driver else None
-    if t is not None:
-        t.start()
+    threading.Thread(target=watch, name="sweep-driver-watch", daemon=True).start()
     try:
         yield
     finally:
@@ -896,14 +897,12 @@ def _failure_counts(trials: "Any", labels: dict) -> "Any":
     ``success`` (final goal reached, a subgoal skipped) reads :data:`harness.reasons.SUBGOAL_MISSED`,
     as on the report's failure page. ``labels`` (cell, axis values, evaluation) become constant columns.
     """
-    from harness.reasons import SUBGOAL_MISSED, Reason
+    from harness.reasons import failure_reasons_of
 
     by = ["backend", "policy_stage", "scenario"]
     totals = trials.groupby(by).size().rename("trials")
     fail = trials[~trials["success"].astype(bool)].copy()
-    fail["reason"] = fail["termination_reason"].where(
-        fail["termination_reason"] != Reason.SUCCESS.label, SUBGOAL_MISSED
-    )
+    fail["reason"] = failure_reasons_of(fail["termination_reason"])
     out = fail.groupby([*by, "reason"]).size().rename("failures").reset_index().join(totals, on=by)
     for k, v in labels.items():
         out[k] = v

@@ -41,6 +41,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
+from harness.reasons import SUBGOAL_MISSED
 from harness.reporting import figures as F
 from harness.reporting import tables as T
 from harness.reporting.io import SchemaError, atomic_path
@@ -372,7 +373,7 @@ def draw_failure_reasons(why: pd.DataFrame, order: list[str], labels: dict[str, 
     fig = F.new_figure(
         f"Why cells fail (sweep {meta['name']})",
         "Failed trials of each cell by termination reason, as % of that cell's trials in the scenario "
-        f"(all cases or subgoal counts pooled). '{T.SUBGOAL_MISSED}': the final goal was reached after a "
+        f"(all cases or subgoal counts pooled). '{SUBGOAL_MISSED}': the final goal was reached after a "
         "subgoal was skipped. Source: reasons.parquet.",
     )
     scenarios = sorted(

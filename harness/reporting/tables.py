@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 import tomllib
 
-from harness.reasons import SUBGOAL_MISSED, Reason
+from harness.reasons import failure_reasons_of
 from harness.stats import newcombe_interval, wilson_interval
 
 #: Curriculum steps in training order (paper Figure 14); unknown stages sort after these.
@@ -305,9 +305,7 @@ def failure_reasons(final: pd.DataFrame) -> pd.DataFrame:
     """
     totals = final.groupby(["policy", "backend"]).size().rename("trials_total")
     fail = final[~final["success"]].copy()
-    fail["reason"] = fail["termination_reason"].where(
-        fail["termination_reason"] != Reason.SUCCESS.label, SUBGOAL_MISSED
-    )
+    fail["reason"] = failure_reasons_of(fail["termination_reason"])
     out = fail.groupby(["policy", "policy_stage", "backend", "reason"]).size().rename("count").reset_index()
     out = out.join(totals, on=["policy", "backend"])
     out["fraction"] = out["count"] / out["trials_total"]
