@@ -139,6 +139,7 @@ def test_sweep_pages_pool_per_axis_value_and_show_the_seed_spread(tmp_path):
         "12_success_by_combination",
         "13_learning_curves",
         "14_failure_reasons",
+        "15_curriculum_gates",
     ]
     assert all(r.png.stat().st_size > 10_000 for r in summary.figures) and summary.pdf.is_file()
     obs = pd.read_csv(tmp_path / "rep" / "11_success_by_env.obs_mode.csv")
@@ -182,3 +183,138 @@ def test_report_cli_with_sweep_and_its_errors(tmp_path, capsys):
     assert "drop the RESULTS folders" in capsys.readouterr().err
     with pytest.raises(SchemaError, match="not a sweep folder"):
         build_sweep_report(tmp_path, tmp_path / "r2")
+
+
+#: cells of make_sweep_folder given a resolved config and a hand-made training log below
+GATED, BUDGET, RUNNING = (
+    "obs_mode-full_curriculum-paper_seed-0",
+    "obs_mode-full_curriculum-baseline_seed-0",
+    "obs_mode-full_curriculum-paper_seed-1",
+)
+
+
+def _resolved_config(promotion: str, stages: list[tuple[str, int, float]]) -> str:
+    """The curriculum part of a cell's config.resolved.toml (caps as written there: already budget-scaled)."""
+    text = f'budget = "0.4"\nbudget_scale = 0.4\n\n[curriculum]\npromotion = "{promotion}"\n'
+    text += "success_threshold = 0.8\nsuccess_window = 10\n"
+    for name, cap, threshold in stages:
+        text += f'\n[[curriculum.stages]]\nname = "{name}"\nepisodes = {cap}\nsuccess_threshold = {threshold}\n'
+    return text
+
+
+def _log(cell: str, rows: list[tuple[int, bool]]) -> pd.DataFrame:
+    """A cell's episodes in logging order: (stage_index, success); row i ends at env step 100 (i + 1), 0.5 (i + 1) s."""
+    n = len(rows)
+    obs, cur, seed = "full", cell.split("curriculum-")[1].split("_")[0], int(cell[-1])
+    return pd.DataFrame(
+        {
+            "cell": cell,
+            "env.obs_mode": obs,
+            "curriculum": cur,
+            "seed": seed,
+            "episode": np.arange(n),
+            "timesteps": 100 * np.arange(1, n + 1),
+            "wall_s": 0.5 * np.arange(1, n + 1),
+            "stage": [["stage1", "stage2_step1"][k] for k, _ in rows],
+            "stage_index": [k for k, _ in rows],
+            "success": [ok for _, ok in rows],
+            "subgoals_reached": 1,
+            "n_goals": 1,
+            "return": 1.0,
+            "length": 100,
+            "termination_reason": "goal_reached",
+        }
+    )
+
+
+def test_curriculum_gates_page_counts_each_stage_and_names_how_it_ended(tmp_path):
+    sweep = make_sweep_folder(tmp_path)
+    configs = {
+        # stage 1 gated at 80 % over 10 episodes (cap 50); stage 2 needs 90 % (its own threshold), cap 40
+        GATED: _resolved_config("success", [("stage1", 50, 0.0), ("stage2_step1", 40, 0.9)]),
+        BUDGET: _resolved_config("budget", [("stage1", 30, 0.0)]),
+        RUNNING: _resolved_config("success", [("stage1", 50, 0.0), ("stage2_step1", 40, 0.9)]),
+    }
+    for cell, text in configs.items():
+        (sweep / "cells" / cell).mkdir(parents=True)
+        (sweep / "cells" / cell / "config.resolved.toml").write_text(text)
+    # GATED, stage 1: 20 failures, then successes: the 28th episode makes 8 of the last 10 (80 %): gate passed.
+    # 3 stage-1 missions still in flight finish after stage 2's first episode (logged, not counted).
+    # Stage 2 alternates (50 %, under its 90 %) and runs its whole cap of 40 episodes.
+    gated = [(0, i >= 20) for i in range(28)] + [(1, False)] + [(0, True)] * 3 + [(1, i % 2 == 0) for i in range(39)]
+    budget = [(0, True)] * 30  # every episode succeeds, but promotion by budget runs the cap
+    running = [(0, True)] * 12 + [(1, True)] * 5  # gate after 10 episodes (2 in flight), stage 2 has begun
+    eps = pd.read_parquet(sweep / "episodes.parquet")
+    eps = pd.concat(
+        [eps[~eps["cell"].isin(configs)], _log(GATED, gated), _log(BUDGET, budget), _log(RUNNING, running)],
+        ignore_index=True,
+    )
+    eps.to_parquet(sweep / "episodes.parquet", index=False)
+    cells = pd.read_csv(sweep / "cells.csv")
+    cells["train"] = np.where(cells["cell"] == RUNNING, "running", "done")
+    cells.to_csv(sweep / "cells.csv", index=False)
+
+    summary = build_sweep_report(sweep, tmp_path / "rep")
+    page = next(r for r in summary.figures if r.name == "15_curriculum_gates")
+    assert page.missing is None and page.png.stat().st_size > 10_000
+    g = pd.read_csv(tmp_path / "rep" / "15_curriculum_gates.csv")
+    assert list(g.columns[:4]) == ["cell", "env.obs_mode", "curriculum", "seed"]
+    got = {
+        (r.cell, r.stage): (
+            r.episodes,
+            r.episodes_logged,
+            r.cap_episodes,
+            r.steps_in_stage,
+            r.steps_at_end,
+            r.wall_s_at_end,
+            r.window_episodes,
+            r.outcome,
+        )
+        for r in g.itertuples()
+    }
+    assert got[(GATED, "stage1")] == (28, 31, 50, 2800, 2800, 14.0, 10, "passed gate")
+    assert got[(GATED, "stage2_step1")] == (40, 40, 40, 4300, 7100, 35.5, 10, "cap")
+    assert got[(BUDGET, "stage1")] == (30, 30, 30, 3000, 3000, 15.0, 10, "budget")
+    assert got[(RUNNING, "stage1")] == (10, 12, 50, 1000, 1000, 5.0, 10, "passed gate")
+    assert got[(RUNNING, "stage2_step1")] == (5, 5, 40, 700, 1700, 8.5, 5, "running")
+    by = g.set_index(["cell", "stage"])
+    assert by.loc[(GATED, "stage1"), "success_rate_last_window"] == pytest.approx(0.8)  # the gate's own window
+    assert by.loc[(GATED, "stage2_step1"), "success_rate_last_window"] == pytest.approx(0.5)
+    assert by.loc[(GATED, "stage1"), "threshold"] == 0.8 and by.loc[(GATED, "stage2_step1"), "threshold"] == 0.9
+    assert np.isnan(by.loc[(BUDGET, "stage1"), "threshold"])  # not gated
+    other = g[~g["cell"].isin(configs)]  # no config.resolved.toml: every logged episode, no cap, outcome unknown
+    assert len(other) == 5 and (other["episodes"] == 200).all() and other["cap_episodes"].isna().all()
+    assert set(other["outcome"]) == {"unknown"} and (other["steps_at_end"] == 19_900).all()
+
+    # no cell has finished training: merge writes an empty episodes.parquet; the page says so instead
+    pd.DataFrame(columns=["cell", "env.obs_mode", "curriculum", "seed"]).to_parquet(sweep / "episodes.parquet")
+    summary = build_sweep_report(sweep, tmp_path / "rep")
+    page = next(r for r in summary.figures if r.name == "15_curriculum_gates")
+    assert page.csv is None and "no training episodes" in page.missing
+    assert not (tmp_path / "rep" / "15_curriculum_gates.csv").exists()  # the earlier report's CSV is gone
+
+
+def test_curriculum_gates_replay_the_trainers_promotion_rule():
+    """stage_end finds the episode where harness.curriculum.CurriculumState.record ends the stage."""
+    from dataclasses import replace
+
+    import tomllib
+
+    from harness.config import from_mapping
+    from harness.curriculum import CurriculumConfig, CurriculumState
+    from harness.reporting.sweep import StageRule, stage_end
+
+    with open(Path(__file__).parents[1] / "curriculum" / "full.toml", "rb") as f:
+        base = from_mapping(CurriculumConfig, tomllib.load(f)["curriculum"])
+    defaults = {k: v.default for k, v in CurriculumConfig.__dataclass_fields__.items()}
+    assert (defaults["promotion"], defaults["success_threshold"], defaults["success_window"]) == ("budget", 0.9, 1000)
+    rng = np.random.default_rng(0)
+    for promotion, window, threshold, cap, p in itertools.product(
+        ["success", "budget"], [5, 40], [0.6, 0.95], [30, 400], [0.5, 0.8, 0.97]
+    ):
+        stage = replace(base.stages[0], episodes=cap, success_threshold=0.0)
+        cfg = replace(base, stages=(stage,), promotion=promotion, success_window=window, success_threshold=threshold)
+        ok = rng.random(500) < p
+        st = CurriculumState(cfg)
+        expect = next((i for i, s in enumerate(ok) if st.record(bool(s))), None)
+        assert stage_end(ok, StageRule("stage1", cap, threshold, promotion, window)) == expect

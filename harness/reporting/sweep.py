@@ -14,6 +14,9 @@ Pages (file stems in brackets; each has a PNG and the CSV it plots):
     combination of the non-seed axes, one line per seed                         [13_learning_curves]
 14. why cells fail: failed trials per cell by termination reason, as a share of the cell's
     trials, one panel per scenario (``reasons.parquet``)                        [14_failure_reasons]
+15. curriculum gates: per cell and stage, the episodes and env steps it took and how it ended
+    (passed its success gate, ran its cap, budget promotion), from ``episodes.parquet`` and
+    each cell's ``config.resolved.toml``; one row per cell over env steps       [15_curriculum_gates]
 
 Beside the pages: ``results.csv`` (the sweep's table) and ``cells_success.csv`` (one row per cell,
 success % per figure column: the per-seed table).
@@ -33,7 +36,7 @@ import re
 import textwrap
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 import pandas as pd
@@ -54,6 +57,7 @@ __all__ = [
     "cell_points",
     "combination_table",
     "curves_table",
+    "gates_table",
     "build_sweep_report",
 ]
 
@@ -229,16 +233,27 @@ def combination_table(results: pd.DataFrame, factors: list[str], meta: dict) -> 
     return out.drop(columns="combination_order")
 
 
+def _axis_columns(df: pd.DataFrame, axes: list[str]) -> list[str]:
+    """The sweep's axis columns present in ``df``, plus ``seed`` when it is a column but not an axis."""
+    keep = [a for a in axes if a in df.columns]
+    if "seed" not in keep and "seed" in df.columns:
+        keep.append("seed")
+    return keep
+
+
+def _cell_logs(episodes: pd.DataFrame) -> Iterator[tuple[str, pd.DataFrame]]:
+    """Each cell's training log (rows of ``episodes.parquet``) in logging order, cells in table order."""
+    for cell, e in episodes.groupby("cell", sort=False):
+        yield str(cell), e.sort_values("episode", kind="stable")
+
+
 def curves_table(episodes: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
     """Rolling training success per cell (paper Figure 10 statistic), thinned to at most 250 points per cell."""
     if episodes.empty:
         return pd.DataFrame()
-    keep = [a for a in axes if a in episodes.columns]
-    if "seed" not in keep and "seed" in episodes.columns:
-        keep.append("seed")
+    keep = _axis_columns(episodes, axes)
     parts = []
-    for cell, e in episodes.groupby("cell", sort=False):
-        e = e.sort_values("episode", kind="stable")
+    for cell, e in _cell_logs(episodes):
         c = T.learning_curve(e)
         idx = np.unique(np.r_[np.linspace(0, len(c) - 1, min(len(c), MAX_CURVE_POINTS)).round().astype(int)])
         c = c.iloc[idx][["episode", "timesteps", "stage", "success_rate_rolling", "window_episodes"]]
@@ -350,9 +365,7 @@ def reasons_table(reasons: pd.DataFrame, results: pd.DataFrame, axes: list[str])
     Every cell and scenario of ``results`` appears (``reason`` empty, 0 failures, when none failed),
     so a clean cell shows as a bar of zero rather than vanishing.
     """
-    keep = ["cell", *[a for a in axes if a in results.columns]]
-    if "seed" not in keep and "seed" in results.columns:
-        keep.append("seed")
+    keep = ["cell", *_axis_columns(results, axes)]
     totals = results.groupby([*keep, "scenario"], sort=False)["trials"].sum().reset_index()
     if reasons.empty:
         out = totals.assign(reason="", failures=0)
@@ -449,6 +462,229 @@ def draw_sweep_title(meta: dict, cells: pd.DataFrame, created: str, missing: lis
     return fig
 
 
+# ----------------------------------------------------------------------------- curriculum gates (page 15)
+#: ``outcome`` values of :func:`gates_table`, in legend order.
+GATE_OUTCOMES = ["passed gate", "cap", "budget", "running", "unknown"]
+
+
+@dataclass(frozen=True)
+class StageRule:
+    """How one curriculum stage of a cell ends (from its ``config.resolved.toml``, caps already budget-scaled)."""
+
+    name: str
+    cap_episodes: int  #: the stage's episode cap (``[[curriculum.stages]] episodes``)
+    threshold: float  #: success-gated promotion: window success share that ends the stage early
+    promotion: str  #: ``"success"`` (gated, capped) or ``"budget"`` (runs its cap)
+    window_episodes: int  #: ``success_window``: the gate's trailing window
+
+
+def stage_rules(config_path: Path) -> list[StageRule] | None:
+    """The stages of a cell's resolved training config, or None when the file is absent.
+
+    Read with tomllib (the reporting layer imports no training code). A stage's
+    ``success_threshold`` of 0 means the curriculum's; the defaults for absent keys are
+    :class:`harness.curriculum.CurriculumConfig`'s. ``episodes`` in a resolved config is already
+    multiplied by the run's budget factor (``budget_scale``).
+    """
+    if not config_path.is_file():
+        return None
+    import tomllib
+
+    with open(config_path, "rb") as f:
+        cur = tomllib.load(f).get("curriculum", {})
+    promotion = str(cur.get("promotion", "budget"))
+    threshold = float(cur.get("success_threshold", 0.9))
+    window = int(cur.get("success_window", 1000))
+    return [
+        StageRule(
+            str(s["name"]), int(s["episodes"]), float(s.get("success_threshold", 0.0)) or threshold, promotion, window
+        )
+        for s in cur.get("stages", [])
+    ]
+
+
+def stage_end(success: np.ndarray, rule: StageRule) -> int | None:
+    """Index of the episode that ended the stage (None: the log ends first), replaying the promotion rule.
+
+    ``success``: the stage's episodes in logging order. The rule is
+    :meth:`harness.curriculum.CurriculumState.record`'s: the stage ends at its ``cap_episodes``-th
+    episode, or, with success-gated promotion, at the first episode after which the last
+    ``window_episodes`` episodes succeeded at least ``threshold`` of the time.
+    """
+    n = len(success)
+    ends = [rule.cap_episodes - 1] if n >= rule.cap_episodes else []
+    w = rule.window_episodes
+    if rule.promotion == "success" and n >= w:
+        c = np.concatenate([[0], np.cumsum(success.astype(np.int64))])
+        rate = (c[w:] - c[:-w]) / w  # after episode w-1+j: the share over the last w, as record() divides
+        hit = np.flatnonzero(rate >= rule.threshold)
+        if hit.size:
+            ends.append(int(hit[0]) + w - 1)
+    return min(ends) if ends else None
+
+
+def gates_table(episodes: pd.DataFrame, axes: list[str], folder: Path, training_done: dict[str, bool]) -> pd.DataFrame:
+    """One row per cell x curriculum stage: how many episodes and env steps the stage took and how it ended.
+
+    ``episodes``: the counted episodes of the stage (the curriculum counts a stage's episodes until
+    it ends; episodes of the stage still in flight then finish later and are logged with it:
+    ``episodes_logged`` counts those too). ``steps_at_end`` / ``wall_s_at_end``: the cumulative env
+    steps and training seconds when the stage ended (its last logged episode when it has not
+    ended); ``steps_in_stage``: since the previous stage ended. ``success_rate_last_window``: training
+    success over the stage's last ``success_window`` counted episodes (all of them if fewer; all
+    logged episodes without a config), over ``window_episodes``. ``outcome``: ``passed gate``
+    (success-gated, ended before its cap), ``cap`` (success-gated, ran its whole cap), ``budget``
+    (promotion by budget: not gated), ``running`` (a cell whose training is not done, per
+    ``training_done``, in a stage that has not ended), ``unknown`` (no ``cells/CELL/config.resolved.toml``,
+    or the log ends before the stage's end). ``cap_episodes`` and ``threshold`` come from that
+    config (threshold empty for promotion by budget).
+    """
+    if episodes.empty:
+        return pd.DataFrame()
+    keep = _axis_columns(episodes, axes)
+    rows = []
+    for cell, e in _cell_logs(episodes):
+        rules = stage_rules(folder / "cells" / cell / "config.resolved.toml")
+        done = training_done.get(cell, True)
+        indices = sorted(e["stage_index"].unique())
+        prev_end = 0
+        for k in indices:
+            s = e[e["stage_index"] == k]
+            rule = rules[int(k)] if rules is not None and int(k) < len(rules) else None
+            if rule is not None and rule.name != s["stage"].iloc[0]:
+                rule = None  # the config's stages are not the log's: no cap or gate to compare with
+            ok = s["success"].to_numpy(dtype=bool)
+            end = stage_end(ok, rule) if rule is not None else None
+            last = end if end is not None else len(s) - 1
+            window = min(rule.window_episodes, last + 1) if rule is not None else len(s)
+            if rule is not None and end is not None:
+                outcome = (
+                    "budget"
+                    if rule.promotion != "success"
+                    else ("passed gate" if end + 1 < rule.cap_episodes else "cap")
+                )
+            elif not done and k == indices[-1]:
+                outcome = "running"
+            else:
+                outcome = "unknown"
+            steps_end = int(s["timesteps"].iloc[last])
+            rows.append(
+                {
+                    "cell": cell,
+                    **{a: s[a].iloc[0] for a in keep},
+                    "stage": s["stage"].iloc[0],
+                    "stage_index": int(k),
+                    "promotion": rule.promotion if rule is not None else "",
+                    "episodes": last + 1,
+                    "episodes_logged": len(s),
+                    "cap_episodes": rule.cap_episodes if rule is not None else np.nan,
+                    "steps_in_stage": steps_end - prev_end,
+                    "steps_at_end": steps_end,
+                    "wall_s_at_end": float(s["wall_s"].iloc[last]),
+                    "success_rate_last_window": float(ok[last + 1 - window : last + 1].mean()),
+                    "window_episodes": window,
+                    "threshold": rule.threshold if rule is not None and rule.promotion == "success" else np.nan,
+                    "outcome": outcome,
+                }
+            )
+            prev_end = steps_end
+    out = pd.DataFrame(rows)
+    out["cap_episodes"] = out["cap_episodes"].astype("Int64")
+    return out
+
+
+#: Stage-end marker per outcome: drawn in ink (not the stage colour) so it shows on any segment.
+_OUTCOME_MARKERS: dict[str, dict[str, Any]] = {
+    "passed gate": dict(marker="o", ms=7.5, mfc="0.1", mec="white", mew=1.0),
+    "cap": dict(marker="o", ms=7.5, mfc="white", mec="0.1", mew=1.8),
+    "budget": dict(marker="|", ms=13, mfc="0.1", mec="0.1", mew=2.0),
+    "running": dict(marker=">", ms=7.5, mfc="0.55", mec="0.1", mew=1.0),
+    "unknown": dict(marker="x", ms=7, mfc="0.1", mec="0.1", mew=1.6),
+}
+
+
+def _stage_colors(gates: pd.DataFrame) -> dict[str, Any]:
+    """One colour per stage name, the same in every sweep: viridis over the curriculum steps of
+    :data:`harness.reporting.tables.STAGE_ORDER`; other names take greys in training order."""
+    import matplotlib
+
+    known = [s for s in T.STAGE_ORDER if s != "final"]
+    cmap = matplotlib.colormaps["viridis"]
+    colors: dict[str, Any] = {s: cmap(0.12 + 0.8 * i / max(len(known) - 1, 1)) for i, s in enumerate(known)}
+    first = gates.groupby("stage")["stage_index"].min()
+    others = sorted((s for s in first.index if s not in colors), key=lambda s: (first[s], s))
+    colors.update(
+        {s: matplotlib.colors.to_rgba(str(0.3 + 0.5 * i / max(len(others), 1))) for i, s in enumerate(others)}
+    )
+    return {s: colors[s] for s in sorted(first.index, key=lambda s: (first[s], s))}
+
+
+def draw_curriculum_gates(gates: pd.DataFrame, order: list[str], labels: dict[str, str], meta: dict) -> Figure:
+    """One row per cell: its curriculum stages as segments over cumulative env steps, a marker at each stage end.
+
+    Marker shapes follow ``outcome`` (filled circle: passed its success gate; hollow: ran its cap;
+    tick: promotion by budget; triangle: still running); the text in a segment is its counted episodes.
+    """
+    fig = F.new_figure(
+        f"Curriculum gates per cell (sweep {meta['name']})",
+        "Each row is one cell's training: a segment per curriculum stage from the previous stage's end to its "
+        "own, over cumulative env steps; text: episodes the stage counted (k = thousand); at the row's end: "
+        "training wall-clock time. Filled circle: the stage ended at its success gate (training success over "
+        "its last success_window episodes reached the threshold) before its episode cap; hollow circle: it ran "
+        "its whole cap; tick: promotion by budget (no gate); triangle: still training; cross: unknown (no "
+        "resolved config, or the log ends before the stage did). "
+        "Source: episodes.parquet and cells/CELL/config.resolved.toml.",
+    )
+    ax = fig.subplots()
+    colors = _stage_colors(gates)
+    span = max(float(gates["steps_at_end"].max()) / 1e6, 1e-9)
+    y_of = {c: i for i, c in enumerate(order)}
+    last_stage = gates.groupby("cell")["stage_index"].max()
+    for r in gates.itertuples(index=False):
+        if r.cell not in y_of:
+            continue
+        y = y_of[r.cell]
+        x1 = r.steps_at_end / 1e6
+        x0 = x1 - r.steps_in_stage / 1e6
+        col = colors[r.stage]
+        ax.barh(y, x1 - x0, left=x0, height=0.56, color=col, edgecolor="white", linewidth=0.6)
+        if (x1 - x0) / span > 0.05:
+            lum = 0.299 * col[0] + 0.587 * col[1] + 0.114 * col[2]
+            n = int(r.episodes)
+            text = str(n) if n < 1000 else f"{n / 1000:.1f}k" if n < 10_000 else f"{n / 1000:.0f}k"
+            ax.text(
+                (x0 + x1) / 2, y, text, ha="center", va="center", fontsize=6.5, color="white" if lum < 0.5 else "black"
+            )
+        if r.stage_index == last_stage[r.cell]:
+            wall = f"{r.wall_s_at_end:.0f} s" if r.wall_s_at_end < 600 else f"{r.wall_s_at_end / 60:.0f} min"
+            ax.text(x1 + span * 0.012, y, wall, va="center", fontsize=6.5, color="0.35")
+        ax.plot([x1], [y], ls="", zorder=4, **_OUTCOME_MARKERS[r.outcome])
+    ax.set_yticks(range(len(order)), [labels.get(c, c) for c in order], fontsize=7.5)
+    ax.set_ylim(len(order) - 0.4, -0.6)
+    ax.set_xlim(0, span * 1.08)
+    ax.set_xlabel("cumulative env steps (millions)")
+    ax.grid(axis="x", color="0.9", lw=0.6)
+    ax.set_axisbelow(True)
+    for yy in range(len(order)):
+        ax.axhline(yy, color="0.93", lw=0.5, zorder=0)
+    stage_handles = [Patch(facecolor=c, label=s) for s, c in colors.items()]
+    seen = [o for o in GATE_OUTCOMES if o in set(gates["outcome"])]
+    outcome_handles = [Line2D([], [], ls="", label=o, **_OUTCOME_MARKERS[o]) for o in seen]
+    spacer = Patch(facecolor="none", edgecolor="none", label="")
+    heading = Patch(facecolor="none", edgecolor="none", label="stage end:")
+    fig.legend(handles=[*stage_handles, spacer, heading, *outcome_handles], loc="outside right upper", title="stage")
+    return fig
+
+
+def _cell_labels(meta: dict, axes: list[str]) -> dict[str, str]:
+    """Row label per cell id: its non-seed axis values (last part of the key) and seed, e.g. ``rnd=true, seed 1``."""
+    return {
+        c["id"]: ", ".join(f"{k.split('.')[-1]}={_fmt(c['axes'][k])}" for k in axes if k != "seed")
+        + (f", seed {c['axes']['seed']}" if "seed" in c["axes"] else "")
+        for c in meta["cells"]
+    }
+
+
 def _safe(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
 
@@ -485,6 +721,7 @@ def build_sweep_report(folder: str | Path, out_dir: str | Path, title: str | Non
             f"{', ...' if len(not_done) > 6 else ''}): their results are absent from the pages"
         )
     points = cell_points(res, st.axes)
+    cell_labels = _cell_labels(meta, st.axes)
     pages: list[_Page] = []
     created = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
     pages.append(
@@ -544,17 +781,30 @@ def build_sweep_report(folder: str | Path, out_dir: str | Path, title: str | Non
     else:
         why = reasons_table(st.reasons, res, st.axes)
         cell_order = [c["id"] for c in meta["cells"] if c["id"] in set(why["cell"])]
-        cell_labels = {
-            c["id"]: ", ".join(f"{k.split('.')[-1]}={_fmt(c['axes'][k])}" for k in st.axes if k != "seed")
-            + (f", seed {c['axes']['seed']}" if "seed" in c["axes"] else "")
-            for c in meta["cells"]
-        }
         pages.append(
             _Page(
                 "14_failure_reasons",
                 "Failure reasons per cell",
                 why,
                 functools.partial(draw_failure_reasons, why, cell_order, cell_labels, meta),
+            )
+        )
+
+    title15 = "Curriculum gates per cell"
+    if st.episodes.empty:
+        reason = "no training episodes in episodes.parquet (no cell has finished training): no stage ends to show"
+        pages.append(_Page("15_curriculum_gates", title15, None, None, reason))
+    else:
+        col = "train" if "train" in cells.columns else "state"
+        done = {str(c): str(v) == "done" for c, v in zip(cells["cell"], cells[col])}
+        gates = gates_table(st.episodes, st.axes, st.path, done)
+        gate_order = [c["id"] for c in meta["cells"] if c["id"] in set(gates["cell"])]
+        pages.append(
+            _Page(
+                "15_curriculum_gates",
+                title15,
+                gates,
+                functools.partial(draw_curriculum_gates, gates, gate_order, cell_labels, meta),
             )
         )
 
