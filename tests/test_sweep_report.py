@@ -318,3 +318,27 @@ def test_curriculum_gates_replay_the_trainers_promotion_rule():
         st = CurriculumState(cfg)
         expect = next((i for i, s in enumerate(ok) if st.record(bool(s))), None)
         assert stage_end(ok, StageRule("stage1", cap, threshold, promotion, window)) == expect
+
+
+def test_failure_reasons_count_the_final_policy_once():
+    """A stage-1 policy's failures and a second evaluation of the same trials stay out of "why cells fail"."""
+    from harness.reporting.sweep import reasons_table
+
+    base = {"cell": "c0", "seed": 0, "backend": "pointmass", "scenario": "scenario2"}
+    results = pd.DataFrame(
+        [
+            base | {"evaluation": "tables", "policy_stage": "final", "case": "a", "trials": 100},
+            base | {"evaluation": "steps", "policy_stage": "stage1", "case": "a", "trials": 100},
+            base | {"evaluation": "steps", "policy_stage": "final", "case": "a", "trials": 100},
+        ]
+    )
+    reasons = pd.DataFrame(
+        [
+            base | {"evaluation": "tables", "policy_stage": "final", "reason": "diverged", "failures": 3},
+            base | {"evaluation": "steps", "policy_stage": "stage1", "reason": "ground", "failures": 60},
+            base | {"evaluation": "steps", "policy_stage": "final", "reason": "diverged", "failures": 3},
+        ]
+    )
+    why = reasons_table(reasons, results, ["seed"])
+    assert why[["reason", "failures", "trials"]].values.tolist() == [["diverged", 3, 100]]
+    assert why["fraction"].tolist() == [pytest.approx(0.03)]

@@ -359,13 +359,30 @@ def draw_curves(curves: pd.DataFrame, factors: list[str], meta: dict) -> Figure:
     return fig
 
 
+def _final_policy_rows(df: pd.DataFrame) -> pd.DataFrame:
+    """The rows of each cell's final policy, from one evaluation per cell and scenario (the first in file order).
+
+    A sweep that also evaluates every curriculum stage (``stages = ["each"]``) would otherwise pool the
+    stage-1 policy's failures into "why cells fail", and two evaluations of the same trials would count twice.
+    """
+    if df.empty:
+        return df
+    if "policy_stage" in df.columns:
+        df = df[df["policy_stage"] == "final"]
+    if "evaluation" in df.columns and not df.empty:
+        first = df.groupby(["cell", "scenario"], sort=False)["evaluation"].transform("first")
+        df = df[df["evaluation"] == first]
+    return df
+
+
 def reasons_table(reasons: pd.DataFrame, results: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
-    """Failed trials per cell, scenario and reason, as a share of the cell's trials in that scenario.
+    """Failed trials of each cell's final policy per scenario and reason, as a share of its trials there.
 
     Every cell and scenario of ``results`` appears (``reason`` empty, 0 failures, when none failed),
     so a clean cell shows as a bar of zero rather than vanishing.
     """
     keep = ["cell", *_axis_columns(results, axes)]
+    results, reasons = _final_policy_rows(results), _final_policy_rows(reasons)
     totals = results.groupby([*keep, "scenario"], sort=False)["trials"].sum().reset_index()
     if reasons.empty:
         out = totals.assign(reason="", failures=0)
@@ -385,7 +402,7 @@ def draw_failure_reasons(why: pd.DataFrame, order: list[str], labels: dict[str, 
     """Stacked bars per cell (rows, named by ``labels``) and scenario (panels): share of trials failed per reason."""
     fig = F.new_figure(
         f"Why cells fail (sweep {meta['name']})",
-        "Failed trials of each cell by termination reason, as % of that cell's trials in the scenario "
+        "Failed trials of each cell's final policy by termination reason, as % of its trials in the scenario "
         f"(all cases or subgoal counts pooled). '{SUBGOAL_MISSED}': the final goal was reached after a "
         "subgoal was skipped. Source: reasons.parquet.",
     )
@@ -679,8 +696,10 @@ def draw_curriculum_gates(gates: pd.DataFrame, order: list[str], labels: dict[st
 def _cell_labels(meta: dict, axes: list[str]) -> dict[str, str]:
     """Row label per cell id: its non-seed axis values (last part of the key) and seed, e.g. ``rnd=true, seed 1``."""
     return {
-        c["id"]: ", ".join(f"{k.split('.')[-1]}={_fmt(c['axes'][k])}" for k in axes if k != "seed")
-        + (f", seed {c['axes']['seed']}" if "seed" in c["axes"] else "")
+        c["id"]: ", ".join(
+            [f"{k.split('.')[-1]}={_fmt(c['axes'][k])}" for k in axes if k != "seed"]
+            + ([f"seed {c['axes']['seed']}"] if "seed" in c["axes"] else [])
+        )
         for c in meta["cells"]
     }
 
