@@ -3,6 +3,8 @@
 # Training (one run per seed; wall-clock in each run's final_policy.card.json, `train_wall_s`;
 # results of earlier full.toml variants: results/variants/README.md):
 #   uav-harness train --config curriculum/full.toml --run-dir runs/full_s$S --seed $S            # S = 0 1 2
+# (seed 1, retrained with the 15k last-stage cap: `uav-harness bench learn --config curriculum/full.toml --seed 1
+#  --out runs/full_s1 --json`, the same training; its 30k-cap results: results/variants/5c5ee09-cap30k/)
 #   uav-harness train --config curriculum/paper_ecv.toml --run-dir runs/paper_ecv_s0 --seed 0    # paper-faithful
 # runs/paper_full_s0 holds the policy shipped before issue 9 (curriculum/paper.toml with the `full`
 # observation, `reproduce --budget paper` seed 0); runs/full_nofence_s$S are full.toml seeds 0, 1
@@ -44,7 +46,7 @@ row() {
       for x in full-s0 full-s1 full-s2 scripted paper-full-s0 paper-ecv-s0; do f+=("$OUT/$x-hard"); done
       $UH report "${f[@]}" --run runs/full_s0 --out reports/full-curriculum \
         --title "Full curriculum (issue 9): redrawn scenario 2 and hard random missions" ;;
-    ship)  # the shipped policy: the seed best on the validation missions (499 / 492 / 498 of 500 for seeds 0 / 1 / 2)
+    ship)  # the shipped policy: the seed best on the validation missions (499 / 497 / 498 of 500 for seeds 0 / 1 / 2)
       "${PY:-python}" -m harness.commands.ship runs/full_s0/final_policy.zip "$OUT/full-s0" ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
   esac
