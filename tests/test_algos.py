@@ -99,6 +99,7 @@ def test_default_config_is_valid_and_builds_from_toml_table():
         ("activation", "sigmoid"),
         ("sil_min_buffer_size", 10**7),
         ("rnd_update_proportion", 0.0),
+        ("rnd_update_epochs", 5),
         ("net_arch", [64, 0]),
     ],
 )
@@ -318,6 +319,18 @@ def test_rnd_target_never_changes_during_training_and_stats_are_set():
     # warm-up (4 x 8 observations) + 3 rollouts of 128 next observations entered the normaliser
     assert rnd.obs_count.item() == pytest.approx(4 * 8 + STEPS, abs=1e-3)
     assert np.isfinite(rnd.intrinsic_reward_std) and rnd.intrinsic_reward_std > 0
+
+
+@pytest.mark.parametrize("update_epochs, expected_epochs", [(0, 2), (1, 1), (2, 2)])
+def test_rnd_predictor_trains_only_in_the_first_rnd_update_epochs(update_epochs, expected_epochs):
+    # TINY: 16 steps x 8 envs = 128 transitions per rollout, minibatches of 64 -> 2 per epoch, n_epochs = 2.
+    # Adam counts the steps each predictor parameter took: minibatches of the epochs it trained in.
+    model = train(tiny(sil=False, rnd_update_proportion=1.0, rnd_update_epochs=update_epochs))
+    rnd, opt = model.policy.rnd, model.policy.optimizer
+    steps = {int(opt.state[p]["step"]) for p in rnd.predictor.parameters()}
+    assert steps == {3 * 2 * expected_epochs}  # 3 iterations x 2 minibatches x epochs with the predictor loss
+    ac_steps = {int(opt.state[p]["step"]) for p in model.policy.actor_critic_parameters()}
+    assert ac_steps == {3 * 2 * 2}  # the actor-critic steps in every minibatch of every epoch
 
 
 # ------------------------------------------------------------------------------ PPORNDSIL

@@ -68,6 +68,7 @@ class AlgoConfig:
     rnd_output_dim: int = 64  #: embedding size of RND target/predictor outputs
     rnd_learning_rate: float = 1e-4  #: Adam step size of the RND predictor
     rnd_update_proportion: float = 0.25  #: fraction of each PPO minibatch the predictor trains on, (0, 1]
+    rnd_update_epochs: int = 0  #: PPO epochs (the first k) in which the predictor trains; 0 = all n_epochs
     gamma_int: float = 0.99  #: discount of the (non-episodic) intrinsic return
     ext_coef: float = 2.0  #: weight of the extrinsic advantage in the combined advantage
     int_coef: float = 1.0  #: weight of the intrinsic advantage in the combined advantage
@@ -133,6 +134,12 @@ class AlgoConfig:
             need(getattr(self, name) >= 0, name, ">= 0", f"set {name} to 0 or a positive weight")
         need(self.sil_beta <= 1, "sil_beta", "in [0, 1]", "use e.g. 0.1")
         need(0 < self.rnd_update_proportion <= 1, "rnd_update_proportion", "in (0, 1]", "use e.g. 0.25")
+        need(
+            0 <= self.rnd_update_epochs <= self.n_epochs,
+            "rnd_update_epochs",
+            f"in [0, n_epochs={self.n_epochs}] (0 = every epoch)",
+            "use 0, or e.g. 1 to train the predictor in the first epoch only",
+        )
         need(self.rnd_obs_warmup_steps >= 0, "rnd_obs_warmup_steps", ">= 0", "use 0 to skip the warm-up")
         need(
             self.sil_updates_per_iteration >= 0, "sil_updates_per_iteration", ">= 0", "use 0 to store but never replay"

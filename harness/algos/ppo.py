@@ -12,8 +12,9 @@
 ``train``
     Without RND: SB3's ``PPO.train`` unchanged. With RND: the same PPO loop plus the
     intrinsic value loss and the predictor loss on a random ``rnd_update_proportion`` of
-    each minibatch. With SIL: ``sil_updates_per_iteration`` prioritised SIL steps after
-    the PPO epochs, through the policy's Adam (as in the reference PPO+SIL).
+    each minibatch, in the first ``rnd_update_epochs`` epochs (default: all). With SIL:
+    ``sil_updates_per_iteration`` prioritised SIL steps after the PPO epochs, through the
+    policy's Adam (as in the reference PPO+SIL).
 
 With ``rnd = sil = False`` and ``reward_scale = 1`` it trains exactly like ``PPO``.
 
@@ -387,7 +388,9 @@ class PPORNDSIL(PPO):
         ac_params = self.policy.actor_critic_parameters()
         predictor_params = list(rnd.predictor.parameters())
         logs: dict[str, list[float]] = defaultdict(list)
-        for _ in range(self.n_epochs):
+        predictor_epochs = cfg.rnd_update_epochs or self.n_epochs
+        for epoch in range(self.n_epochs):
+            train_predictor = epoch < predictor_epochs
             for data in self.rollout_buffer.get(self.batch_size):
                 actions = (
                     data.actions.long().flatten() if isinstance(self.action_space, spaces.Discrete) else data.actions
@@ -403,18 +406,21 @@ class PPORNDSIL(PPO):
                 value_loss = F.mse_loss(data.returns, values.flatten())
                 value_loss_int = F.mse_loss(data.returns_int, values_int.flatten())
                 entropy_loss = -th.mean(entropy) if entropy is not None else th.mean(log_prob)
-                chosen = th.rand(len(data.rnd_obs), device=self.device) < cfg.rnd_update_proportion
-                rnd_loss = (
-                    rnd.predictor_loss(data.rnd_obs[chosen]) if bool(chosen.any()) else th.zeros((), device=self.device)
-                )
-                loss = (
-                    policy_loss + self.ent_coef * entropy_loss + self.vf_coef * (value_loss + value_loss_int) + rnd_loss
-                )
+                loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * (value_loss + value_loss_int)
+                if train_predictor:  # outside the first rnd_update_epochs: no draw, no predictor grads (Adam skips it)
+                    chosen = th.rand(len(data.rnd_obs), device=self.device) < cfg.rnd_update_proportion
+                    if bool(chosen.any()):
+                        rnd_loss = rnd.predictor_loss(data.rnd_obs[chosen])
+                        loss = loss + rnd_loss
+                        logs["rnd"].append(rnd_loss.item())
+                    else:
+                        logs["rnd"].append(0.0)
 
                 self.policy.optimizer.zero_grad()
                 loss.backward()
                 th.nn.utils.clip_grad_norm_(ac_params, self.max_grad_norm)
-                th.nn.utils.clip_grad_norm_(predictor_params, self.max_grad_norm)
+                if train_predictor:
+                    th.nn.utils.clip_grad_norm_(predictor_params, self.max_grad_norm)
                 self.policy.optimizer.step()
                 with th.no_grad():
                     log_ratio = log_prob - data.old_log_prob
@@ -424,7 +430,6 @@ class PPORNDSIL(PPO):
                 logs["value_loss_int"].append(value_loss_int.item())
                 logs["entropy_loss"].append(entropy_loss.item())
                 logs["clip_fraction"].append(float(th.mean((th.abs(ratio - 1) > clip_range).float())))
-                logs["rnd"].append(rnd_loss.item())
             self._n_updates += 1
         for key, values_list in logs.items():
             if key != "rnd":
