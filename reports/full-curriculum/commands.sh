@@ -40,6 +40,13 @@ row() {
                   hard "$1:curriculum" runs/paper_ecv_s0/final_policy.zip ;;
     full-nofence-s0|full-nofence-s1)
       hard "$1:curriculum" "runs/full_nofence_s${1#full-nofence-s}/final_policy.zip" ;;
+    stalls)  # how the shipped seeds stall on scenario 2 (trajectories kept in a temporary folder) -> $OUT/stalls.csv
+      t=$(mktemp -d); d=()
+      for S in 0 1 2; do
+        $UH evaluate --policy "runs/full_s$S/final_policy.zip" --label "full-s$S:curriculum" --scenarios scenario2 \
+          --trials 100 --out "$t/s$S" > /dev/null 2>&1; d+=("$t/s$S")
+      done
+      "${PY:-python}" reports/full-curriculum/stalls.py "${d[@]}" --csv "$OUT/stalls.csv"; rm -rf "$t" ;;
     report)  # the committed report over the folders above (current full.toml seeds, references, scripted)
       f=()
       for x in full-s0 full-s1 full-s2 scripted paper-full-s0 paper-ecv-s0; do f+=("$OUT/$x"); done
