@@ -139,6 +139,28 @@ def test_success_by_case_csv(full, final):
     )
 
 
+def test_random_preset_missions_pool_per_subgoal_count():
+    # a preset names one case per mission (n2_000, ...): the per-case table pools them per count
+    from harness.reporting.tables import success_by_case
+
+    final = pd.DataFrame(
+        {
+            "policy": "p",
+            "policy_stage": "final",
+            "scenario": ["random_hard"] * 3 + ["scenario2"],
+            "case": ["n2_000", "n2_001", "n3_000", "c"],
+            "n_subgoals": [2, 2, 3, 3],
+            "backend": "pointmass",
+            "success": [True, False, True, True],
+        }
+    )
+    got = success_by_case(final).set_index(["scenario", "case"])
+    assert got.loc[("random_hard", "2 subgoals"), "trials"] == 2
+    assert got.loc[("random_hard", "2 subgoals"), "successes"] == 1
+    assert got.loc[("random_hard", "3 subgoals"), "trials"] == 1
+    assert got.loc[("scenario2", "c"), "trials"] == 1 and len(got) == 3
+
+
 def test_transfer_gap_csv(full, final):
     _, out = full
     r = rates(final, ["policy", "scenario", "case", "backend"]).set_index(["policy", "scenario", "case", "backend"])

@@ -64,6 +64,9 @@ def backend_label(b: str) -> str:
 
 
 def case_label(scenario: str, case: str) -> str:
+    """Short x-axis label: ``S2 c``; a random preset's pooled count reads ``hard 3sg``."""
+    if scenario.startswith("random_") and case.endswith(" subgoals"):
+        return f"{scenario[len('random_') :]} {case.split()[0]}sg"
     return f"{SCENARIO_SHORT.get(scenario, scenario)} {case}"
 
 

@@ -16,6 +16,7 @@ import pandas as pd
 import tomllib
 
 from harness.reasons import failure_reasons_of
+from harness.results import is_random_scenario
 from harness.stats import newcombe_interval, wilson_interval
 
 #: Curriculum steps in training order (paper Figure 14); unknown stages sort after these.
@@ -174,7 +175,18 @@ def table1(final: pd.DataFrame, paper: dict[str, Any]) -> pd.DataFrame:
 
 
 def success_by_case(final: pd.DataFrame) -> pd.DataFrame:
-    """Success rate per (policy, policy_stage, scenario, case, backend)."""
+    """Success rate per (policy, policy_stage, scenario, case, backend).
+
+    Random missions are drawn anew per mission (cases ``n3_017`` ...), so their trials are
+    pooled per subgoal count: case ``"3 subgoals"`` (the per-case pages and the transfer gap
+    then read per count, not per mission).
+    """
+    if len(final) and "n_subgoals" in final.columns:
+        # presets (``random_<name>``) name one case per mission; the legacy ``random`` already per count
+        rnd = final["scenario"].map(lambda sc: is_random_scenario(sc) and sc != "random").astype(bool)
+        if rnd.any():
+            final = final.copy()
+            final.loc[rnd, "case"] = final.loc[rnd, "n_subgoals"].astype(int).map(lambda k: f"{k} subgoals")
     return rate_table(final, ["policy", "policy_stage", "scenario", "case", "backend"])
 
 
