@@ -22,7 +22,7 @@ episodes of 100-1000 steps ending with +20 goal / -10 out of box / -5 fuel, -0.0
 - RND: CleanRL ``ppo_rnd_envpool`` values (update proportion 0.25, gamma_int 0.99,
   ext/int coefficients 2/1, learning rate 1e-4, observation clip 5); the networks are
   small (64x64 -> 64) because the input is a 30-dim vector, not an image. The predictor
-  trains in every PPO epoch (``rnd_update_epochs = 0``) as there; ``curriculum/full.toml``
+  trains in every PPO epoch (``rnd_update_epochs = 0``) as there; ``curriculum/full_fast.toml``
   trains it in the first epoch only, which removes most of RND's cost in the update.
 - SIL: reference PPO+SIL values (alpha 0.6, beta 0.1, w_value 0.01, clip 1, loss scale
   0.1, 10 updates per iteration, grad-norm clip shared with PPO at 0.5); buffer 1e5

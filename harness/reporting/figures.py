@@ -23,7 +23,8 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
 
 from harness.reasons import SUBGOAL_MISSED
-from harness.reporting.tables import backend_key, case_key, policy_key, stage_key
+from harness.reporting.tables import RANDOM_COUNT_SUFFIX, backend_key, case_key, policy_key, stage_key
+from harness.results import is_random_scenario, random_preset_of
 
 if TYPE_CHECKING:
     from matplotlib.typing import RcKeyType
@@ -64,9 +65,9 @@ def backend_label(b: str) -> str:
 
 
 def case_label(scenario: str, case: str) -> str:
-    """Short x-axis label: ``S2 c``; a random preset's pooled count reads ``hard 3sg``."""
-    if scenario.startswith("random_") and case.endswith(" subgoals"):
-        return f"{scenario[len('random_') :]} {case.split()[0]}sg"
+    """Short x-axis label: ``S2 c``; a random preset's pooled count (``3 subgoals``) reads ``hard 3sg``."""
+    if is_random_scenario(scenario) and case.endswith(RANDOM_COUNT_SUFFIX):
+        return f"{random_preset_of(scenario)} {case.removesuffix(RANDOM_COUNT_SUFFIX)}sg"
     return f"{SCENARIO_SHORT.get(scenario, scenario)} {case}"
 
 

@@ -174,6 +174,15 @@ def table1(final: pd.DataFrame, paper: dict[str, Any]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+#: Suffix of the case names under which :func:`success_by_case` pools a random preset's missions.
+RANDOM_COUNT_SUFFIX = " subgoals"
+
+
+def random_count_case(n_subgoals: int) -> str:
+    """The case name under which :func:`success_by_case` pools a random preset's missions."""
+    return f"{n_subgoals}{RANDOM_COUNT_SUFFIX}"
+
+
 def success_by_case(final: pd.DataFrame) -> pd.DataFrame:
     """Success rate per (policy, policy_stage, scenario, case, backend).
 
@@ -186,7 +195,7 @@ def success_by_case(final: pd.DataFrame) -> pd.DataFrame:
         rnd = final["scenario"].map(lambda sc: is_random_scenario(sc) and sc != "random").astype(bool)
         if rnd.any():
             final = final.copy()
-            final.loc[rnd, "case"] = final.loc[rnd, "n_subgoals"].astype(int).map(lambda k: f"{k} subgoals")
+            final.loc[rnd, "case"] = final.loc[rnd, "n_subgoals"].astype(int).map(random_count_case)
     return rate_table(final, ["policy", "policy_stage", "scenario", "case", "backend"])
 
 
