@@ -21,7 +21,9 @@
   drawn uniformly from ``n_goals..n_goals_max``), ``altitude_band_m`` (every new goal's
   altitude drawn from a band instead of a jitter around the previous one) and
   ``first_goal = "random"`` (first goal at a bearing within ``first_bearing_deg`` of the
-  start heading, ``leg_length_m`` away, instead of a stage-1 candidate).
+  start heading, ``leg_length_m`` away, instead of a stage-1 candidate) and
+  ``sharp_turn_fraction`` (that share of the turns drawn from ``sharp_turn_deg``, e.g. 150-180
+  degrees, where the shipped seeds' failures concentrate: ``curriculum/full_sharp.toml``).
 
 Promotion: by fixed episode budgets (paper-faithful, ``promotion = "budget"``) or, as an
 option, when the success rate over a sliding window of episodes reaches a threshold
@@ -83,6 +85,8 @@ class StageConfig:
     n_goals_max: int = 0  #: > n_goals: goals per mission drawn uniformly from n_goals..n_goals_max
     leg_length_m: tuple[float, float] = (15_000.0, 22_000.0)  #: distance between successive goals
     turn_deg: tuple[float, float] = (60.0, 120.0)  #: magnitude of each new leg's turn from the previous leg
+    sharp_turn_fraction: float = 0.0  #: share of turns drawn from ``sharp_turn_deg`` instead of ``turn_deg``
+    sharp_turn_deg: tuple[float, float] = (150.0, 180.0)  #: magnitude range of those sharp turns
     turn_direction: Literal["random", "toward_start"] = "random"  #: unbiased, or the legacy (biased) rule
     reversal_fraction: float = 0.0  #: share of missions with >= 2 turns whose turn direction changes once
     altitude_jitter_m: float = 1000.0  #: uniform half-width of a new goal's altitude change
@@ -107,6 +111,14 @@ class StageConfig:
         require(
             len(self.turn_deg) == 2 and 0 <= self.turn_deg[0] <= self.turn_deg[1] <= 180,
             f"{where}: turn_deg={list(self.turn_deg)} must be [lo, hi] within [0, 180]",
+        )
+        require(
+            0.0 <= self.sharp_turn_fraction <= 1.0,
+            f"{where}: sharp_turn_fraction={self.sharp_turn_fraction} must be in [0, 1] (0: every turn from turn_deg)",
+        )
+        require(
+            len(self.sharp_turn_deg) == 2 and 0 <= self.sharp_turn_deg[0] <= self.sharp_turn_deg[1] <= 180,
+            f"{where}: sharp_turn_deg={list(self.sharp_turn_deg)} must be [lo, hi] within [0, 180]",
         )
         require(
             self.turn_direction in ("random", "toward_start"),
@@ -214,6 +226,15 @@ class StageSampler:
             signs[int(rng.integers(1, n_turns)) :] *= -1.0
         return signs
 
+    def _turn_range(self, rng: np.random.Generator) -> tuple[float, float]:
+        """The range one turn's magnitude is drawn from: ``sharp_turn_deg`` with probability
+        ``sharp_turn_fraction``, else ``turn_deg``. Draws nothing extra when the fraction is 0,
+        so configs without the option sample exactly as before."""
+        s = self.stage
+        if s.sharp_turn_fraction > 0.0 and rng.random() < s.sharp_turn_fraction:
+            return s.sharp_turn_deg
+        return s.turn_deg
+
     def _inside(self, p: np.ndarray) -> bool:
         w, m = self.world, self.margin_m
         return (w.north_min_m + m <= p[0] <= w.north_max_m - m) and (w.east_min_m + m <= p[1] <= w.east_max_m - m)
@@ -230,7 +251,7 @@ class StageSampler:
             for k in range(n_goals - 1):
                 g = goals[-1]
                 leg = math.atan2(g[1] - prev[1], g[0] - prev[0])
-                turn = math.radians(rng.uniform(*s.turn_deg))
+                turn = math.radians(rng.uniform(*self._turn_range(rng)))
                 if s.turn_direction == "toward_start":  # legacy rule (biased), kept for old runs
                     home = math.atan2(start[1] - g[1], start[0] - g[0])
                     to_home = (home - leg + math.pi) % (2 * math.pi) - math.pi
