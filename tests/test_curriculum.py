@@ -143,6 +143,31 @@ def test_full_curriculum_stages_cover_the_test_distribution():
     assert (big > np.radians(150)).mean() > 0.1, "turns up to 180 deg are trained"
 
 
+def test_sharp_turn_fraction_adds_turns_near_180_and_leaves_other_configs_unchanged():
+    """Issue 9 (curriculum/full_sharp.toml): a quarter of the turns from 150-180 deg more than
+    doubles the share above 150 deg; without the option the sampler draws exactly as before
+    (the 50th mission of full.toml's last stage, rng seed 11, as sampled before the option existed)."""
+    start = StartState()
+
+    def share_above_150(config: str) -> float:
+        cur = load_train_config(config, budget="paper").curriculum
+        s = StageSampler(cur.stages[-1], cur.candidates, start=start)
+        rng = np.random.default_rng(3)
+        t = np.concatenate([np.abs(_turns(start, s.sample(rng)))[1:] for _ in range(3000)])
+        assert np.all(t <= math.pi + 1e-9)
+        return float((t > np.radians(150)).mean())
+
+    plain, sharp = share_above_150("curriculum/full.toml"), share_above_150("curriculum/full_sharp.toml")
+    assert 0.15 <= plain <= 0.26, plain  # 1/6 drawn, a bit more kept (sharp turns stay inside the box)
+    assert sharp >= plain + 0.15, (plain, sharp)  # + 0.25 x (1 - 1/6) drawn
+    cur = load_train_config("curriculum/full.toml", budget="paper").curriculum
+    s = StageSampler(cur.stages[-1], cur.candidates)
+    rng = np.random.default_rng(11)
+    ms = [s.sample(rng) for _ in range(50)]
+    assert sum(m.n_goals for m in ms) == 201
+    assert ms[-1].goals_m[-1] == pytest.approx((86902.66164786395, -38639.33051206641, 4023.5284946473694), abs=1e-6)
+
+
 def test_bad_stage_values_are_one_line_errors():
     from dataclasses import replace
 
@@ -152,6 +177,8 @@ def test_bad_stage_values_are_one_line_errors():
         ({"n_goals_max": 1}, "n_goals_max=1 must be 0"),
         ({"turn_direction": "up"}, "turn_direction='up'"),
         ({"altitude_band_m": (9000.0, 3000.0)}, "altitude_band_m="),
+        ({"sharp_turn_fraction": -0.1}, "sharp_turn_fraction=-0.1 must be in"),
+        ({"sharp_turn_deg": (170.0, 150.0)}, "sharp_turn_deg="),
     ]:
         with pytest.raises(ConfigError, match=phrase):
             replace(stage, **kw).validate()
