@@ -47,6 +47,8 @@ row() {
           --trials 100 --out "$t/s$S" > /dev/null 2>&1; d+=("$t/s$S")
       done
       "${PY:-python}" reports/full-curriculum/stalls.py "${d[@]}" --csv "$OUT/stalls.csv"; rm -rf "$t" ;;
+    variants)  # per seed: Table 1 columns, hard per count, validation, stalls, hard failures on turns > 150 deg
+      "${PY:-python}" reports/full-curriculum/variants.py "$OUT" "$OUT"/variants/*/ --csv "$OUT/variants.csv" ;;
     report)  # the committed report over the folders above (current full.toml seeds, references, scripted)
       f=()
       for x in full-s0 full-s1 full-s2 scripted paper-full-s0 paper-ecv-s0; do f+=("$OUT/$x"); done
