@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# The commands that produced reports/c172p-policy/ (issue 11 item 6: a second airframe, flown by a policy).
+# The policy: `uav-harness bench learn --config curriculum/c172p_full.toml --seed 0 --out runs/c172p_full_s0 --json`
+#   (the full curriculum, every drawn mission scaled to the c172p by aircraft/c172p.toml [missions];
+#   wall-clock and steps in results/bench_learn_c172p_full_s0.json), its final_policy.zip and card copied
+#   to policies/c172p_full_s0.{zip,card.json}. Its card names the aircraft, so `evaluate` flies the c172p
+#   and scales every scenario and random mission by the same table.
+# Usage: bash reports/c172p-policy/commands.sh [ROW ...]   (default: every row below)
+set -euo pipefail
+R=reports/c172p-policy
+O=$R/results
+UH="${UH:-uav-harness}"
+P=$R/policies/c172p_full_s0.zip
+L=c172p-s0:curriculum
+ev() {  # out [evaluate flags...]: one evaluation folder + its JSON summary
+  local out=$1; shift
+  $UH evaluate --policy "$P" --label "$L" --no-trajectories --out "$O/$out" --json "$@" > "$O/$out.json"
+}
+row() {
+  case "$1" in
+    pm)      ev pm-c172p-s0 --scenarios scenario1 scenario2 scenario2_gentle --trials 100 ;;
+    pm-hard) ev pm-c172p-s0-hard --random-missions hard --random-n 300 --trials 1 ;;
+    jsbsim)  ev jsb-c172p-s0 --scenarios scenario1 scenario2 --trials "${JSBSIM_TRIALS:-25}" --dynamics jsbsim --workers 2 ;;
+    jsbsim-hard)  # the first N of the same hard missions per count (the draw is seeded: a prefix of the point mass's 300)
+      ev jsb-c172p-s0-hard --random-missions hard --random-n "${JSBSIM_HARD_N:-60}" --trials 1 --dynamics jsbsim --workers 2 ;;
+    scripted)  # the scripted pilot on the same scaled missions (is the airframe able to fly them?)
+      $UH evaluate --policy scripted --aircraft c172p --scenarios scenario1 scenario2 scenario2_gentle --trials 100 \
+        --no-trajectories --out "$O/pm-scripted" --json > "$O/pm-scripted.json"
+      $UH evaluate --policy scripted --aircraft c172p --random-missions hard --random-n 300 --trials 1 \
+        --no-trajectories --out "$O/pm-scripted-hard" --json > "$O/pm-scripted-hard.json" ;;
+    report)
+      $UH report "$O/pm-c172p-s0" "$O/pm-c172p-s0-hard" "$O/jsb-c172p-s0" "$O/jsb-c172p-s0-hard" "$O/pm-scripted" "$O/pm-scripted-hard" \
+        --run runs/c172p_full_s0 --out $R \
+        --title "The c172p (second airframe): a full-curriculum policy on its scaled missions, both backends" ;;
+    *) echo "unknown row $1" >&2; exit 2 ;;
+  esac
+}
+rows=("$@")
+[ ${#rows[@]} -gt 0 ] || rows=(pm pm-hard scripted jsbsim jsbsim-hard report)
+mkdir -p $O
+for r in "${rows[@]}"; do row "$r"; done
