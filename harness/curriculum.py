@@ -94,6 +94,8 @@ class StageConfig:
     first_goal: Literal["candidates", "random"] = "candidates"  #: stage-1 candidate, or a random first leg
     first_bearing_deg: float = 90.0  #: first_goal = "random": bearing within +- this of the start heading
     success_threshold: float = 0.0  #: > 0: this stage's promotion threshold (0: the curriculum's)
+    ent_coef_scale: float = 1.0  #: factor on the algorithm's ``ent_coef`` while this stage trains
+    learning_rate_scale: float = 1.0  #: factor on the algorithm's ``learning_rate`` while this stage trains
 
     def validate(self) -> None:
         where = f"stage {self.name!r}"
@@ -139,6 +141,13 @@ class StageConfig:
             f"{where}: first_goal={self.first_goal!r} must be 'candidates' or 'random'",
         )
         require(0 <= self.first_bearing_deg <= 180, f"{where}: first_bearing_deg must be in [0, 180]")
+        for key in ("ent_coef_scale", "learning_rate_scale"):
+            v = getattr(self, key)
+            require(
+                math.isfinite(v) and (v >= 0 if key == "ent_coef_scale" else v > 0),
+                f"{where}: {key}={v} must be a finite factor {'>= 0' if key == 'ent_coef_scale' else '> 0'} "
+                f"(1: the [algo] value)",
+            )
         require(
             0 <= self.success_threshold <= 1,
             f"{where}: success_threshold={self.success_threshold} must be in [0, 1] (0: the curriculum's)",

@@ -401,9 +401,29 @@ class Trainer:
         return sampler if scale.is_identity else ScaledSampler(sampler, scale)
 
     def apply_stage(self, venv) -> None:
-        """Push the current stage into ``venv``: its missions for future episodes and its time limit."""
+        """Push the current stage into ``venv`` (its missions for future episodes and its time limit)
+        and into the model (its entropy bonus and learning rate)."""
         venv.set_sampler(self.stage_sampler())
         venv.set_max_episode_steps(self._stage().max_episode_steps)
+        self._apply_stage_algo()
+
+    def _apply_stage_algo(self) -> None:
+        """The current stage's ``ent_coef_scale`` / ``learning_rate_scale`` times the ``[algo]`` values.
+
+        Only a value that differs from the model's is written, so a curriculum without the factors
+        trains (and checkpoints) exactly as before; a resumed model gets its stage's values again.
+        """
+        from stable_baselines3.common.utils import ConstantSchedule
+
+        assert self.model is not None, "_apply_stage_algo needs a set-up trainer"
+        stage, algo = self._stage(), self.config.algo
+        ent_coef = algo.ent_coef * stage.ent_coef_scale
+        if self.model.ent_coef != ent_coef:
+            self.model.ent_coef = ent_coef
+        lr = algo.learning_rate * stage.learning_rate_scale
+        if self.model.learning_rate != lr:
+            self.model.learning_rate = lr
+            self.model.lr_schedule = ConstantSchedule(lr)
 
     def _build_env(self, seed: int | None):
         from harness.envs.vec_env import UAVGoalVecEnv
@@ -601,6 +621,7 @@ class Trainer:
             self._setup_new()
             self.save_checkpoint("start")
         assert self.model is not None  # set up above or restored by resume()
+        self._apply_stage_algo()
         if self.stop_signal is not None:
             raise self._interrupted()
         from harness.train_callback import CurriculumCallback

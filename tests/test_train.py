@@ -394,3 +394,32 @@ def test_resume_refuses_other_format(tmp_path):
         Trainer.resume(tmp_path / "nothing", progress=False)
     with pytest.raises(ConfigError, match="is not a training run folder"):
         Trainer.resume(tmp_path, progress=False)
+
+
+def test_a_stage_scales_the_entropy_bonus_and_learning_rate_while_it_trains(tmp_path):
+    """Issue 9 (curriculum/full_polish.toml): a stage's ent_coef_scale / learning_rate_scale reach the
+    model when the stage starts, survive its checkpoints, and a stage without them keeps [algo]'s values."""
+    from harness.algos import PPORNDSIL
+
+    base = write_tiny_config(tmp_path, episodes=None, checkpoint_interval_s=1000.0)
+    cfg_path = tmp_path / "polish.toml"
+    cfg_path.write_text(
+        f'extends = "{base.name}"\nname = "polish"\n'
+        '[[curriculum.stages]]\nname = "stage1"\nepisodes = 12\nn_goals = 1\nmax_episode_steps = 60\n'
+        '[[curriculum.stages]]\nname = "polish"\nepisodes = 6\nn_goals = 1\nmax_episode_steps = 60\n'
+        "ent_coef_scale = 0.1\nlearning_rate_scale = 0.25\n"
+    )
+    cfg = load_train_config(cfg_path, seed=0, budget="paper")
+    run = tmp_path / "run"
+    Trainer.create(cfg, run, progress=False).run()
+    ckpts = {p.name.split("_", 2)[-1]: p for p in (run / "checkpoints").iterdir() if p.is_dir()}
+    start = PPORNDSIL.load(ckpts["start"] / "model.zip", device="cpu")
+    final = PPORNDSIL.load(ckpts["final"] / "model.zip", device="cpu")
+    assert start.ent_coef == cfg.algo.ent_coef and start.learning_rate == cfg.algo.learning_rate
+    assert final.ent_coef == pytest.approx(0.1 * cfg.algo.ent_coef)
+    assert final.learning_rate == pytest.approx(0.25 * cfg.algo.learning_rate)
+    assert final.lr_schedule(0.5) == pytest.approx(0.25 * cfg.algo.learning_rate)
+    with pytest.raises(ConfigError, match="learning_rate_scale=0.0 must be a finite factor > 0"):
+        from dataclasses import replace
+
+        replace(cfg.curriculum.stages[1], learning_rate_scale=0.0).validate()
