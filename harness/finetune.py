@@ -142,7 +142,7 @@ def finetune_gap(
     init: str,
     out: str | Path,
     *,
-    config: str | Path = "curriculum/finetune.toml",
+    config: str | Path = "curriculum/finetune_full.toml",
     chunks: int = 5,
     chunk_steps: int = 100_000,
     n_envs: int | None = None,
