@@ -25,7 +25,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--config",
         default="curriculum/finetune_full.toml",
-        help="training config (its last stage, algo and env; default curriculum/finetune_full.toml, for full.toml's policies)",
+        help="training config (its last stage, algo and env; default curriculum/finetune_full.toml)",
     )
     p.add_argument(
         "--chunks", type=nonneg_int("chunks"), default=5, help="fine-tuning chunks (0: only evaluate --init)"
