@@ -33,6 +33,15 @@ row() {
     full-s0|full-s1|full-s2)
       p="runs/full_s${1#full-s}/final_policy.zip"; scen "$1:curriculum" "$p"; hard "$1:curriculum" "$p"
       mkdir -p "$OUT/validation"; validation "$1:curriculum" "$p" ;;
+    polish-s0|polish-s1|polish-s2)  # curriculum/full_polish.toml seeds (runs/polish_full_sN) -> variants/4193b6a-polish/
+      s=${1#polish-s}; p="runs/polish_full_s$s/final_policy.zip"; o=$OUT; OUT=$OUT/variants/4193b6a-polish
+      mkdir -p "$OUT/validation"; scen "full-s$s:curriculum" "$p"; hard "full-s$s:curriculum" "$p"
+      validation "full-s$s:curriculum" "$p"; OUT=$o ;;
+    prepolish-s0|prepolish-s1|prepolish-s2)  # the same runs' policies at the end of stage2_step3, before the polish stage
+      # (= full.toml trained on this host) -> variants/4193b6a-prepolish/: a paired before/after comparison per seed
+      s=${1#prepolish-s}; p="runs/polish_full_s$s/policies/stage2_step3.zip"; o=$OUT; OUT=$OUT/variants/4193b6a-prepolish
+      mkdir -p "$OUT/validation"; scen "full-s$s:curriculum" "$p"; hard "full-s$s:curriculum" "$p"
+      validation "full-s$s:curriculum" "$p"; OUT=$o ;;
     scripted) scen scripted scripted; hard scripted scripted ;;
     paper-full-s0) scen "$1:curriculum" runs/paper_full_s0/final_policy.zip
                    hard "$1:curriculum" runs/paper_full_s0/final_policy.zip ;;
