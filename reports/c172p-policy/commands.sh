@@ -28,6 +28,10 @@ row() {
         --no-trajectories --out "$O/pm-scripted" --json > "$O/pm-scripted.json"
       $UH evaluate --policy scripted --aircraft c172p --random-missions hard --random-n 300 --trials 1 \
         --no-trajectories --out "$O/pm-scripted-hard" --json > "$O/pm-scripted-hard.json" ;;
+    finetune)  # issue 11 item 7: fine-tune the policy on JSBSim c172p, 3 chunks of 1e5 JSBSim steps, evaluating both
+      # backends before and after each chunk (scenario 2 x 10 trials + 12 hard missions a count) -> finetune/gap.{csv,png}
+      $UH finetune-gap --init "$P" --config curriculum/finetune_c172p.toml --out $R/finetune --chunks 3 \
+        --chunk-steps 100000 --scenarios scenario2 --trials 10 --random-missions hard --random-n 12 ;;
     report)
       $UH report "$O/pm-c172p-s0" "$O/pm-c172p-s0-hard" "$O/jsb-c172p-s0" "$O/jsb-c172p-s0-hard" "$O/pm-scripted" "$O/pm-scripted-hard" \
         --run runs/c172p_full_s0 --out $R \
