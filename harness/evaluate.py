@@ -288,6 +288,7 @@ def evaluate(
     rows: list[dict] = []
     trajs = []
     n_batches = -(-len(specs) // size)
+    start = time.perf_counter()
     for b in range(n_batches):
         t0 = time.perf_counter()
         r, tdf = run_trials(policy, specs[b * size : (b + 1) * size], env_config, policy_stage=policy_stage)
@@ -296,9 +297,10 @@ def evaluate(
             trajs.append(tdf)
         if progress:
             ok = sum(x["success"] for x in r)
+            now = time.perf_counter()
             print(
                 f"  batch {b + 1}/{n_batches} [{env_config.dynamics}, {policy.name}]: {ok}/{len(r)} trials "
-                f"succeeded ({time.perf_counter() - t0:.1f} s)",
+                f"succeeded ({now - t0:.1f} s); {progress_eta(len(rows), len(specs), now - start)}",
                 file=sys.stderr,
             )
     trials_df = pd.DataFrame(rows)
@@ -306,6 +308,12 @@ def evaluate(
     if progress and len(trials_df):
         print(progress_lines(trials_df), file=sys.stderr)
     return trials_df, traj_df, missions_table([*cases, *random_cases], env_config)
+
+
+def progress_eta(done: int, total: int, elapsed_s: float) -> str:
+    """``"128/320 missions done, 2.1 min elapsed, ETA 3.2 min"``: the rate so far applied to the rest."""
+    eta_s = elapsed_s / done * (total - done) if done else float("nan")
+    return f"{done}/{total} missions done, {elapsed_s / 60:.1f} min elapsed, ETA {eta_s / 60:.1f} min"
 
 
 def progress_lines(trials_df: pd.DataFrame) -> str:

@@ -197,3 +197,22 @@ def test_shipped_policy_completes_a_scenario1_mission():
         assert r["success"] == (r["reached_mask"] == "1" * (r["n_subgoals"] + 1))
         if r["success"]:
             assert r["termination_reason"] == "success"
+
+
+def test_progress_prints_missions_done_and_an_eta_per_batch(capsys):
+    """Issue 11 item 1: long JSBSim evaluations say how far they are and how long is left."""
+    from harness.evaluate import progress_eta
+
+    assert progress_eta(128, 320, 120.0) == "128/320 missions done, 2.0 min elapsed, ETA 3.0 min"
+    cases = select_cases(load_scenarios(), ["scenario1/a"])
+    evaluate(
+        ScriptedPolicy(),
+        cases,
+        3,
+        make_env_config(max_episode_steps=30),
+        record_trajectories=False,
+        progress=True,
+        batch_size=2,
+    )
+    err = capsys.readouterr().err
+    assert "batch 1/2" in err and "2/3 missions done" in err and "3/3 missions done" in err and "ETA 0.0 min" in err
