@@ -32,9 +32,10 @@ row() {
       # backends before and after each chunk (scenario 2 x 10 trials + 12 hard missions a count) -> finetune/gap.{csv,png}
       $UH finetune-gap --init "$P" --config curriculum/finetune_c172p.toml --out $R/finetune --chunks 3 \
         --chunk-steps 100000 --scenarios scenario2 --trials 10 --random-missions hard --random-n 12 ;;
-    report)
+    report)  # the learning-curve page needs the training run folder (runs/c172p_full_s0); without it the report skips it
+      local run=(); [ -d runs/c172p_full_s0 ] && run=(--run runs/c172p_full_s0)
       $UH report "$O/pm-c172p-s0" "$O/pm-c172p-s0-hard" "$O/jsb-c172p-s0" "$O/jsb-c172p-s0-hard" "$O/pm-scripted" "$O/pm-scripted-hard" \
-        --run runs/c172p_full_s0 --out $R \
+        "${run[@]}" --out $R \
         --title "The c172p (second airframe): a full-curriculum policy on its scaled missions, both backends" ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
   esac
