@@ -40,9 +40,9 @@ row() {
         ev $o/pm-lag-$p-hard $p $pol --random-missions hard --random-n 300 --trials 1 --twin lagged
       done ;;
     curves)  # success vs wind and vs turbulence, both backends, 3 policies (robustness.png / .pdf / .md);
-             # JSBSim cells at 2 trials a case as committed (JSBSIM_TRIALS=N for more; flown cells are reused)
+             # JSBSim cells at 5 trials a case as committed (JSBSIM_TRIALS=N for another count; flown cells are reused)
       $UH robustness --policy shipped scripted $ROBUST --label shipped scripted robust-s0 \
-        --scenarios scenario2 --trials 30 --jsbsim-trials "${JSBSIM_TRIALS:-2}" --workers 2 --out $R ;;
+        --scenarios scenario2 --trials 30 --jsbsim-trials "${JSBSIM_TRIALS:-5}" --workers 2 --out $R ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
   esac
 }
