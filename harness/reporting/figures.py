@@ -33,7 +33,7 @@ PAGE_IN = (11.69, 8.27)  # A4 landscape, inches
 BACKEND_COLORS = {"pointmass": "#0072B2", "jsbsim": "#D55E00"}
 BACKEND_LABELS = {"pointmass": "point-mass (3-DoF)", "jsbsim": "JSBSim"}
 POLICY_COLORS = {"curriculum": "#009E73", "baseline": "#CC79A7", "scripted": "#7F7F7F"}
-_EXTRA_COLORS = ["#56B4E9", "#E69F00", "#000000", "#F0E442"]
+_EXTRA_COLORS = ["#56B4E9", "#E69F00", "#000000", "#8C564B"]  # no yellow: policy names are drawn as titles on white
 SCENARIO_SHORT = {"scenario1": "S1", "scenario2": "S2", "scenario2_gentle": "S2g", "random": "rand"}
 FONT: dict[RcKeyType, Any] = {
     "font.size": 9,
