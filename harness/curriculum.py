@@ -141,13 +141,14 @@ class StageConfig:
             f"{where}: first_goal={self.first_goal!r} must be 'candidates' or 'random'",
         )
         require(0 <= self.first_bearing_deg <= 180, f"{where}: first_bearing_deg must be in [0, 180]")
-        for key in ("ent_coef_scale", "learning_rate_scale"):
-            v = getattr(self, key)
-            require(
-                math.isfinite(v) and (v >= 0 if key == "ent_coef_scale" else v > 0),
-                f"{where}: {key}={v} must be a finite factor {'>= 0' if key == 'ent_coef_scale' else '> 0'} "
-                f"(1: the [algo] value)",
-            )
+        require(
+            math.isfinite(self.ent_coef_scale) and self.ent_coef_scale >= 0,
+            f"{where}: ent_coef_scale={self.ent_coef_scale} must be a finite factor >= 0 (1: [algo]'s value)",
+        )
+        require(
+            math.isfinite(self.learning_rate_scale) and self.learning_rate_scale > 0,
+            f"{where}: learning_rate_scale={self.learning_rate_scale} must be a finite factor > 0 (1: [algo]'s value)",
+        )
         require(
             0 <= self.success_threshold <= 1,
             f"{where}: success_threshold={self.success_threshold} must be in [0, 1] (0: the curriculum's)",

@@ -410,16 +410,15 @@ class Trainer:
     def _apply_stage_algo(self) -> None:
         """The current stage's ``ent_coef_scale`` / ``learning_rate_scale`` times the ``[algo]`` values.
 
-        Only a value that differs from the model's is written, so a curriculum without the factors
-        trains (and checkpoints) exactly as before; a resumed model gets its stage's values again.
+        The learning-rate schedule is replaced only when the rate changes, so a curriculum without
+        the factors trains (and checkpoints) exactly as before; a resumed model gets its stage's
+        values again.
         """
         from stable_baselines3.common.utils import ConstantSchedule
 
         assert self.model is not None, "_apply_stage_algo needs a set-up trainer"
         stage, algo = self._stage(), self.config.algo
-        ent_coef = algo.ent_coef * stage.ent_coef_scale
-        if self.model.ent_coef != ent_coef:
-            self.model.ent_coef = ent_coef
+        self.model.ent_coef = algo.ent_coef * stage.ent_coef_scale
         lr = algo.learning_rate * stage.learning_rate_scale
         if self.model.learning_rate != lr:
             self.model.learning_rate = lr

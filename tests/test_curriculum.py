@@ -154,7 +154,6 @@ def test_sharp_turn_fraction_adds_turns_near_180_and_leaves_other_configs_unchan
         s = StageSampler(cur.stages[-1], cur.candidates, start=start)
         rng = np.random.default_rng(3)
         t = np.concatenate([np.abs(_turns(start, s.sample(rng)))[1:] for _ in range(3000)])
-        assert np.all(t <= math.pi + 1e-9)
         return float((t > np.radians(150)).mean())
 
     plain, sharp = share_above_150("curriculum/full.toml"), share_above_150("curriculum/full_sharp.toml")

@@ -80,7 +80,8 @@ def test_with_dynamics_gives_jsbsim_two_workers_unless_set():
     }
 
 
-def test_train_cli_records_init_and_dynamics(tmp_path, monkeypatch):
+@pytest.mark.parametrize("config", ["finetune.toml", "finetune_full.toml", "finetune_c172p.toml"])
+def test_train_cli_records_init_and_dynamics(tmp_path, monkeypatch, config):
     """`train --init P --dynamics jsbsim` resolves into the run's config (checked before any env is built)."""
     from harness import train as train_mod
     from harness.commands import train as train_cmd
@@ -99,7 +100,7 @@ def test_train_cli_records_init_and_dynamics(tmp_path, monkeypatch):
         (),
         dict(
             resume=None,
-            config=str(REPO_ROOT / "curriculum" / "finetune.toml"),
+            config=str(REPO_ROOT / "curriculum" / config),
             run_dir=str(tmp_path / "r"),
             seed=None,
             budget="finetune",
