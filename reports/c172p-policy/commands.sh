@@ -33,8 +33,14 @@ row() {
         --no-trajectories --out "$O/pm-scripted-hard" --json > "$O/pm-scripted-hard.json" ;;
     finetune)  # issue 11 item 7: fine-tune the policy on JSBSim c172p, 3 chunks of 1e5 JSBSim steps, evaluating both
       # backends before and after each chunk (scenario 2 x 10 trials + 12 hard missions a count) -> finetune/gap.{csv,png}
-      $UH finetune-gap --init "$P" --config curriculum/finetune_c172p.toml --out $R/finetune --chunks 3 \
+      $UH finetune-gap --init "$P" --config curriculum/finetune_c172p.toml --out "$R/finetune${SEED:+-s$S}" --chunks 3 \
         --chunk-steps 100000 --scenarios scenario2 --trials 10 --random-missions hard --random-n 12 ;;
+    finetune-paper-stage)  # the same, one chunk, on the paper's last stage (curriculum/finetune.toml on the c172p):
+      # why fine-tuning trains the policy's own stage (docs/assumptions.md) -> finetune-paper-stage/gap.{csv,png}
+      local cfg; cfg=$(mktemp --suffix=.toml)
+      printf 'extends = "%s"\nname = "finetune_c172p_paper_stage"\n[env]\naircraft = "c172p"\n' "$PWD/curriculum/finetune.toml" > "$cfg"
+      $UH finetune-gap --init "$P" --config "$cfg" --out $R/finetune-paper-stage --chunks 1 \
+        --chunk-steps 100000 --scenarios scenario2 --trials 10 --random-missions hard --random-n 12; rm -f "$cfg" ;;
     report)  # the learning-curve page needs the training run folder (runs/c172p_full_s0); without it the report skips it
       local run=(); [ -d runs/c172p_full_s0 ] && run=(--run runs/c172p_full_s0)
       local f=(); for d in "$O"/pm-c172p-s* "$O"/jsb-c172p-s*; do [ -d "$d" ] && f+=("$d"); done
