@@ -5,8 +5,8 @@ folder (the top level or a ``variants/COMMIT-NAME/`` folder): ``full-sN`` (Table
 trials), ``full-sN-hard`` (the ``hard`` preset, 300 missions per subgoal count) and
 ``validation/full-sN`` (100 other ``hard`` missions per count, seed 5000). Prints per seed the
 three Table 1 columns (``harness.reporting.tables.table1``, the report's own grouping), ``hard``
-success per subgoal count, the validation successes, stalls (``diverged``) and ground impacts over
-all the seed's missions, and how many of its ``hard`` failures are on missions with a turn above
+success per subgoal count, the validation successes, stalls (``diverged``), ground impacts, skipped
+subgoals and box exits over all the seed's failed missions, and how many of its ``hard`` failures are on missions with a turn above
 150 deg. Tables only: pandas and the reporting package, no simulation code.
 
     python reports/full-curriculum/variants.py RESULTS_DIR [RESULTS_DIR ...] [--csv OUT.csv]
@@ -21,6 +21,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from harness.reasons import SUBGOAL_MISSED, failure_reasons_of
 from harness.reporting.tables import load_paper_results, table1
 
 SHARP_TURN_DEG = 150.0  #: the turn above which issue 9's failures gather
@@ -59,9 +60,12 @@ def seed_rows(results: Path) -> list[dict]:
             row["validation"] = f"{int(val.success.sum())}/{len(val)}"
         if frames:
             every = pd.concat(frames)
+            why = failure_reasons_of(every.termination_reason[~every.success])
             row["missions"] = len(every)
-            row["stalls"] = int((every.termination_reason == "diverged").sum())
-            row["ground"] = int((every.termination_reason == "ground").sum())
+            row["stalls"] = int((why == "diverged").sum())
+            row["ground"] = int((why == "ground").sum())
+            row["skipped_subgoals"] = int((why == SUBGOAL_MISSED).sum())
+            row["out_of_bounds"] = int((why == "out_of_bounds").sum())
         rows.append(row)
     return rows
 
