@@ -6,8 +6,9 @@ trials), ``full-sN-hard`` (the ``hard`` preset, 300 missions per subgoal count) 
 ``validation/full-sN`` (100 other ``hard`` missions per count, seed 5000). Prints per seed the
 three Table 1 columns (``harness.reporting.tables.table1``, the report's own grouping), ``hard``
 success per subgoal count, the validation successes, stalls (``diverged``), ground impacts, skipped
-subgoals and box exits over all the seed's failed missions, and how many of its ``hard`` failures are on missions with a turn above
-150 deg. Tables only: pandas and the reporting package, no simulation code.
+subgoals and box exits over all the seed's failed missions, and how many of its ``hard`` failures
+are on missions with a turn above 150 deg. Tables only: pandas, the reporting package and the
+failure labels of ``harness.reasons``; no simulation code.
 
     python reports/full-curriculum/variants.py RESULTS_DIR [RESULTS_DIR ...] [--csv OUT.csv]
 """
