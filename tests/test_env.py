@@ -138,6 +138,36 @@ def test_divergence_ends_episode_with_reason():
     assert r == pytest.approx(-10.0 - 0.01)
 
 
+def test_airspeed_margin_ends_the_episode_as_a_stall_at_the_raised_floor():
+    # the same pull-up as above: without a margin it flies on below 70 + 80 m/s; with an 80 m/s
+    # training margin it ends there, a stall (diverged, airspeed, -10), the step the floor is crossed
+    up = encode_action(0, 1, 2)
+    speeds = {}
+    for margin in (0.0, 80.0):
+        env = UAVGoalEnv(mission=[(150_000.0, 0.0, 5_000.0)], config={"airspeed_margin_mps": margin})
+        env.reset(seed=0)
+        v = []
+        for _ in range(400):
+            obs, r, te, tr, info = env.step(up)
+            v.append(env.flight_state()["airspeed_mps"])
+            if te or tr:
+                break
+        speeds[margin] = (v, r, info)
+    v0, _, _ = speeds[0.0]
+    v40, r40, info40 = speeds[80.0]
+    floor = 70.0 + 80.0
+    assert min(v0) < floor - 10.0  # the plain envelope lets it fly well below the raised floor
+    assert info40["termination_reason"] == "diverged" and info40["termination_detail"] == "airspeed"
+    assert r40 == pytest.approx(-10.0 - 0.01)
+    assert v40[-1] < floor <= min(v40[:-1])  # ended the first step below the floor, not before
+    assert v40 == v0[: len(v40)]  # the margin changes the ending only, not the flight
+
+
+def test_airspeed_margin_is_validated():
+    with pytest.raises(ConfigError, match="airspeed_margin_mps=-5"):
+        UAVGoalEnv(mission=[(150_000.0, 0.0, 5_000.0)], config={"airspeed_margin_mps": -5.0})
+
+
 def test_subgoals_revealed_one_at_a_time_and_reward_each():
     mission = [(35_000.0, 0.0, 5_000.0), (55_000.0, 0.0, 5_000.0)]
     env = UAVGoalEnv(mission=mission)

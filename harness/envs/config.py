@@ -41,6 +41,10 @@ class EnvConfig:
     #: ... or, with this set (and skip_missed_subgoals), the episode ends there (``missed_subgoal``): the mission
     #: has failed, so training stops paying for the goals after it (curriculum/full.toml; evaluation: False)
     end_on_missed_subgoal: bool = False
+    #: training envelope margin: end the episode as a stall (``diverged``, -10) once the airspeed falls below the
+    #: aircraft's ``airspeed_min_mps`` plus this, so the policy learns to keep that much speed in hand where
+    #: evaluation (0, the aircraft's own envelope) would still let it fly (curriculum/full_margin.toml)
+    airspeed_margin_mps: float = 0.0
     miss_radius_m: float = 6000.0  #: ... once the aircraft came this close to it
     miss_margin_m: float = 2000.0  #: ... and then moved this much farther than its closest approach
     max_episode_steps: int = 1000  #: time limit (truncation, never termination)
@@ -65,6 +69,10 @@ class EnvConfig:
             self.skip_missed_subgoals or not self.end_on_missed_subgoal,
             "end_on_missed_subgoal = true needs skip_missed_subgoals = true (the give-up rule decides the miss); "
             "set one of them false",
+        )
+        require(
+            self.airspeed_margin_mps >= 0,
+            f"airspeed_margin_mps={self.airspeed_margin_mps} must be >= 0 (0: the aircraft's own envelope)",
         )
         require(self.max_episode_steps >= 1, f"max_episode_steps={self.max_episode_steps} must be >= 1")
         require(self.initial_fuel_kg > 0, f"initial_fuel_kg={self.initial_fuel_kg} must be > 0")

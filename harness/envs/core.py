@@ -126,6 +126,9 @@ class KernelParams(NamedTuple):
     load_factor_max: float
     airspeed_min_mps: float
     airspeed_max_mps: float
+    #: airspeed below which the env ends the episode as a stall (``diverged``): the aircraft's
+    #: ``airspeed_min_mps`` plus ``EnvConfig.airspeed_margin_mps`` (0 outside training)
+    airspeed_floor_mps: float
 
 
 @numba.njit(cache=True)
@@ -139,6 +142,7 @@ def _apply_actions(act3, cmd_t, cmd_b, cmd_n, inc, lim):
 
 _DIV_OK = int(Divergence.OK)
 _DIV_GROUND = int(Divergence.GROUND)
+_DIV_AIRSPEED = int(Divergence.AIRSPEED)
 
 
 @numba.njit(cache=True, inline="always")
@@ -167,10 +171,13 @@ def _post_one(i, s, code, ep, prm, out):
     term = False
     reason = RUNNING
     detail = _DIV_OK
-    if code[i] != _DIV_OK:
+    c = code[i]
+    if c == _DIV_OK and s.airspeed_mps[i] < prm.airspeed_floor_mps:
+        c = _DIV_AIRSPEED  # the training envelope margin (EnvConfig.airspeed_margin_mps): a stall, as the backend's
+    if c != _DIV_OK:
         term = True
-        detail = code[i]
-        if code[i] == _DIV_GROUND:
+        detail = c
+        if c == _DIV_GROUND:
             reason = GROUND
             r += prm.reward_ground
         else:
@@ -353,6 +360,7 @@ class GoalCore:
             load_factor_max=float(c.load_factor_max),
             airspeed_min_mps=float(pm.airspeed_min_mps),
             airspeed_max_mps=float(pm.airspeed_max_mps),
+            airspeed_floor_mps=float(pm.airspeed_min_mps + config.airspeed_margin_mps),
         )
         n = self.n
         self.goals = np.zeros((n, 1, 3))
