@@ -9,6 +9,9 @@
 # runs/paper_full_s0 holds the policy shipped before issue 9 (curriculum/paper.toml with the `full`
 # observation, `reproduce --budget paper` seed 0); runs/full_nofence_s$S are full.toml seeds 0, 1
 # trained with the `extended` observation (no wall distances) at commit d1f8379.
+#   uav-harness bench learn --config curriculum/full_margin.toml --seed $S --out runs/margin_s$S --json   # S = 0 1 2
+# trained the training-margin variant (commit 1a00854; its policies are committed under policies/margin_s$S.zip,
+# the policy shipped before it, full.toml seed 0, under policies/full_s0.zip).
 # Usage: bash reports/full-curriculum/commands.sh [LABEL ...]   (default: every row below)
 set -euo pipefail
 OUT=reports/full-curriculum/results
@@ -42,6 +45,10 @@ row() {
       s=${1#prepolish-s}; p="runs/polish_full_s$s/policies/stage2_step3.zip"; o=$OUT; OUT=$OUT/variants/4193b6a-prepolish
       mkdir -p "$OUT/validation"; scen "full-s$s:curriculum" "$p"; hard "full-s$s:curriculum" "$p"
       validation "full-s$s:curriculum" "$p"; OUT=$o ;;
+    margin-s0|margin-s1|margin-s2)  # curriculum/full_margin.toml seeds (policies committed under policies/) -> variants/1a00854-margin/
+      s=${1#margin-s}; p="reports/full-curriculum/policies/margin_s$s.zip"; o=$OUT; OUT=$OUT/variants/1a00854-margin
+      mkdir -p "$OUT/validation"; scen "$1:curriculum" "$p"; hard "$1:curriculum" "$p"; validation "$1:curriculum" "$p"
+      OUT=$o ;;
     scripted) scen scripted scripted; hard scripted scripted ;;
     paper-full-s0) scen "$1:curriculum" runs/paper_full_s0/final_policy.zip
                    hard "$1:curriculum" runs/paper_full_s0/final_policy.zip ;;

@@ -1,9 +1,9 @@
 """One line per trained seed of a full-curriculum variant: the figures issue 9 judges it by.
 
-Reads the evaluation folders that ``commands.sh`` writes for seeds ``full-sN`` under one results
-folder (the top level or a ``variants/COMMIT-NAME/`` folder): ``full-sN`` (Table 1 missions x 100
-trials), ``full-sN-hard`` (the ``hard`` preset, 300 missions per subgoal count) and
-``validation/full-sN`` (100 other ``hard`` missions per count, seed 5000). Prints per seed the
+Reads the evaluation folders that ``commands.sh`` writes for seeds ``NAME-sN`` (``full-sN``,
+``margin-sN``) under one results folder (the top level or a ``variants/COMMIT-NAME/`` folder):
+``NAME-sN`` (Table 1 missions x 100 trials), ``NAME-sN-hard`` (the ``hard`` preset, 300 missions
+per subgoal count) and ``validation/NAME-sN`` (100 other ``hard`` missions per count, seed 5000). Prints per seed the
 three Table 1 columns (``harness.reporting.tables.table1``, the report's own grouping), ``hard``
 success per subgoal count, the validation successes, stalls (``diverged``), ground impacts, skipped
 subgoals and box exits over all the seed's failed missions, and how many of its ``hard`` failures
@@ -34,15 +34,15 @@ def _trials(folder: Path) -> pd.DataFrame | None:
 
 
 def seed_rows(results: Path) -> list[dict]:
-    """The figures above for every ``full-sN`` folder under ``results``."""
+    """The figures above for every ``NAME-sN`` folder under ``results``."""
     paper = load_paper_results()
     rows = []
-    seeds = sorted(int(m.group(1)) for p in results.iterdir() if (m := re.fullmatch(r"full-s(\d+)", p.name)))
-    for s in seeds:
-        row: dict = {"results": str(results), "seed": s}
-        t1 = _trials(results / f"full-s{s}")
-        hard = _trials(results / f"full-s{s}-hard")
-        val = _trials(results / "validation" / f"full-s{s}")
+    found = (re.fullmatch(r"([a-z_]+)-s(\d+)", p.name) for p in results.iterdir())
+    for name, s in sorted((m.group(1), int(m.group(2))) for m in found if m):
+        row: dict = {"results": str(results), "policy": name, "seed": s}
+        t1 = _trials(results / f"{name}-s{s}")
+        hard = _trials(results / f"{name}-s{s}-hard")
+        val = _trials(results / "validation" / f"{name}-s{s}")
         frames = [t for t in (t1, hard) if t is not None]
         if t1 is not None:
             tab = table1(t1, paper)
@@ -73,12 +73,12 @@ def seed_rows(results: Path) -> list[dict]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("results", nargs="+", type=Path, help="results folders holding full-sN evaluations")
+    ap.add_argument("results", nargs="+", type=Path, help="results folders holding NAME-sN evaluations")
     ap.add_argument("--csv", type=Path, help="also write the table here")
     a = ap.parse_args(argv)
     rows = [r for d in a.results for r in seed_rows(d)]
     if not rows:
-        print(f"no full-sN evaluation folders under {', '.join(map(str, a.results))}", file=sys.stderr)
+        print(f"no NAME-sN evaluation folders under {', '.join(map(str, a.results))}", file=sys.stderr)
         return 2
     df = pd.DataFrame(rows)
     with pd.option_context("display.width", 250, "display.max_columns", 40):

@@ -8,6 +8,9 @@ set -euo pipefail
 R=reports/robustness
 UH="${UH:-uav-harness}"
 ROBUST=$R/policies/full_robust_s0.zip
+# "shipped" here is the policy shipped when these results were made (full.toml seed 0, committed as
+# reports/full-curriculum/policies/full_s0.zip); SHIPPED=shipped measures today's shipped policy instead
+SHIPPED="${SHIPPED:-reports/full-curriculum/policies/full_s0.zip}"
 ev() {  # out label policy [evaluate flags...]: one evaluation folder + its JSON summary
   local out=$1 label=$2 policy=$3; shift 3
   $UH evaluate --policy "$policy" --label "$label" --no-trajectories --out "$out" --json "$@" > "$out.json"
@@ -16,9 +19,10 @@ row() {
   case "$1" in
     acceptance)  # moderate turbulence + 10 m/s wind on scenario 2, both backends (100 / 25 trials a case)
       for p in shipped scripted; do
-        ev $R/acceptance/pm-$p-w10-mod $p $p --scenarios scenario2 --trials 100 \
+        local pol=$p; [ $p = shipped ] && pol=$SHIPPED
+        ev $R/acceptance/pm-$p-w10-mod $p $pol --scenarios scenario2 --trials 100 \
           --wind-mps 10 --wind-from-deg 270 --turbulence moderate
-        ev $R/acceptance/jsb-$p-w10-mod $p $p --scenarios scenario2 --trials 25 \
+        ev $R/acceptance/jsb-$p-w10-mod $p $pol --scenarios scenario2 --trials 25 \
           --wind-mps 10 --wind-from-deg 270 --turbulence moderate --dynamics jsbsim --workers 1
       done
       ev $R/acceptance/jsb-robust_s0-w10-mod robust_s0 $ROBUST --scenarios scenario2 --trials 25 \
@@ -30,18 +34,18 @@ row() {
       mkdir -p $o/validation
       ev $o/validation/full-robust-s0 $l $ROBUST --random-missions hard --random-n 100 --trials 1 --seed 5000
       for p in robust_s0 shipped scripted; do
-        local pol=$p; [ $p = robust_s0 ] && pol=$ROBUST
+        local pol=$p; [ $p = robust_s0 ] && pol=$ROBUST; [ $p = shipped ] && pol=$SHIPPED
         ev $o/pm-$p-w10-mod $p $pol --scenarios scenario1 scenario2 --trials 100 --wind-mps 10 --wind-from-deg 270 --turbulence moderate
         ev $o/pm-$p-w20-sev $p $pol --scenarios scenario1 scenario2 --trials 100 --wind-mps 20 --wind-from-deg 270 --turbulence severe
       done
       for p in robust_s0 shipped; do  # calm air on the lagged twin, the dynamics the robust policy trained on
-        local pol=$p; [ $p = robust_s0 ] && pol=$ROBUST
+        local pol=$p; [ $p = robust_s0 ] && pol=$ROBUST; [ $p = shipped ] && pol=$SHIPPED
         ev $o/pm-lag-$p-calm $p $pol --scenarios scenario1 scenario2 --trials 100 --twin lagged
         ev $o/pm-lag-$p-hard $p $pol --random-missions hard --random-n 300 --trials 1 --twin lagged
       done ;;
     curves)  # success vs wind and vs turbulence, both backends, 3 policies (robustness.png / .pdf / .md);
              # JSBSim cells at 5 trials a case as committed (JSBSIM_TRIALS=N for another count; flown cells are reused)
-      $UH robustness --policy shipped scripted $ROBUST --label shipped scripted robust-s0 \
+      $UH robustness --policy "$SHIPPED" scripted $ROBUST --label shipped scripted robust-s0 \
         --scenarios scenario2 --trials 30 --jsbsim-trials "${JSBSIM_TRIALS:-5}" --workers 2 --out $R ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
   esac

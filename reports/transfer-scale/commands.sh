@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The commands that produced reports/transfer-scale/ (issue 11 item 1: transfer at scale), from the repo root.
-# The shipped policy (full.toml seed 0) on JSBSim f16 with the same missions and trial seeds as its
+# The policy shipped until 1a00854 (full.toml seed 0) on JSBSim f16 with the same missions and trial seeds as its
 # point-mass rows in reports/full-curriculum/results/ (full-s0: Table 1 missions x 100 trials;
 # full-s0-hard: the `hard` preset, 300 missions per subgoal count 1-5, one trial each).
 # Usage: bash reports/transfer-scale/commands.sh [ROW ...]   (default: jsbsim report)
@@ -8,12 +8,14 @@ set -euo pipefail
 T=reports/transfer-scale
 P=reports/full-curriculum/results
 UH="${UH:-uav-harness}"
+# the policy shipped when these results were made (committed as reports/full-curriculum/policies/full_s0.zip)
+SHIPPED="${SHIPPED:-reports/full-curriculum/policies/full_s0.zip}"
 row() {
   case "$1" in
     jsbsim)  # ~2,200 JSBSim missions: ~25 min with 2 workers on 2 free cores
-      $UH evaluate --policy shipped --label full-s0:curriculum --random-missions hard --random-n 300 --trials 1 \
+      $UH evaluate --policy "$SHIPPED" --label full-s0:curriculum --random-missions hard --random-n 300 --trials 1 \
         --dynamics jsbsim --workers 2 --no-trajectories --out $T/results/jsbsim-full-s0-hard --json > $T/results/jsbsim-full-s0-hard.json
-      $UH evaluate --policy shipped --label full-s0:curriculum --scenarios scenario1 scenario2 --trials 100 \
+      $UH evaluate --policy "$SHIPPED" --label full-s0:curriculum --scenarios scenario1 scenario2 --trials 100 \
         --dynamics jsbsim --workers 2 --no-trajectories --out $T/results/jsbsim-full-s0 --json > $T/results/jsbsim-full-s0.json ;;
     report)
       $UH report $P/full-s0 $P/full-s0-hard $T/results/jsbsim-full-s0 $T/results/jsbsim-full-s0-hard --out $T \
