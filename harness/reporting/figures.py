@@ -340,7 +340,7 @@ def draw_success_by_case(df: pd.DataFrame) -> Figure:
             db = d[d["backend"] == b].set_index(["scenario", "case"]).reindex(cases)
             x = np.arange(len(cases)) + (j - (len(backends) - 1) / 2) * width
             _bars(ax, x, db, width, backend_color(b), backend_label(b))
-        _percent_axis(ax)
+        _percent_axis(ax, "success rate (%)" if len(axes) <= 3 else "success (%)")  # stacked thin panels: short label
         ax.set_title(f"policy: {policy} ({d['policy_stage'].iloc[0]})", color=policy_color(policy), loc="left")
         _case_axis(ax, cases)
     _legend_right(fig, axes[0], "backend")
@@ -458,7 +458,7 @@ def draw_subgoal_count(df: pd.DataFrame) -> Figure:
             zorder=5,
         )
         ax.set_xticks(range(len(ns)), [str(n) for n in ns])
-        ax.set_xlabel("number of subgoals")
+        ax.set_xlabel("number of subgoals" if len(axes) <= 3 else "subgoals")  # wide labels overlap in narrow panels
         _percent_axis(ax, "success rate (%)" if ax is axes[0] else "")
         # long labels ("full-s0:curriculum") break after the colon so neighbouring panel titles do not overlap
         title = f"{p} ({d['policy_stage'].iloc[0]})".replace(":", ":\n", 1)
@@ -680,6 +680,10 @@ def draw_trajectories(
     return fig
 
 
+#: Panels per row of the failure-reason page: more side by side squeeze the reason labels into each other.
+FAILURE_PANELS_PER_ROW = 3
+
+
 def draw_failure_reasons(df: pd.DataFrame, all_policies: Sequence[str] = ()) -> Figure:
     """Failed trials by termination reason, one bar per backend, one panel per policy.
 
@@ -696,7 +700,12 @@ def draw_failure_reasons(df: pd.DataFrame, all_policies: Sequence[str] = ()) -> 
         "reached but a subgoal skipped (paper Figure 16)."
         + (f" No failed trial: {', '.join(clean)}." if clean else ""),
     )
-    axes = fig.subplots(1, len(policies), squeeze=False)[0]
+    ncols = min(len(policies), FAILURE_PANELS_PER_ROW)
+    nrows = -(-len(policies) // ncols)
+    grid = fig.subplots(nrows, ncols, squeeze=False)
+    axes = list(grid.ravel())
+    for ax in axes[len(policies) :]:
+        ax.set_visible(False)
     h = 0.8 / len(backends)
     for ax, p in zip(axes, policies):
         d = df[df["policy"] == p]
@@ -714,7 +723,7 @@ def draw_failure_reasons(df: pd.DataFrame, all_policies: Sequence[str] = ()) -> 
         ax.set_xlabel("failed trials (count)")
         ax.set_xlim(0, max(float(d["count"].max()) * 1.35, 1))
         ax.xaxis.get_major_locator().set_params(integer=True)
-        ax.set_title(f"{p} ({d['policy_stage'].iloc[0]})", color=policy_color(p), loc="left")
+        ax.set_title(f"{p} ({d['policy_stage'].iloc[0]})", color=policy_color(p), loc="left", fontsize=9)
         ax.grid(axis="x", color="0.9", lw=0.6)
     _legend_right(fig, axes[0], "backend")
     return fig

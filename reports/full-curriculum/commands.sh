@@ -11,7 +11,10 @@
 # trained with the `extended` observation (no wall distances) at commit d1f8379.
 #   uav-harness bench learn --config curriculum/full_margin.toml --seed $S --out runs/margin_s$S --json   # S = 0 1 2
 # trained the training-margin variant (commit 1a00854; its policies are committed under policies/margin_s$S.zip,
-# the policy shipped before it, full.toml seed 0, under policies/full_s0.zip).
+# the policy shipped before it, full.toml seed 0, under policies/full_s0.zip); the 30 m/s screen, seeds 0 and 2:
+#   uav-harness bench learn --config curriculum/full_margin30.toml --seed $S --out runs/margin30_s$S --json
+# and the RND predictor in one PPO epoch (issue 12), seeds 0 and 1:
+#   uav-harness bench learn --config curriculum/full_margin_rnd1.toml --seed $S --out runs/mrnd1_s$S --json
 # Usage: bash reports/full-curriculum/commands.sh [LABEL ...]   (default: every row below)
 set -euo pipefail
 OUT=reports/full-curriculum/results
@@ -49,6 +52,14 @@ row() {
       s=${1#margin-s}; p="reports/full-curriculum/policies/margin_s$s.zip"; o=$OUT; OUT=$OUT/variants/1a00854-margin
       mkdir -p "$OUT/validation"; scen "$1:curriculum" "$p"; hard "$1:curriculum" "$p"; validation "$1:curriculum" "$p"
       OUT=$o ;;
+    margin30-s0|margin30-s2)  # curriculum/full_margin30.toml (policies under policies/) -> variants/1a00854-margin30/
+      s=${1#margin30-s}; p="reports/full-curriculum/policies/margin30_s$s.zip"; o=$OUT; OUT=$OUT/variants/1a00854-margin30
+      mkdir -p "$OUT/validation"; scen "margin30-s$s:curriculum" "$p"; hard "margin30-s$s:curriculum" "$p"
+      validation "margin30-s$s:curriculum" "$p"; OUT=$o ;;
+    margin_rnd1-s0|margin_rnd1-s1)  # curriculum/full_margin_rnd1.toml (policies under policies/) -> variants/1e96ad0-margin-rnd1/
+      s=${1#margin_rnd1-s}; p="reports/full-curriculum/policies/margin_rnd1_s$s.zip"; o=$OUT; OUT=$OUT/variants/1e96ad0-margin-rnd1
+      mkdir -p "$OUT/validation"; scen "margin_rnd1-s$s:curriculum" "$p"; hard "margin_rnd1-s$s:curriculum" "$p"
+      validation "margin_rnd1-s$s:curriculum" "$p"; OUT=$o ;;
     scripted) scen scripted scripted; hard scripted scripted ;;
     paper-full-s0) scen "$1:curriculum" runs/paper_full_s0/final_policy.zip
                    hard "$1:curriculum" runs/paper_full_s0/final_policy.zip ;;
@@ -65,14 +76,17 @@ row() {
       "${PY:-python}" reports/full-curriculum/stalls.py "${d[@]}" --csv "$OUT/stalls.csv"; rm -rf "$t" ;;
     variants)  # per seed: Table 1 columns, hard per count, validation, stalls, hard failures on turns > 150 deg
       "${PY:-python}" reports/full-curriculum/variants.py "$OUT" "$OUT"/variants/*/ --csv "$OUT/variants.csv" ;;
-    report)  # the committed report over the folders above (current full.toml seeds, references, scripted)
-      f=()
-      for x in full-s0 full-s1 full-s2 scripted paper-full-s0 paper-ecv-s0; do f+=("$OUT/$x"); done
-      for x in full-s0 full-s1 full-s2 scripted paper-full-s0 paper-ecv-s0; do f+=("$OUT/$x-hard"); done
-      $UH report "${f[@]}" --run runs/full_s0 --out reports/full-curriculum \
+    report)  # the committed report: full_margin.toml's seeds (the shipped config), full.toml seed 0 (shipped before),
+             # the references and the scripted pilot; learning curve of the shipped run (runs/margin_s2)
+      f=(); v=$OUT/variants/1a00854-margin
+      for x in margin-s0 margin-s1 margin-s2; do f+=("$v/$x" "$v/$x-hard"); done
+      for x in full-s0 scripted paper-full-s0 paper-ecv-s0; do f+=("$OUT/$x" "$OUT/$x-hard"); done
+      $UH report "${f[@]}" --run runs/margin_s2 --out reports/full-curriculum \
         --title "Full curriculum (issue 9): redrawn scenario 2 and hard random missions" ;;
-    ship)  # the shipped policy: the seed best on the validation missions (499 / 497 / 498 of 500 for seeds 0 / 1 / 2)
-      "${PY:-python}" -m harness.commands.ship runs/full_s0/final_policy.zip "$OUT/full-s0" ;;
+    ship)  # the shipped policy: full_margin.toml's seed best on the validation missions (495 / 493 / 499 of 500 for
+           # seeds 0 / 1 / 2). Before it: full.toml seed 0 (499 / 497 / 498), now policies/full_s0.zip
+      v=$OUT/variants/1a00854-margin
+      "${PY:-python}" -m harness.commands.ship reports/full-curriculum/policies/margin_s2.zip "$v/margin-s2" "$v/margin-s2-hard" ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
   esac
 }

@@ -37,7 +37,7 @@ def seed_rows(results: Path) -> list[dict]:
     """The figures above for every ``NAME-sN`` folder under ``results``."""
     paper = load_paper_results()
     rows = []
-    found = (re.fullmatch(r"([a-z_]+)-s(\d+)", p.name) for p in results.iterdir())
+    found = (re.fullmatch(r"([a-z][a-z0-9_]*)-s(\d+)", p.name) for p in results.iterdir())
     for name, s in sorted((m.group(1), int(m.group(2))) for m in found if m):
         row: dict = {"results": str(results), "policy": name, "seed": s}
         t1 = _trials(results / f"{name}-s{s}")
