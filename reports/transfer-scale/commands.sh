@@ -20,6 +20,15 @@ row() {
     report)
       $UH report $P/full-s0 $P/full-s0-hard $T/results/jsbsim-full-s0 $T/results/jsbsim-full-s0-hard --out $T \
         --title "Transfer at scale: the shipped policy on the point mass and on JSBSim f16, same missions" ;;
+    shipped)  # today's shipped policy (full_margin.toml seed 2): the first 60 `hard` missions per subgoal count on
+              # both backends (same missions and trial seeds; ~10 min of JSBSim with 2 workers) -> margin-s2/
+      local m=$T/margin-s2/results; mkdir -p $m
+      for b in pointmass jsbsim; do
+        $UH evaluate --policy shipped --label margin-s2:curriculum --random-missions hard --random-n 60 --trials 1 \
+          --dynamics $b --workers 2 --no-trajectories --out $m/$b-margin-s2-hard60 --json > $m/$b-margin-s2-hard60.json
+      done
+      $UH report $m/pointmass-margin-s2-hard60 $m/jsbsim-margin-s2-hard60 --out $T/margin-s2 \
+        --title "Transfer of the shipped policy (full_margin.toml seed 2): 60 hard missions per count, both backends" ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
   esac
 }
