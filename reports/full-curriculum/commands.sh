@@ -15,6 +15,8 @@
 #   uav-harness bench learn --config curriculum/full_margin30.toml --seed $S --out runs/margin30_s$S --json
 # and the RND predictor in one PPO epoch (issue 12), seeds 0 and 1:
 #   uav-harness bench learn --config curriculum/full_margin_rnd1.toml --seed $S --out runs/mrnd1_s$S --json
+# and the shipped config at 2 torch threads, one seed at a time on the idle 2-core machine (issue 12), S = 0 1 2:
+#   NUMBA_NUM_THREADS=2 uav-harness bench learn --config curriculum/full_margin_t2.toml --seed $S --out runs/mt2_s$S --json
 # Usage: bash reports/full-curriculum/commands.sh [LABEL ...]   (default: every row below)
 set -euo pipefail
 OUT=reports/full-curriculum/results
@@ -60,6 +62,10 @@ row() {
       s=${1#margin_rnd1-s}; p="reports/full-curriculum/policies/margin_rnd1_s$s.zip"; o=$OUT; OUT=$OUT/variants/1e96ad0-margin-rnd1
       mkdir -p "$OUT/validation"; scen "margin_rnd1-s$s:curriculum" "$p"; hard "margin_rnd1-s$s:curriculum" "$p"
       validation "margin_rnd1-s$s:curriculum" "$p"; OUT=$o ;;
+    margin_t2-s0|margin_t2-s1|margin_t2-s2)  # curriculum/full_margin_t2.toml (policies under policies/) -> variants/98abed3-margin-t2/
+      s=${1#margin_t2-s}; p="reports/full-curriculum/policies/margin_t2_s$s.zip"; o=$OUT; OUT=$OUT/variants/98abed3-margin-t2
+      mkdir -p "$OUT/validation"; scen "margin_t2-s$s:curriculum" "$p"; hard "margin_t2-s$s:curriculum" "$p"
+      validation "margin_t2-s$s:curriculum" "$p"; OUT=$o ;;
     scripted) scen scripted scripted; hard scripted scripted ;;
     paper-full-s0) scen "$1:curriculum" runs/paper_full_s0/final_policy.zip
                    hard "$1:curriculum" runs/paper_full_s0/final_policy.zip ;;
