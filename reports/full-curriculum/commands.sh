@@ -92,7 +92,7 @@ row() {
     ship)  # the shipped policy: full_margin.toml's seed best on the validation missions (495 / 493 / 499 of 500 for
            # seeds 0 / 1 / 2). Before it: full.toml seed 0 (499 / 497 / 498), now policies/full_s0.zip
       v=$OUT/variants/1a00854-margin
-      "${PY:-python}" -m harness.commands.ship reports/full-curriculum/policies/margin_s2.zip "$v/margin-s2" "$v/margin-s2-hard" ;;
+      "${PY:-python}" -m harness.commands.ship reports/full-curriculum/policies/margin_s2.zip "$v/margin-s2" ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
   esac
 }
