@@ -267,6 +267,23 @@ def test_failure_reasons_csv(full, final):
     assert_same(read(out, "09_failure_reasons"), want, ["policy", "backend", "reason"], ["count", "fraction"])
 
 
+def test_failure_reason_panels_wrap_three_a_row():
+    """Seven policies side by side squeezed their reason labels into each other: 3 a row, 3 rows."""
+    from harness.reporting.figures import FAILURE_PANELS_PER_ROW, draw_failure_reasons
+
+    rows = [
+        {"policy": f"p{k}", "policy_stage": "final", "backend": "pointmass", "reason": "diverged", "count": k + 1}
+        for k in range(7)
+    ]
+    df = pd.DataFrame(rows).assign(fraction=0.01)
+    fig = draw_failure_reasons(df)
+    shown = [ax for ax in fig.axes if ax.get_visible() and ax.get_title(loc="left")]
+    assert len(shown) == 7
+    tops = sorted({round(ax.get_position().y0, 3) for ax in shown})
+    lefts = sorted({round(ax.get_position().x0, 3) for ax in shown})
+    assert FAILURE_PANELS_PER_ROW == 3 and len(tops) == 3 and len(lefts) == 3
+
+
 # ----------------------------------------------------------------------------- missing inputs
 def test_missing_inputs_are_reported_not_fatal(tmp_path):
     """One point-mass folder with only trials.csv at the final stage: no JSBSim, no runs,
