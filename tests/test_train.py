@@ -423,3 +423,27 @@ def test_a_stage_scales_the_entropy_bonus_and_learning_rate_while_it_trains(tmp_
         from dataclasses import replace
 
         replace(cfg.curriculum.stages[1], learning_rate_scale=0.0).validate()
+
+
+def test_shipped_margin_config_trains_against_the_raised_floor_and_evaluation_does_not(tmp_path, monkeypatch):
+    """curriculum/full_margin.toml (the shipped policy's config): its training envs end a flight below
+    70 + 20 m/s; the shipped policy is evaluated on the aircraft's own envelope (no margin)."""
+    from harness import evaluate as ev
+    from harness.envs.core import GoalCore
+
+    cfg = load_train_config(REPO_ROOT / "curriculum" / "full_margin.toml")
+    card = json.loads((REPO_ROOT / "harness" / "data" / "policies" / "curriculum.card.json").read_text())
+    assert card["config"] == "full_margin"  # the shipped policy comes from this file
+    train_env = Trainer(cfg, tmp_path)._stage_env_config()
+    assert train_env.airspeed_margin_mps == 20.0
+    assert GoalCore(train_env, n=1)._prm.airspeed_floor_mps == pytest.approx(90.0)
+    seen = []
+    real = ev.evaluate
+
+    def recording(policy, cases, trials, env_config, *args, **kwargs):
+        seen.append(env_config)
+        return real(policy, cases, trials, env_config, *args, **kwargs)
+
+    monkeypatch.setattr(ev, "evaluate", recording)
+    ev.evaluate_policy_to(tmp_path / "ev", "shipped", scenarios=["scenario1/a"], trials=1, progress=False)
+    assert [c.airspeed_margin_mps for c in seen] == [0.0]
