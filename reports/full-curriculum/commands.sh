@@ -36,36 +36,25 @@ validation() {  # label policy: 100 other `hard` missions per count (seed 5000),
     --out "$OUT/validation/${1%%:*}" --json > "$OUT/validation/${1%%:*}.json"
 }
 
+seed_evals() {  # folder label policy: the three evaluations above of one seed's policy into folder
+  local OUT=$1; mkdir -p "$OUT/validation"; scen "$2" "$3"; hard "$2" "$3"; validation "$2" "$3"
+}
+# results folder of each training-margin config's seeds (the commit its runs were trained at)
+declare -A MARGIN_VARIANTS=([margin]=1a00854-margin [margin30]=1a00854-margin30 [margin_rnd1]=1e96ad0-margin-rnd1
+  [margin_t2]=98abed3-margin-t2)
+
 row() {
   case "$1" in
-    full-s0|full-s1|full-s2)
-      p="runs/full_s${1#full-s}/final_policy.zip"; scen "$1:curriculum" "$p"; hard "$1:curriculum" "$p"
-      mkdir -p "$OUT/validation"; validation "$1:curriculum" "$p" ;;
+    full-s0|full-s1|full-s2) seed_evals "$OUT" "$1:curriculum" "runs/full_s${1#full-s}/final_policy.zip" ;;
     polish-s0|polish-s1|polish-s2)  # curriculum/full_polish.toml seeds (runs/polish_full_sN) -> variants/4193b6a-polish/
-      s=${1#polish-s}; p="runs/polish_full_s$s/final_policy.zip"; o=$OUT; OUT=$OUT/variants/4193b6a-polish
-      mkdir -p "$OUT/validation"; scen "full-s$s:curriculum" "$p"; hard "full-s$s:curriculum" "$p"
-      validation "full-s$s:curriculum" "$p"; OUT=$o ;;
+      s=${1#polish-s}; seed_evals "$OUT/variants/4193b6a-polish" "full-s$s:curriculum" "runs/polish_full_s$s/final_policy.zip" ;;
     prepolish-s0|prepolish-s1|prepolish-s2)  # the same runs' policies at the end of stage2_step3, before the polish stage
       # (= full.toml trained on this host) -> variants/4193b6a-prepolish/: a paired before/after comparison per seed
-      s=${1#prepolish-s}; p="runs/polish_full_s$s/policies/stage2_step3.zip"; o=$OUT; OUT=$OUT/variants/4193b6a-prepolish
-      mkdir -p "$OUT/validation"; scen "full-s$s:curriculum" "$p"; hard "full-s$s:curriculum" "$p"
-      validation "full-s$s:curriculum" "$p"; OUT=$o ;;
-    margin-s0|margin-s1|margin-s2)  # curriculum/full_margin.toml seeds (policies committed under policies/) -> variants/1a00854-margin/
-      s=${1#margin-s}; p="reports/full-curriculum/policies/margin_s$s.zip"; o=$OUT; OUT=$OUT/variants/1a00854-margin
-      mkdir -p "$OUT/validation"; scen "$1:curriculum" "$p"; hard "$1:curriculum" "$p"; validation "$1:curriculum" "$p"
-      OUT=$o ;;
-    margin30-s0|margin30-s2)  # curriculum/full_margin30.toml (policies under policies/) -> variants/1a00854-margin30/
-      s=${1#margin30-s}; p="reports/full-curriculum/policies/margin30_s$s.zip"; o=$OUT; OUT=$OUT/variants/1a00854-margin30
-      mkdir -p "$OUT/validation"; scen "margin30-s$s:curriculum" "$p"; hard "margin30-s$s:curriculum" "$p"
-      validation "margin30-s$s:curriculum" "$p"; OUT=$o ;;
-    margin_rnd1-s0|margin_rnd1-s1)  # curriculum/full_margin_rnd1.toml (policies under policies/) -> variants/1e96ad0-margin-rnd1/
-      s=${1#margin_rnd1-s}; p="reports/full-curriculum/policies/margin_rnd1_s$s.zip"; o=$OUT; OUT=$OUT/variants/1e96ad0-margin-rnd1
-      mkdir -p "$OUT/validation"; scen "margin_rnd1-s$s:curriculum" "$p"; hard "margin_rnd1-s$s:curriculum" "$p"
-      validation "margin_rnd1-s$s:curriculum" "$p"; OUT=$o ;;
-    margin_t2-s0|margin_t2-s1|margin_t2-s2)  # curriculum/full_margin_t2.toml (policies under policies/) -> variants/98abed3-margin-t2/
-      s=${1#margin_t2-s}; p="reports/full-curriculum/policies/margin_t2_s$s.zip"; o=$OUT; OUT=$OUT/variants/98abed3-margin-t2
-      mkdir -p "$OUT/validation"; scen "margin_t2-s$s:curriculum" "$p"; hard "margin_t2-s$s:curriculum" "$p"
-      validation "margin_t2-s$s:curriculum" "$p"; OUT=$o ;;
+      s=${1#prepolish-s}
+      seed_evals "$OUT/variants/4193b6a-prepolish" "full-s$s:curriculum" "runs/polish_full_s$s/policies/stage2_step3.zip" ;;
+    margin-s0|margin-s1|margin-s2|margin30-s0|margin30-s2|margin_rnd1-s0|margin_rnd1-s1|margin_t2-s0|margin_t2-s1|margin_t2-s2)
+      # the training-margin configs (curriculum/full_NAME.toml; policies committed as policies/NAME_sN.zip)
+      n=${1%-s*}; seed_evals "$OUT/variants/${MARGIN_VARIANTS[$n]}" "$1:curriculum" "reports/full-curriculum/policies/${n}_s${1##*-s}.zip" ;;
     scripted) scen scripted scripted; hard scripted scripted ;;
     paper-full-s0) scen "$1:curriculum" runs/paper_full_s0/final_policy.zip
                    hard "$1:curriculum" runs/paper_full_s0/final_policy.zip ;;
@@ -84,14 +73,14 @@ row() {
       "${PY:-python}" reports/full-curriculum/variants.py "$OUT" "$OUT"/variants/*/ --csv "$OUT/variants.csv" ;;
     report)  # the committed report: full_margin.toml's seeds (the shipped config), full.toml seed 0 (shipped before),
              # the references and the scripted pilot; learning curve of the shipped run (runs/margin_s2)
-      f=(); v=$OUT/variants/1a00854-margin
+      f=(); v=$OUT/variants/${MARGIN_VARIANTS[margin]}
       for x in margin-s0 margin-s1 margin-s2; do f+=("$v/$x" "$v/$x-hard"); done
       for x in full-s0 scripted paper-full-s0 paper-ecv-s0; do f+=("$OUT/$x" "$OUT/$x-hard"); done
       $UH report "${f[@]}" --run runs/margin_s2 --out reports/full-curriculum \
         --title "Full curriculum (issue 9): redrawn scenario 2 and hard random missions" ;;
     ship)  # the shipped policy: full_margin.toml's seed best on the validation missions (495 / 493 / 499 of 500 for
            # seeds 0 / 1 / 2). Before it: full.toml seed 0 (499 / 497 / 498), now policies/full_s0.zip
-      v=$OUT/variants/1a00854-margin
+      v=$OUT/variants/${MARGIN_VARIANTS[margin]}
       "${PY:-python}" -m harness.commands.ship reports/full-curriculum/policies/margin_s2.zip "$v/margin-s2" ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
   esac
