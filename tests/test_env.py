@@ -163,6 +163,36 @@ def test_airspeed_margin_ends_the_episode_as_a_stall_at_the_raised_floor():
     assert v40 == v0[: len(v40)]  # the margin changes the ending only, not the flight
 
 
+def test_flight_path_margin_ends_the_episode_at_the_lowered_ceiling():
+    # the same pull-up: without a margin the flight path climbs well past 45 deg; with a 35 deg training
+    # margin (f16 limit 80 deg) it ends the first step above 45 deg (diverged, flight_path, -10)
+    up = encode_action(0, 1, 2)
+    runs = {}
+    for margin in (0.0, 35.0):
+        env = UAVGoalEnv(mission=[(150_000.0, 0.0, 5_000.0)], config={"flight_path_margin_deg": margin})
+        env.reset(seed=0)
+        gam = []
+        for _ in range(400):
+            obs, r, te, tr, info = env.step(up)
+            gam.append(abs(math.degrees(env.flight_state()["flight_path_rad"])))
+            if te or tr:
+                break
+        runs[margin] = (gam, r, info)
+    g0, _, _ = runs[0.0]
+    g35, r35, info35 = runs[35.0]
+    assert max(g0) > 55.0  # the plain envelope lets it pull up well past the lowered ceiling
+    assert info35["termination_reason"] == "diverged" and info35["termination_detail"] == "flight_path"
+    assert r35 == pytest.approx(-10.0 - 0.01)
+    assert g35[-1] > 45.0 >= max(g35[:-1])  # ended the first step above the ceiling, not before
+    assert g35 == g0[: len(g35)]  # the margin changes the ending only, not the flight
+
+
+@pytest.mark.parametrize(("margin", "match"), [(-1.0, "flight_path_margin_deg=-1.0"), (85.0, "leaves no flight-path")])
+def test_flight_path_margin_is_validated(margin, match):
+    with pytest.raises(ConfigError, match=match):
+        UAVGoalEnv(mission=[(150_000.0, 0.0, 5_000.0)], config={"flight_path_margin_deg": margin})
+
+
 def test_airspeed_margin_is_validated():
     with pytest.raises(ConfigError, match="airspeed_margin_mps=-5"):
         UAVGoalEnv(mission=[(150_000.0, 0.0, 5_000.0)], config={"airspeed_margin_mps": -5.0})

@@ -45,6 +45,10 @@ class EnvConfig:
     #: aircraft's ``airspeed_min_mps`` plus this, so the policy learns to keep that much speed in hand where
     #: evaluation (0, the aircraft's own envelope) would still let it fly (curriculum/full_margin.toml)
     airspeed_margin_mps: float = 0.0
+    #: training envelope margin in pitch: end the episode as a flight-path divergence (``diverged``, -10) once
+    #: |flight-path angle| exceeds the aircraft's ``flight_path_max_rad`` less this many degrees, so the policy
+    #: learns not to pull up into a half loop that ends in a stall (curriculum/full_margin_fpa.toml; evaluation: 0)
+    flight_path_margin_deg: float = 0.0
     miss_radius_m: float = 6000.0  #: ... once the aircraft came this close to it
     miss_margin_m: float = 2000.0  #: ... and then moved this much farther than its closest approach
     max_episode_steps: int = 1000  #: time limit (truncation, never termination)
@@ -73,6 +77,10 @@ class EnvConfig:
         require(
             self.airspeed_margin_mps >= 0,
             f"airspeed_margin_mps={self.airspeed_margin_mps} must be >= 0 (0: the aircraft's own envelope)",
+        )
+        require(
+            0 <= self.flight_path_margin_deg < 90,
+            f"flight_path_margin_deg={self.flight_path_margin_deg} must lie in [0, 90) (0: the aircraft's own envelope)",
         )
         require(self.max_episode_steps >= 1, f"max_episode_steps={self.max_episode_steps} must be >= 1")
         require(self.initial_fuel_kg > 0, f"initial_fuel_kg={self.initial_fuel_kg} must be > 0")

@@ -38,7 +38,7 @@ from typing import Any, NamedTuple, Sequence
 import numba
 import numpy as np
 
-from harness.config import ConfigError, load_aircraft
+from harness.config import ConfigError, load_aircraft, require
 from harness.dynamics import Divergence, make_backend
 from harness.envs.actions import HOLD
 from harness.envs.config import EnvConfig
@@ -130,6 +130,9 @@ class KernelParams(NamedTuple):
     #: airspeed below which the env ends the episode as a stall (``diverged``): the aircraft's
     #: ``airspeed_min_mps`` plus ``EnvConfig.airspeed_margin_mps`` (0 outside training)
     airspeed_floor_mps: float
+    #: |flight-path angle| above which the env ends the episode as a flight-path divergence (``diverged``): the
+    #: aircraft's ``flight_path_max_rad`` less ``EnvConfig.flight_path_margin_deg`` (0 outside training)
+    flight_path_ceiling_rad: float
 
 
 @numba.njit(cache=True)
@@ -144,6 +147,7 @@ def _apply_actions(act3, cmd_t, cmd_b, cmd_n, inc, lim):
 _DIV_OK = int(Divergence.OK)
 _DIV_GROUND = int(Divergence.GROUND)
 _DIV_AIRSPEED = int(Divergence.AIRSPEED)
+_DIV_FLIGHT_PATH = int(Divergence.FLIGHT_PATH)
 
 
 @numba.njit(cache=True, inline="always")
@@ -175,6 +179,8 @@ def _post_one(i, s, code, ep, prm, out):
     c = code[i]
     if c == _DIV_OK and s.airspeed_mps[i] < prm.airspeed_floor_mps:
         c = _DIV_AIRSPEED  # the training envelope margin (EnvConfig.airspeed_margin_mps): a stall, as the backend's
+    elif c == _DIV_OK and abs(s.flight_path_rad[i]) > prm.flight_path_ceiling_rad:
+        c = _DIV_FLIGHT_PATH  # its pitch counterpart (EnvConfig.flight_path_margin_deg), as the backend's own limit
     if c != _DIV_OK:
         term = True
         detail = c
@@ -315,6 +321,18 @@ def _encode_indices(idx, s, ep, prm, obs):
         _encode(idx[j], s, ep, prm, obs)
 
 
+def _flight_path_ceiling_rad(flight_path_max_rad: float, margin_deg: float) -> float:
+    """The training ceiling on |flight-path angle|: the aircraft's limit less ``margin_deg``, which must leave
+    some room above level flight (a one-line error naming both values otherwise)."""
+    ceiling_rad = float(flight_path_max_rad) - math.radians(margin_deg)
+    require(
+        ceiling_rad > 0,
+        f"flight_path_margin_deg={margin_deg} leaves no flight-path range: the aircraft allows "
+        f"{math.degrees(flight_path_max_rad):.1f} deg; use a margin below that",
+    )
+    return ceiling_rad
+
+
 class GoalCore:
     """n aircraft flying missions; the engine under :class:`UAVGoalEnv` and :class:`UAVGoalVecEnv`."""
 
@@ -362,6 +380,7 @@ class GoalCore:
             airspeed_min_mps=float(pm.airspeed_min_mps),
             airspeed_max_mps=float(pm.airspeed_max_mps),
             airspeed_floor_mps=float(pm.airspeed_min_mps + config.airspeed_margin_mps),
+            flight_path_ceiling_rad=_flight_path_ceiling_rad(pm.flight_path_max_rad, config.flight_path_margin_deg),
         )
         n = self.n
         self.goals = np.zeros((n, 1, 3))
