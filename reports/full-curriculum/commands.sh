@@ -17,6 +17,8 @@
 #   uav-harness bench learn --config curriculum/full_margin_rnd1.toml --seed $S --out runs/mrnd1_s$S --json
 # and the shipped config at 2 torch threads, one seed at a time on the idle 2-core machine (issue 12), S = 0 1 2:
 #   NUMBA_NUM_THREADS=2 uav-harness bench learn --config curriculum/full_margin_t2.toml --seed $S --out runs/mt2_s$S --json
+# and full_margin.toml with a flight-path margin as well (commit dbb2482), S = 0 1 2:
+#   uav-harness bench learn --config curriculum/full_margin_fpa.toml --seed $S --out runs/fpa_s$S --json
 # Usage: bash reports/full-curriculum/commands.sh [LABEL ...]   (default: every row below)
 set -euo pipefail
 OUT=reports/full-curriculum/results
@@ -41,7 +43,7 @@ seed_evals() {  # folder label policy: the three evaluations above of one seed's
 }
 # results folder of each training-margin config's seeds (the commit its runs were trained at)
 declare -A MARGIN_VARIANTS=([margin]=1a00854-margin [margin30]=1a00854-margin30 [margin_rnd1]=1e96ad0-margin-rnd1
-  [margin_t2]=98abed3-margin-t2)
+  [margin_t2]=98abed3-margin-t2 [margin_fpa]=dbb2482-margin-fpa)
 
 row() {
   case "$1" in
@@ -52,7 +54,7 @@ row() {
       # (= full.toml trained on this host) -> variants/4193b6a-prepolish/: a paired before/after comparison per seed
       s=${1#prepolish-s}
       seed_evals "$OUT/variants/4193b6a-prepolish" "full-s$s:curriculum" "runs/polish_full_s$s/policies/stage2_step3.zip" ;;
-    margin-s0|margin-s1|margin-s2|margin30-s0|margin30-s2|margin_rnd1-s0|margin_rnd1-s1|margin_t2-s0|margin_t2-s1|margin_t2-s2)
+    margin-s0|margin-s1|margin-s2|margin30-s0|margin30-s2|margin_rnd1-s0|margin_rnd1-s1|margin_t2-s0|margin_t2-s1|margin_t2-s2|margin_fpa-s0|margin_fpa-s1|margin_fpa-s2)
       # the training-margin configs (curriculum/full_NAME.toml; policies committed as policies/NAME_sN.zip)
       n=${1%-s*}; seed_evals "$OUT/variants/${MARGIN_VARIANTS[$n]}" "$1:curriculum" "reports/full-curriculum/policies/${n}_s${1##*-s}.zip" ;;
     scripted) scen scripted scripted; hard scripted scripted ;;
@@ -71,17 +73,20 @@ row() {
       "${PY:-python}" reports/full-curriculum/stalls.py "${d[@]}" --csv "$OUT/stalls.csv"; rm -rf "$t" ;;
     variants)  # per seed: Table 1 columns, hard per count, validation, stalls, hard failures on turns > 150 deg
       "${PY:-python}" reports/full-curriculum/variants.py "$OUT" "$OUT"/variants/*/ --csv "$OUT/variants.csv" ;;
-    report)  # the committed report: full_margin.toml's seeds (the shipped config), full.toml seed 0 (shipped before),
-             # the references and the scripted pilot; learning curve of the shipped run (runs/margin_s2)
-      f=(); v=$OUT/variants/${MARGIN_VARIANTS[margin]}
-      for x in margin-s0 margin-s1 margin-s2; do f+=("$v/$x" "$v/$x-hard"); done
+    report)  # the committed report: full_margin_fpa.toml's seeds (the shipped config), full_margin.toml seed 2 and
+             # full.toml seed 0 (shipped before), the references and the scripted pilot; learning curve of the shipped
+             # run (runs/fpa_s0)
+      f=(); v=$OUT/variants/${MARGIN_VARIANTS[margin_fpa]}
+      for x in margin_fpa-s0 margin_fpa-s1 margin_fpa-s2; do f+=("$v/$x" "$v/$x-hard"); done
+      v=$OUT/variants/${MARGIN_VARIANTS[margin]}; f+=("$v/margin-s2" "$v/margin-s2-hard")
       for x in full-s0 scripted paper-full-s0 paper-ecv-s0; do f+=("$OUT/$x" "$OUT/$x-hard"); done
-      $UH report "${f[@]}" --run runs/margin_s2 --out reports/full-curriculum \
+      $UH report "${f[@]}" --run runs/fpa_s0 --out reports/full-curriculum \
         --title "Full curriculum (issue 9): redrawn scenario 2 and hard random missions" ;;
-    ship)  # the shipped policy: full_margin.toml's seed best on the validation missions (495 / 493 / 499 of 500 for
-           # seeds 0 / 1 / 2). Before it: full.toml seed 0 (499 / 497 / 498), now policies/full_s0.zip
-      v=$OUT/variants/${MARGIN_VARIANTS[margin]}
-      "${PY:-python}" -m harness.commands.ship reports/full-curriculum/policies/margin_s2.zip "$v/margin-s2" ;;
+    ship)  # the shipped policy: full_margin_fpa.toml's seed best on the validation missions (498 / 498 / 494 of 500 for
+           # seeds 0 / 1 / 2; a tie goes to the lower seed). Before it: full_margin.toml seed 2 (policies/margin_s2.zip,
+           # validation 495 / 493 / 499 for that config's seeds), and before that full.toml seed 0 (policies/full_s0.zip)
+      v=$OUT/variants/${MARGIN_VARIANTS[margin_fpa]}
+      "${PY:-python}" -m harness.commands.ship reports/full-curriculum/policies/margin_fpa_s0.zip "$v/margin_fpa-s0" ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
   esac
 }
