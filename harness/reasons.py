@@ -18,9 +18,10 @@ label              code  the episode ended because ...
 ``time_limit``     5     ``max_episode_steps`` was reached (truncated, never
                          terminated)
 ``diverged``       6     the backend left its flight envelope or failed, or (training
-                         with ``airspeed_margin_mps``) the airspeed fell below the
-                         raised floor; ``termination_detail`` names which limit
-                         (terminated)
+                         with ``airspeed_margin_mps`` / ``flight_path_margin_deg``) the
+                         airspeed fell below the raised floor or the flight path rose
+                         above the lowered ceiling; ``termination_detail`` names which
+                         limit (terminated)
 ``missed_subgoal`` 7     a subgoal was flown past (the give-up rule) in an env with
                          ``end_on_missed_subgoal`` (training only; terminated)
 =================  ====  =======================================================

@@ -1,6 +1,7 @@
 """Training runs: seeded reproducibility, resume after kill -9 / SIGTERM / damage, the run-folder lock."""
 
 import json
+import math
 import multiprocessing
 import os
 import signal
@@ -425,18 +426,21 @@ def test_a_stage_scales_the_entropy_bonus_and_learning_rate_while_it_trains(tmp_
         replace(cfg.curriculum.stages[1], learning_rate_scale=0.0).validate()
 
 
-def test_shipped_margin_config_trains_against_the_raised_floor_and_evaluation_does_not(tmp_path, monkeypatch):
-    """curriculum/full_margin.toml (the shipped policy's config): its training envs end a flight below
-    70 + 20 m/s; the shipped policy is evaluated on the aircraft's own envelope (no margin)."""
+def test_shipped_margin_config_trains_inside_the_narrowed_envelope_and_evaluation_does_not(tmp_path, monkeypatch):
+    """curriculum/full_margin_fpa.toml (the shipped policy's config): its training envs end a flight below
+    70 + 20 m/s or above 80 - 35 deg of flight-path angle; the shipped policy is evaluated on the aircraft's
+    own envelope (no margin)."""
     from harness import evaluate as ev
     from harness.envs.core import GoalCore
 
-    cfg = load_train_config(REPO_ROOT / "curriculum" / "full_margin.toml")
+    cfg = load_train_config(REPO_ROOT / "curriculum" / "full_margin_fpa.toml")
     card = json.loads((REPO_ROOT / "harness" / "data" / "policies" / "curriculum.card.json").read_text())
-    assert card["config"] == "full_margin"  # the shipped policy comes from this file
+    assert card["config"] == "full_margin_fpa"  # the shipped policy comes from this file
     train_env = Trainer(cfg, tmp_path)._stage_env_config()
-    assert train_env.airspeed_margin_mps == 20.0
-    assert GoalCore(train_env, n=1)._prm.airspeed_floor_mps == pytest.approx(90.0)
+    assert (train_env.airspeed_margin_mps, train_env.flight_path_margin_deg) == (20.0, 35.0)
+    prm = GoalCore(train_env, n=1)._prm
+    assert prm.airspeed_floor_mps == pytest.approx(90.0)
+    assert prm.flight_path_ceiling_rad == pytest.approx(1.4 - math.radians(35.0))
     seen = []
     real = ev.evaluate
 
@@ -446,4 +450,4 @@ def test_shipped_margin_config_trains_against_the_raised_floor_and_evaluation_do
 
     monkeypatch.setattr(ev, "evaluate", recording)
     ev.evaluate_policy_to(tmp_path / "ev", "shipped", scenarios=["scenario1/a"], trials=1, progress=False)
-    assert [c.airspeed_margin_mps for c in seen] == [0.0]
+    assert [(c.airspeed_margin_mps, c.flight_path_margin_deg) for c in seen] == [(0.0, 0.0)]

@@ -19,8 +19,9 @@ Episode rules (paper 3.5 and 6.2; see the env docstring for the full statement):
 * hitting the ground (the backend flags ``Divergence.GROUND``): ``-10``, terminated
   (``ground``); leaving the world box elsewhere: ``-10``, terminated (``out_of_bounds``);
   fuel exhausted during the step: ``-5``, terminated (``fuel``); any other envelope
-  divergence reported by the backend, or an airspeed below the aircraft's minimum plus
-  ``EnvConfig.airspeed_margin_mps`` (a training option, 0 by default): ``-10``, terminated
+  divergence reported by the backend, an airspeed below the aircraft's minimum plus
+  ``EnvConfig.airspeed_margin_mps`` or a |flight-path angle| above the aircraft's limit less
+  ``EnvConfig.flight_path_margin_deg`` (training options, 0 by default): ``-10``, terminated
   (``diverged``, the limit in ``termination_detail``); every step ``-0.01``;
 * ``max_episode_steps`` reached: truncated (``time_limit``), never terminated.
 

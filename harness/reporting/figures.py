@@ -256,7 +256,8 @@ def draw_table1(df: pd.DataFrame) -> Figure:
             cells = [f"{100 * r:.0f}%" for r in g["success_rate"]]
         else:
             cells = [
-                f"{100 * r['success_rate']:.0f}% [{100 * r['ci_low']:.0f}-{100 * r['ci_high']:.0f}]  "
+                # one decimal: 199/200 is 99.5 %, not a rounded "100%" beside 200/200
+                f"{100 * r['success_rate']:.1f}% [{100 * r['ci_low']:.0f}-{100 * r['ci_high']:.0f}]  "
                 f"{int(r['successes'])}/{int(r['trials'])}"
                 if r["trials"] > 0
                 else "no trials"
@@ -269,7 +270,7 @@ def draw_table1(df: pd.DataFrame) -> Figure:
         colLabels=header,
         bbox=[0, 0, 1, 1],
         cellLoc="center",
-        colWidths=[0.17, 0.23, 0.11] + [0.49 / len(columns)] * len(columns),
+        colWidths=[0.20, 0.20, 0.11] + [0.49 / len(columns)] * len(columns),  # room for "NAME-sN:curriculum (final)"
     )
     tab.auto_set_font_size(False)
     tab.set_fontsize(8)

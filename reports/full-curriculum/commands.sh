@@ -71,6 +71,14 @@ row() {
           --trials 100 --out "$t/s$S" > /dev/null 2>&1; d+=("$t/s$S")
       done
       "${PY:-python}" reports/full-curriculum/stalls.py "${d[@]}" --csv "$OUT/stalls.csv"; rm -rf "$t" ;;
+    climbs)  # peak |flight-path angle| of successful Table 1 trials: the policy the 45-deg training ceiling was
+             # chosen against (full_margin.toml seed 2) and the one trained with it (shipped) -> $OUT/climbs.csv
+      t=$(mktemp -d)
+      $UH evaluate --policy reports/full-curriculum/policies/margin_s2.zip --label margin-s2:curriculum \
+        --scenarios scenario1 scenario2 --trials 100 --out "$t/margin" > /dev/null 2>&1
+      $UH evaluate --policy reports/full-curriculum/policies/margin_fpa_s0.zip --label margin_fpa-s0:curriculum \
+        --scenarios scenario1 scenario2 --trials 100 --out "$t/fpa" > /dev/null 2>&1
+      "${PY:-python}" reports/full-curriculum/climbs.py "$t/margin" "$t/fpa" --csv "$OUT/climbs.csv"; rm -rf "$t" ;;
     variants)  # per seed: Table 1 columns, hard per count, validation, stalls, hard failures on turns > 150 deg
       "${PY:-python}" reports/full-curriculum/variants.py "$OUT" "$OUT"/variants/*/ --csv "$OUT/variants.csv" ;;
     report)  # the committed report: full_margin_fpa.toml's seeds (the shipped config), full_margin.toml seed 2 and
