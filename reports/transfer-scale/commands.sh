@@ -10,6 +10,16 @@ P=reports/full-curriculum/results
 UH="${UH:-uav-harness}"
 # the policy shipped when these results were made (committed as reports/full-curriculum/policies/full_s0.zip)
 SHIPPED="${SHIPPED:-reports/full-curriculum/policies/full_s0.zip}"
+hard60() {  # name policy title: the first 60 `hard` missions per subgoal count on both backends (same missions and
+            # trial seeds; ~10 min of JSBSim with 2 workers) -> $T/name/ (tables under results/, the report beside them)
+  local m=$T/$1/results; mkdir -p "$m"
+  for b in pointmass jsbsim; do
+    $UH evaluate --policy "$2" --label "$1:curriculum" --random-missions hard --random-n 60 --trials 1 \
+      --dynamics $b --workers 2 --no-trajectories --out "$m/$b-$1-hard60" --json > "$m/$b-$1-hard60.json"
+  done
+  $UH report "$m/pointmass-$1-hard60" "$m/jsbsim-$1-hard60" --out "$T/$1" \
+    --title "Transfer of the shipped policy ($3): 60 hard missions per count, both backends"
+}
 row() {
   case "$1" in
     jsbsim)  # ~2,200 JSBSim missions: ~25 min with 2 workers on 2 free cores
@@ -20,15 +30,20 @@ row() {
     report)
       $UH report $P/full-s0 $P/full-s0-hard $T/results/jsbsim-full-s0 $T/results/jsbsim-full-s0-hard --out $T \
         --title "Transfer at scale: the shipped policy on the point mass and on JSBSim f16, same missions" ;;
-    shipped)  # today's shipped policy (full_margin.toml seed 2): the first 60 `hard` missions per subgoal count on
-              # both backends (same missions and trial seeds; ~10 min of JSBSim with 2 workers) -> margin-s2/
-      local m=$T/margin-s2/results; mkdir -p $m
-      for b in pointmass jsbsim; do
-        $UH evaluate --policy shipped --label margin-s2:curriculum --random-missions hard --random-n 60 --trials 1 \
-          --dynamics $b --workers 2 --no-trajectories --out $m/$b-margin-s2-hard60 --json > $m/$b-margin-s2-hard60.json
-      done
-      $UH report $m/pointmass-margin-s2-hard60 $m/jsbsim-margin-s2-hard60 --out $T/margin-s2 \
-        --title "Transfer of the shipped policy (full_margin.toml seed 2): 60 hard missions per count, both backends" ;;
+    scale-shipped)  # the same 2,200 JSBSim missions for today's shipped policy (full_margin_fpa.toml seed 0) -> shipped-scale/
+      local m=$T/shipped-scale/results F=reports/full-curriculum/policies/margin_fpa_s0.zip; mkdir -p $m
+      $UH evaluate --policy $F --label margin_fpa-s0:curriculum --random-missions hard --random-n 300 --trials 1 \
+        --dynamics jsbsim --workers 2 --no-trajectories --out $m/jsbsim-margin_fpa-s0-hard --json > $m/jsbsim-margin_fpa-s0-hard.json
+      $UH evaluate --policy $F --label margin_fpa-s0:curriculum --scenarios scenario1 scenario2 --trials 100 \
+        --dynamics jsbsim --workers 2 --no-trajectories --out $m/jsbsim-margin_fpa-s0 --json > $m/jsbsim-margin_fpa-s0.json ;;
+    report-shipped)  # its report beside the point-mass rows of the same missions (reports/full-curriculum/results/variants/)
+      local v=$P/variants/dbb2482-margin-fpa m=$T/shipped-scale/results
+      $UH report $v/margin_fpa-s0 $v/margin_fpa-s0-hard $m/jsbsim-margin_fpa-s0 $m/jsbsim-margin_fpa-s0-hard --out $T/shipped-scale \
+        --title "Transfer at scale: the shipped policy (full_margin_fpa.toml seed 0) on the point mass and on JSBSim f16" ;;
+    margin-s2)  # full_margin.toml seed 2 (shipped 3aaf101-dbb2482): 60 `hard` missions a count, both backends -> margin-s2/
+      hard60 margin-s2 reports/full-curriculum/policies/margin_s2.zip "full_margin.toml seed 2" ;;
+    shipped)  # today's shipped policy (full_margin_fpa.toml seed 0), the same way -> margin-fpa-s0/
+      hard60 margin-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip "full_margin_fpa.toml seed 0" ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
   esac
 }
