@@ -80,7 +80,8 @@ class EnvConfig:
         )
         require(
             0 <= self.flight_path_margin_deg < 90,
-            f"flight_path_margin_deg={self.flight_path_margin_deg} must lie in [0, 90) (0: the aircraft's own envelope)",
+            f"flight_path_margin_deg={self.flight_path_margin_deg} must lie in [0, 90) "
+            "(0: the aircraft's own envelope)",
         )
         require(self.max_episode_steps >= 1, f"max_episode_steps={self.max_episode_steps} must be >= 1")
         require(self.initial_fuel_kg > 0, f"initial_fuel_kg={self.initial_fuel_kg} must be > 0")
