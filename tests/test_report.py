@@ -284,6 +284,21 @@ def test_failure_reason_panels_wrap_three_a_row():
     assert FAILURE_PANELS_PER_ROW == 3 and len(tops) == 3 and len(lefts) == 3
 
 
+@pytest.mark.parametrize("n_cases", [7, 16])
+def test_case_axis_tilts_crowded_labels_only(n_cases):
+    """Table 1 cases plus five `hard` counts (16 bars) ran "hard 2sg" into "hard 3sg": tilted past 12."""
+    import matplotlib.pyplot as plt
+
+    from harness.reporting.figures import _case_axis
+
+    cases = [("scenario2", "abcd"[k % 4]) if k < 8 else ("random_hard", f"{k - 7} subgoals") for k in range(n_cases)]
+    fig, ax = plt.subplots()
+    _case_axis(ax, cases)
+    angles = {t.get_rotation() for t in ax.get_xticklabels()}
+    plt.close(fig)
+    assert angles == ({35.0} if n_cases == 16 else {0.0})
+
+
 # ----------------------------------------------------------------------------- missing inputs
 def test_missing_inputs_are_reported_not_fatal(tmp_path):
     """One point-mass folder with only trials.csv at the final stage: no JSBSim, no runs,

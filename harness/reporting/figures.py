@@ -112,8 +112,16 @@ def _cases(df: pd.DataFrame) -> list[tuple[str, str]]:
     return sorted(set(zip(df["scenario"], df["case"])), key=lambda sc: case_key(*sc))
 
 
+CASE_LABELS_FLAT_MAX = 12  #: more cases than this on one axis: tilt their labels so that neighbours do not overlap
+
+
 def _case_axis(ax, cases: Sequence[tuple[str, str]]) -> None:
     ax.set_xticks(range(len(cases)), [case_label(*c) for c in cases])
+    if len(cases) > CASE_LABELS_FLAT_MAX:
+        for t in ax.get_xticklabels():
+            t.set_rotation(35)
+            t.set_horizontalalignment("right")
+            t.set_rotation_mode("anchor")
     ax.set_xlim(-0.6, len(cases) - 0.4)
     for i in range(1, len(cases)):  # dotted line between scenarios
         if cases[i][0] != cases[i - 1][0]:
