@@ -47,6 +47,9 @@ row() {
              # JSBSim cells at 5 trials a case as committed (JSBSIM_TRIALS=N for another count; flown cells are reused)
       $UH robustness --policy "$SHIPPED" scripted $ROBUST --label shipped scripted robust-s0 \
         --scenarios scenario2 --trials 30 --jsbsim-trials "${JSBSIM_TRIALS:-5}" --workers 2 --out $R ;;
+    curves-shipped)  # the same curves for today's shipped policy (full_margin_fpa.toml seed 0) alone -> shipped-fpa-s0/
+      $UH robustness --policy reports/full-curriculum/policies/margin_fpa_s0.zip --label shipped-fpa-s0 \
+        --scenarios scenario2 --trials 30 --jsbsim-trials "${JSBSIM_TRIALS:-5}" --workers 2 --out $R/shipped-fpa-s0 ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
   esac
 }
