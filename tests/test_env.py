@@ -138,48 +138,40 @@ def test_divergence_ends_episode_with_reason():
     assert r == pytest.approx(-10.0 - 0.01)
 
 
+def _pull_up(config: dict) -> tuple[list[dict], float, dict]:
+    """Hold a wings-level pull-up (thrust held, n up) from the start until the episode ends (at most 400 s):
+    the flight state after every step, the last reward and the last info."""
+    env = UAVGoalEnv(mission=[(150_000.0, 0.0, 5_000.0)], config=config)
+    env.reset(seed=0)
+    states = []
+    for _ in range(400):
+        _, r, te, tr, info = env.step(encode_action(0, 1, 2))
+        states.append(env.flight_state())
+        if te or tr:
+            break
+    return states, r, info
+
+
 def test_airspeed_margin_ends_the_episode_as_a_stall_at_the_raised_floor():
     # the same pull-up as above: without a margin it flies on below 70 + 80 m/s; with an 80 m/s
     # training margin it ends there, a stall (diverged, airspeed, -10), the step the floor is crossed
-    up = encode_action(0, 1, 2)
-    speeds = {}
-    for margin in (0.0, 80.0):
-        env = UAVGoalEnv(mission=[(150_000.0, 0.0, 5_000.0)], config={"airspeed_margin_mps": margin})
-        env.reset(seed=0)
-        v = []
-        for _ in range(400):
-            obs, r, te, tr, info = env.step(up)
-            v.append(env.flight_state()["airspeed_mps"])
-            if te or tr:
-                break
-        speeds[margin] = (v, r, info)
-    v0, _, _ = speeds[0.0]
-    v40, r40, info40 = speeds[80.0]
+    s0, _, _ = _pull_up({"airspeed_margin_mps": 0.0})
+    s80, r80, info80 = _pull_up({"airspeed_margin_mps": 80.0})
+    v0, v80 = [x["airspeed_mps"] for x in s0], [x["airspeed_mps"] for x in s80]
     floor = 70.0 + 80.0
     assert min(v0) < floor - 10.0  # the plain envelope lets it fly well below the raised floor
-    assert info40["termination_reason"] == "diverged" and info40["termination_detail"] == "airspeed"
-    assert r40 == pytest.approx(-10.0 - 0.01)
-    assert v40[-1] < floor <= min(v40[:-1])  # ended the first step below the floor, not before
-    assert v40 == v0[: len(v40)]  # the margin changes the ending only, not the flight
+    assert info80["termination_reason"] == "diverged" and info80["termination_detail"] == "airspeed"
+    assert r80 == pytest.approx(-10.0 - 0.01)
+    assert v80[-1] < floor <= min(v80[:-1])  # ended the first step below the floor, not before
+    assert v80 == v0[: len(v80)]  # the margin changes the ending only, not the flight
 
 
 def test_flight_path_margin_ends_the_episode_at_the_lowered_ceiling():
     # the same pull-up: without a margin the flight path climbs well past 45 deg; with a 35 deg training
     # margin (f16 limit 80 deg) it ends the first step above 45 deg (diverged, flight_path, -10)
-    up = encode_action(0, 1, 2)
-    runs = {}
-    for margin in (0.0, 35.0):
-        env = UAVGoalEnv(mission=[(150_000.0, 0.0, 5_000.0)], config={"flight_path_margin_deg": margin})
-        env.reset(seed=0)
-        gam = []
-        for _ in range(400):
-            obs, r, te, tr, info = env.step(up)
-            gam.append(abs(math.degrees(env.flight_state()["flight_path_rad"])))
-            if te or tr:
-                break
-        runs[margin] = (gam, r, info)
-    g0, _, _ = runs[0.0]
-    g35, r35, info35 = runs[35.0]
+    s0, _, _ = _pull_up({"flight_path_margin_deg": 0.0})
+    s35, r35, info35 = _pull_up({"flight_path_margin_deg": 35.0})
+    g0, g35 = ([abs(math.degrees(x["flight_path_rad"])) for x in st] for st in (s0, s35))
     assert max(g0) > 55.0  # the plain envelope lets it pull up well past the lowered ceiling
     assert info35["termination_reason"] == "diverged" and info35["termination_detail"] == "flight_path"
     assert r35 == pytest.approx(-10.0 - 0.01)

@@ -78,10 +78,9 @@ class EnvConfig:
             self.airspeed_margin_mps >= 0,
             f"airspeed_margin_mps={self.airspeed_margin_mps} must be >= 0 (0: the aircraft's own envelope)",
         )
-        require(
-            0 <= self.flight_path_margin_deg < 90,
-            f"flight_path_margin_deg={self.flight_path_margin_deg} must lie in [0, 90) "
-            "(0: the aircraft's own envelope)",
+        require(  # the upper bound depends on the aircraft: checked where the env reads it (envs/core.py)
+            self.flight_path_margin_deg >= 0,
+            f"flight_path_margin_deg={self.flight_path_margin_deg} must be >= 0 (0: the aircraft's own envelope)",
         )
         require(self.max_episode_steps >= 1, f"max_episode_steps={self.max_episode_steps} must be >= 1")
         require(self.initial_fuel_kg > 0, f"initial_fuel_kg={self.initial_fuel_kg} must be > 0")

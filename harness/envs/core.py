@@ -178,10 +178,11 @@ def _post_one(i, s, code, ep, prm, out):
     reason = RUNNING
     detail = _DIV_OK
     c = code[i]
-    if c == _DIV_OK and s.airspeed_mps[i] < prm.airspeed_floor_mps:
-        c = _DIV_AIRSPEED  # the training envelope margin (EnvConfig.airspeed_margin_mps): a stall, as the backend's
-    elif c == _DIV_OK and abs(s.flight_path_rad[i]) > prm.flight_path_ceiling_rad:
-        c = _DIV_FLIGHT_PATH  # its pitch counterpart (EnvConfig.flight_path_margin_deg), as the backend's own limit
+    if c == _DIV_OK:  # the training envelope margins (EnvConfig), ending as the backend's own limits do
+        if s.airspeed_mps[i] < prm.airspeed_floor_mps:
+            c = _DIV_AIRSPEED  # airspeed_margin_mps: a stall
+        elif abs(s.flight_path_rad[i]) > prm.flight_path_ceiling_rad:
+            c = _DIV_FLIGHT_PATH  # flight_path_margin_deg: its pitch counterpart
     if c != _DIV_OK:
         term = True
         detail = c

@@ -10,6 +10,14 @@ P=reports/full-curriculum/results
 UH="${UH:-uav-harness}"
 # the policy shipped when these results were made (committed as reports/full-curriculum/policies/full_s0.zip)
 SHIPPED="${SHIPPED:-reports/full-curriculum/policies/full_s0.zip}"
+scale() {  # folder name policy: the point-mass rows' missions and trial seeds on JSBSim (`hard` x 300 missions per
+           # count, Table 1 x 100 trials) -> folder/jsbsim-name-hard, folder/jsbsim-name (label name:curriculum)
+  mkdir -p "$1"
+  $UH evaluate --policy "$3" --label "$2:curriculum" --random-missions hard --random-n 300 --trials 1 \
+    --dynamics jsbsim --workers 2 --no-trajectories --out "$1/jsbsim-$2-hard" --json > "$1/jsbsim-$2-hard.json"
+  $UH evaluate --policy "$3" --label "$2:curriculum" --scenarios scenario1 scenario2 --trials 100 \
+    --dynamics jsbsim --workers 2 --no-trajectories --out "$1/jsbsim-$2" --json > "$1/jsbsim-$2.json"
+}
 hard60() {  # name policy title: the first 60 `hard` missions per subgoal count on both backends (same missions and
             # trial seeds; ~10 min of JSBSim with 2 workers) -> $T/name/ (tables under results/, the report beside them)
   local m=$T/$1/results; mkdir -p "$m"
@@ -23,19 +31,12 @@ hard60() {  # name policy title: the first 60 `hard` missions per subgoal count 
 row() {
   case "$1" in
     jsbsim)  # ~2,200 JSBSim missions: ~25 min with 2 workers on 2 free cores
-      $UH evaluate --policy "$SHIPPED" --label full-s0:curriculum --random-missions hard --random-n 300 --trials 1 \
-        --dynamics jsbsim --workers 2 --no-trajectories --out $T/results/jsbsim-full-s0-hard --json > $T/results/jsbsim-full-s0-hard.json
-      $UH evaluate --policy "$SHIPPED" --label full-s0:curriculum --scenarios scenario1 scenario2 --trials 100 \
-        --dynamics jsbsim --workers 2 --no-trajectories --out $T/results/jsbsim-full-s0 --json > $T/results/jsbsim-full-s0.json ;;
+      scale $T/results full-s0 "$SHIPPED" ;;
     report)
       $UH report $P/full-s0 $P/full-s0-hard $T/results/jsbsim-full-s0 $T/results/jsbsim-full-s0-hard --out $T \
         --title "Transfer at scale: the shipped policy on the point mass and on JSBSim f16, same missions" ;;
     scale-shipped)  # the same 2,200 JSBSim missions for today's shipped policy (full_margin_fpa.toml seed 0) -> shipped-scale/
-      local m=$T/shipped-scale/results F=reports/full-curriculum/policies/margin_fpa_s0.zip; mkdir -p $m
-      $UH evaluate --policy $F --label margin_fpa-s0:curriculum --random-missions hard --random-n 300 --trials 1 \
-        --dynamics jsbsim --workers 2 --no-trajectories --out $m/jsbsim-margin_fpa-s0-hard --json > $m/jsbsim-margin_fpa-s0-hard.json
-      $UH evaluate --policy $F --label margin_fpa-s0:curriculum --scenarios scenario1 scenario2 --trials 100 \
-        --dynamics jsbsim --workers 2 --no-trajectories --out $m/jsbsim-margin_fpa-s0 --json > $m/jsbsim-margin_fpa-s0.json ;;
+      scale $T/shipped-scale/results margin_fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip ;;
     report-shipped)  # its report beside the point-mass rows of the same missions (reports/full-curriculum/results/variants/)
       local v=$P/variants/dbb2482-margin-fpa m=$T/shipped-scale/results
       $UH report $v/margin_fpa-s0 $v/margin_fpa-s0-hard $m/jsbsim-margin_fpa-s0 $m/jsbsim-margin_fpa-s0-hard --out $T/shipped-scale \
