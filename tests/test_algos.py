@@ -431,6 +431,31 @@ def test_rollout_scales_rewards_and_bootstraps_time_outs():
     assert n_truncated > 0
 
 
+@pytest.mark.parametrize(
+    "overrides, env_kwargs",
+    [({}, {}), ({"rnd_update_epochs": 1}, {}), ({}, {"multi_discrete": True})],
+    ids=["rnd+sil", "predictor-in-epoch-1-only", "multidiscrete"],
+)
+def test_speed_ups_change_no_bit(monkeypatch, overrides, env_kwargs):
+    """foreach Adam and unchecked distributions train exactly as torch's defaults (per-tensor Adam, checks on)."""
+    fast = train(tiny(**overrides), seed=4, **env_kwargs)
+    groups = fast.policy.optimizer.param_groups
+    assert len(groups) == 2 and all(g["foreach"] for g in groups), "both groups (policy, RND predictor) use foreach"
+    with th.no_grad():
+        obs = th.as_tensor(fast.rollout_buffer.observations[:8])
+        dist = fast.policy.get_distribution(obs).distribution
+    assert not any(d._validate_args for d in (dist if isinstance(dist, list) else [dist]))
+    monkeypatch.setattr(PPORNDSIL, "_use_foreach_adam", lambda self: None)
+    monkeypatch.setattr(
+        ActorCriticRNDPolicy, "_get_action_dist_from_latent", ActorCriticPolicy._get_action_dist_from_latent
+    )
+    default = train(tiny(**overrides), seed=4, **env_kwargs)
+    assert not any(g["foreach"] for g in default.policy.optimizer.param_groups)
+    assert_same(policy_state(fast), policy_state(default))
+    assert_same(fast.policy.optimizer.state_dict()["state"], default.policy.optimizer.state_dict()["state"])
+    assert_same(fast.sil_buffer.state_dict(), default.sil_buffer.state_dict())
+
+
 def test_two_seeded_runs_are_identical():
     a, b = train(tiny(), seed=7), train(tiny(), seed=7)
     assert_same(policy_state(a), policy_state(b))

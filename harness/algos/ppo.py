@@ -184,6 +184,20 @@ class PPORNDSIL(PPO):
         if self._rnd_return_filter is None or len(self._rnd_return_filter) != self.n_envs:
             self._rnd_return_filter = np.zeros(self.n_envs, dtype=np.float64)
         self.last_losses = {}
+        self._use_foreach_adam()
+
+    def _use_foreach_adam(self) -> None:
+        """Step the policy's Adam with torch's multi-tensor (``foreach``) kernels: the same numbers, bit for bit.
+
+        On CPU torch defaults to one Python-level update per parameter tensor (~1 ms an optimiser
+        step for this policy's 20 tensors); ``foreach`` runs the same element-wise formula as one
+        call per operation (~0.75 ms). ``tests/test_algos.py`` trains with both and compares every bit.
+        Called after building and after loading (a saved file carries its own groups' setting).
+        """
+        optimizer = self.policy.optimizer
+        if isinstance(optimizer, th.optim.Adam):
+            for group in optimizer.param_groups:
+                group["foreach"] = True
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "sil_buffer", "last_losses"]
@@ -558,6 +572,7 @@ class PPORNDSIL(PPO):
             if HARNESS_STATE_MEMBER in archive.namelist():
                 with np.load(io.BytesIO(archive.read(HARNESS_STATE_MEMBER)), allow_pickle=False) as npz:
                     model._restore_harness_state({k: npz[k] for k in npz.files}, restore_rng)
+        model._use_foreach_adam()
         return model
 
 
