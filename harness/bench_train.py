@@ -9,7 +9,13 @@ rollout and minibatch sizes):
   ``UAVGoalVecEnv`` with the paper config's n_envs, n_steps, batch_size, n_epochs, gamma,
   GAE lambda, clip range, entropy / value coefficients and network, at 1 and 2 torch threads;
 - ``harness_t1`` / ``harness_t2``: the trainer's algorithm (``build_model``: PPO + RND + SIL as
-  configured) on the same env at 1 and 2 torch threads.
+  configured) on the same env at 1 and 2 torch threads;
+- with ``components`` (``bench train --components``), at the largest thread count N: the trainer
+  with RND and SIL off (``harness_off_tN``: the same numbers as plain PPO, so its gap to
+  ``plain_ppo_tN`` is this implementation's against SB3's), with RND only (``harness_rnd_tN``) and
+  with SIL only (``harness_sil_tN``). ``component_us_per_step`` turns them into microseconds per
+  env step: ``implementation`` (off minus plain), ``rnd`` and ``sil`` (each minus off) and
+  ``rnd_and_sil`` (the configured trainer minus off): what the method itself adds to a PPO step.
 
 Each is warmed up with one ``learn`` call (compilation, RND warm-up, first rollout); the
 trainer's SIL replay is then filled to its capacity with the warm-up rollout's transitions
@@ -195,6 +201,7 @@ def bench_train(
     plain_envs: int = 16,
     threads: tuple[int, ...] = (1, 2),
     config: str | os.PathLike | None = None,
+    components: bool = False,
 ) -> dict:
     """The measurements of the module docstring as one JSON-friendly dict (steps/s, profiles, ratios)."""
     import torch
@@ -270,7 +277,24 @@ def bench_train(
         venvs.append(UAVGoalVecEnv(cfg.n_envs, mission=sampler, config=env_cfg, seed=0))
         model = build_model(venvs[-1], dataclasses.replace(a, torch_threads=n), seed=0)
         runs[f"harness_t{n}"] = _Measured(model, steps_per_iter, n, instrument(model))
+    top = max(threads)
+    parts = {"off": (False, False), "rnd": (True, False), "sil": (False, True)}  # (rnd, sil)
+    for part, (rnd, sil) in parts.items() if components else ():
+        venvs.append(UAVGoalVecEnv(cfg.n_envs, mission=sampler, config=env_cfg, seed=0))
+        model = build_model(venvs[-1], dataclasses.replace(a, torch_threads=top, rnd=rnd, sil=sil), seed=0)
+        runs[f"harness_{part}_t{top}"] = _Measured(model, steps_per_iter, top, instrument(model))
     res.update(_round_robin(runs, seconds))
+    if components:
+        us = {name: 1e6 / res[name]["steps_per_s"] for name in runs}
+        off = us[f"harness_off_t{top}"]
+        res["component_threads"] = top
+        res["component_us_per_step"] = {
+            "implementation": off - us[f"plain_ppo_t{top}"],
+            "rnd": us[f"harness_rnd_t{top}"] - off,
+            "sil": us[f"harness_sil_t{top}"] - off,
+            "rnd_and_sil": us[f"harness_t{top}"] - off,
+            "plain_ppo": us[f"plain_ppo_t{top}"],
+        }
     res["reference"].update(n_envs=plain_envs, what="PPO('MlpPolicy', DummyVecEnv([UAVGoalEnv]*16))")
     for venv in venvs:
         venv.close()
@@ -308,6 +332,12 @@ def format_bench_train(res: dict) -> str:
         cells = [f"{r['steps_per_s']:>17,.0f}", f"{r['cpu_per_wall']:>17.2f}"]
         cells += [f"{100 * prof[c]:>16.1f}%" if c in prof else f"{'-':>17}" for c in cols[2:]]
         lines.append(f"{n:<16}" + "".join(cells))
+    if "component_us_per_step" in res:
+        parts = ", ".join(f"{k} {v:+.2f}" for k, v in res["component_us_per_step"].items() if k != "plain_ppo")
+        lines.append(
+            f"us per env step at {res['component_threads']} threads against plain PPO's "
+            f"{res['component_us_per_step']['plain_ppo']:.2f}: {parts}"
+        )
     lines.append(
         f"trainer / best plain PPO on the same env: {res['harness_vs_best_plain_ppo']:.3f}; "
         f"trainer / first-script reference: {res['speedup_vs_reference']:.2f}x"

@@ -73,6 +73,26 @@ def test_bench_train_measures_plain_ppo_and_the_trainer_on_the_same_env(tmp_path
     assert "trainer / best plain PPO" in format_bench_train(res)
 
 
+def test_bench_train_components_time_the_trainer_with_rnd_and_sil_switched_off_and_alone(tmp_path):
+    cfg = write_tiny_config(tmp_path, n_envs=16, n_steps=16, episodes=None)
+    res = bench_train(seconds=0.1, plain_envs=2, threads=(1,), config=cfg, components=True)
+    prof = {n: res[n]["profile_us_per_step"] for n in ("harness_off_t1", "harness_rnd_t1", "harness_sil_t1")}
+    # each variant runs only its own parts: the profile shows which sections it has
+    assert prof["harness_off_t1"]["rnd_rollout"] == prof["harness_off_t1"]["sil_update"] == 0
+    assert prof["harness_rnd_t1"]["rnd_rollout"] > 0 and prof["harness_rnd_t1"]["sil_update"] == 0
+    assert prof["harness_sil_t1"]["rnd_rollout"] == 0 and prof["harness_sil_t1"]["sil_update"] > 0
+    us = {n: 1e6 / res[n]["steps_per_s"] for n in res if isinstance(res[n], dict) and "steps_per_s" in res[n]}
+    parts = res["component_us_per_step"]
+    assert res["component_threads"] == 1
+    assert parts["implementation"] == pytest.approx(us["harness_off_t1"] - us["plain_ppo_t1"])
+    assert parts["rnd"] == pytest.approx(us["harness_rnd_t1"] - us["harness_off_t1"])
+    assert parts["sil"] == pytest.approx(us["harness_sil_t1"] - us["harness_off_t1"])
+    assert parts["rnd_and_sil"] == pytest.approx(us["harness_t1"] - us["harness_off_t1"])
+    assert parts["plain_ppo"] == pytest.approx(us["plain_ppo_t1"])
+    assert "us per env step at 1 threads" in format_bench_train(res)
+    assert "harness_off_t1" not in bench_train(seconds=0.05, plain_envs=2, threads=(1,), config=cfg)
+
+
 # -- bench learn --config: to the end of a curriculum ---------------------------------------------------------------
 
 

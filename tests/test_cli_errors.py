@@ -148,6 +148,7 @@ ROWS: list[tuple[list[str], int, str]] = [
     (["bench", "env", "--sizes", "0"], 2, "--sizes: 0 is not allowed"),
     (["bench", "env", "--seconds", "-1"], 2, "--seconds: -1 is not allowed"),
     (["bench", "everything"], 2, "invalid choice: 'everything'"),
+    (["bench", "learn", "--components"], 2, "--components belongs to `bench train`, not `bench learn`"),
     (["compare", "--trials", "0"], 2, "--trials: 0 is not allowed"),
     (["compare", "--out", "{tmp}/file.txt"], 2, "is an existing file"),
     (["demo", "--seed", "-1"], 2, "--seed: -1 is not allowed"),

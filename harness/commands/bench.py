@@ -38,6 +38,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="learn: train this config (e.g. curriculum/full.toml) to its last stage's success gate and report "
         "wall-clock and steps to each stage promotion; train: the config to profile (default curriculum/paper.toml)",
     )
+    p.add_argument(
+        "--components",
+        action="store_true",
+        help="train: also time the trainer with RND and SIL off, RND only and SIL only (at 2 threads), "
+        "and print what each adds per env step",
+    )
     p.add_argument("--seed", type=SEED, default=0, help="learn: training seed")
     p.add_argument("--out", default=None, metavar="RUN_DIR", help="learn: keep the run in this new folder")
 
@@ -46,6 +52,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the benchmark ``args.what`` names; print its figures as a table, or one JSON object with ``--json``."""
     if args.what == "env" and (args.config or args.out):
         raise ConfigError("--config and --out belong to `bench train` / `bench learn`, not `bench env`; drop them")
+    if args.components and args.what != "train":
+        raise ConfigError(f"--components belongs to `bench train`, not `bench {args.what}`; drop it")
     if args.what == "train" and args.out:
         raise ConfigError("--out belongs to `bench learn` (it keeps the run folder), not `bench train`; drop it")
     if args.what == "env" and args.dynamics == "pointmass":
@@ -67,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         from harness.bench_train import bench_train, format_bench_train
 
-        res = bench_train(seconds=args.seconds, config=args.config)
+        res = bench_train(seconds=args.seconds, config=args.config, components=args.components)
         if not args.json:
             print(format_bench_train(res))
             return 0
