@@ -11,9 +11,10 @@ rollout and minibatch sizes):
 - ``harness_t1`` / ``harness_t2``: the trainer's algorithm (``build_model``: PPO + RND + SIL as
   configured) on the same env at 1 and 2 torch threads;
 - with ``components`` (``bench train --components``), at the largest thread count N: the trainer
-  with RND and SIL off (``harness_off_tN``: the same numbers as plain PPO, so its gap to
-  ``plain_ppo_tN`` is this implementation's against SB3's), with RND only (``harness_rnd_tN``) and
-  with SIL only (``harness_sil_tN``). ``component_us_per_step`` turns them into microseconds per
+  with RND and SIL off (``harness_off_tN``: plain PPO's work, and its very numbers at
+  ``reward_scale = 1``, so its gap to ``plain_ppo_tN`` is this implementation's against SB3's),
+  with RND only (``harness_rnd_tN``) and with SIL only (``harness_sil_tN``).
+  ``component_us_per_step`` turns them into microseconds per
   env step: ``implementation`` (off minus plain), ``rnd`` and ``sil`` (each minus off) and
   ``rnd_and_sil`` (the configured trainer minus off): what the method itself adds to a PPO step.
 
