@@ -27,7 +27,12 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 
 class RNDRolloutBufferSamples(NamedTuple):
-    """SB3's ``RolloutBufferSamples`` fields plus the intrinsic-value and RND inputs."""
+    """SB3's ``RolloutBufferSamples`` fields plus the intrinsic values and the minibatch's row indices.
+
+    The RND inputs are not gathered here: the predictor trains on a random part of each
+    minibatch (``rnd_update_proportion``), and :meth:`HarnessRolloutBuffer.rnd_obs_rows`
+    gathers only those rows (the same values as gathering all and masking, a quarter of the copying).
+    """
 
     observations: th.Tensor
     actions: th.Tensor
@@ -37,7 +42,7 @@ class RNDRolloutBufferSamples(NamedTuple):
     returns: th.Tensor
     old_values_int: th.Tensor
     returns_int: th.Tensor
-    rnd_obs: th.Tensor
+    indices: np.ndarray  #: rows of the flattened rollout in this minibatch, in its order
 
 
 class HarnessRolloutBuffer(RolloutBuffer):
@@ -128,9 +133,9 @@ class HarnessRolloutBuffer(RolloutBuffer):
         ]
         if not self.with_rnd:
             return RolloutBufferSamples(*(th.as_tensor(a, device=self.device) for a in data))
-        data += [
-            self.values_int[batch_inds].reshape(-1),
-            self.returns_int[batch_inds].reshape(-1),
-            self.rnd_obs[batch_inds],
-        ]
-        return RNDRolloutBufferSamples(*(th.as_tensor(a, device=self.device) for a in data))
+        data += [self.values_int[batch_inds].reshape(-1), self.returns_int[batch_inds].reshape(-1)]
+        return RNDRolloutBufferSamples(*(th.as_tensor(a, device=self.device) for a in data), batch_inds)
+
+    def rnd_obs_rows(self, rows: np.ndarray) -> th.Tensor:
+        """The normalised next observations of flattened rollout ``rows`` (call inside :meth:`get`)."""
+        return th.as_tensor(self.rnd_obs[rows], device=self.device)

@@ -422,9 +422,10 @@ class PPORNDSIL(PPO):
                 entropy_loss = -th.mean(entropy) if entropy is not None else th.mean(log_prob)
                 loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * (value_loss + value_loss_int)
                 if train_predictor:  # outside the first rnd_update_epochs: no draw, no predictor grads (Adam skips it)
-                    chosen = th.rand(len(data.rnd_obs), device=self.device) < cfg.rnd_update_proportion
+                    chosen = th.rand(len(data.indices), device=self.device) < cfg.rnd_update_proportion
                     if bool(chosen.any()):
-                        rnd_loss = rnd.predictor_loss(data.rnd_obs[chosen])
+                        rows = data.indices[chosen.cpu().numpy()]
+                        rnd_loss = rnd.predictor_loss(self.rollout_buffer.rnd_obs_rows(rows))
                         loss = loss + rnd_loss
                         logs["rnd"].append(rnd_loss.item())
                     else:
