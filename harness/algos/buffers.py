@@ -134,7 +134,12 @@ class HarnessRolloutBuffer(RolloutBuffer):
         if not self.with_rnd:
             return RolloutBufferSamples(*(th.as_tensor(a, device=self.device) for a in data))
         data += [self.values_int[batch_inds].reshape(-1), self.returns_int[batch_inds].reshape(-1)]
-        return RNDRolloutBufferSamples(*(th.as_tensor(a, device=self.device) for a in data), batch_inds)
+        obs, actions, values, log_prob, advantages, returns, values_int, returns_int = (
+            th.as_tensor(a, device=self.device) for a in data
+        )
+        return RNDRolloutBufferSamples(
+            obs, actions, values, log_prob, advantages, returns, values_int, returns_int, batch_inds
+        )
 
     def rnd_obs_rows(self, rows: np.ndarray) -> th.Tensor:
         """The normalised next observations of flattened rollout ``rows`` (call inside :meth:`get`)."""
