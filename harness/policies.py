@@ -68,6 +68,13 @@ class SB3Policy:
             self.policy = load_policy(p)
         except Exception as e:  # noqa: BLE001 - report any unpickling/shape problem with the path
             raise ConfigError(f"policy file {str(p)!r} could not be loaded as an SB3 policy: {e}") from e
+        bad = [k for k, v in self.policy.state_dict().items() if v.is_floating_point() and not v.isfinite().all()]
+        if bad:
+            raise ConfigError(
+                f"policy file {str(p)!r} holds non-finite weights ({', '.join(bad[:3])}"
+                f"{', ...' if len(bad) > 3 else ''}): its training diverged; use an earlier checkpoint "
+                "(runs/NAME/checkpoints/) or retrain"
+            )
         self.path = p
         self.name = name or p.stem
         self.deterministic = deterministic

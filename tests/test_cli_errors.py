@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from harness import cli
 from harness.config import REPO_ROOT, ConfigError
@@ -64,6 +65,7 @@ ROWS: list[tuple[list[str], int, str]] = [
     (["evaluate", "--policy", "scripted", "--max-episode-steps", "0", "--out", "{tmp}/e"], 2, "max-episode-steps"),
     (["evaluate", "--policy", "{tmp}/missing.zip", "--out", "{tmp}/e"], 2, "missing.zip' does not exist"),
     (["evaluate", "--policy", "{tmp}/notzip.zip", "--out", "{tmp}/e"], 2, "could not be loaded as an SB3 policy"),
+    (["evaluate", "--policy", "{tmp}/nan_policy.zip", "--out", "{tmp}/e"], 2, "holds non-finite weights (action_net"),
     (["evaluate", "--policy", "{tmp}/badcard/curriculum.zip", "--out", "{tmp}/e"], 2, "is not valid JSON"),
     (["evaluate", "--policy", "scripted", "--dynamics", "warp", "--out", "{tmp}/e"], 2, "'warp'"),
     (
@@ -187,6 +189,12 @@ def tmp(tmp_path_factory) -> Path:
     (d / "words.toml").write_text('[s.cases.a]\ngoals = [["far", 0.0, 5000.0]]\n')
     (d / "outside.toml").write_text("[s.cases.a]\ngoals = [[60000.0, 0.0, 5000.0], [60000.0, 0.0, 99000.0]]\n")
     (d / "notzip.zip").write_text("this is not a zip file\n")
+    from harness.algos import export_policy, load_policy
+
+    diverged = load_policy(REPO_ROOT / "harness" / "data" / "policies" / "curriculum.zip")
+    with torch.no_grad():
+        diverged.action_net.weight[0, 0] = float("nan")
+    export_policy(diverged, d / "nan_policy.zip")
     (d / "badcard").mkdir()
     shipped = REPO_ROOT / "harness" / "data" / "policies" / "curriculum.zip"
     shutil.copy(shipped, d / "badcard" / "curriculum.zip")

@@ -81,12 +81,13 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
         self.optimizer = self.optimizer_class(groups, lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
 
     def _get_action_dist_from_latent(self, latent_pi: th.Tensor) -> Distribution:
-        """SB3's action distribution, built without torch's argument checks: the same numbers, ~7 % less update time.
+        """SB3's action distribution, built without torch's argument checks: the same numbers, less time.
 
         With checks (torch's default), every distribution built and every ``log_prob`` tests its
-        logits for NaN and the actions for being in range, over the whole batch (~1.1 ms of a 4096-row
-        PPO minibatch's ~15 ms on one thread). Unchecked, a NaN policy still fails loudly: sampling
-        raises in ``torch.multinomial``. Only the distribution objects built here are affected.
+        logits for NaN and the actions for being in range, over the whole batch: ~0.8 ms of a
+        4096-row PPO minibatch's ~15 ms on one thread (27 actions). Unchecked, a NaN policy still
+        fails loudly when it samples (``torch.multinomial`` raises). Only the distribution objects
+        built here are affected; torch's global default is restored at once.
         """
         checked = TorchDistribution._validate_args
         TorchDistribution.set_default_validate_args(False)  # the checks in the constructors
