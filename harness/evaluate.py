@@ -34,12 +34,12 @@ from harness.config import ConfigError
 from harness.disturbance import Disturbance
 from harness.envs.actions import HOLD_ALL, N_ACTIONS, decode_actions
 from harness.envs.config import EnvConfig
-from harness.envs.core import REASONS, GoalCore
+from harness.envs.core import DETAILS, REASONS, GoalCore
 from harness.envs.goal_env import make_env_config
 from harness.envs.missions import Mission, StartState
 from harness.envs.observation import observation_bounds
 from harness.missiongeom import max_turn_deg, point_rows, polyline_length_m
-from harness.provenance import git_commit, package_versions
+from harness.provenance import command_line, git_commit, package_versions
 from harness.reasons import mission_success
 from harness.results import is_random_scenario, success_rates
 
@@ -202,6 +202,7 @@ def _trial_row(
         "fuel_used_kg": float(fuel0[i] - core.backend.get("fuel_kg")[i]),
         "return": float(core.ep_return[i]),
         "termination_reason": REASONS[int(core.reason[i])],
+        "termination_detail": DETAILS[int(core.detail[i])],
         "max_turn_deg": max_turn_deg(goals, start),
         "polyline_length_m": poly,
         "path_efficiency": path / poly if poly > 0 else float("nan"),
@@ -377,7 +378,7 @@ def make_meta(
         "versions": package_versions(),
         "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "scenarios_file": scenarios_file,
-        "command": " ".join(sys.argv),
+        "command": command_line(),
         "obs_mode": env_config.obs_mode,
     }
     meta.update(extra or {})

@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import platform
 import subprocess
+import sys
 from importlib import metadata
 from pathlib import Path
 
@@ -21,6 +22,18 @@ PACKAGES: tuple[str, ...] = ("numpy", "numba", "gymnasium", "stable-baselines3",
 
 #: The checkout the package runs from (the folder holding ``harness/``); an installed wheel has none.
 _CHECKOUT = Path(__file__).resolve().parent.parent
+
+
+def command_line(argv: list[str] | None = None) -> str:
+    """The command as a user would type it again: ``sys.argv`` with the console script's folder dropped.
+
+    ``/home/me/venv/bin/uav-harness evaluate ...`` is recorded as ``uav-harness evaluate ...``, so
+    result files name no machine's paths; any other ``argv[0]`` (a script, ``-c``) is kept as given.
+    """
+    args = list(sys.argv if argv is None else argv)
+    if args and Path(args[0]).name == "uav-harness":
+        args[0] = "uav-harness"
+    return " ".join(args)
 
 
 def git_commit(repo: str | Path | None = None) -> str:

@@ -30,6 +30,7 @@ import pandas as pd
 
 from harness.config import ConfigError, require
 from harness.disturbance import TURBULENCE_LEVELS, Disturbance, TurbulenceLevel
+from harness.provenance import command_line
 
 
 @dataclass(frozen=True)
@@ -147,7 +148,7 @@ def write_robustness(plan: RobustnessPlan, trials: pd.DataFrame, out: str | Path
     trials.to_csv(out / "tables" / "robustness_trials.csv", index=False)
     sub = (
         f"missions {', '.join(plan.scenarios)}; wind from {plan.wind_from_deg:g} deg; "
-        f"point-mass twin {plan.twin}; seeds {plan.seed}..; command: {' '.join(sys.argv) or 'harness.robustness'}"
+        f"point-mass twin {plan.twin}; seeds {plan.seed}..; command: {command_line() or 'harness.robustness'}"
     )
     write_robustness_page(table, out, sub)
     (out / "robustness.md").write_text(

@@ -152,3 +152,13 @@ def test_folders_of_older_versions_read_with_todays_reason_labels(results, tmp_p
     t["termination_reason"] = legacy
     t.to_csv(old / "trials.csv", index=False)
     assert list(load_results(old).trials["termination_reason"]) == ["success", "fuel"][: len(t)]
+
+
+def test_recorded_command_names_the_console_script_not_the_machines_path():
+    from harness.provenance import command_line
+
+    assert (
+        command_line(["/home/me/venv/bin/uav-harness", "evaluate", "--trials", "3"])
+        == "uav-harness evaluate --trials 3"
+    )
+    assert command_line(["reports/x/script.py", "--csv", "a.csv"]) == "reports/x/script.py --csv a.csv"

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from harness.config import ConfigError
-from harness.dynamics import STATE_FIELDS, DynamicsBackend
+from harness.dynamics import STATE_FIELDS, Divergence, DynamicsBackend
 from harness.envs import Mission
 from harness.envs.goal_env import make_env_config
 from harness.evaluate import evaluate, run_case, summarize
@@ -109,6 +109,34 @@ def test_final_reached_without_subgoals_fails():
     r = _fly(_line(START, (40_000.0, 4_000.0, 5_000.0), (60_000.0, 14_000.0, 5_000.0), FINAL))
     assert r["reached_mask"] == "001" and r["final_reached"] and r["subgoals_reached"] == 0
     assert not r["success"] and r["termination_reason"] == "success"
+
+
+class _OverloadAtStep3(ReplayBackend):
+    """The replay, with the backend flagging an overload at the third step."""
+
+    def step(self, thrust_n, bank_rad, load_factor):
+        codes = super().step(thrust_n, bank_rad, load_factor)
+        if self.k == 3:
+            codes[:] = Divergence.OVERLOAD
+        return codes
+
+
+def test_trial_rows_name_the_backend_flag_that_ended_the_flight():
+    assert _fly(_line(START, G1, G2, FINAL))["termination_detail"] == ""
+    path = _line(START, G1, G2, FINAL)
+    cfg = make_env_config(max_episode_steps=len(path) + 5)
+    rows, _ = run_case(
+        ScriptedPolicy(),
+        MISSION,
+        [0],
+        cfg,
+        scenario="h",
+        case="x",
+        backend=_OverloadAtStep3(path),
+        record_trajectories=False,
+    )
+    r = rows[0]
+    assert (r["termination_reason"], r["termination_detail"], r["time_s"]) == ("diverged", "overload", 3.0)
 
 
 def test_batched_evaluation_equals_one_at_a_time():

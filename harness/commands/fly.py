@@ -184,7 +184,7 @@ def write_flight(result, out: Path, args: argparse.Namespace, cfg, policy, wall_
     """Write every output file of the flight into ``out`` (each atomically); return their paths."""
     from harness.acmi import export_acmi
     from harness.atomic import atomic_path
-    from harness.provenance import provenance
+    from harness.provenance import command_line, provenance
     from harness.reporting.flight import draw_flight
 
     out.mkdir(parents=True, exist_ok=True)
@@ -216,7 +216,7 @@ def write_flight(result, out: Path, args: argparse.Namespace, cfg, policy, wall_
     )
     written.append(out / "flight.acmi")
     meta = {
-        "command": " ".join(sys.argv),
+        "command": command_line(),
         "policy": policy.name,
         "policy_card": getattr(policy, "card", None),
         "backend": cfg.dynamics,
