@@ -50,6 +50,12 @@ row() {
     curves-shipped)  # the same curves for today's shipped policy (full_margin_fpa.toml seed 0) alone -> shipped-fpa-s0/
       $UH robustness --policy reports/full-curriculum/policies/margin_fpa_s0.zip --label shipped-fpa-s0 \
         --scenarios scenario2 --trials 30 --jsbsim-trials "${JSBSIM_TRIALS:-5}" --workers 2 --out $R/shipped-fpa-s0 ;;
+    severe-detail)  # today's shipped policy's severe-turbulence JSBSim cell of the curves again, with each
+                    # trial's termination_detail (the curves' cells predate that column) -> shipped-fpa-s0/severe-detail
+      ev $R/shipped-fpa-s0/severe-detail shipped-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip \
+        --scenarios scenario2 --trials 5 --wind-mps 10 --wind-from-deg 270 --turbulence severe --dynamics jsbsim --workers 2 ;;
+    gust-loads)  # why severe turbulence ends JSBSim flights: n under held commands, frame by frame (10 s)
+      "${PY:-python}" $R/gust_loads.py --seeds 3 --csv $R/results/gust_loads.csv ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
   esac
 }
