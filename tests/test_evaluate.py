@@ -67,7 +67,7 @@ def _line(*points, step_m=250.0):
     return np.array(out)
 
 
-def _fly(path):
+def _fly(path, backend_class=ReplayBackend):
     cfg = make_env_config(max_episode_steps=len(path) + 5)
     rows, _ = run_case(
         ScriptedPolicy(),
@@ -76,7 +76,7 @@ def _fly(path):
         cfg,
         scenario="handmade",
         case="x",
-        backend=ReplayBackend(path),
+        backend=backend_class(path),
         record_trajectories=False,
     )
     return rows[0]
@@ -123,19 +123,7 @@ class _OverloadAtStep3(ReplayBackend):
 
 def test_trial_rows_name_the_backend_flag_that_ended_the_flight():
     assert _fly(_line(START, G1, G2, FINAL))["termination_detail"] == ""
-    path = _line(START, G1, G2, FINAL)
-    cfg = make_env_config(max_episode_steps=len(path) + 5)
-    rows, _ = run_case(
-        ScriptedPolicy(),
-        MISSION,
-        [0],
-        cfg,
-        scenario="h",
-        case="x",
-        backend=_OverloadAtStep3(path),
-        record_trajectories=False,
-    )
-    r = rows[0]
+    r = _fly(_line(START, G1, G2, FINAL), _OverloadAtStep3)
     assert (r["termination_reason"], r["termination_detail"], r["time_s"]) == ("diverged", "overload", 3.0)
 
 
