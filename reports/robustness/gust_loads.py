@@ -11,8 +11,10 @@ This flies one aircraft from the evaluation start (5 km, 250 m/s, 10 m/s wind fr
 under held commands, frame by frame (120 Hz), for each turbulence level and three manoeuvres
 inside the policies' command range (n 0-4 g): level flight (n 1), a level 4-g turn (bank
 acos(1/4)) and a 0-g pushover (10 s, before the dive reaches the flight-path limit). One row per
-level x manoeuvre x seed: the lowest and highest n over the frames, the vertical gust's std and
-largest magnitude, the time flown and the divergence, if any. Thrust is held at 40 kN.
+backend x level x manoeuvre x seed: the lowest and highest n over the frames, the vertical gust's
+std and largest magnitude, the time flown and the divergence, if any. Thrust is held at 40 kN.
+The point mass flies its lagged twin (the closest to JSBSim) at a 1/120 s agent step in its own
+Dryden gusts of the same level: its n follows the command whatever the gusts do.
 
     python reports/robustness/gust_loads.py [--seeds 3] [--csv reports/robustness/results/gust_loads.csv]
 """
@@ -41,31 +43,37 @@ FRAME_HZ = 120
 THRUST_N = 40_000.0
 
 
-def fly(level: str, n_cmd: float, bank_rad: float, seconds: float, seed: int) -> dict:
+def fly(backend: str, level: str, n_cmd: float, bank_rad: float, seconds: float, seed: int) -> dict:
     """One held-command flight; the row of the module docstring."""
-    be = make_backend(
-        "jsbsim", "f16", n=1, disturbance=Disturbance(wind_mps=10.0, wind_from_deg=270.0, turbulence=level)
-    )
+    disturbance = Disturbance(wind_mps=10.0, wind_from_deg=270.0, turbulence=level)
+    if backend == "jsbsim":
+        be = make_backend("jsbsim", "f16", n=1, disturbance=disturbance)
+    else:
+        be = make_backend("pointmass", "f16", n=1, agent_dt_s=1.0 / FRAME_HZ, disturbance=disturbance, twin="lagged")
     try:
         be.seed_disturbance(np.array([0]), [seed])
         start = dict(north_m=0.0, east_m=0.0, altitude_m=5000.0, airspeed_mps=250.0, heading_rad=0.0)
-        be.reset(
-            np.array([0]), {k: np.array([v]) for k, v in {**start, "flight_path_rad": 0.0, "fuel_kg": 2000.0}.items()}
-        )
-        fdm = be.fdm(0)
-        sim = be._sims[0]  # frame-by-frame stepping of the in-process aircraft
+        initial = {**start, "flight_path_rad": 0.0, "fuel_kg": 2000.0}
+        be.reset(np.array([0]), {k: np.array([v]) for k, v in initial.items()})
         n, w = [], []
         code = 0
         for _ in range(int(seconds * FRAME_HZ)):
-            code = sim.step(THRUST_N, bank_rad, n_cmd, 1)
-            n.append(fdm["ap/n-measured"])
-            w.append(fdm["atmosphere/turb-down-fps"] * FT_TO_M)
+            if backend == "jsbsim":
+                fdm = be.fdm(0)
+                code = be._sims[0].step(THRUST_N, bank_rad, n_cmd, 1)  # one frame of the in-process aircraft
+                n.append(fdm["ap/n-measured"])
+                w.append(fdm["atmosphere/turb-down-fps"] * FT_TO_M)
+            else:
+                code = int(be.step(np.array([THRUST_N]), np.array([bank_rad]), np.array([n_cmd]))[0])
+                n.append(float(be.get("load_factor")[0]))
+                w.append(float(be.get("gust_down_mps")[0]))
             if code:
                 break
     finally:
         be.close()
     n_arr, w_arr = np.array(n), np.array(w)
     return {
+        "backend": backend,
         "turbulence": level,
         "n_command_g": n_cmd,
         "bank_deg": round(math.degrees(bank_rad), 1),
@@ -85,7 +93,8 @@ def main() -> None:
     ap.add_argument("--csv", type=Path, default=None, help="write the rows here")
     args = ap.parse_args()
     rows = [
-        {"manoeuvre": name, **fly(level, n_cmd, bank, seconds, seed)}
+        {"manoeuvre": name, **fly(backend, level, n_cmd, bank, seconds, seed)}
+        for backend in ("jsbsim", "pointmass")
         for level in LEVELS
         for name, (n_cmd, bank, seconds) in MANOEUVRES.items()
         for seed in range(args.seeds)
@@ -94,7 +103,7 @@ def main() -> None:
     if args.csv:
         args.csv.parent.mkdir(parents=True, exist_ok=True)
         df.to_csv(args.csv, index=False, float_format="%.3f")
-    summary = df.groupby(["turbulence", "manoeuvre"], sort=False).agg(
+    summary = df.groupby(["backend", "turbulence", "manoeuvre"], sort=False).agg(
         n_min_g=("n_min_g", "min"),
         n_max_g=("n_max_g", "max"),
         gust_std_mps=("gust_down_std_mps", "mean"),
