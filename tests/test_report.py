@@ -267,6 +267,32 @@ def test_failure_reasons_csv(full, final):
     assert_same(read(out, "09_failure_reasons"), want, ["policy", "backend", "reason"], ["count", "fraction"])
 
 
+def test_failure_reasons_name_the_divergence_where_the_trials_record_it():
+    from harness.reporting.tables import failure_reasons
+
+    rows = [("diverged", "overload"), ("diverged", "overload"), ("diverged", ""), ("ground", "ground"), ("success", "")]
+    final = pd.DataFrame(
+        [
+            {"policy": "p", "policy_stage": "final", "backend": "jsbsim", "success": False, "termination_reason": r}
+            | {"termination_detail": d}
+            for r, d in rows
+        ]
+        + [
+            {
+                "policy": "p",
+                "policy_stage": "final",
+                "backend": "jsbsim",
+                "success": True,
+                "termination_reason": "success",
+            }
+        ]
+    )
+    got = failure_reasons(final).set_index("reason")["count"].to_dict()
+    assert got == {"diverged (overload)": 2, "diverged": 1, "ground": 1, SUBGOAL_MISSED: 1}
+    older = failure_reasons(final.drop(columns="termination_detail")).set_index("reason")["count"].to_dict()
+    assert older == {"diverged": 3, "ground": 1, SUBGOAL_MISSED: 1}
+
+
 def test_failure_reason_panels_wrap_three_a_row():
     """Seven policies side by side squeezed their reason labels into each other: 3 a row, 3 rows."""
     from harness.reporting.figures import FAILURE_PANELS_PER_ROW, draw_failure_reasons

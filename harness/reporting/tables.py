@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 import tomllib
 
-from harness.reasons import failure_reasons_of
+from harness.reasons import Reason, failure_reasons_of
 from harness.results import is_random_scenario
 from harness.stats import newcombe_interval, wilson_interval
 
@@ -321,12 +321,17 @@ def failure_reasons(final: pd.DataFrame) -> pd.DataFrame:
     """Failed trials counted by (policy, backend, termination_reason).
 
     A failed trial that ended ``success`` reached the final goal but missed a subgoal
-    (paper Figure 16); its ``reason`` reads :data:`harness.reasons.SUBGOAL_MISSED`.
-    ``fraction`` is the share of all that policy's trials on that backend.
+    (paper Figure 16); its ``reason`` reads :data:`harness.reasons.SUBGOAL_MISSED`. A
+    ``diverged`` trial with a ``termination_detail`` (folders written since that column) reads
+    e.g. ``diverged (overload)``. ``fraction`` is the share of all that policy's trials on that backend.
     """
     totals = final.groupby(["policy", "backend"]).size().rename("trials_total")
     fail = final[~final["success"]].copy()
     fail["reason"] = failure_reasons_of(fail["termination_reason"])
+    if "termination_detail" in fail.columns:
+        detail = fail["termination_detail"].fillna("").astype(str)
+        flagged = (fail["reason"] == Reason.DIVERGED.label) & (detail != "")
+        fail.loc[flagged, "reason"] = fail.loc[flagged, "reason"] + " (" + detail[flagged] + ")"
     out = fail.groupby(["policy", "policy_stage", "backend", "reason"]).size().rename("count").reset_index()
     out = out.join(totals, on=["policy", "backend"])
     out["fraction"] = out["count"] / out["trials_total"]
