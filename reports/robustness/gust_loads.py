@@ -14,7 +14,12 @@ acos(1/4)) and a 0-g pushover (10 s, before the dive reaches the flight-path lim
 backend x level x manoeuvre x seed: the lowest and highest n over the frames, the vertical gust's
 std and largest magnitude, the time flown and the divergence, if any. Thrust is held at 40 kN.
 The point mass flies its lagged twin (the closest to JSBSim) at a 1/120 s agent step in its own
-Dryden gusts of the same level: its n follows the command whatever the gusts do.
+Dryden gusts of the same level: its n follows the command whatever the gusts do. For its rows,
+``n_est_*`` estimate what a first-order gust-load term would add (not modelled in the point mass):
+each change of the vertical gust moves a gust angle of attack by dw cos(bank) / V, which decays
+with the time constant of JSBSim's own response and loads q S CL_alpha alpha_g / W; CL_alpha and
+that time constant are measured first on JSBSim (:func:`gust_response`: a 5 m/s updraft step in
+level flight, as ``tests/test_jsbsim.py`` checks against the sharp-edged-gust formula).
 
     python reports/robustness/gust_loads.py [--seeds 3] [--csv reports/robustness/results/gust_loads.csv]
 """
@@ -28,6 +33,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from harness.atmosphere import G0_MPS2, isa_density_sound
+from harness.config import load_aircraft
 from harness.disturbance import Disturbance
 from harness.dynamics import Divergence, make_backend
 from harness.units import FT_TO_M
@@ -43,8 +50,61 @@ FRAME_HZ = 120
 THRUST_N = 40_000.0
 
 
-def fly(backend: str, level: str, n_cmd: float, bank_rad: float, seconds: float, seed: int) -> dict:
-    """One held-command flight; the row of the module docstring."""
+def _lift(fdm) -> tuple[float, float, float]:
+    """(CL = n W / (q S), angle of attack in rad, n) of a JSBSim aircraft at this frame."""
+    qs_per_w = fdm["aero/qbar-psf"] * fdm["metrics/Sw-sqft"] / fdm["inertia/weight-lbs"]  # q S / W, units cancel
+    return fdm["ap/n-measured"] / qs_per_w, fdm["aero/alpha-rad"], fdm["ap/n-measured"]
+
+
+def gust_response(w_mps: float = 5.0) -> dict:
+    """JSBSim f16 in calm air at 5 km / 250 m/s: trimmed CL_alpha (1 and 2 g) and an updraft step's load.
+
+    ``peak_g``: the largest n increment within 0.1 s of a ``w_mps`` updraft step in level flight;
+    ``decay_s``: the time after the peak at which the increment first falls below peak / e.
+    """
+    be = make_backend("jsbsim", "f16", n=1)
+    try:
+        start = dict(north_m=0.0, east_m=0.0, altitude_m=5000.0, airspeed_mps=250.0, heading_rad=0.0)
+        initial = {k: np.array([v]) for k, v in {**start, "flight_path_rad": 0.0, "fuel_kg": 1500.0}.items()}
+        sim, trims = be._sims[0], {}
+        for n_cmd in (1.0, 2.0):
+            be.reset(np.array([0]), initial)
+            thrust = float(be.get("thrust_n")[0])
+            for _ in range(8 * FRAME_HZ):
+                sim.step(thrust, math.acos(1.0 / n_cmd), n_cmd, 1)
+            trims[n_cmd] = _lift(be.fdm(0))
+        cl_alpha = (trims[2.0][0] - trims[1.0][0]) / (trims[2.0][1] - trims[1.0][1])
+        be.reset(np.array([0]), initial)
+        thrust = float(be.get("thrust_n")[0])
+        for _ in range(2 * FRAME_HZ):
+            sim.step(thrust, 0.0, 1.0, 1)
+        n0 = _lift(be.fdm(0))[2]
+        be.fdm(0)["atmosphere/wind-down-fps"] = -w_mps / FT_TO_M
+        dn = []
+        for _ in range(FRAME_HZ):
+            sim.step(thrust, 0.0, 1.0, 1)
+            dn.append(_lift(be.fdm(0))[2] - n0)
+    finally:
+        be.close()
+    k_peak = int(np.argmax(dn[: FRAME_HZ // 10]))
+    below = np.flatnonzero(np.array(dn[k_peak:]) < dn[k_peak] / math.e)
+    return {"cl_alpha_per_rad": cl_alpha, "peak_g": dn[k_peak], "decay_s": float(below[0]) / FRAME_HZ}
+
+
+def gust_load_estimate(gust_down_mps, altitude_m, airspeed_mps, mass_kg, bank_rad, cl_alpha, tau_s) -> np.ndarray:
+    """The first-order gust load of the module docstring along one flight, frame by frame (g)."""
+    wing_area_m2 = load_aircraft("f16").pointmass.wing_area_m2
+    decay, alpha_g, out = math.exp(-1.0 / (FRAME_HZ * tau_s)), 0.0, []
+    for k in range(len(gust_down_mps)):
+        dw_up = -(gust_down_mps[k] - gust_down_mps[k - 1]) if k else 0.0
+        alpha_g = alpha_g * decay + dw_up * math.cos(bank_rad) / airspeed_mps[k]
+        q_pa = 0.5 * isa_density_sound(altitude_m[k])[0] * airspeed_mps[k] ** 2
+        out.append(q_pa * wing_area_m2 * cl_alpha * alpha_g / (mass_kg[k] * G0_MPS2))
+    return np.array(out)
+
+
+def fly(backend: str, level: str, n_cmd: float, bank_rad: float, seconds: float, seed: int, response: dict) -> dict:
+    """One held-command flight; the row of the module docstring (``response``: :func:`gust_response`)."""
     disturbance = Disturbance(wind_mps=10.0, wind_from_deg=270.0, turbulence=level)
     if backend == "jsbsim":
         be = make_backend("jsbsim", "f16", n=1, disturbance=disturbance)
@@ -55,7 +115,7 @@ def fly(backend: str, level: str, n_cmd: float, bank_rad: float, seconds: float,
         start = dict(north_m=0.0, east_m=0.0, altitude_m=5000.0, airspeed_mps=250.0, heading_rad=0.0)
         initial = {**start, "flight_path_rad": 0.0, "fuel_kg": 2000.0}
         be.reset(np.array([0]), {k: np.array([v]) for k, v in initial.items()})
-        n, w = [], []
+        n, w, z, v, m = [], [], [], [], []
         code = 0
         for _ in range(int(seconds * FRAME_HZ)):
             if backend == "jsbsim":
@@ -67,11 +127,17 @@ def fly(backend: str, level: str, n_cmd: float, bank_rad: float, seconds: float,
                 code = int(be.step(np.array([THRUST_N]), np.array([bank_rad]), np.array([n_cmd]))[0])
                 n.append(float(be.get("load_factor")[0]))
                 w.append(float(be.get("gust_down_mps")[0]))
+                z.append(float(be.get("altitude_m")[0]))
+                v.append(float(be.get("airspeed_mps")[0]))
+                m.append(float(be.get("mass_kg")[0]))
             if code:
                 break
     finally:
         be.close()
     n_arr, w_arr = np.array(n), np.array(w)
+    est = np.full(1, np.nan)
+    if backend == "pointmass":
+        est = n_arr + gust_load_estimate(w, z, v, m, bank_rad, response["cl_alpha_per_rad"], response["decay_s"])
     return {
         "backend": backend,
         "turbulence": level,
@@ -84,6 +150,8 @@ def fly(backend: str, level: str, n_cmd: float, bank_rad: float, seconds: float,
         "gust_down_std_mps": float(w_arr.std()),
         "gust_down_max_abs_mps": float(np.abs(w_arr).max()),
         "divergence": Divergence(code).name.lower() if code else "",
+        "n_est_min_g": float(est.min()),
+        "n_est_max_g": float(est.max()),
     }
 
 
@@ -92,8 +160,13 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=3, help="turbulence seeds per level and manoeuvre")
     ap.add_argument("--csv", type=Path, default=None, help="write the rows here")
     args = ap.parse_args()
+    response = gust_response()
+    print(
+        f"JSBSim f16, 5 km / 250 m/s: trimmed CL_alpha {response['cl_alpha_per_rad']:.2f} per rad; a 5 m/s updraft "
+        f"step loads {response['peak_g']:.2f} g, decaying to 1/e in {response['decay_s']:.3f} s"
+    )
     rows = [
-        {"manoeuvre": name, **fly(backend, level, n_cmd, bank, seconds, seed)}
+        {"manoeuvre": name, **fly(backend, level, n_cmd, bank, seconds, seed, response)}
         for backend in ("jsbsim", "pointmass")
         for level in LEVELS
         for name, (n_cmd, bank, seconds) in MANOEUVRES.items()
@@ -108,6 +181,8 @@ def main() -> None:
         n_max_g=("n_max_g", "max"),
         gust_std_mps=("gust_down_std_mps", "mean"),
         gust_max_mps=("gust_down_max_abs_mps", "max"),
+        n_est_min_g=("n_est_min_g", "min"),
+        n_est_max_g=("n_est_max_g", "max"),
         diverged=(
             "divergence",
             lambda d: f"{int((d != '').sum())} of {len(d)} ({', '.join(sorted(set(d) - {''})) or '-'})",
