@@ -12,7 +12,8 @@ under held commands, frame by frame (120 Hz), for each turbulence level and thre
 inside the policies' command range (n 0-4 g): level flight (n 1), a level 4-g turn (bank
 acos(1/4)) and a 0-g pushover (10 s, before the dive reaches the flight-path limit). One row per
 backend x level x manoeuvre x seed: the lowest and highest n over the frames, the vertical gust's
-std and largest magnitude, the time flown and the divergence, if any. Thrust is held at 40 kN.
+std and largest magnitude, JSBSim's pitch-rate turbulence std (``atmosphere/q-turb-rad_sec``),
+the time flown and the divergence, if any. Thrust is held at 40 kN.
 The point mass flies its lagged twin (the closest to JSBSim) at a 1/120 s agent step in its own
 Dryden gusts of the same level: its n follows the command whatever the gusts do. For its rows,
 ``n_est_*`` estimate what a first-order gust-load term would add (not modelled in the point mass):
@@ -115,7 +116,7 @@ def fly(backend: str, level: str, n_cmd: float, bank_rad: float, seconds: float,
         start = dict(north_m=0.0, east_m=0.0, altitude_m=5000.0, airspeed_mps=250.0, heading_rad=0.0)
         initial = {**start, "flight_path_rad": 0.0, "fuel_kg": 2000.0}
         be.reset(np.array([0]), {k: np.array([v]) for k, v in initial.items()})
-        n, w, z, v, m = [], [], [], [], []
+        n, w, z, v, m, q = [], [], [], [], [], []  # q: JSBSim's pitch-rate turbulence (the point mass has none)
         code = 0
         for _ in range(int(seconds * FRAME_HZ)):
             if backend == "jsbsim":
@@ -123,6 +124,7 @@ def fly(backend: str, level: str, n_cmd: float, bank_rad: float, seconds: float,
                 code = be._sims[0].step(THRUST_N, bank_rad, n_cmd, 1)  # one frame of the in-process aircraft
                 n.append(fdm["ap/n-measured"])
                 w.append(fdm["atmosphere/turb-down-fps"] * FT_TO_M)
+                q.append(fdm["atmosphere/q-turb-rad_sec"])
             else:
                 code = int(be.step(np.array([THRUST_N]), np.array([bank_rad]), np.array([n_cmd]))[0])
                 n.append(float(be.get("load_factor")[0]))
@@ -149,6 +151,7 @@ def fly(backend: str, level: str, n_cmd: float, bank_rad: float, seconds: float,
         "n_max_g": float(n_arr.max()),
         "gust_down_std_mps": float(w_arr.std()),
         "gust_down_max_abs_mps": float(np.abs(w_arr).max()),
+        "pitch_turb_std_radps": float(np.std(q)) if q else 0.0,
         "divergence": Divergence(code).name.lower() if code else "",
         "n_est_min_g": float(est.min()),
         "n_est_max_g": float(est.max()),
@@ -181,6 +184,7 @@ def main() -> None:
         n_max_g=("n_max_g", "max"),
         gust_std_mps=("gust_down_std_mps", "mean"),
         gust_max_mps=("gust_down_max_abs_mps", "max"),
+        pitch_turb_std=("pitch_turb_std_radps", "mean"),
         n_est_min_g=("n_est_min_g", "min"),
         n_est_max_g=("n_est_max_g", "max"),
         diverged=(
