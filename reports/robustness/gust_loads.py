@@ -21,6 +21,8 @@ each change of the vertical gust moves a gust angle of attack by dw cos(bank) / 
 with the time constant of JSBSim's own response and loads q S CL_alpha alpha_g / W; CL_alpha and
 that time constant are measured first on JSBSim (:func:`gust_response`: a 5 m/s updraft step in
 level flight, as ``tests/test_jsbsim.py`` checks against the sharp-edged-gust formula).
+A last table (:func:`linear_gusts_alone`, ``*_linear_only.csv``) splits JSBSim's load in severe
+level flight into its linear gusts and the rest (its rotational turbulence).
 
     python reports/robustness/gust_loads.py [--seeds 3] [--csv reports/robustness/results/gust_loads.csv]
 """
@@ -158,6 +160,44 @@ def fly(backend: str, level: str, n_cmd: float, bank_rad: float, seconds: float,
     }
 
 
+def linear_gusts_alone(seed: int, seconds: float = 60.0) -> dict:
+    """Severe level flight on JSBSim, then its own linear gusts replayed as wind in calm air.
+
+    The first flight records JSBSim's total wind (steady + linear turbulence, NED) every frame; the
+    second flies the same commands with turbulence off, setting that wind frame by frame
+    (``atmosphere/wind-*-fps``), so it has every linear gust but none of JSBSim's rotational
+    turbulence (``atmosphere/p/q/r-turb-rad_sec``). Returns both flights' n std and range.
+    """
+    out: dict = {"seed": seed}
+    recorded: list[tuple[float, float, float]] = []
+    for name, disturbance in (
+        ("turbulence", Disturbance(10.0, 270.0, turbulence="severe")),
+        ("replayed", Disturbance()),
+    ):
+        be = make_backend("jsbsim", "f16", n=1, disturbance=disturbance)
+        try:
+            be.seed_disturbance(np.array([0]), [seed])
+            start = dict(north_m=0.0, east_m=0.0, altitude_m=5000.0, airspeed_mps=250.0, heading_rad=0.0)
+            be.reset(
+                np.array([0]),
+                {k: np.array([v]) for k, v in {**start, "flight_path_rad": 0.0, "fuel_kg": 2000.0}.items()},
+            )
+            fdm, n = be.fdm(0), []
+            for k in range(int(seconds * FRAME_HZ)):
+                if name == "replayed":
+                    for axis, value in zip(("north", "east", "down"), recorded[k]):
+                        fdm[f"atmosphere/wind-{axis}-fps"] = value
+                if be._sims[0].step(THRUST_N, 0.0, 1.0, 1):
+                    break
+                n.append(fdm["ap/n-measured"])
+                if name == "turbulence":
+                    recorded.append(tuple(fdm[f"atmosphere/total-wind-{a}-fps"] for a in ("north", "east", "down")))
+        finally:
+            be.close()
+        out.update({f"{name}_n_std_g": float(np.std(n)), f"{name}_n_min_g": min(n), f"{name}_n_max_g": max(n)})
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seeds", type=int, default=3, help="turbulence seeds per level and manoeuvre")
@@ -193,6 +233,11 @@ def main() -> None:
         ),
     )
     print(summary.to_string(float_format=lambda v: f"{v:.2f}"))
+    split = pd.DataFrame([linear_gusts_alone(seed) for seed in range(args.seeds)])
+    if args.csv:
+        split.to_csv(args.csv.with_name(args.csv.stem + "_linear_only.csv"), index=False, float_format="%.3f")
+    print("\nJSBSim, severe level flight (n 1), 60 s: with its turbulence, and its linear gusts alone replayed as wind")
+    print(split.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
 
 
 if __name__ == "__main__":
