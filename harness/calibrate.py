@@ -376,6 +376,71 @@ def twin_check(
     )
 
 
+def _lift_state(be) -> dict[str, float]:
+    """Measured n, CL = n W / (q S), angle of attack, airspeed and q S / W of JSBSim aircraft 0 now (SI)."""
+    fdm = be.fdm(0)
+    qs_per_w = fdm["aero/qbar-psf"] * fdm["metrics/Sw-sqft"] / fdm["inertia/weight-lbs"]  # units cancel
+    n = fdm["ap/n-measured"]
+    v = fdm["velocities/vt-fps"] * FT_TO_M
+    return dict(n=n, cl=n / qs_per_w, alpha_rad=fdm["aero/alpha-rad"], airspeed_mps=v, qs_per_w=qs_per_w)
+
+
+def updraft_response(
+    ac: AircraftConfig,
+    updraft_mps: float = 5.0,
+    altitude_m: float = 5_000.0,
+    airspeed_mps: float = 250.0,
+    fuel_kg: float = FUEL_KG,
+) -> dict[str, float]:
+    """JSBSim's gust response in calm air, frame by frame (the gust load of ``reports/robustness/gust_loads.py``).
+
+    Trimmed lift-curve slope ``cl_alpha_per_rad`` from steady flight at 1 g (level) and 2 g (a
+    60-deg level turn), 8 s each; then, 2 s into level flight, an updraft step of ``updraft_mps``
+    (``atmosphere/wind-down-fps``) from one frame to the next: ``alpha_jump_rad`` (first frame),
+    ``load_jump_g`` (the largest n increment within 0.1 s), ``decay_s`` (from that peak until the
+    increment first falls below peak / e), and ``airspeed_mps`` / ``qs_per_w`` (q S / W) before the
+    step. The sharp-edged-gust load to compare is ``qs_per_w * cl_alpha_per_rad * updraft_mps / airspeed_mps``.
+    """
+    from harness.dynamics.jsbsim_backend import JSBSimBackend
+
+    dt_s = float(ac.jsbsim["dt_s"])
+    be = JSBSimBackend(ac, n=1, agent_dt_s=dt_s)  # one JSBSim frame an agent step
+
+    def hold(seconds: float, load_factor: float) -> None:
+        be.reset(np.array([0]), start_state(altitude_m, airspeed_mps, fuel_kg))
+        thrust, bank = be.get("thrust_n").copy(), np.array([math.acos(1.0 / load_factor)])
+        for _ in range(int(round(seconds / dt_s))):
+            be.step(thrust, bank, np.array([load_factor]))
+
+    try:
+        steady = {}
+        for load_factor in (1.0, 2.0):
+            hold(8.0, load_factor)
+            steady[load_factor] = _lift_state(be)
+        hold(2.0, 1.0)
+        before = _lift_state(be)
+        be.fdm(0)["atmosphere/wind-down-fps"] = -updraft_mps / FT_TO_M
+        thrust, after = be.get("thrust_n").copy(), []
+        for _ in range(int(round(1.0 / dt_s))):
+            be.step(thrust, np.zeros(1), np.ones(1))
+            after.append(_lift_state(be))
+    finally:
+        be.close()
+    dn = np.array([a["n"] - before["n"] for a in after])
+    k_peak = int(np.argmax(dn[: max(1, int(round(0.1 / dt_s)))]))
+    below = np.flatnonzero(dn[k_peak:] < dn[k_peak] / math.e)
+    return dict(
+        cl_alpha_per_rad=(steady[2.0]["cl"] - steady[1.0]["cl"])
+        / (steady[2.0]["alpha_rad"] - steady[1.0]["alpha_rad"]),
+        alpha_jump_rad=after[0]["alpha_rad"] - before["alpha_rad"],
+        load_jump_g=float(dn[k_peak]),
+        decay_s=float(below[0]) * dt_s if below.size else float("nan"),
+        airspeed_mps=before["airspeed_mps"],
+        qs_per_w=before["qs_per_w"],
+        updraft_mps=updraft_mps,
+    )
+
+
 def calibrate(aircraft_name: str = "f16") -> dict[str, Any]:
     """Fly the calibration points in JSBSim and fit the point-mass parameters; nothing is written."""
     import jsbsim

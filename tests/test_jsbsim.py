@@ -14,11 +14,10 @@ import numpy as np
 import pytest
 
 from harness.atmosphere import G0_MPS2
-from harness.calibrate import twin_check
+from harness.calibrate import twin_check, updraft_response
 from harness.config import load_aircraft
 from harness.dynamics import STATE_FIELDS, Divergence, make_backend
 from harness.dynamics.jsbsim_backend import JSBSimBackend
-from harness.units import FT_TO_M, LBF_TO_N
 
 pytestmark = pytest.mark.jsbsim
 
@@ -189,21 +188,6 @@ def test_overload_limit_diverges():
     )
 
 
-def _lift_now(be) -> dict[str, float]:
-    """Lift coefficient CL = n W / (q S), angle of attack, speed and q S / W of aircraft 0 at this frame (SI)."""
-    f = be.fdm(0)
-    qs_per_w = (f["aero/qbar-psf"] * LBF_TO_N / FT_TO_M**2) * (f["metrics/Sw-sqft"] * FT_TO_M**2)
-    qs_per_w /= f["inertia/weight-lbs"] * LBF_TO_N
-    n = f["ap/n-measured"]
-    return {
-        "cl": n / qs_per_w,
-        "alpha": f["aero/alpha-rad"],
-        "v": f["velocities/vt-fps"] * FT_TO_M,
-        "qs_per_w": qs_per_w,
-        "n": n,
-    }
-
-
 def test_updraft_step_loads_the_airframe_as_the_sharp_edged_gust_formula():
     """Why severe turbulence overloads the f16 (README, robustness; reports/robustness/gust_loads.py).
 
@@ -212,31 +196,12 @@ def test_updraft_step_loads_the_airframe_as_the_sharp_edged_gust_formula():
     2 g), before the autopilot answers. The point mass commands n, so its gusts never load it.
     Measured: dalpha = w / V to 0.1 %, dn 0.50 g against 0.54 g from the formula (CL_alpha 3.95 per rad).
     """
-    be = JSBSimBackend(AC, n=1, agent_dt_s=1.0 / 120.0)  # one JSBSim frame an agent step
-    steady = {}
-    for n_cmd in (1.0, 2.0):
-        fly(be, 8.0, bank_rad=math.acos(1.0 / n_cmd), load_factor=n_cmd)
-        steady[n_cmd] = _lift_now(be)
-    cl_alpha = (steady[2.0]["cl"] - steady[1.0]["cl"]) / (steady[2.0]["alpha"] - steady[1.0]["alpha"])
-    check("trimmed CL_alpha of the f16 (1/rad)", 4.0, cl_alpha, 0.6)  # about 0.07 per deg for an F-16
-    fly(be, 2.0)  # level flight again, then a 5 m/s updraft from one frame to the next
-    before, w_mps = _lift_now(be), 5.0
-    be.fdm(0)["atmosphere/wind-down-fps"] = -w_mps / FT_TO_M
-    thrust = be.get("thrust_n").copy()
-    after = []
-    for _ in range(6):
-        assert be.step(thrust, np.zeros(1), np.ones(1))[0] == Divergence.OK
-        after.append(_lift_now(be))
-    be.close()
-    check(
-        "angle-of-attack jump (rad)",
-        w_mps / before["v"],
-        after[0]["alpha"] - before["alpha"],
-        0.002 * w_mps / before["v"],
-    )
-    gust_load = before["qs_per_w"] * cl_alpha * w_mps / before["v"]
-    peak = max(a["n"] for a in after) - before["n"]
-    check("load-factor jump (g)", gust_load, peak, 0.15 * gust_load)
+    r = updraft_response(AC, updraft_mps=5.0)
+    check("trimmed CL_alpha of the f16 (1/rad)", 4.0, r["cl_alpha_per_rad"], 0.6)  # about 0.07 per deg for an F-16
+    w_over_v = 5.0 / r["airspeed_mps"]
+    check("angle-of-attack jump (rad)", w_over_v, r["alpha_jump_rad"], 0.002 * w_over_v)
+    gust_load = r["qs_per_w"] * r["cl_alpha_per_rad"] * w_over_v
+    check("load-factor jump (g)", gust_load, r["load_jump_g"], 0.15 * gust_load)
 
 
 def _episode(be, seconds: int = 25) -> np.ndarray:

@@ -54,7 +54,7 @@ row() {
                     # trial's termination_detail (the curves' cells predate that column) -> shipped-fpa-s0/severe-detail
       ev $R/shipped-fpa-s0/severe-detail shipped-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip \
         --scenarios scenario2 --trials 5 --wind-mps 10 --wind-from-deg 270 --turbulence severe --dynamics jsbsim --workers 2 ;;
-    gust-loads)  # why severe turbulence ends JSBSim flights: n under held commands, frame by frame, both backends (14 s)
+    gust-loads)  # why severe turbulence ends JSBSim flights: n under held commands, frame by frame, both backends (20 s)
       "${PY:-python}" $R/gust_loads.py --seeds 3 --csv $R/results/gust_loads.csv ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
   esac

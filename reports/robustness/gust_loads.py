@@ -19,7 +19,7 @@ Dryden gusts of the same level: its n follows the command whatever the gusts do.
 ``n_est_*`` estimate what a first-order gust-load term would add (not modelled in the point mass):
 each change of the vertical gust moves a gust angle of attack by dw cos(bank) / V, which decays
 with the time constant of JSBSim's own response and loads q S CL_alpha alpha_g / W; CL_alpha and
-that time constant are measured first on JSBSim (:func:`gust_response`: a 5 m/s updraft step in
+that time constant are measured first on JSBSim (:func:`harness.calibrate.updraft_response`: a 5 m/s updraft step in
 level flight, as ``tests/test_jsbsim.py`` checks against the sharp-edged-gust formula).
 A last table (:func:`linear_gusts_alone`, ``*_linear_only.csv``) splits JSBSim's load in severe
 level flight into its linear gusts and the rest (its rotational turbulence).
@@ -37,6 +37,7 @@ import numpy as np
 import pandas as pd
 
 from harness.atmosphere import G0_MPS2, isa_density_sound
+from harness.calibrate import updraft_response
 from harness.config import load_aircraft
 from harness.disturbance import Disturbance
 from harness.dynamics import Divergence, make_backend
@@ -53,45 +54,10 @@ FRAME_HZ = 120
 THRUST_N = 40_000.0
 
 
-def _lift(fdm) -> tuple[float, float, float]:
-    """(CL = n W / (q S), angle of attack in rad, n) of a JSBSim aircraft at this frame."""
-    qs_per_w = fdm["aero/qbar-psf"] * fdm["metrics/Sw-sqft"] / fdm["inertia/weight-lbs"]  # q S / W, units cancel
-    return fdm["ap/n-measured"] / qs_per_w, fdm["aero/alpha-rad"], fdm["ap/n-measured"]
-
-
-def gust_response(w_mps: float = 5.0) -> dict:
-    """JSBSim f16 in calm air at 5 km / 250 m/s: trimmed CL_alpha (1 and 2 g) and an updraft step's load.
-
-    ``peak_g``: the largest n increment within 0.1 s of a ``w_mps`` updraft step in level flight;
-    ``decay_s``: the time after the peak at which the increment first falls below peak / e.
-    """
-    be = make_backend("jsbsim", "f16", n=1)
-    try:
-        start = dict(north_m=0.0, east_m=0.0, altitude_m=5000.0, airspeed_mps=250.0, heading_rad=0.0)
-        initial = {k: np.array([v]) for k, v in {**start, "flight_path_rad": 0.0, "fuel_kg": 1500.0}.items()}
-        sim, trims = be._sims[0], {}
-        for n_cmd in (1.0, 2.0):
-            be.reset(np.array([0]), initial)
-            thrust = float(be.get("thrust_n")[0])
-            for _ in range(8 * FRAME_HZ):
-                sim.step(thrust, math.acos(1.0 / n_cmd), n_cmd, 1)
-            trims[n_cmd] = _lift(be.fdm(0))
-        cl_alpha = (trims[2.0][0] - trims[1.0][0]) / (trims[2.0][1] - trims[1.0][1])
-        be.reset(np.array([0]), initial)
-        thrust = float(be.get("thrust_n")[0])
-        for _ in range(2 * FRAME_HZ):
-            sim.step(thrust, 0.0, 1.0, 1)
-        n0 = _lift(be.fdm(0))[2]
-        be.fdm(0)["atmosphere/wind-down-fps"] = -w_mps / FT_TO_M
-        dn = []
-        for _ in range(FRAME_HZ):
-            sim.step(thrust, 0.0, 1.0, 1)
-            dn.append(_lift(be.fdm(0))[2] - n0)
-    finally:
-        be.close()
-    k_peak = int(np.argmax(dn[: FRAME_HZ // 10]))
-    below = np.flatnonzero(np.array(dn[k_peak:]) < dn[k_peak] / math.e)
-    return {"cl_alpha_per_rad": cl_alpha, "peak_g": dn[k_peak], "decay_s": float(below[0]) / FRAME_HZ}
+def _backend(backend: str, disturbance: Disturbance):
+    """One f16 stepped one frame (1/120 s) a call: JSBSim, or the point mass's lagged twin (the closest to JSBSim)."""
+    twin = {"twin": "lagged"} if backend == "pointmass" else {}
+    return make_backend(backend, "f16", n=1, agent_dt_s=1.0 / FRAME_HZ, disturbance=disturbance, **twin)
 
 
 def gust_load_estimate(gust_down_mps, altitude_m, airspeed_mps, mass_kg, bank_rad, cl_alpha, tau_s) -> np.ndarray:
@@ -107,12 +73,9 @@ def gust_load_estimate(gust_down_mps, altitude_m, airspeed_mps, mass_kg, bank_ra
 
 
 def fly(backend: str, level: str, n_cmd: float, bank_rad: float, seconds: float, seed: int, response: dict) -> dict:
-    """One held-command flight; the row of the module docstring (``response``: :func:`gust_response`)."""
+    """One held-command flight: the row of the module docstring (``response``: ``updraft_response``'s)."""
     disturbance = Disturbance(wind_mps=10.0, wind_from_deg=270.0, turbulence=level)
-    if backend == "jsbsim":
-        be = make_backend("jsbsim", "f16", n=1, disturbance=disturbance)
-    else:
-        be = make_backend("pointmass", "f16", n=1, agent_dt_s=1.0 / FRAME_HZ, disturbance=disturbance, twin="lagged")
+    be = _backend(backend, disturbance)
     try:
         be.seed_disturbance(np.array([0]), [seed])
         start = dict(north_m=0.0, east_m=0.0, altitude_m=5000.0, airspeed_mps=250.0, heading_rad=0.0)
@@ -121,14 +84,13 @@ def fly(backend: str, level: str, n_cmd: float, bank_rad: float, seconds: float,
         n, w, z, v, m, q = [], [], [], [], [], []  # q: JSBSim's pitch-rate turbulence (the point mass has none)
         code = 0
         for _ in range(int(seconds * FRAME_HZ)):
+            code = int(be.step(np.array([THRUST_N]), np.array([bank_rad]), np.array([n_cmd]))[0])
             if backend == "jsbsim":
                 fdm = be.fdm(0)
-                code = be._sims[0].step(THRUST_N, bank_rad, n_cmd, 1)  # one frame of the in-process aircraft
                 n.append(fdm["ap/n-measured"])
                 w.append(fdm["atmosphere/turb-down-fps"] * FT_TO_M)
                 q.append(fdm["atmosphere/q-turb-rad_sec"])
             else:
-                code = int(be.step(np.array([THRUST_N]), np.array([bank_rad]), np.array([n_cmd]))[0])
                 n.append(float(be.get("load_factor")[0]))
                 w.append(float(be.get("gust_down_mps")[0]))
                 z.append(float(be.get("altitude_m")[0]))
@@ -174,7 +136,7 @@ def linear_gusts_alone(seed: int, seconds: float = 60.0) -> dict:
         ("turbulence", Disturbance(10.0, 270.0, turbulence="severe")),
         ("replayed", Disturbance()),
     ):
-        be = make_backend("jsbsim", "f16", n=1, disturbance=disturbance)
+        be = _backend("jsbsim", disturbance)
         try:
             be.seed_disturbance(np.array([0]), [seed])
             start = dict(north_m=0.0, east_m=0.0, altitude_m=5000.0, airspeed_mps=250.0, heading_rad=0.0)
@@ -187,7 +149,7 @@ def linear_gusts_alone(seed: int, seconds: float = 60.0) -> dict:
                 if name == "replayed":
                     for axis, value in zip(("north", "east", "down"), recorded[k]):
                         fdm[f"atmosphere/wind-{axis}-fps"] = value
-                if be._sims[0].step(THRUST_N, 0.0, 1.0, 1):
+                if be.step(np.array([THRUST_N]), np.zeros(1), np.ones(1))[0]:
                     break
                 n.append(fdm["ap/n-measured"])
                 if name == "turbulence":
@@ -203,10 +165,13 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=3, help="turbulence seeds per level and manoeuvre")
     ap.add_argument("--csv", type=Path, default=None, help="write the rows here")
     args = ap.parse_args()
-    response = gust_response()
+    response = updraft_response(load_aircraft("f16"))
+    r = response
+    sharp_edged_g = r["qs_per_w"] * r["cl_alpha_per_rad"] * r["updraft_mps"] / r["airspeed_mps"]
     print(
-        f"JSBSim f16, 5 km / 250 m/s: trimmed CL_alpha {response['cl_alpha_per_rad']:.2f} per rad; a 5 m/s updraft "
-        f"step loads {response['peak_g']:.2f} g, decaying to 1/e in {response['decay_s']:.3f} s"
+        f"JSBSim f16, 5 km / 250 m/s: trimmed CL_alpha {r['cl_alpha_per_rad']:.2f} per rad; a {r['updraft_mps']:g} m/s "
+        f"updraft step loads {r['load_jump_g']:.2f} g (sharp-edged-gust formula: {sharp_edged_g:.2f} g), decaying to "
+        f"1/e in {r['decay_s']:.3f} s"
     )
     rows = [
         {"manoeuvre": name, **fly(backend, level, n_cmd, bank, seconds, seed, response)}
