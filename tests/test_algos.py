@@ -456,6 +456,17 @@ def test_speed_ups_change_no_bit(monkeypatch, overrides, env_kwargs):
     assert_same(fast.sil_buffer.state_dict(), default.sil_buffer.state_dict())
 
 
+def test_predictor_rows_are_the_masked_rows_of_the_minibatch():
+    """The predictor gathers only its rows of each minibatch: the same values, in the same order, as masking all."""
+    model = train(tiny(), seed=2)
+    buf = model.rollout_buffer
+    for data in buf.get(64):
+        chosen = th.rand(len(data.indices)) < 0.25
+        masked = th.as_tensor(buf.rnd_obs[data.indices])[chosen]
+        assert th.equal(buf.rnd_obs_rows(data.indices[chosen.numpy()]), masked)
+        assert len(masked) > 0
+
+
 def test_two_seeded_runs_are_identical():
     a, b = train(tiny(), seed=7), train(tiny(), seed=7)
     assert_same(policy_state(a), policy_state(b))
