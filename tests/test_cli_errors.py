@@ -95,6 +95,12 @@ ROWS: list[tuple[list[str], int, str]] = [
         2,
         "pointmass.cd0=-0.02 must be >= 0",
     ),
+    (
+        ["evaluate", "--policy", "scripted", "--aircraft", "{tmp}/bad_gyros.toml", "--dynamics", "jsbsim"]
+        + ["--scenarios", "scenario1", "--trials", "1", "--out", "{tmp}/e"],
+        2,
+        "jsbsim.rate_gyros='gyro' is not known; use one of ['body', 'air']",
+    ),
     # -- missions
     (["missions", "--scenarios-file", "{tmp}/scenario_key.toml"], 2, "unknown key(s) ['descriptio'] in [s]"),
     (["missions", "--n", "-1"], 2, "--n: -1 is not allowed"),
@@ -181,6 +187,8 @@ def tmp(tmp_path_factory) -> Path:
     f16 = (REPO_ROOT / "aircraft" / "f16.toml").read_text()
     assert f16.count("\ncd0 = ") == 1
     (d / "bad_cd0.toml").write_text(f16.replace("\ncd0 = ", "\ncd0 = -0.02 # ", 1))
+    assert f16.count('\nrate_gyros = "body"') == 1
+    (d / "bad_gyros.toml").write_text(f16.replace('\nrate_gyros = "body"', '\nrate_gyros = "gyro"', 1))
     sweep = f'name = "x"\nbase = "{PAPER}"\n'
     (d / "sweep_axes.toml").write_text(sweep + "axes = 5\n")
     (d / "sweep_seed.toml").write_text(sweep + "[axes]\nseed = [-1]\n")

@@ -16,7 +16,9 @@ import pytest
 from harness.atmosphere import G0_MPS2
 from harness.calibrate import twin_check, updraft_response
 from harness.config import load_aircraft
+from harness.disturbance import Disturbance
 from harness.dynamics import STATE_FIELDS, Divergence, make_backend
+from harness.dynamics.autopilot import AIR_RATE_PROPS, GYRO_RATE_PROPS
 from harness.dynamics.jsbsim_backend import JSBSimBackend
 
 pytestmark = pytest.mark.jsbsim
@@ -202,6 +204,101 @@ def test_updraft_step_loads_the_airframe_as_the_sharp_edged_gust_formula():
     check("angle-of-attack jump (rad)", w_over_v, r["alpha_jump_rad"], 0.002 * w_over_v)
     gust_load = r["qs_per_w"] * r["cl_alpha_per_rad"] * w_over_v
     check("load-factor jump (g)", gust_load, r["load_jump_g"], 0.15 * gust_load)
+
+
+def _severe_level_flight(
+    rate_gyros: str, seconds: float, seed: int = 0, wind_mps: float = 0.0
+) -> dict[str, np.ndarray]:
+    """Level flight (5 km, 250 m/s, heading north, held commands) in severe turbulence, frame by frame.
+
+    ``wind_mps``: a steady wind from the west as well (the robustness evaluations' 270 deg).
+
+    Returns, after each JSBSim frame: ``n``, the body pitch rate ``q_body`` (``velocities/q-rad_sec``),
+    JSBSim's turbulence pitch rotation ``q_turb``, the f16 FCS's pitch-rate input divided by its gain
+    6.2 (``fcs/pitch-rate-norm``) and, with body gyros, the gyro ``q_gyro``.
+    """
+    ac = dataclasses.replace(AC, jsbsim={**AC.jsbsim, "rate_gyros": rate_gyros})
+    be = JSBSimBackend(
+        ac,
+        n=1,
+        agent_dt_s=float(ac.jsbsim["dt_s"]),
+        disturbance=Disturbance(wind_mps=wind_mps, wind_from_deg=270.0, turbulence="severe"),
+    )
+    out: dict[str, list[float]] = {k: [] for k in ("n", "q_body", "q_turb", "q_fcs", "q_gyro")}
+    try:
+        be.seed_disturbance(np.array([0]), [seed])
+        be.reset(np.array([0]), init())
+        thrust = be.get("thrust_n").copy()
+        for _ in range(int(round(seconds / be.agent_dt_s))):
+            be.step(thrust, np.zeros(1), np.ones(1))
+            fdm = be.fdm(0)
+            out["n"].append(fdm["ap/n-measured"])
+            out["q_body"].append(fdm["velocities/q-rad_sec"])
+            out["q_turb"].append(fdm["atmosphere/q-turb-rad_sec"])
+            out["q_fcs"].append(fdm["fcs/pitch-rate-norm"] / 6.2)  # f16.xml: pure_gain 6.2 on the pitch rate
+            if rate_gyros == "body":
+                out["q_gyro"].append(fdm[GYRO_RATE_PROPS[1]])
+    finally:
+        be.close()
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def test_rate_gyros_sense_the_airframe_not_the_turbulent_air():
+    """The f16's FCS reads a rate gyro: last frame's body pitch rate, not JSBSim's rate against the air.
+
+    JSBSim's air rate is the body rate less its turbulence's rotation (FGAuxiliary), which in severe
+    turbulence is 0.13-0.19 rad/s std; the wheel's f16 feeds it to its pitch loop, which then turns
+    the aircraft with the air (docs/jsbsim.md, "Rate gyros"). Body gyros add that rotation back.
+    """
+    body = _severe_level_flight("body", 5.0)
+    assert np.std(body["q_turb"]) > 0.08, "no turbulence rotation to test against"
+    # the systems run before FGAuxiliary: each frame's gyro reads the previous frame's body rate
+    assert np.allclose(body["q_gyro"][1:], body["q_body"][:-1], rtol=0.0, atol=1e-9), "gyro != last body rate"
+    assert np.allclose(body["q_fcs"], body["q_gyro"], rtol=0.0, atol=1e-9), "the f16 FCS does not read the gyro"
+    air = _severe_level_flight("air", 5.0)
+    miss = air["q_fcs"][1:] - air["q_body"][:-1]  # the FCS reads (body - turbulence) rate
+    assert np.allclose(miss, -air["q_turb"][:-1], rtol=0.0, atol=1e-9), "air rates are not body - turbulence"
+
+
+def test_body_gyros_hold_the_airframe_and_its_gust_loads_in_severe_turbulence():
+    """Held level flight in severe turbulence across a 10 m/s wind: air rates turn the f16 with the air.
+
+    JSBSim turns its turbulence rotation by the wind's azimuth, so flying north in a west wind its
+    body pitch axis carries the roll-gust process (0.18 rad/s std; 0.13 flying along the wind or in
+    still air), and the air-rate pitch loop follows it. Measured over 60 s (docs/jsbsim.md, "Rate
+    gyros"; reports/robustness/gust_loads.py): n std 0.96-1.04 g, body pitch rate 0.18-0.20 rad/s with
+    air rates; 0.46-0.50 g and 0.05 rad/s with body gyros, near JSBSim's linear gusts alone (0.38-0.41 g).
+    Over 20 s here.
+    """
+    air, body = (_severe_level_flight(g, 20.0, wind_mps=10.0) for g in ("air", "body"))
+    assert np.std(air["q_turb"]) > 0.15, "expected the roll-gust process on the pitch axis (0.18 rad/s)"
+    assert np.std(air["q_body"]) > 0.8 * np.std(air["q_turb"]), "air rates: the airframe turns with the air"
+    assert np.std(body["q_body"]) < 0.4 * np.std(body["q_turb"]), "body gyros: the airframe holds its rotation"
+    n_air, n_body = float(np.std(air["n"])), float(np.std(body["n"]))
+    assert 0.3 < n_body < 0.65 < 0.8 < n_air, f"n std {n_body:.2f} g with body gyros, {n_air:.2f} g with air rates"
+
+
+def test_calm_air_model_is_the_same_for_both_rate_gyros():
+    """Without turbulence the two settings fly the very same XML (so calm-air results did not move)."""
+    texts = {}
+    for gyros in ("body", "air"):
+        ac = dataclasses.replace(AC, jsbsim={**AC.jsbsim, "rate_gyros": gyros})
+        for disturbance in (Disturbance(), Disturbance(wind_mps=10.0), Disturbance(turbulence="light")):
+            be = JSBSimBackend(ac, n=1, disturbance=disturbance)
+            md = be._md
+            assert md is not None
+            root = md.path / "aircraft" / md.model
+            texts[gyros, disturbance.turbulence, disturbance.wind_mps] = (root / f"{md.model}.xml").read_text() + (
+                root / "Systems" / "uav_autopilot.xml"
+            ).read_text()
+            be.close()
+    assert texts["body", "none", 0.0] == texts["air", "none", 0.0] == texts["air", "light", 0.0]
+    assert texts["body", "none", 10.0] == texts["air", "none", 10.0]
+    turbulent = texts["body", "light", 0.0]
+    fcs = turbulent[turbulent.index("<flight_control") : turbulent.index("</flight_control>")]
+    assert not any(p in fcs for p in AIR_RATE_PROPS) and all(g in fcs for g in GYRO_RATE_PROPS)
+    aero = turbulent[turbulent.index("<aerodynamics") : turbulent.index("</aerodynamics>")]
+    assert all(p in aero for p in AIR_RATE_PROPS), "aerodynamic damping must keep the air's rates"
 
 
 def _episode(be, seconds: int = 25) -> np.ndarray:

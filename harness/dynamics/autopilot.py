@@ -70,6 +70,19 @@ F16_YAW_PID_KP = 0.1055
 #: The f16 rudder kinematic (fcs/rudder-position): full travel -1 -> 1 in 0.4 s.
 F16_RUDDER_RATE_PER_S = 2.0 / 0.4
 
+#: Where flight controls can take their roll, pitch and yaw rates from (``[jsbsim] rate_gyros``):
+#: ``"air"``, JSBSim's rates against the air (``velocities/[pqr]-aero-rad_sec``: the body's rates less
+#: the rotation of its turbulence), as the wheel's f16 FCS reads them; ``"body"``, rate gyros that
+#: sense the airframe's own rotation (the air rates plus that turbulence rotation, :func:`rate_gyro_xml`).
+#: In air without turbulence the two are the same property values.
+RATE_GYROS = ("body", "air")
+#: JSBSim's rates against the air, p, q, r (rad/s).
+AIR_RATE_PROPS = ("velocities/p-aero-rad_sec", "velocities/q-aero-rad_sec", "velocities/r-aero-rad_sec")
+#: JSBSim's turbulence rotation in body axes, p, q, r (rad/s; FGAuxiliary: air rate = body rate - this).
+TURB_RATE_PROPS = ("atmosphere/p-turb-rad_sec", "atmosphere/q-turb-rad_sec", "atmosphere/r-turb-rad_sec")
+#: The body-rate gyros of :func:`rate_gyro_xml`, p, q, r (rad/s).
+GYRO_RATE_PROPS = ("ap/p-gyro-rad_sec", "ap/q-gyro-rad_sec", "ap/r-gyro-rad_sec")
+
 
 @dataclass(frozen=True)
 class AutopilotParams:
@@ -165,6 +178,39 @@ def _v(x: float) -> str:
     return f"<value>{x!r}</value>"
 
 
+def rate_props(body_gyros: bool) -> tuple[str, str, str]:
+    """The p, q, r properties that flight controls read: the gyros of :func:`rate_gyro_xml` or the air rates."""
+    return GYRO_RATE_PROPS if body_gyros else AIR_RATE_PROPS
+
+
+def rate_gyro_xml() -> str:
+    """Components (for a channel that runs every frame, ahead of the FCS) that sense the airframe's rotation.
+
+    JSBSim's frame runs the systems before FGAuxiliary, so an FCS reading an air rate gets last
+    frame's ``body rate - turbulence rotation``. Each gyro adds back last frame's turbulence rotation
+    (stored at the end of these components, after this frame's FGWinds), so it reads last frame's
+    body rate with the same timing, and exactly the air rate wherever the turbulence rotation is 0.
+    """
+    out = []
+    for gyro, air, turb in zip(GYRO_RATE_PROPS, AIR_RATE_PROPS, TURB_RATE_PROPS):
+        last = gyro.replace("-gyro-", "-turb-last-")
+        out.append(
+            f"""  <fcs_function name="{gyro}">
+   <function><sum>{_p(air)}{_p(last)}</sum></function>
+  </fcs_function>
+  <pure_gain name="{last.replace("-last-rad_sec", "-store")}">
+   <input>{turb}</input> <gain>1</gain> <output>{last}</output>
+  </pure_gain>
+"""
+        )
+    return "".join(out)
+
+
+def gyro_declarations_xml() -> str:
+    """``<property>`` declarations of the turbulence rotation that :func:`rate_gyro_xml` stores between frames."""
+    return "".join(f' <property value="0">{g.replace("-gyro-", "-turb-last-")}</property>\n' for g in GYRO_RATE_PROPS)
+
+
 def _pi_hold(name: str, error: str, kp: float, ki: float, holds: tuple[tuple[str, str, str, str], ...]) -> str:
     """A JSBSim PI (``<name>-pid``) on ``error`` whose integrator holds (``<name>-windup``) while any of
     ``holds`` = (output property, "le"/"ge", limit, "gt"/"lt") says the output sits at a limit and the
@@ -188,7 +234,9 @@ def _pi_hold(name: str, error: str, kp: float, ki: float, holds: tuple[tuple[str
 """
 
 
-def system_xml(ap: AutopilotParams, limits: MonitorLimits, thrust_mil_lbf: float | None, dt_s: float) -> str:
+def system_xml(
+    ap: AutopilotParams, limits: MonitorLimits, thrust_mil_lbf: float | None, dt_s: float, body_gyros: bool = False
+) -> str:
     """The autopilot and divergence monitor as a JSBSim ``<system>`` document.
 
     ``thrust_mil_lbf`` is the engine's ``<milthrust>`` (the scale of its thrust tables; None for a
@@ -196,8 +244,11 @@ def system_xml(ap: AutopilotParams, limits: MonitorLimits, thrust_mil_lbf: float
     kinematic moves 5/s, i.e. ``5 dt_s`` a frame). Interface properties (written by the adapter):
     ``ap/engaged`` (0 during trim), ``ap/bank-cmd-rad``, ``ap/nz-cmd``, ``ap/thrust-cmd-lbs``, and for
     ``fcs = "direct"`` ``ap/throttle-trim-norm`` (the trimmed throttle, the thrust loop's starting
-    point). Outputs read back: ``ap/n-measured``, ``ap/divergence-code``.
+    point). Outputs read back: ``ap/n-measured``, ``ap/divergence-code``. With ``body_gyros`` the
+    sensor channel also runs :func:`rate_gyro_xml` and every rate loop reads its gyros
+    (:data:`RATE_GYROS`); without, the document is the same as before that option existed.
     """
+    rate_p, rate_q, rate_r = rate_props(body_gyros)
     ft = FT_TO_M
     w = EARTH_RATE_RADPS
     g0 = G0_FTPS2
@@ -229,9 +280,9 @@ def system_xml(ap: AutopilotParams, limits: MonitorLimits, thrust_mil_lbf: float
  <property value="0">ap/bank-cmd-rad</property>
  <property value="1">ap/nz-cmd</property>
  <property value="0">ap/thrust-cmd-lbs</property>
-
+{gyro_declarations_xml() if body_gyros else ""}
  <channel name="AP sensors">
-  <fcs_function name="ap/n-measured">
+{rate_gyro_xml() if body_gyros else ""}  <fcs_function name="ap/n-measured">
    <function><sum>
     <product>{_p("accelerations/Nz")}<cos>{_p("aero/alpha-rad")}</cos></product>
     <product>{_p("accelerations/Nx")}<sin>{_p("aero/alpha-rad")}</sin></product>
@@ -325,7 +376,7 @@ def system_xml(ap: AutopilotParams, limits: MonitorLimits, thrust_mil_lbf: float
 """
     yaw_target = f""" <channel name="AP yaw" execute="ap/engaged" execrate="{ap.control_execrate}">
   <lag_filter name="ap/yaw-rate-lowpass">
-   <input>velocities/r-aero-rad_sec</input> <c1>{1.0 / ap.yaw_damper_washout_s!r}</c1>
+   <input>{rate_r}</input> <c1>{1.0 / ap.yaw_damper_washout_s!r}</c1>
   </lag_filter>
   <pid name="ap/beta-pid">
    <input>aero/beta-rad</input>
@@ -333,14 +384,14 @@ def system_xml(ap: AutopilotParams, limits: MonitorLimits, thrust_mil_lbf: float
   </pid>
   <fcs_function name="ap/rudder-pos-target">
    <function><difference>
-    <product>{_v(ap.yaw_damper_gain_per_radps)}<difference>{_p("velocities/r-aero-rad_sec")}{_p("ap/yaw-rate-lowpass")}</difference></product>
+    <product>{_v(ap.yaw_damper_gain_per_radps)}<difference>{_p(rate_r)}{_p("ap/yaw-rate-lowpass")}</difference></product>
     {_p("ap/beta-pid")}
    </difference></function>
    <clipto><min>-1</min><max>1</max></clipto>
   </fcs_function>
 """
     if ap.fcs == "direct":
-        return head + _direct_tail_xml(ap, nz_error, yaw_target)
+        return head + _direct_tail_xml(ap, nz_error, yaw_target, rate_p, rate_q)
     if thrust_mil_lbf is None:
         raise ValueError(
             'autopilot.fcs = "f16" needs the engine\'s <milthrust> (a turbine); use fcs = "direct" for a piston engine'
@@ -408,7 +459,7 @@ def system_xml(ap: AutopilotParams, limits: MonitorLimits, thrust_mil_lbf: float
     )
 
 
-def _direct_tail_xml(ap: AutopilotParams, nz_error: str, yaw_target: str) -> str:
+def _direct_tail_xml(ap: AutopilotParams, nz_error: str, yaw_target: str, rate_p: str, rate_q: str) -> str:
     """Channels of ``fcs = "direct"``: surface commands of a plain FCS (c172p) and a piston throttle.
 
     * ailerons: ``roll_rate_kp (p_cmd - p)``, the smoothed roll-rate command of the bank loop;
@@ -443,7 +494,7 @@ def _direct_tail_xml(ap: AutopilotParams, nz_error: str, yaw_target: str) -> str
         "ap/thrust", "ap/thrust-error-lbs", ap.thrust_kp_per_lbf, ap.thrust_ki_per_lbf_s, throttle_holds
     )
     return f"""  <fcs_function name="ap/roll-rate-error-radps">
-   <function><difference>{_p("ap/roll-rate-cmd-smooth-radps")}{_p("velocities/p-aero-rad_sec")}</difference></function>
+   <function><difference>{_p("ap/roll-rate-cmd-smooth-radps")}{_p(rate_p)}</difference></function>
   </fcs_function>
   <pure_gain name="ap/aileron-cmd">
    <input>ap/roll-rate-error-radps</input> <gain>{ap.roll_rate_kp_per_radps!r}</gain>
@@ -453,7 +504,7 @@ def _direct_tail_xml(ap: AutopilotParams, nz_error: str, yaw_target: str) -> str
  </channel>
 
 {nz_error}{nz_hold}  <fcs_function name="ap/elevator-cmd">
-   <function><difference><product>{_v(ap.pitch_rate_damping_per_radps)}{_p("velocities/q-aero-rad_sec")}</product>{_p("ap/nz-pid")}</difference></function>
+   <function><difference><product>{_v(ap.pitch_rate_damping_per_radps)}{_p(rate_q)}</product>{_p("ap/nz-pid")}</difference></function>
    <clipto><min>-1</min><max>1</max></clipto>
    <output>fcs/elevator-cmd-norm</output>
   </fcs_function>

@@ -61,7 +61,15 @@ import numpy as np
 
 from harness.config import AircraftConfig, ConfigError, from_mapping, require
 from harness.disturbance import WIND_FIELDS, as_disturbance
-from harness.dynamics.autopilot import AutopilotParams, MonitorLimits, autopilot_params, system_xml
+from harness.dynamics.autopilot import (
+    AIR_RATE_PROPS,
+    GYRO_RATE_PROPS,
+    RATE_GYROS,
+    AutopilotParams,
+    MonitorLimits,
+    autopilot_params,
+    system_xml,
+)
 from harness.dynamics.base import INITIAL_FIELDS, STATE_FIELDS, Divergence, DynamicsBackend
 from harness.units import DEG_TO_RAD, FT_TO_M, KG_TO_LB, LB_TO_KG, LBF_TO_N, M_TO_FT, MPS_TO_FPS, N_TO_LBF
 
@@ -84,6 +92,9 @@ class JSBSimParams:
     load_factor_max: float = 9.0  #: structural limit (F-16: +9 g)
     load_factor_min: float = -3.0  #: structural limit (F-16: -3 g)
     flaperon_lift_fix: bool = True  #: zero the f16's spurious roll-induced flaperon lift (docs/jsbsim.md)
+    #: what the model's FCS and the autopilot take their rates from in turbulence: "body" (rate gyros on
+    #: the airframe) or "air" (the wheel's f16: rates against the turbulent air); the same in calm air
+    rate_gyros: str = "body"
     #: tanks that get the fuel (split evenly, each up to its capacity); the model's other tanks stay empty
     #: (f16: the two internal wing tanks 0, 1; the external tanks 2, 3 stay empty)
     fuel_tanks: tuple[int, ...] = (0, 1)
@@ -92,6 +103,10 @@ class JSBSimParams:
 
     def validate(self) -> None:
         require(0 < self.dt_s <= 0.1, f"jsbsim.dt_s={self.dt_s!r} must lie in (0, 0.1] seconds")
+        require(
+            self.rate_gyros in RATE_GYROS,
+            f"jsbsim.rate_gyros={self.rate_gyros!r} is not known; use one of {list(RATE_GYROS)}",
+        )
         require(
             abs(self.reference_lat_deg) <= 80,
             f"jsbsim.reference_lat_deg={self.reference_lat_deg!r} must lie in [-80, 80]",
@@ -167,11 +182,20 @@ class _ModelDir:
 
     The model XML is copied with ``<system file="uav_autopilot"/>`` inserted before its
     ``<flight_control>`` (so the autopilot runs first in every frame) and its ``<output>``
-    elements removed (no data-log files). Deleted on :meth:`cleanup` / interpreter exit.
+    elements removed (no data-log files). With ``body_gyros`` the autopilot senses body rates and
+    every air rate its ``<flight_control>`` reads becomes one of those gyros (its aerodynamics keep
+    the air rates: damping is the air's); :data:`harness.dynamics.autopilot.RATE_GYROS`.
+    Deleted on :meth:`cleanup` / interpreter exit.
     """
 
     def __init__(
-        self, model: str, ap: AutopilotParams, limits: MonitorLimits, dt_s: float, flaperon_lift_fix: bool = False
+        self,
+        model: str,
+        ap: AutopilotParams,
+        limits: MonitorLimits,
+        dt_s: float,
+        flaperon_lift_fix: bool = False,
+        body_gyros: bool = False,
     ) -> None:
         self.root = Path(jsbsim.get_default_root_dir())
         src = self.root / "aircraft" / model
@@ -211,6 +235,13 @@ class _ModelDir:
                     f"jsbsim.flaperon_lift_fix=true but model {model!r} has no fcs/flaperon-mix-rad gain; "
                     f"set flaperon_lift_fix = false for this model"
                 )
+        if body_gyros:
+            start = text.index("<flight_control")
+            end = text.index("</flight_control>", start)
+            fcs = text[start:end]
+            for air, gyro in zip(AIR_RATE_PROPS, GYRO_RATE_PROPS):
+                fcs = fcs.replace(air, gyro)
+            text = text[:start] + fcs + text[end:]
         # data-log outputs carry attributes (name, type); component <output>s never do
         text = re.sub(r"<output\s[^>]*/>|<output\s[^>]*>.*?</output>", "", text, flags=re.S)
         self.path = Path(tempfile.mkdtemp(prefix="uav-harness-jsbsim-"))
@@ -218,7 +249,9 @@ class _ModelDir:
         shutil.copytree(src, dst)
         (dst / f"{model}.xml").write_text(text)
         (dst / "Systems").mkdir(exist_ok=True)
-        (dst / "Systems" / "uav_autopilot.xml").write_text(system_xml(ap, limits, self.thrust_mil_lbf, dt_s))
+        (dst / "Systems" / "uav_autopilot.xml").write_text(
+            system_xml(ap, limits, self.thrust_mil_lbf, dt_s, body_gyros)
+        )
         self.model = model
         self.direct_fcs = ap.fcs == "direct"
         self._finalizer = weakref.finalize(self, shutil.rmtree, str(self.path), True)
@@ -641,7 +674,12 @@ class JSBSimBackend(DynamicsBackend):
                 self.params.load_factor_max,
             )
             self._md = _ModelDir(
-                self.params.model, self.autopilot, limits, self.params.dt_s, self.params.flaperon_lift_fix
+                self.params.model,
+                self.autopilot,
+                limits,
+                self.params.dt_s,
+                self.params.flaperon_lift_fix,
+                body_gyros=self.params.rate_gyros == "body" and self.disturbance.has_turbulence,
             )
             self._sims = [
                 _Aircraft(self._md, self.params, verbose, self.disturbance, index_offset + i) for i in range(self.n)
