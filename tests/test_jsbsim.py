@@ -191,7 +191,7 @@ def test_overload_limit_diverges():
 
 
 def test_updraft_step_loads_the_airframe_as_the_sharp_edged_gust_formula():
-    """Why severe turbulence overloads the f16 (README, robustness; reports/robustness/gust_loads.py).
+    """The linear gust load on the f16 (README, robustness; reports/robustness/gust_loads.py).
 
     A vertical gust w changes the angle of attack by w / V at once and the load factor by the
     sharp-edged-gust load dn = q S CL_alpha (w / V) / W (CL_alpha from two trimmed flights at 1 and
@@ -248,7 +248,7 @@ def test_rate_gyros_sense_the_airframe_not_the_turbulent_air():
 
     JSBSim's air rate is the body rate less its turbulence's rotation (FGAuxiliary), which in severe
     turbulence is 0.13-0.19 rad/s std; the wheel's f16 feeds it to its pitch loop, which then turns
-    the aircraft with the air (docs/jsbsim.md, "Rate gyros"). Body gyros add that rotation back.
+    the aircraft with the air (docs/jsbsim.md, section 2, "Rate quirk"). Body gyros add that rotation back.
     """
     body = _severe_level_flight("body", 5.0)
     assert np.std(body["q_turb"]) > 0.08, "no turbulence rotation to test against"
@@ -263,11 +263,11 @@ def test_rate_gyros_sense_the_airframe_not_the_turbulent_air():
 def test_body_gyros_hold_the_airframe_and_its_gust_loads_in_severe_turbulence():
     """Held level flight in severe turbulence across a 10 m/s wind: air rates turn the f16 with the air.
 
-    JSBSim turns its turbulence rotation by the wind's azimuth, so flying north in a west wind its
-    body pitch axis carries the roll-gust process (0.18 rad/s std; 0.13 flying along the wind or in
-    still air), and the air-rate pitch loop follows it. Measured over 60 s (docs/jsbsim.md, "Rate
-    gyros"; reports/robustness/gust_loads.py): n std 0.96-1.04 g, body pitch rate 0.18-0.20 rad/s with
-    air rates; 0.46-0.50 g and 0.05 rad/s with body gyros, near JSBSim's linear gusts alone (0.38-0.41 g).
+    JSBSim turns its turbulence rotation by the wind's azimuth: flying north in a west wind its body
+    pitch axis carries 0.19 rad/s std (0.13 flying east or in still air), and the air-rate pitch
+    loop follows it. Measured over 60 s (docs/jsbsim.md, section 2, "Rate quirk";
+    reports/robustness/gust_loads.py): n std 0.96-1.04 g, body pitch rate 0.19 rad/s with air
+    rates; 0.46-0.50 g and 0.05 rad/s with body gyros, near JSBSim's linear gusts alone (0.38-0.42 g).
     Over 20 s here.
     """
     air, body = (_severe_level_flight(g, 20.0, wind_mps=10.0) for g in ("air", "body"))

@@ -82,6 +82,8 @@ AIR_RATE_PROPS = ("velocities/p-aero-rad_sec", "velocities/q-aero-rad_sec", "vel
 TURB_RATE_PROPS = ("atmosphere/p-turb-rad_sec", "atmosphere/q-turb-rad_sec", "atmosphere/r-turb-rad_sec")
 #: The body-rate gyros of :func:`rate_gyro_xml`, p, q, r (rad/s).
 GYRO_RATE_PROPS = ("ap/p-gyro-rad_sec", "ap/q-gyro-rad_sec", "ap/r-gyro-rad_sec")
+#: Last frame's TURB_RATE_PROPS, kept by :func:`rate_gyro_xml` for the next frame (rad/s).
+_TURB_LAST_PROPS = ("ap/p-turb-last-rad_sec", "ap/q-turb-last-rad_sec", "ap/r-turb-last-rad_sec")
 
 
 @dataclass(frozen=True)
@@ -192,13 +194,12 @@ def rate_gyro_xml() -> str:
     body rate with the same timing, and exactly the air rate wherever the turbulence rotation is 0.
     """
     out = []
-    for gyro, air, turb in zip(GYRO_RATE_PROPS, AIR_RATE_PROPS, TURB_RATE_PROPS):
-        last = gyro.replace("-gyro-", "-turb-last-")
+    for gyro, air, turb, last in zip(GYRO_RATE_PROPS, AIR_RATE_PROPS, TURB_RATE_PROPS, _TURB_LAST_PROPS):
         out.append(
             f"""  <fcs_function name="{gyro}">
    <function><sum>{_p(air)}{_p(last)}</sum></function>
   </fcs_function>
-  <pure_gain name="{last.replace("-last-rad_sec", "-store")}">
+  <pure_gain name="{last.replace("-last-rad_sec", "-keep")}">
    <input>{turb}</input> <gain>1</gain> <output>{last}</output>
   </pure_gain>
 """
@@ -208,7 +209,7 @@ def rate_gyro_xml() -> str:
 
 def gyro_declarations_xml() -> str:
     """``<property>`` declarations of the turbulence rotation that :func:`rate_gyro_xml` stores between frames."""
-    return "".join(f' <property value="0">{g.replace("-gyro-", "-turb-last-")}</property>\n' for g in GYRO_RATE_PROPS)
+    return "".join(f' <property value="0">{last}</property>\n' for last in _TURB_LAST_PROPS)
 
 
 def _pi_hold(name: str, error: str, kp: float, ki: float, holds: tuple[tuple[str, str, str, str], ...]) -> str:

@@ -54,7 +54,22 @@ row() {
                     # trial's termination_detail (the curves' cells predate that column) -> shipped-fpa-s0/severe-detail
       ev $R/shipped-fpa-s0/severe-detail shipped-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip \
         --scenarios scenario2 --trials 5 --wind-mps 10 --wind-from-deg 270 --turbulence severe --dynamics jsbsim --workers 2 ;;
-    gust-loads)  # why severe turbulence ends JSBSim flights: n under held commands, frame by frame, both backends (20 s)
+    severe-100)  # today's shipped policy in severe turbulence on JSBSim at scale: scenario 2, 25 trials a case,
+                 # and 100 random `hard` missions (1-5 subgoals, turns to 180 deg) -> shipped-fpa-s0/severe-100{,-hard}
+      ev $R/shipped-fpa-s0/severe-100 shipped-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip \
+        --scenarios scenario2 --trials 25 --wind-mps 10 --wind-from-deg 270 --turbulence severe --dynamics jsbsim --workers 2
+      ev $R/shipped-fpa-s0/severe-100-hard shipped-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip \
+        --random-missions hard --random-n 100 --trials 1 --wind-mps 10 --wind-from-deg 270 --turbulence severe \
+        --dynamics jsbsim --workers 2 ;;
+    severe-detail-air-rates)  # the same cell flown with the wheel's f16 FCS reading rates against the air
+                              # (jsbsim.rate_gyros = "air", as every JSBSim turbulence result before that option)
+      local ac=/tmp/uav-harness-f16-air-rates.toml
+      sed 's/^rate_gyros = "body" /rate_gyros = "air"  /' aircraft/f16.toml > $ac
+      grep -q '^rate_gyros = "air"' $ac
+      ev $R/shipped-fpa-s0/severe-detail-air-rates shipped-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip \
+        --scenarios scenario2 --trials 5 --wind-mps 10 --wind-from-deg 270 --turbulence severe --dynamics jsbsim --workers 2 \
+        --aircraft $ac ;;
+    gust-loads)  # why severe turbulence ended JSBSim flights: n under held commands, frame by frame, both rate gyros (60 s)
       "${PY:-python}" $R/gust_loads.py --seeds 3 --csv $R/results/gust_loads.csv ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
   esac

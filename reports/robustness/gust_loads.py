@@ -1,11 +1,15 @@
 """Gust loads on the JSBSim f16: the load factor that turbulence adds to held commands.
 
-Why every policy fails in severe turbulence on JSBSim (``commands.sh curves``: ``diverged``,
-detail ``overload``): the f16 backend ends a flight once the measured load factor
+Why every policy failed in severe turbulence on JSBSim until the backend's rate gyros sensed the
+airframe (``jsbsim.rate_gyros``; ``commands.sh severe-detail-air-rates``: ``diverged``, detail
+``overload``): the f16 backend ends a flight once the measured load factor
 ``n = Nz cos(alpha) + Nx sin(alpha)`` leaves the structural [-3, +9] g (``docs/jsbsim.md``,
 Divergence). The point mass that the policies train on commands n directly, so its gusts move
 the air mass but never load the airframe; on JSBSim a vertical gust w changes the angle of
-attack by about w / V and the lift with it.
+attack by about w / V and the lift with it. And the wheel's f16 FCS read its rates against the
+air (``velocities/[pqr]-aero-rad_sec``: body rates less JSBSim's turbulence rotation), so its
+pitch loop turned the aircraft with the air's rotation: backend ``jsbsim-air-rates`` flies that
+model (``rate_gyros = "air"``), ``jsbsim`` the default rate gyros on the airframe.
 
 This flies one aircraft from the evaluation start (5 km, 250 m/s, 10 m/s wind from 270 deg)
 under held commands, frame by frame (120 Hz), for each turbulence level and three manoeuvres
@@ -21,8 +25,11 @@ each change of the vertical gust moves a gust angle of attack by dw cos(bank) / 
 with the time constant of JSBSim's own response and loads q S CL_alpha alpha_g / W; CL_alpha and
 that time constant are measured first on JSBSim (:func:`harness.calibrate.updraft_response`: a 5 m/s updraft step in
 level flight, as ``tests/test_jsbsim.py`` checks against the sharp-edged-gust formula).
-A last table (:func:`linear_gusts_alone`, ``*_linear_only.csv``) splits JSBSim's load in severe
-level flight into its linear gusts and the rest (its rotational turbulence).
+A second table (:func:`linear_gusts_alone`, ``*_linear_only.csv``) splits JSBSim's load in severe
+level flight into its linear gusts and the rest (its rotational turbulence), for both rate
+gyros. A last one (:func:`wind_axes`, ``*_wind_axes.csv``) shows why the air rates' load depends
+on the heading: JSBSim turns its turbulence rotation by the steady wind's azimuth, so flying
+across the wind the body pitch axis carries its roll-gust process.
 
     python reports/robustness/gust_loads.py [--seeds 3] [--csv reports/robustness/results/gust_loads.csv]
 """
@@ -30,6 +37,7 @@ level flight into its linear gusts and the rest (its rotational turbulence).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 from pathlib import Path
 
@@ -54,10 +62,23 @@ FRAME_HZ = 120
 THRUST_N = 40_000.0
 
 
+BACKENDS = ("jsbsim", "jsbsim-air-rates", "pointmass")
+
+
 def _backend(backend: str, disturbance: Disturbance):
-    """One f16 stepped one frame (1/120 s) a call: JSBSim, or the point mass's lagged twin (the closest to JSBSim)."""
-    twin = {"twin": "lagged"} if backend == "pointmass" else {}
-    return make_backend(backend, "f16", n=1, agent_dt_s=1.0 / FRAME_HZ, disturbance=disturbance, **twin)
+    """One f16 stepped one frame (1/120 s) a call: JSBSim (``BACKENDS``), or the point mass's lagged twin."""
+    if backend == "pointmass":  # the twin closest to JSBSim
+        return make_backend("pointmass", "f16", n=1, agent_dt_s=1.0 / FRAME_HZ, disturbance=disturbance, twin="lagged")
+    ac = load_aircraft("f16")
+    gyros = "air" if backend == "jsbsim-air-rates" else ac.jsbsim["rate_gyros"]
+    ac = dataclasses.replace(ac, jsbsim={**ac.jsbsim, "rate_gyros": gyros})
+    return make_backend("jsbsim", ac, n=1, agent_dt_s=1.0 / FRAME_HZ, disturbance=disturbance)
+
+
+def _start(heading_rad: float = 0.0) -> dict[str, np.ndarray]:
+    """The evaluation start of every flight here: 5 km, 250 m/s, level."""
+    s = dict(north_m=0.0, east_m=0.0, altitude_m=5000.0, airspeed_mps=250.0, heading_rad=heading_rad)
+    return {k: np.array([v]) for k, v in {**s, "flight_path_rad": 0.0, "fuel_kg": 2000.0}.items()}
 
 
 def gust_load_estimate(gust_down_mps, altitude_m, airspeed_mps, mass_kg, bank_rad, cl_alpha, tau_s) -> np.ndarray:
@@ -78,14 +99,12 @@ def fly(backend: str, level: str, n_cmd: float, bank_rad: float, seconds: float,
     be = _backend(backend, disturbance)
     try:
         be.seed_disturbance(np.array([0]), [seed])
-        start = dict(north_m=0.0, east_m=0.0, altitude_m=5000.0, airspeed_mps=250.0, heading_rad=0.0)
-        initial = {**start, "flight_path_rad": 0.0, "fuel_kg": 2000.0}
-        be.reset(np.array([0]), {k: np.array([v]) for k, v in initial.items()})
+        be.reset(np.array([0]), _start())
         n, w, z, v, m, q = [], [], [], [], [], []  # q: JSBSim's pitch-rate turbulence (the point mass has none)
         code = 0
         for _ in range(int(seconds * FRAME_HZ)):
             code = int(be.step(np.array([THRUST_N]), np.array([bank_rad]), np.array([n_cmd]))[0])
-            if backend == "jsbsim":
+            if backend != "pointmass":
                 fdm = be.fdm(0)
                 n.append(fdm["ap/n-measured"])
                 w.append(fdm["atmosphere/turb-down-fps"] * FT_TO_M)
@@ -113,6 +132,7 @@ def fly(backend: str, level: str, n_cmd: float, bank_rad: float, seconds: float,
         "seconds_flown": len(n) / FRAME_HZ,
         "n_min_g": float(n_arr.min()),
         "n_max_g": float(n_arr.max()),
+        "n_std_g": float(n_arr.std()),
         "gust_down_std_mps": float(w_arr.std()),
         "gust_down_max_abs_mps": float(np.abs(w_arr).max()),
         "pitch_turb_std_radps": float(np.std(q)) if q else 0.0,
@@ -122,42 +142,79 @@ def fly(backend: str, level: str, n_cmd: float, bank_rad: float, seconds: float,
     }
 
 
-def linear_gusts_alone(seed: int, seconds: float = 60.0) -> dict:
-    """Severe level flight on JSBSim, then its own linear gusts replayed as wind in calm air.
+def _level_flight(
+    backend: str,
+    disturbance: Disturbance,
+    seed: int,
+    seconds: float,
+    heading_rad: float = 0.0,
+    replay: list | None = None,
+) -> dict:
+    """Held level flight (n 1, 40 kN) on a JSBSim backend; ``replay``: per-frame NED wind (fps) to set.
 
-    The first flight records JSBSim's total wind (steady + linear turbulence, NED) every frame; the
-    second flies the same commands with turbulence off, setting that wind frame by frame
-    (``atmosphere/wind-*-fps``), so it has every linear gust but none of JSBSim's rotational
-    turbulence (``atmosphere/p/q/r-turb-rad_sec``). Returns both flights' n std and range.
+    Returns the n std / min / max, the std of JSBSim's pitch-axis turbulence rotation and of the
+    body pitch rate, and the total wind of every frame (``wind``: steady + linear turbulence).
+    """
+    be = _backend(backend, disturbance)
+    n, q_turb, q_body, wind = [], [], [], []
+    try:
+        be.seed_disturbance(np.array([0]), [seed])
+        be.reset(np.array([0]), _start(heading_rad))
+        fdm = be.fdm(0)
+        for k in range(int(seconds * FRAME_HZ)):
+            if replay is not None:
+                for axis, value in zip(("north", "east", "down"), replay[k]):
+                    fdm[f"atmosphere/wind-{axis}-fps"] = value
+            if be.step(np.array([THRUST_N]), np.zeros(1), np.ones(1))[0]:
+                break
+            n.append(fdm["ap/n-measured"])
+            q_turb.append(fdm["atmosphere/q-turb-rad_sec"])
+            q_body.append(fdm["velocities/q-rad_sec"])
+            wind.append(tuple(fdm[f"atmosphere/total-wind-{a}-fps"] for a in ("north", "east", "down")))
+    finally:
+        be.close()
+    return {
+        "n_std_g": float(np.std(n)),
+        "n_min_g": min(n),
+        "n_max_g": max(n),
+        "q_turb_std_radps": float(np.std(q_turb)),
+        "q_body_std_radps": float(np.std(q_body)),
+        "wind": wind,
+    }
+
+
+def linear_gusts_alone(seed: int, seconds: float = 60.0) -> dict:
+    """Severe level flight on JSBSim (both rate gyros), then its own linear gusts replayed as wind in calm air.
+
+    The first flight (default rate gyros) records JSBSim's total wind (steady + linear turbulence,
+    NED) every frame; the replay flies the same commands with turbulence off, setting that wind
+    frame by frame (``atmosphere/wind-*-fps``), so it has every linear gust but none of JSBSim's
+    rotational turbulence (``atmosphere/p/q/r-turb-rad_sec``). Returns each flight's n std and range.
     """
     out: dict = {"seed": seed}
-    recorded: list[tuple[float, float, float]] = []
-    for name, disturbance in (
-        ("turbulence", Disturbance(10.0, 270.0, turbulence="severe")),
-        ("replayed", Disturbance()),
-    ):
-        be = _backend("jsbsim", disturbance)
-        try:
-            be.seed_disturbance(np.array([0]), [seed])
-            start = dict(north_m=0.0, east_m=0.0, altitude_m=5000.0, airspeed_mps=250.0, heading_rad=0.0)
-            be.reset(
-                np.array([0]),
-                {k: np.array([v]) for k, v in {**start, "flight_path_rad": 0.0, "fuel_kg": 2000.0}.items()},
-            )
-            fdm, n = be.fdm(0), []
-            for k in range(int(seconds * FRAME_HZ)):
-                if name == "replayed":
-                    for axis, value in zip(("north", "east", "down"), recorded[k]):
-                        fdm[f"atmosphere/wind-{axis}-fps"] = value
-                if be.step(np.array([THRUST_N]), np.zeros(1), np.ones(1))[0]:
-                    break
-                n.append(fdm["ap/n-measured"])
-                if name == "turbulence":
-                    recorded.append(tuple(fdm[f"atmosphere/total-wind-{a}-fps"] for a in ("north", "east", "down")))
-        finally:
-            be.close()
-        out.update({f"{name}_n_std_g": float(np.std(n)), f"{name}_n_min_g": min(n), f"{name}_n_max_g": max(n)})
+    severe = Disturbance(10.0, 270.0, turbulence="severe")
+    flights = {"turbulence": _level_flight("jsbsim", severe, seed, seconds)}
+    flights["turbulence_air_rates"] = _level_flight("jsbsim-air-rates", severe, seed, seconds)
+    flights["replayed"] = _level_flight("jsbsim", Disturbance(), seed, seconds, replay=flights["turbulence"]["wind"])
+    for name, f in flights.items():
+        out.update({f"{name}_{k}": f[k] for k in ("n_std_g", "n_min_g", "n_max_g")})
     return out
+
+
+def wind_axes(seed: int = 0, seconds: float = 60.0) -> list[dict]:
+    """Severe level flight north and east, in a 10 m/s west wind and in still air, both rate gyros."""
+    rows = []
+    for wind_mps in (10.0, 0.0):
+        for heading_deg in (0.0, 90.0):
+            for backend in ("jsbsim", "jsbsim-air-rates"):
+                f = _level_flight(
+                    backend, Disturbance(wind_mps, 270.0, turbulence="severe"), seed, seconds, math.radians(heading_deg)
+                )
+                rows.append(
+                    {"wind_mps": wind_mps, "heading_deg": heading_deg, "backend": backend}
+                    | {k: v for k, v in f.items() if k != "wind"}
+                )
+    return rows
 
 
 def main() -> None:
@@ -175,7 +232,7 @@ def main() -> None:
     )
     rows = [
         {"manoeuvre": name, **fly(backend, level, n_cmd, bank, seconds, seed, response)}
-        for backend in ("jsbsim", "pointmass")
+        for backend in BACKENDS
         for level in LEVELS
         for name, (n_cmd, bank, seconds) in MANOEUVRES.items()
         for seed in range(args.seeds)
@@ -187,6 +244,7 @@ def main() -> None:
     summary = df.groupby(["backend", "turbulence", "manoeuvre"], sort=False).agg(
         n_min_g=("n_min_g", "min"),
         n_max_g=("n_max_g", "max"),
+        n_std_g=("n_std_g", "mean"),
         gust_std_mps=("gust_down_std_mps", "mean"),
         gust_max_mps=("gust_down_max_abs_mps", "max"),
         pitch_turb_std=("pitch_turb_std_radps", "mean"),
@@ -201,8 +259,14 @@ def main() -> None:
     split = pd.DataFrame([linear_gusts_alone(seed) for seed in range(args.seeds)])
     if args.csv:
         split.to_csv(args.csv.with_name(args.csv.stem + "_linear_only.csv"), index=False, float_format="%.3f")
-    print("\nJSBSim, severe level flight (n 1), 60 s: with its turbulence, and its linear gusts alone replayed as wind")
+    print("\nJSBSim, severe level flight (n 1), 60 s: with its turbulence (rate gyros on the airframe, and air")
+    print("rates), and its linear gusts alone replayed as wind")
     print(split.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
+    axes = pd.DataFrame(wind_axes())
+    if args.csv:
+        axes.to_csv(args.csv.with_name(args.csv.stem + "_wind_axes.csv"), index=False, float_format="%.3f")
+    print("\nJSBSim, severe level flight (n 1), 60 s, seed 0: heading against the steady wind's azimuth")
+    print(axes.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
 
 
 if __name__ == "__main__":
