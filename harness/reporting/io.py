@@ -215,7 +215,8 @@ def _read_table(path: Path, schema: Mapping[str, str], what: str) -> pd.DataFram
         raise SchemaError(f"{path}: cannot read {what} table: {e}") from e
     out = validate_table(df, schema, path, what)
     if "termination_detail" in out.columns:  # optional text; empty (no flag) reads back from CSV as NaN
-        out["termination_detail"] = out["termination_detail"].fillna("").astype(str)
+        detail = out["termination_detail"]
+        out["termination_detail"] = detail.astype(object).where(detail.notna(), "").astype(str)
     if "termination_reason" in schema:
         # folders written before the reasons were unified (goal_reached, fuel_empty, diverged_*) read as today's
         out["termination_reason"] = out["termination_reason"].map(normalize_label)
