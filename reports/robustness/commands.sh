@@ -54,6 +54,11 @@ row() {
                     # trial's termination_detail (the curves' cells predate that column) -> shipped-fpa-s0/severe-detail
       ev $R/shipped-fpa-s0/severe-detail shipped-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip \
         --scenarios scenario2 --trials 5 --wind-mps 10 --wind-from-deg 270 --turbulence severe --dynamics jsbsim --workers 2 ;;
+    c172p)  # the second airframe's policy (reports/c172p-policy, seed 0; its card flies the c172p and scales the
+             # missions) in wind 0-10 m/s and in turbulence with a 5 m/s wind, both backends -> c172p-s0/
+      $UH robustness --policy reports/c172p-policy/policies/c172p_full_s0.zip --label c172p-s0 --scenarios scenario2 \
+        --wind-speeds 0 5 10 --turbulence-wind-mps 5 --trials 30 --jsbsim-trials "${JSBSIM_TRIALS:-5}" --workers 2 \
+        --out $R/c172p-s0 ;;
     severe-100)  # today's shipped policy in severe turbulence on JSBSim at scale: scenario 2, 25 trials a case,
                  # and 100 random `hard` missions (1-5 subgoals, turns to 180 deg) -> shipped-fpa-s0/severe-100{,-hard}
       ev $R/shipped-fpa-s0/severe-100 shipped-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip \
