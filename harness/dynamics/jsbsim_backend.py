@@ -236,8 +236,8 @@ class _ModelDir:
                     f"set flaperon_lift_fix = false for this model"
                 )
         if body_gyros:
-            start = text.index("<flight_control")
-            end = text.index("</flight_control>", start)
+            start = text.index("<flight_control")  # checked above
+            end = max(text.find("</flight_control>", start), start)  # an empty <flight_control/>: nothing to read
             fcs = text[start:end]
             for air, gyro in zip(AIR_RATE_PROPS, GYRO_RATE_PROPS):
                 fcs = fcs.replace(air, gyro)
