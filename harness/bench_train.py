@@ -18,6 +18,9 @@ rollout and minibatch sizes):
   env step: ``implementation`` (off minus plain), ``rnd`` and ``sil`` (each minus off) and
   ``rnd_and_sil`` (the configured trainer minus off): what the method itself adds to a PPO step.
 
+``tN`` is N threads for torch's intra-op pool and for numba's env kernels alike
+(:func:`harness.algos.ppo.set_compute_threads`), for plain PPO and the trainer.
+
 Each is warmed up with one ``learn`` call (compilation, RND warm-up, first rollout); the
 trainer's SIL replay is then filled to its capacity with the warm-up rollout's transitions
 (early stage-1 rollouts hold almost no successful episode, and a long run's replay is full,
@@ -122,9 +125,9 @@ class _Measured:
 
     def iterate(self) -> None:
         """One whole iteration (rollout + update) at this measurement's thread count, timed."""
-        import torch
+        from harness.algos.ppo import set_compute_threads
 
-        torch.set_num_threads(self.torch_threads)
+        set_compute_threads(self.torch_threads)
         c0, t0 = time.process_time(), time.perf_counter()
         self.model.learn(total_timesteps=self.steps_per_iter, reset_num_timesteps=False)
         self.wall_s += time.perf_counter() - t0
@@ -180,10 +183,10 @@ def _round_robin(runs: dict[str, _Measured], seconds: float) -> dict[str, dict]:
     Taking turns, every measurement sees the same share of whatever else the machine runs, so the
     ratios between them hold on a contended machine too (each gets at least one iteration).
     """
-    import torch
+    from harness.algos.ppo import set_compute_threads
 
     for r in runs.values():
-        torch.set_num_threads(r.torch_threads)
+        set_compute_threads(r.torch_threads)
         r.model.learn(total_timesteps=r.steps_per_iter)  # warm-up: compilation, RND warm-up, first rollout
         _fill_sil_replay(r.model)
         if r.timer is not None:
@@ -236,7 +239,7 @@ def bench_train(
         seed=0,
         device="cpu",
     )
-    from harness.algos.ppo import ACTIVATION_FNS
+    from harness.algos.ppo import ACTIVATION_FNS, set_compute_threads
 
     policy_kwargs = {"net_arch": list(a.net_arch), "activation_fn": ACTIVATION_FNS[a.activation]}
     res: dict[str, Any] = {
@@ -254,7 +257,7 @@ def bench_train(
     }
 
     # 1. the first script: DummyVecEnv of single envs, torch's default threads, a 128-step rollout
-    torch.set_num_threads(default_threads)
+    set_compute_threads(default_threads)
     plain = DummyVecEnv([lambda: UAVGoalEnv(mission=sampler, config=env_cfg) for _ in range(plain_envs)])
     ref = PPO(
         "MlpPolicy",
@@ -270,7 +273,7 @@ def bench_train(
     steps_per_iter = a.n_steps * cfg.n_envs
     venvs = []
     for n in threads:
-        torch.set_num_threads(n)
+        set_compute_threads(n)
         venvs.append(UAVGoalVecEnv(cfg.n_envs, mission=sampler, config=env_cfg, seed=0))
         model = PPO("MlpPolicy", venvs[-1], policy_kwargs=policy_kwargs, **ppo_kwargs)
         runs[f"plain_ppo_t{n}"] = _Measured(model, steps_per_iter, n, instrument(model))
@@ -299,7 +302,7 @@ def bench_train(
     res["reference"].update(n_envs=plain_envs, what="PPO('MlpPolicy', DummyVecEnv([UAVGoalEnv]*16))")
     for venv in venvs:
         venv.close()
-    torch.set_num_threads(default_threads)
+    set_compute_threads(default_threads)
     best_plain = max(res[f"plain_ppo_t{n}"]["steps_per_s"] for n in threads)
     best_ours = max(res[f"harness_t{n}"]["steps_per_s"] for n in threads)
     res["best_plain_ppo_steps_per_s"] = best_plain

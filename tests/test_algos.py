@@ -114,6 +114,23 @@ def test_build_model_rejects_minibatch_larger_than_rollout():
         build_model(GoalLineVecEnv(2), AlgoConfig(n_steps=16, torch_threads=1), seed=0)
 
 
+def test_build_model_gives_numba_the_torch_thread_count():
+    """torch_threads caps numba's env kernels too: two 1-thread trainings on 2 cores must not each spin on both."""
+    import numba
+
+    saved = (th.get_num_threads(), numba.get_num_threads())
+    try:
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        build_model(GoalLineVecEnv(8), AlgoConfig(n_steps=16, batch_size=64, torch_threads=1), seed=0)
+        assert (th.get_num_threads(), numba.get_num_threads()) == (1, 1)
+        too_many = numba.config.NUMBA_NUM_THREADS + 1  # more than numba's pool holds: capped, not an error
+        build_model(GoalLineVecEnv(8), AlgoConfig(n_steps=16, batch_size=64, torch_threads=too_many), seed=0)
+        assert (th.get_num_threads(), numba.get_num_threads()) == (too_many, numba.config.NUMBA_NUM_THREADS)
+    finally:
+        th.set_num_threads(saved[0])
+        numba.set_num_threads(saved[1])
+
+
 def test_default_reward_scale_keeps_sil_advantage_unsaturated():
     """A +20 goal after 50 steps: scaled returns stay below the SIL clip (V = 0), unscaled ones saturate it."""
     cfg = AlgoConfig()

@@ -91,7 +91,7 @@ class AlgoConfig:
     sil_min_buffer_size: int = 256  #: SIL updates start once the replay holds this many transitions
 
     # ---- Runtime ----
-    torch_threads: int = 1  #: torch intra-op threads (torch.set_num_threads, process-wide), set by build_model
+    torch_threads: int = 1  #: torch intra-op threads and numba env-kernel threads (process-wide), set by build_model
     device: str = "cpu"  #: torch device: "cpu", "cuda", "cuda:N" or "auto"
 
     def validate(self) -> None:

@@ -577,10 +577,24 @@ class PPORNDSIL(PPO):
         return model
 
 
+def set_compute_threads(n: int) -> None:
+    """Give torch's intra-op pool and numba's parallel env kernels ``n`` threads each (process-wide).
+
+    One count for both. Without it a 1-thread trainer still stepped its env on every core numba
+    found, and two such trainings side by side on 2 cores ran 6-9x slower than with one thread each
+    (their spinning threads waited on each other). Results do not depend on numba's count: the
+    parallel kernels equal the serial ones (``tests/test_env.py``).
+    """
+    import numba
+
+    th.set_num_threads(n)
+    numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
+
+
 def build_model(
     env: VecEnv, cfg: AlgoConfig, seed: int, tensorboard_log: str | None = None, verbose: int = 0
 ) -> PPORNDSIL:
-    """Validate ``cfg`` against ``env``, set torch's thread count (process-wide) and build the model."""
+    """Validate ``cfg`` against ``env``, set the compute threads (:func:`set_compute_threads`) and build the model."""
     cfg.validate()
     rollout = cfg.n_steps * getattr(env, "num_envs", 1)
     if cfg.batch_size > rollout:
@@ -589,7 +603,7 @@ def build_model(
             f"{cfg.n_steps} * {getattr(env, 'num_envs', 1)} = {rollout}; "
             "lower batch_size or raise n_steps / the env count"
         )
-    th.set_num_threads(cfg.torch_threads)
+    set_compute_threads(cfg.torch_threads)
     return PPORNDSIL(
         ActorCriticRNDPolicy, env, algo_config=cfg, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose
     )
