@@ -59,16 +59,16 @@ def data_dir(kind: str) -> Path:
     raise ConfigError(f"no {kind!r} data folder found; looked in {[str(c) for c in candidates]}")
 
 
-def load_toml(path: str | os.PathLike) -> dict[str, Any]:
-    """Read a TOML file, turning syntax errors into a :class:`ConfigError` naming the file."""
+def load_toml(path: str | os.PathLike, kind: str = "config file") -> dict[str, Any]:
+    """Read a TOML file, turning syntax errors into a :class:`ConfigError` naming the file as ``kind``."""
     p = Path(path)
     if not p.is_file():
-        raise ConfigError(f"config file {str(p)!r} does not exist; check the path")
+        raise ConfigError(f"{kind} {str(p)!r} does not exist; check the path")
     try:
         with p.open("rb") as f:
             return tomllib.load(f)
     except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"config file {str(p)!r} is not valid TOML: {e}") from e
+        raise ConfigError(f"{kind} {str(p)!r} is not valid TOML: {e}") from e
 
 
 def _check_type(where: str, value: Any, tp: Any) -> Any:

@@ -178,7 +178,7 @@ def load_waypoints(
     """
     p = Path(path)
     if p.suffix.lower() == ".toml":
-        data = load_toml(p)
+        data = load_toml(p, "waypoint file")
         unknown = sorted(set(data) - {"goals"})
         if unknown:
             raise ConfigError(f"{p}: unknown key(s) {unknown}; a waypoint file holds goals = [[N, E, ALT], ...]")
@@ -230,7 +230,7 @@ def check_waypoints(waypoints: Sequence[Waypoint], world: WorldBox) -> None:
 def load_script(path: str | Path, world: WorldBox, max_time_s: float) -> list[GoalEvent]:
     """The timed events of a script file, validated (times, actions, goals inside ``world``)."""
     p = Path(path)
-    data = load_toml(p)
+    data = load_toml(p, "script file")
     unknown = sorted(set(data) - {"event"})
     if unknown:
         raise ConfigError(

@@ -89,7 +89,16 @@ BAD_INPUT = [
         lambda t: check_waypoints([parse_latlon("38,125,5000")], WORLD),
         r"--latlon '38,125,5000': north_m 22\d{4} is above the limit 200000 m",
     ),
-    ("toml not valid", lambda t: load_waypoints(_write(t, "w.toml", "goals = [[1, 2")), r"is not valid TOML"),
+    (
+        "toml not valid",
+        lambda t: load_waypoints(_write(t, "w.toml", "goals = [[1, 2")),
+        r"waypoint file '.*w\.toml' is not valid TOML",
+    ),
+    (
+        "script not valid",
+        lambda t: load_script(_write(t, "s.toml", "# Title\nnot toml\n"), WORLD, 2000),
+        r"script file '.*s\.toml' is not valid TOML",
+    ),
     (
         "toml no goals",
         lambda t: load_waypoints(_write(t, "w.toml", "points = [[1, 2, 3]]")),
