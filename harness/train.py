@@ -454,8 +454,9 @@ class Trainer:
         """
         import torch
 
-        from harness.algos import PPORNDSIL
+        from harness.algos import PPORNDSIL, set_compute_threads
 
+        set_compute_threads(self.config.algo.torch_threads)  # as build_model: a resumed run sums as the original
         self.venv = self._build_env(None)
         try:
             self.model = PPORNDSIL.load(ckpt / "model.zip", env=self.venv, device=self.config.algo.device)

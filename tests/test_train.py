@@ -371,7 +371,14 @@ def test_every_shipped_config_resumes(tmp_path, monkeypatch, capsys, name):
     orig = Trainer._restore
 
     def restore_then_stop(self, ckpt, tstate):
+        import numba
+
+        want = self.config.algo.torch_threads
+        torch.set_num_threads(want + 1)  # a fresh process: torch and numba start on every core, not the config's
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
         orig(self, ckpt, tstate)
+        assert torch.get_num_threads() == want  # resumed at the config's threads: the same sums as before the kill
+        assert numba.get_num_threads() == min(want, numba.config.NUMBA_NUM_THREADS)
         self.request_stop(signal.SIGINT)  # Ctrl-C right after the restore: resume got that far
 
     monkeypatch.setattr(Trainer, "_restore", restore_then_stop)

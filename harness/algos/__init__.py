@@ -13,7 +13,7 @@ from harness.algos.buffers import HarnessRolloutBuffer
 from harness.algos.config import ACTIVATIONS, AlgoConfig
 from harness.algos.export import export_policy, load_policy
 from harness.algos.policy import ActorCriticRNDPolicy
-from harness.algos.ppo import PPORNDSIL, build_model, policy_kwargs_from_config
+from harness.algos.ppo import PPORNDSIL, build_model, policy_kwargs_from_config, set_compute_threads
 from harness.algos.rnd import RND
 from harness.algos.sil import SILReplay, discounted_returns, sil_losses
 
@@ -26,6 +26,7 @@ __all__ = [
     "RND",
     "SILReplay",
     "build_model",
+    "set_compute_threads",
     "discounted_returns",
     "export_policy",
     "load_policy",
