@@ -17,7 +17,6 @@ were reached within 2 km, in order (paper 6.2). Output columns are specified in
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import sys
 import time
@@ -39,7 +38,7 @@ from harness.envs.goal_env import make_env_config
 from harness.envs.missions import Mission, StartState
 from harness.envs.observation import observation_bounds
 from harness.missiongeom import max_turn_deg, point_rows, polyline_length_m
-from harness.provenance import command_line, git_commit, package_versions
+from harness.provenance import command_line, file_sha256, git_commit, package_versions
 from harness.reasons import mission_success
 from harness.results import is_random_scenario, success_rates
 
@@ -399,10 +398,6 @@ class EvaluationRun:
     reused: bool = False  #: True when an identical earlier evaluation in ``out`` was kept
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def legacy_random_cases(random_subgoals: Sequence[int], seed: int) -> list[tuple[str, str, Mission]]:
     """``--scenarios random``: 5 missions per subgoal count of the ``paper`` preset, scenario ``random``.
 
@@ -499,10 +494,10 @@ def evaluate_policy_to(
     scen_file = Path(scenarios_file) if scenarios_file else default_scenarios_file()
     request: dict[str, Any] = {
         "policy": policy_spec,
-        "policy_sha256": _sha256(spec_path) if spec_path.is_file() else None,
+        "policy_sha256": file_sha256(spec_path) if spec_path.is_file() else None,
         "backend": backend,
         "cases": [f"{s}/{c}" for s, c, _ in cases],
-        "scenarios_sha256": _sha256(scen_file),
+        "scenarios_sha256": file_sha256(scen_file),
         "random_missions": [dataclasses.asdict(p) for p in presets],
         "random_subgoals": random_subgoals,
         "random_n": random_n if presets else None,

@@ -50,14 +50,8 @@ GAP_COLUMNS = (
 )
 
 
-def load_init_weights(model, policy_path: str | Path) -> None:
-    """Copy the actor-critic weights of ``policy_path`` (an exported policy or checkpoint) into ``model``.
-
-    Every weight of the file must exist in ``model.policy`` with the same shape (same
-    observation mode, action space and ``net_arch``); the model's RND target/predictor and
-    intrinsic value head keep their fresh initialisation.
-    """
-    from harness.algos import load_policy
+def init_policy_file(policy_path: str | Path) -> Path:
+    """The file ``--init`` names: ``shipped`` is the packaged policy; anything else must be a file."""
     from harness.policies import shipped_policy_path
 
     p = shipped_policy_path() if str(policy_path) == "shipped" else Path(policy_path)
@@ -65,6 +59,28 @@ def load_init_weights(model, policy_path: str | Path) -> None:
         raise ConfigError(
             f"--init {str(policy_path)!r} is not a policy file; give a trained policy "
             f"(runs/NAME/final_policy.zip) or 'shipped'"
+        )
+    return p
+
+
+def load_init_weights(model, policy_path: str | Path, sha256: str = "") -> None:
+    """Copy the actor-critic weights of ``policy_path`` (an exported policy or checkpoint) into ``model``.
+
+    Every weight of the file must exist in ``model.policy`` with the same shape (same
+    observation mode, action space and ``net_arch``); the model's RND target/predictor and
+    intrinsic value head keep their fresh initialisation. With ``sha256`` (recorded in the run's
+    resolved config when it was made) a file whose bytes changed since is refused: ``shipped`` and
+    a path name a file, not its content, and a fine-tuning run is only reproduced from the same weights.
+    """
+    from harness.algos import load_policy
+    from harness.provenance import file_sha256
+
+    p = init_policy_file(policy_path)
+    if sha256 and (found := file_sha256(p)) != sha256:
+        raise ConfigError(
+            f"--init {str(policy_path)!r} ({p}) is not the file this config was made with (sha256 "
+            f"{found[:12]}... != init_policy_sha256 {sha256[:12]}...); give that file, or clear "
+            f"init_policy_sha256 to fine-tune from this one"
         )
     src = load_policy(p).state_dict()
     dst = model.policy.state_dict()
@@ -85,9 +101,7 @@ def init_policy_overrides(policy_path: str | Path) -> tuple[dict, dict]:
     """(env overrides, algo overrides) that make a config fit the policy file: its card's ``obs_mode``
     and ``algo.net_arch`` (the weights only load into the same observation and network); ``({}, {})``
     when the policy has no card."""
-    from harness.policies import shipped_policy_path
-
-    p = shipped_policy_path() if str(policy_path) == "shipped" else Path(policy_path)
+    p = init_policy_file(policy_path)
     card_path = p.with_suffix(".card.json")
     if not card_path.is_file():
         return {}, {}
@@ -170,6 +184,7 @@ def finetune_gap(
     from harness.envs.vec_env import UAVGoalVecEnv
     from harness.evaluate import evaluate_policy_to
     from harness.missionscale import ScaledSampler, mission_scale, scale_env_config
+    from harness.provenance import file_sha256
     from harness.reporting.finetune import plot_gap
     from harness.train import load_train_config
 
@@ -181,6 +196,7 @@ def finetune_gap(
         cfg,
         env=with_dynamics({**cfg.env, **env_over}, "jsbsim", workers),
         init_policy=str(init),
+        init_policy_sha256=file_sha256(init_policy_file(init)),
         n_envs=n_envs or cfg.n_envs,
         algo=dataclasses.replace(cfg.algo, **algo_over),
     )

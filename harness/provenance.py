@@ -9,6 +9,7 @@ recording provenance costs no import time and works on a machine without torch o
 from __future__ import annotations
 
 import functools
+import hashlib
 import platform
 import subprocess
 import sys
@@ -22,6 +23,11 @@ PACKAGES: tuple[str, ...] = ("numpy", "numba", "gymnasium", "stable-baselines3",
 
 #: The checkout the package runs from (the folder holding ``harness/``); an installed wheel has none.
 _CHECKOUT = Path(__file__).resolve().parent.parent
+
+
+def file_sha256(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes: how result files name the exact policy or scenario file they used."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def command_line(argv: list[str] | None = None) -> str:

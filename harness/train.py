@@ -129,6 +129,8 @@ class TrainConfig:
     derived_from: tuple[str, ...] = ()
     #: policy file the networks start from (``--init``, fine-tuning; empty: fresh networks)
     init_policy: str = ""
+    #: SHA-256 of that file when the run's config was made (``with_overrides``); a changed file is refused
+    init_policy_sha256: str = ""
 
     def validate(self) -> None:
         require(self.n_envs >= 1, f"n_envs={self.n_envs} must be >= 1")
@@ -441,7 +443,7 @@ class Trainer:
         if self.config.init_policy:  # fine-tuning: start from a trained policy's actor-critic
             from harness.finetune import load_init_weights
 
-            load_init_weights(self.model, self.config.init_policy)
+            load_init_weights(self.model, self.config.init_policy, self.config.init_policy_sha256)
 
     def _restore_counters(self, tstate: dict) -> None:
         self.timesteps, self.wall_s = int(tstate["timesteps"]), float(tstate["wall_s"])
@@ -557,6 +559,8 @@ class Trainer:
                 "net_arch": list(self.config.algo.net_arch),
             },
         }
+        if self.config.init_policy:  # fine-tuned: the weights it started from, by name and content
+            card["init_policy"] = {"path": self.config.init_policy, "sha256": self.config.init_policy_sha256}
         atomic_write_text(policy_path.with_suffix(".card.json"), json.dumps(card, indent=2, sort_keys=True))
 
     # -- stopping --------------------------------------------------------------------------
@@ -672,7 +676,8 @@ def with_overrides(
     * ``n_envs``: batched aircraft per rollout;
     * ``dynamics``: the backend to train on (:func:`harness.finetune.with_dynamics`; JSBSim gets workers);
     * ``init``: ``shipped`` or a policy file to start from; its card fixes the observation mode and the
-      network (the weights only load into the same ones); a file is stored as its absolute path.
+      network (the weights only load into the same ones); a file is stored as its absolute path, and
+      its SHA-256 beside it (``init_policy_sha256``: the run refuses a file changed since).
     """
     if n_envs is not None:
         cfg = replace(cfg, n_envs=n_envs)
@@ -682,12 +687,14 @@ def with_overrides(
         if dynamics:
             cfg = replace(cfg, env=with_dynamics(cfg.env, dynamics))
         if init:  # the weights fix the observation and network: take them from the policy card
-            from harness.finetune import init_policy_overrides
+            from harness.finetune import init_policy_file, init_policy_overrides
+            from harness.provenance import file_sha256
 
             env_over, algo_over = init_policy_overrides(init)
             cfg = replace(
                 cfg,
                 init_policy=init if init == "shipped" else str(Path(init).resolve()),
+                init_policy_sha256=file_sha256(init_policy_file(init)),
                 env={**cfg.env, **env_over},
                 algo=replace(cfg.algo, **algo_over),
             )

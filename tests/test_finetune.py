@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import shutil
 
 import numpy as np
@@ -64,6 +65,14 @@ def test_init_copies_the_actor_critic_and_keeps_fresh_rnd(tmp_path):
         load_init_weights(other, path)
     with pytest.raises(ConfigError, match="is not a policy file"):
         load_init_weights(other, tmp_path / "missing.zip")
+    # a run's config pins the file's content: the same bytes load, changed bytes are refused
+    from harness.provenance import file_sha256
+
+    pinned = file_sha256(path)
+    load_init_weights(dst, path, pinned)
+    path.write_bytes(path.read_bytes() + b"\0")
+    with pytest.raises(ConfigError, match="is not the file this config was made with"):
+        load_init_weights(dst, path, pinned)
     for v in (v1, v2, v3):
         v.close()
 
@@ -114,6 +123,7 @@ def test_train_cli_records_init_and_dynamics(tmp_path, monkeypatch, config):
         train_cmd.run(args)
     cfg = seen["cfg"]
     assert cfg.init_policy == str(policy.resolve()) and cfg.env["dynamics"] == "jsbsim"
+    assert cfg.init_policy_sha256 == hashlib.sha256(b"").hexdigest(), "the file's content is pinned too"
     assert cfg.env["backend_options"] == {"n_workers": 2} and [s.name for s in cfg.curriculum.stages] == [
         "stage2_step3"
     ]
