@@ -434,15 +434,15 @@ def test_a_stage_scales_the_entropy_bonus_and_learning_rate_while_it_trains(tmp_
 
 
 def test_shipped_margin_config_trains_inside_the_narrowed_envelope_and_evaluation_does_not(tmp_path, monkeypatch):
-    """curriculum/full_margin_fpa.toml (the shipped policy's config): its training envs end a flight below
-    70 + 20 m/s or above 80 - 35 deg of flight-path angle; the shipped policy is evaluated on the aircraft's
-    own envelope (no margin)."""
+    """curriculum/polish_wide.toml (the shipped policy's config: full_margin_fpa.toml's seed 0 fine-tuned on wider
+    missions, with its margins): its training envs end a flight below 70 + 20 m/s or above 80 - 35 deg of
+    flight-path angle; the shipped policy is evaluated on the aircraft's own envelope (no margin)."""
     from harness import evaluate as ev
     from harness.envs.core import GoalCore
 
-    cfg = load_train_config(REPO_ROOT / "curriculum" / "full_margin_fpa.toml")
+    cfg = load_train_config(REPO_ROOT / "curriculum" / "polish_wide.toml")
     card = json.loads((REPO_ROOT / "harness" / "data" / "policies" / "curriculum.card.json").read_text())
-    assert card["config"] == "full_margin_fpa"  # the shipped policy comes from this file
+    assert card["config"] == "polish_wide"  # the shipped policy comes from this file
     train_env = Trainer(cfg, tmp_path)._stage_env_config()
     assert (train_env.airspeed_margin_mps, train_env.flight_path_margin_deg) == (20.0, 35.0)
     prm = GoalCore(train_env, n=1)._prm

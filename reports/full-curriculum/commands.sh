@@ -107,11 +107,23 @@ row() {
       for x in full-s0 scripted paper-full-s0 paper-ecv-s0; do f+=("$OUT/$x" "$OUT/$x-hard"); done
       $UH report "${f[@]}" --run runs/fpa_s0 --out reports/full-curriculum \
         --title "Full curriculum (issue 9): redrawn scenario 2 and hard random missions" ;;
-    ship)  # the shipped policy: full_margin_fpa.toml's seed best on the validation missions (498 / 498 / 494 of 500 for
-           # seeds 0 / 1 / 2; a tie goes to the lower seed). Before it: full_margin.toml seed 2 (policies/margin_s2.zip,
-           # validation 495 / 493 / 499 for that config's seeds), and before that full.toml seed 0 (policies/full_s0.zip)
-      v=$OUT/variants/${MARGIN_VARIANTS[margin_fpa]}
-      "${PY:-python}" -m harness.commands.ship reports/full-curriculum/policies/margin_fpa_s0.zip "$v/margin_fpa-s0" ;;
+    ship)  # the shipped policy: polish_wide.toml's seed best on the validation missions (499 / 499 / 500 of 500 for
+           # seeds 0 / 1 / 2; a tie goes to the lower seed), fine-tuned from full_margin_fpa.toml seed 0
+           # (policies/margin_fpa_s0.zip, shipped before it, chosen the same way: 498 / 498 / 494). Before that:
+           # full_margin.toml seed 2 (policies/margin_s2.zip, validation 495 / 493 / 499 for that config's seeds), and
+           # before that full.toml seed 0 (policies/full_s0.zip)
+      v=$OUT/variants/${MARGIN_VARIANTS[polish_wide]}
+      "${PY:-python}" -m harness.commands.ship reports/full-curriculum/policies/polish_wide_s2.zip "$v/polish_wide-s2" ;;
+    polish_wide-retrain-s2)  # the shipped policy trained again from the committed config (~2 min alone at 1 thread):
+                             # the same tensors as policies/polish_wide_s2.zip? Its card -> variants/.../retrain_s2.card.json
+      $UH train --config curriculum/polish_wide.toml --init reports/full-curriculum/policies/margin_fpa_s0.zip \
+        --run-dir runs/pw_retrain_s2 --seed 2 --no-progress
+      "${PY:-python}" -c 'import sys, torch
+a, b = (torch.load(p, map_location="cpu", weights_only=False) for p in sys.argv[1:])
+same = a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+print(("every tensor equal" if same else "tensors DIFFER") + f": {len(a)} tensors of {sys.argv[1]} and {sys.argv[2]}")
+sys.exit(0 if same else 1)' runs/pw_retrain_s2/final_policy.zip reports/full-curriculum/policies/polish_wide_s2.zip
+      cp runs/pw_retrain_s2/final_policy.card.json "$OUT/variants/${MARGIN_VARIANTS[polish_wide]}/retrain_s2.card.json" ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
   esac
 }
