@@ -62,6 +62,8 @@ def data_dir(kind: str) -> Path:
 def load_toml(path: str | os.PathLike, kind: str = "config file") -> dict[str, Any]:
     """Read a TOML file, turning syntax errors into a :class:`ConfigError` naming the file as ``kind``."""
     p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"{kind} {str(p)!r} is a folder, not a file; give the path of the .toml file")
     if not p.is_file():
         raise ConfigError(f"{kind} {str(p)!r} does not exist; check the path")
     try:
@@ -69,6 +71,11 @@ def load_toml(path: str | os.PathLike, kind: str = "config file") -> dict[str, A
             return tomllib.load(f)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{kind} {str(p)!r} is not valid TOML: {e}") from e
+    except UnicodeDecodeError as e:  # tomllib decodes the bytes first: a binary file (a .zip, an image) lands here
+        raise ConfigError(
+            f"{kind} {str(p)!r} is not UTF-8 text ({e.reason} at byte {e.start}), so not a TOML file; "
+            f"give the path of the .toml file"
+        ) from e
 
 
 def _check_type(where: str, value: Any, tp: Any) -> Any:

@@ -82,7 +82,13 @@ def load_init_weights(model, policy_path: str | Path, sha256: str = "") -> None:
             f"{found[:12]}... != init_policy_sha256 {sha256[:12]}...); give that file, or clear "
             f"init_policy_sha256 to fine-tune from this one"
         )
-    src = load_policy(p).state_dict()
+    try:
+        src = load_policy(p).state_dict()
+    except Exception as e:  # noqa: BLE001 - any unpickling/format problem: the file is not a policy
+        raise ConfigError(
+            f"--init {str(policy_path)!r} could not be loaded as an SB3 policy ({type(e).__name__}: {e}); give a "
+            f"trained policy (runs/NAME/final_policy.zip) or 'shipped'"
+        ) from e
     dst = model.policy.state_dict()
     bad = [
         f"{k} {tuple(v.shape)} vs {tuple(dst[k].shape) if k in dst else 'missing'}"
@@ -101,11 +107,11 @@ def init_policy_overrides(policy_path: str | Path) -> tuple[dict, dict]:
     """(env overrides, algo overrides) that make a config fit the policy file: its card's ``obs_mode``
     and ``algo.net_arch`` (the weights only load into the same observation and network); ``({}, {})``
     when the policy has no card."""
-    p = init_policy_file(policy_path)
-    card_path = p.with_suffix(".card.json")
-    if not card_path.is_file():
+    from harness.policies import _read_card  # a malformed card is a one-line ConfigError naming it
+
+    card = _read_card(init_policy_file(policy_path))
+    if card is None:
         return {}, {}
-    card = json.loads(card_path.read_text())
     env = {"obs_mode": card["obs_mode"]} if card.get("obs_mode") else {}
     arch = (card.get("algo") or {}).get("net_arch")
     return env, ({"net_arch": tuple(int(w) for w in arch)} if arch else {})

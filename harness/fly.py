@@ -189,7 +189,14 @@ def load_waypoints(
     if p.suffix.lower() == ".csv":
         if not p.is_file():
             raise ConfigError(f"waypoint file {str(p)!r} does not exist; check the path")
-        rows = list(csv.reader(io.StringIO(p.read_text(encoding="utf-8"))))
+        try:
+            text = p.read_text(encoding="utf-8")
+        except UnicodeDecodeError as e:
+            raise ConfigError(
+                f"waypoint file {str(p)!r} is not UTF-8 text ({e.reason} at byte {e.start}); save it as a UTF-8 "
+                f"CSV with a header north_m,east_m,altitude_m"
+            ) from e
+        rows = list(csv.reader(io.StringIO(text)))
         rows = [r for r in rows if any(c.strip() for c in r)]
         if not rows:
             raise ConfigError(f"{p}: empty file; write a header north_m,east_m,altitude_m and one waypoint per row")

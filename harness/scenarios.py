@@ -69,6 +69,14 @@ def load_scenarios(path: str | Path | None = None, world: WorldBox | None = None
             m = Mission(goals, name=f"{scen}/{case}")
             m.check_inside(world)
             out[scen][case] = m
+        require(
+            bool(out[scen]),
+            f"{p}: {scen}.cases has no cases; add one, e.g. [{scen}.cases.a] goals = [[60000.0, 0.0, 5000.0]]",
+        )
+    require(
+        bool(out),
+        f"scenarios file {str(p)!r} defines no scenarios; add one, e.g. [s.cases.a] goals = [[60000.0, 0.0, 5000.0]]",
+    )
     return out
 
 

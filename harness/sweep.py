@@ -139,6 +139,11 @@ class EvaluationSpec:
         require(self.workers >= 1, f"evaluation {self.name!r}: workers={self.workers} must be >= 1")
         require(self.max_episode_steps >= 1, f"evaluation {self.name!r}: max_episode_steps must be >= 1")
         require(self.seed >= 0, f"evaluation {self.name!r}: seed={self.seed} must be >= 0")
+        require(
+            all(k >= 0 for k in self.random_subgoals),
+            f"evaluation {self.name!r}: random_subgoals={list(self.random_subgoals)} must list subgoal counts >= 0, "
+            "e.g. [1, 2, 3]",
+        )
         # names checked now, not after the first cell has trained for hours
         from harness.scenarios import load_scenarios, random_preset, select_cases
 
@@ -359,6 +364,7 @@ def expand_cells(spec: SweepSpec) -> list[Cell]:
 
     keys = [k for k, _ in spec.axes]
     cells, sweep_dir = [], spec.path.parent
+    cell_stages: dict[str, None] = {}  # every cell's stage names, in order
     for combo in itertools.product(*(v for _, v in spec.axes)):
         axes = dict(zip(keys, combo))
         base_name = str(axes.get("curriculum", spec.base))
@@ -381,6 +387,7 @@ def expand_cells(spec: SweepSpec) -> list[Cell]:
                     f"sweep {spec.name!r}, cell {cid}: {e}".replace(f"config {str(tmp)!r}: ", "")
                 ) from None
         stages = [s.name for s in cfg.curriculum.stages]
+        cell_stages.update(dict.fromkeys(stages))
         evals = []
         for ev in spec.evaluations:
             wanted = stages + ["final"] if "each" in ev.stages else list(ev.stages)
@@ -393,6 +400,14 @@ def expand_cells(spec: SweepSpec) -> list[Cell]:
         cells.append(Cell(cid, axes, str(data.get("name", base_name)), data, cfg.seed, budget, cpus, tuple(evals)))
     ids = [c.id for c in cells]
     require(len(set(ids)) == len(ids), f"sweep {spec.name!r}: cell ids {ids} collide; use distinct axis values")
+    # a stage missing from some cells is skipped there (a stage-1-only baseline); missing from all, it is a typo
+    for ev in spec.evaluations:
+        for stage in ev.stages:
+            require(
+                stage in ("final", "each") or stage in cell_stages,
+                f'evaluation {ev.name!r}: stage {stage!r} is no stage of any cell\'s curriculum; use "final", '
+                f'"each" or one of {list(cell_stages)}',
+            )
     return cells
 
 

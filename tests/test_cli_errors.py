@@ -163,6 +163,45 @@ ROWS: list[tuple[list[str], int, str]] = [
     (["demo", "--jsbsim-trials", "-2"], 2, "--jsbsim-trials: -2 is not allowed"),
     (["reproduce", "--seeds", "0"], 2, "--seeds: 0 is not allowed"),
     (["calibrate", "--aircraft", "sopwith"], 2, "unknown aircraft 'sopwith'"),
+    (["calibrate", "--write-twin"], 2, "--write-twin writes the lagged twin that --twin fits; add --twin"),
+    (["calibrate", "--json", "{tmp}/empty"], 2, "is a folder; give the JSON file to write"),
+    # -- files of the wrong kind: a binary file as TOML or CSV, a folder as a file, an empty scenarios file
+    (["train", "--config", "{tmp}/binary.toml", "--run-dir", "{tmp}/r", *R], 2, "binary.toml' is not UTF-8 text"),
+    (["fly", "--waypoints", "{tmp}/binary.csv", "--out", "{tmp}/f"], 2, "binary.csv' is not UTF-8 text"),
+    (
+        ["evaluate", "--policy", "scripted", "--scenarios-file", "{tmp}/empty", "--out", "{tmp}/e"],
+        2,
+        "config file '{tmp}/empty' is a folder, not a file",
+    ),
+    (["missions", "--scenarios-file", "{tmp}/empty.toml"], 2, "empty.toml' defines no scenarios"),
+    (["missions", "--scenarios-file", "{tmp}/no_cases.toml"], 2, "s.cases has no cases"),
+    (["missions", "--plot", "{tmp}/top.txt"], 2, "image format 'txt' is not supported"),
+    # -- train --init / finetune-gap --init: a file that is not a policy, a malformed card
+    (
+        ["train", "--config", PAPER, "--run-dir", "{tmp}/r_init", "--init", "{tmp}/paper.toml", "--n-envs", "128", *R],
+        2,
+        "paper.toml' could not be loaded as an SB3 policy",
+    ),
+    (
+        ["train", "--config", PAPER, "--run-dir", "{tmp}/r_card", "--init", "{tmp}/badcard/curriculum.zip", *R],
+        2,
+        "curriculum.card.json' is not valid JSON",
+    ),
+    # -- report / export-acmi: a malformed table is one line; a --run folder that does not exist
+    (["report", "{tmp}/bad_trials", "--out", "{tmp}/rep"], 2, "malformed trials table: missing columns: ['scenario'"),
+    (
+        ["export-acmi", "{tmp}/bad_missions", "--out", "{tmp}/x.acmi"],
+        2,
+        "malformed missions table: missing columns: ['scenario'",
+    ),
+    (["report", "{tmp}/results", "--out", "{tmp}/rep", "--run", "{tmp}/no_such_run"], 2, "no_such_run' does not exist"),
+    # -- sweep: flags, a stage no cell has, negative subgoal counts
+    (["sweep", "{tmp}/sweep_stage.toml", "--dry-run"], 2, "evaluation 'e': stage 'stage9' is no stage of any cell"),
+    (["sweep", "{tmp}/sweep_subgoals.toml", "--dry-run"], 2, "evaluation 'e': random_subgoals=[-1]"),
+    (["sweep", "{tmp}/sweep_ok.toml", "--num-cpus", "0", "--dry-run"], 2, "--num-cpus: 0 is not allowed"),
+    (["sweep", "{tmp}/sweep_ok.toml", "--max-parallel", "0", "--dry-run"], 2, "--max-parallel: 0 is not allowed"),
+    (["sweep", "{tmp}/sweep_ok.toml", "--trials", "0", "--dry-run"], 2, "--trials: 0 is not allowed"),
+    (["sweep", "{tmp}/sweep_ok.toml", "--out", "{tmp}/file.txt", "--dry-run"], 2, "is an existing file"),
 ]
 
 
@@ -208,6 +247,17 @@ def tmp(tmp_path_factory) -> Path:
     shutil.copy(shipped, d / "badcard" / "curriculum.zip")
     (d / "badcard" / "curriculum.card.json").write_text('{"obs_mode": "full",')
     (d / "run").mkdir()
+    (d / "binary.toml").write_bytes(b"PK\x03\x04\x80\xff\xfe not text")
+    (d / "binary.csv").write_bytes(b"\xff\xfe\x00n\x00o\x00r\x00t\x00h")
+    (d / "empty.toml").write_text("")
+    (d / "no_cases.toml").write_text("[s.cases]\n")
+    (d / "sweep_ok.toml").write_text(sweep + "[axes]\nseed = [0]\n")
+    (d / "sweep_stage.toml").write_text(
+        sweep + '[axes]\nseed = [0]\n[[evaluations]]\nname = "e"\nscenarios = ["scenario1"]\nstages = ["stage9"]\n'
+    )
+    (d / "sweep_subgoals.toml").write_text(
+        sweep + '[axes]\nseed = [0]\n[[evaluations]]\nname = "e"\nrandom_missions = ["paper"]\nrandom_subgoals = [-1]\n'
+    )
     # a tiny real results folder (scripted pilot, 1 trial of one case), for report/export-acmi rows
     assert (
         cli.main(
@@ -227,6 +277,11 @@ def tmp(tmp_path_factory) -> Path:
         )
         == 0
     )
+    (d / "bad_trials").mkdir()
+    (d / "bad_trials" / "trials.csv").write_text("a,b\n1,2\n")
+    (d / "bad_missions").mkdir()
+    shutil.copy(d / "results" / "trajectories.parquet", d / "bad_missions" / "trajectories.parquet")
+    (d / "bad_missions" / "missions.csv").write_text("a,b\n1,2\n")
     return d
 
 
@@ -247,6 +302,7 @@ def test_bad_input_is_one_line_without_traceback(tmp, capsys, argv, code, phrase
     assert "Traceback" not in err
     errors = [line for line in err.splitlines() if ": error: " in line]
     assert len(errors) == 1, err
+    assert err.splitlines()[-1] == errors[0], f"the error must be one line, the last one:\n{err}"
     assert errors[0].startswith("uav-harness"), errors[0]
     assert phrase.replace("{tmp}", str(tmp)) in errors[0], errors[0]
 

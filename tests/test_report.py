@@ -421,9 +421,7 @@ def test_malformed_episodes_and_missions(tmp_path):
     folder = tmp_path / "m"
     shutil.copytree(PM, folder)
     pd.read_csv(folder / "missions.csv").drop(columns=["radius_m"]).to_csv(folder / "missions.csv", index=False)
-    with pytest.raises(
-        SchemaError, match=r"missions\.csv: malformed missions table\n  missing columns: \['radius_m'\]"
-    ):
+    with pytest.raises(SchemaError, match=r"missions\.csv: malformed missions table: missing columns: \['radius_m'\]"):
         build_report([folder], tmp_path / "r2")
     with pytest.raises(SchemaError, match="results folder does not exist"):
         build_report([tmp_path / "nope"], tmp_path / "r3")

@@ -13,12 +13,21 @@ import argparse
 import json
 from pathlib import Path
 
+from harness.commands.argtypes import out_file
+from harness.config import ConfigError
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``uav-harness calibrate``."""
     parser.add_argument("--aircraft", default="f16", help="aircraft file name (aircraft/<name>.toml)")
     parser.add_argument("--write", action="store_true", help="write the fitted values into the aircraft file")
-    parser.add_argument("--json", dest="json_out", default=None, help="also save the full result (with points) here")
+    parser.add_argument(
+        "--json",
+        dest="json_out",
+        type=out_file("the JSON file", "calibration.json"),
+        default=None,
+        help="also save the full result (with points) here",
+    )
     parser.add_argument(
         "--twin",
         action="store_true",
@@ -36,6 +45,11 @@ def run(args: argparse.Namespace) -> int:
     """Run the calibration, print the fit, optionally write it; returns the exit code."""
     from harness.calibrate import calibrate, write_calibration
 
+    if getattr(args, "write_twin", False) and not getattr(args, "twin", False):
+        raise ConfigError(
+            "--write-twin writes the lagged twin that --twin fits; add --twin "
+            "(uav-harness calibrate --twin --write-twin)"
+        )
     result = calibrate(args.aircraft)
     summary = {k: result[k] for k in ("pointmass", "commands", "calibration")}
     twin = None

@@ -64,6 +64,16 @@ def run(args: argparse.Namespace) -> int:
         )
     if (args.stage or args.preset) and args.scenarios_file:
         raise ConfigError("--scenarios-file cannot be combined with --stage or --preset; choose one source")
+    if args.plot and args.plot.suffix:  # checked before drawing: matplotlib would refuse it only at the end
+        from matplotlib.backend_bases import FigureCanvasBase
+
+        formats = sorted(FigureCanvasBase.get_supported_filetypes())
+        fmt = args.plot.suffix[1:].lower()
+        if fmt not in formats:
+            raise ConfigError(
+                f"--plot {str(args.plot)!r}: image format {fmt!r} is not supported; end the file name in one of "
+                f"{['.' + f for f in formats]}, e.g. missions.png"
+            )
     env = make_env_config()
     start, world = env.start, env.world
     if args.stage:

@@ -14,7 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from harness.commands.argtypes import int_range, out_dir
+from harness.commands.argtypes import existing_dir, int_range, out_dir
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
@@ -46,7 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         dest="runs",
         action="append",
         default=[],
-        type=Path,
+        type=existing_dir("training run folder"),
         metavar="RUN_DIR",
         help="training run folder with episodes.csv for learning curves (repeatable)",
     )

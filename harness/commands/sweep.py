@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from harness.commands.argtypes import out_dir, positive_int
 from harness.config import ConfigError
 
 
@@ -25,15 +26,30 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="the sweep file to run, or `status` / `merge` followed by a sweep folder",
     )
     p.add_argument("folder", nargs="?", default=None, help="sweep folder (with status / merge)")
-    p.add_argument("--out", default=None, help="sweep folder to write (default: sweeps/<name from the file>)")
+    p.add_argument(
+        "--out",
+        type=out_dir("sweep folder"),
+        default=None,
+        help="sweep folder to write (default: sweeps/<name from the file>)",
+    )
     p.add_argument(
         "--address",
         default=None,
         help="Ray cluster to use: `auto` (this machine's running cluster) or ray://HOST:10001; "
         "default: start an embedded local Ray instance",
     )
-    p.add_argument("--num-cpus", type=int, default=None, help="CPUs of the embedded Ray instance (default: all)")
-    p.add_argument("--max-parallel", type=int, default=None, help="at most this many Ray tasks at once")
+    p.add_argument(
+        "--num-cpus",
+        type=positive_int("CPUs of the embedded Ray instance"),
+        default=None,
+        help="CPUs of the embedded Ray instance (default: all)",
+    )
+    p.add_argument(
+        "--max-parallel",
+        type=positive_int("Ray tasks at once"),
+        default=None,
+        help="at most this many Ray tasks at once",
+    )
     p.add_argument("--no-retry-failed", action="store_true", help="leave failed cells failed instead of retrying")
     p.add_argument("--dry-run", action="store_true", help="print the cells and their states; run nothing")
     p.add_argument(
@@ -41,8 +57,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="replace the file's budget (a name or factor, e.g. 0.001 for a smoke test of a big study)",
     )
-    p.add_argument("--trials", type=int, default=None, help="replace every evaluation's trials per case")
-    p.add_argument("--random-n", type=int, default=None, help="replace every evaluation's random missions per count")
+    p.add_argument(
+        "--trials",
+        type=positive_int("trials per case"),
+        default=None,
+        help="replace every evaluation's trials per case",
+    )
+    p.add_argument(
+        "--random-n",
+        type=positive_int("random missions per subgoal count"),
+        default=None,
+        help="replace every evaluation's random missions per count",
+    )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -191,14 +191,12 @@ def validate_table(df: pd.DataFrame, schema: Mapping[str, str], path: Path, what
                 f"reached_mask (expected one 0/1 character per goal, n_subgoals + 1; "
                 f"{int((~ok).sum())} rows differ, e.g. {r['reached_mask']!r} with n_subgoals={r['n_subgoals']})"
             )
-    if missing or bad:
-        lines = [f"{path}: malformed {what} table"]
-        if missing:
-            lines.append(f"  missing columns: {missing}")
+    if missing or bad:  # one line, as every bad-input message of the CLI
+        parts = [f"missing columns: {missing}"] if missing else []
         if bad:
-            lines.append("  bad columns: " + "; ".join(bad))
-        lines.append(f"  expected schema (docs/data-contracts.md): {_schema_text(schema)}")
-        raise SchemaError("\n".join(lines))
+            parts.append("bad columns: " + "; ".join(bad))
+        parts.append(f"expected schema (docs/data-contracts.md): {_schema_text(schema)}")
+        raise SchemaError(f"{path}: malformed {what} table: " + " | ".join(parts))
     return out
 
 
