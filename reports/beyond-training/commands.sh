@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# The commands that produced reports/beyond-training/, from the repo root: the shipped policy on missions that no
-# training stage draws (curriculum/random_missions.toml presets `long`, `short_legs`, `altitude_wide`: each changes
-# one thing of `hard` past the shipped curriculum's last stage), beside the scripted guidance pilot on the same
+# The commands that produced reports/beyond-training/, from the repo root: the policy shipped until the polish
+# (full_margin_fpa.toml seed 0; $SHIPPED) on missions that no stage of its training draws (curriculum/random_missions.toml
+# presets `long`, `short_legs`, `altitude_wide`: each changes one thing of `hard` past its curriculum's last stage;
+# the polished policies (rows polish, jsbsim-polish) trained on the last two, so for them only `long` lies beyond), beside the scripted guidance pilot on the same
 # missions (is a mission flyable at all?) and on JSBSim f16 (does it transfer?). One trial per mission, mission
 # seed 0 (the same missions for every policy and backend).
 # Usage: bash reports/beyond-training/commands.sh [ROW ...]   (default: every row)
@@ -9,7 +10,7 @@ set -euo pipefail
 B=reports/beyond-training
 R=$B/results
 UH="${UH:-uav-harness}"
-SHIPPED="${SHIPPED:-reports/full-curriculum/policies/margin_fpa_s0.zip}"  # = harness/data/policies/curriculum.zip
+SHIPPED="${SHIPPED:-reports/full-curriculum/policies/margin_fpa_s0.zip}"  # shipped dbb2482 until the polish (now polish_wide_s2.zip)
 PRESETS=(long short_legs altitude_wide)
 mkdir -p "$R"
 ev() {  # name label policy backend n: the three presets, n missions per subgoal count -> $R/name
@@ -37,9 +38,17 @@ row() {
     wide)  # curriculum/full_margin_wide_t2.toml's seeds (stage 2 trained on 8-45 km legs and 1.5-11.5 km goals)
       P=reports/full-curriculum/policies
       for S in 0 1 2; do ev "pointmass-margin_wide_t2_s$S" "margin_wide_t2-s$S:curriculum" "$P/margin_wide_t2_s$S.zip" pointmass 200; done ;;
+    polish)  # curriculum/polish_wide.toml's seeds (margin_fpa_s0 fine-tuned on 8-45 km legs and 1.5-11.5 km goals), 200
+             # per count: for them `short_legs` and `altitude_wide` lie inside training, `long` still beyond it
+      P=reports/full-curriculum/policies
+      for S in 0 1 2; do ev "pointmass-polish_wide_s$S" "polish_wide-s$S:curriculum" "$P/polish_wide_s$S.zip" pointmass 200; done ;;
+    jsbsim-polish)  # seed 2 of those (shipped since, chosen by validation) on JSBSim, the jsbsim row's missions
+      ev jsbsim-polish_wide_s2 polish_wide-s2:curriculum reports/full-curriculum/policies/polish_wide_s2.zip jsbsim 60 ;;
+    pointmass60-polish)  # the same 60 per count on the point mass for it (a like-for-like gap to jsbsim-polish)
+      ev pointmass-polish_wide_s2-60 polish_wide-s2:curriculum reports/full-curriculum/policies/polish_wide_s2.zip pointmass 60 ;;
     explain)  # fuel, time and speed per backend, JSBSim / paper-twin ratios, the scripted pilot's missed altitudes and
               # three ten-subgoal flights' thrust and fuel flow on both backends (~20 s) -> $R/explain.txt
-      "${PY:-python}" $B/explain.py "$R" --flights 3 > "$R/explain.txt" ;;
+      "${PY:-python}" $B/explain.py "$R" --flights 3 --policy "$SHIPPED" > "$R/explain.txt" ;;
     table)  # success per preset and subgoal count of every results folder, with Wilson intervals -> $R/success.csv
       "${PY:-python}" $B/table.py "$R" --csv "$R/success.csv" ;;
     report)
@@ -51,5 +60,5 @@ row() {
   esac
 }
 rows=("$@")
-[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide table explain report)
+[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide polish jsbsim-polish pointmass60-polish table explain report)
 for r in "${rows[@]}"; do row "$r"; done

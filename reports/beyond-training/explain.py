@@ -4,19 +4,20 @@ Tables (from the ``evaluate --out`` folders under RESULTS_DIR, no simulation):
 
 - per folder and preset: median fuel used, median flight time, median ground speed (path length
   over flight time; calm air, so about the airspeed), missions ended out of fuel, success rate;
-- JSBSim against the paper twin on the same missions (``jsbsim-shipped`` and ``pointmass-shipped-60``,
-  paired by case): the median ratios of fuel used and of flight time, per preset;
+- JSBSim against the paper twin on the same missions (``jsbsim-NAME`` and ``pointmass-NAME-60`` for the
+  policy shipped until the polish and the polished one, paired by case): the median ratios of fuel used
+  and of flight time, per preset;
 - the scripted pilot's ``altitude_wide`` missions failed with a skipped subgoal: the altitude of
   the first goal it did not reach (quartiles).
 
-Flights (``--flights N``, simulation): the shipped policy flies the first N ten-subgoal ``long``
+Flights (``--flights N``, simulation): ``--policy`` (default: the shipped one) flies the first N ten-subgoal ``long``
 missions on the point mass and on JSBSim, one trial each (seed 0), and the backends' own state is
 read after every step. Printed per flight: mean thrust, mean fuel flow (the fall of ``fuel_kg`` per
 second) and the point-mass law ``ff = ff_idle + tsfc T`` evaluated at that backend's thrust, mean
 airspeed and altitude. Where the law at JSBSim's thrust matches JSBSim's fuel flow, the fuel gap is
 thrust demand, not the fuel-flow fit.
 
-    python reports/beyond-training/explain.py RESULTS_DIR [--flights 3]
+    python reports/beyond-training/explain.py RESULTS_DIR [--flights 3 [--policy FILE.zip]]
 """
 
 from __future__ import annotations
@@ -29,7 +30,18 @@ import pandas as pd
 
 from harness.reasons import Reason
 
-FOLDERS = ("pointmass-shipped-60", "pointmass-lagged-shipped-60", "jsbsim-shipped")
+FOLDERS = (
+    "pointmass-shipped-60",
+    "pointmass-lagged-shipped-60",
+    "jsbsim-shipped",
+    "pointmass-polish_wide_s2-60",
+    "jsbsim-polish_wide_s2",
+)
+#: (point mass, JSBSim) folders of the same missions, per policy
+PAIRS = {
+    "shipped": ("pointmass-shipped-60", "jsbsim-shipped"),
+    "polish_wide_s2": ("pointmass-polish_wide_s2-60", "jsbsim-polish_wide_s2"),
+}
 
 
 def _trials(results: Path, name: str) -> pd.DataFrame:
@@ -54,9 +66,9 @@ def fuel_table(results: Path) -> pd.DataFrame:
     return pd.concat(rows, ignore_index=True)[["results", "preset", *g.columns]]
 
 
-def paired_ratios(results: Path) -> pd.DataFrame:
+def paired_ratios(results: Path, pm_name: str, js_name: str) -> pd.DataFrame:
     """JSBSim over the paper twin on the same missions: median fuel and time ratios per preset."""
-    pm, js = _trials(results, "pointmass-shipped-60"), _trials(results, "jsbsim-shipped")
+    pm, js = _trials(results, pm_name), _trials(results, js_name)
     m = pm.merge(js, on=["scenario", "case", "trial"], suffixes=("_pm", "_js"))
     m = m.assign(fuel=m.fuel_used_kg_js / m.fuel_used_kg_pm, time=m.time_s_js / m.time_s_pm)
     return m.groupby("preset_pm")[["fuel", "time"]].median().rename_axis("preset")
@@ -77,7 +89,7 @@ def scripted_missed_altitudes(results: Path) -> pd.Series:
     return pd.Series(alts, name="first_missed_goal_altitude_m").describe()
 
 
-def flights(n: int) -> pd.DataFrame:
+def flights(n: int, policy_name: str = "shipped") -> pd.DataFrame:
     """The flights of the module docstring: per backend and mission, mean thrust, fuel flow and the law's fuel flow."""
     from harness.config import load_aircraft
     from harness.envs.goal_env import make_env_config
@@ -85,7 +97,7 @@ def flights(n: int) -> pd.DataFrame:
     from harness.policies import make_policy
     from harness.scenarios import draw_random_cases, random_preset
 
-    policy = make_policy("shipped")
+    policy = make_policy(policy_name)
     pm = load_aircraft("f16").pointmass
     base = make_env_config(max_episode_steps=2000)
     cases = draw_random_cases(random_preset("long"), [10], n, 0, base.start, base.world)
@@ -127,16 +139,18 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("results", type=Path, help="folder holding the evaluate --out folders of commands.sh")
     ap.add_argument("--flights", type=int, default=0, help="also fly this many ten-subgoal missions (0: none)")
+    ap.add_argument("--policy", default="shipped", help="the policy of those flights (default: the shipped one)")
     a = ap.parse_args(argv)
     with pd.option_context("display.width", 200, "display.max_columns", None, "display.precision", 3):
         print(fuel_table(a.results).to_string(index=False))
-        print("\nJSBSim / paper twin, same missions (median ratio):")
-        print(paired_ratios(a.results))
+        for name, (pm_name, js_name) in PAIRS.items():
+            print(f"\nJSBSim / paper twin, same missions (median ratio), {name}:")
+            print(paired_ratios(a.results, pm_name, js_name))
         print("\nscripted pilot, altitude_wide, first goal not reached:")
         print(scripted_missed_altitudes(a.results))
         if a.flights:
-            print(f"\nthe first {a.flights} ten-subgoal long missions, shipped policy:")
-            print(flights(a.flights).to_string(index=False))
+            print(f"\nthe first {a.flights} ten-subgoal long missions, policy {a.policy}:")
+            print(flights(a.flights, a.policy).to_string(index=False))
     return 0
 
 

@@ -47,10 +47,13 @@ row() {
              # JSBSim cells at 5 trials a case as committed (JSBSIM_TRIALS=N for another count; flown cells are reused)
       $UH robustness --policy "$SHIPPED" scripted $ROBUST --label shipped scripted robust-s0 \
         --scenarios scenario2 --trials 30 --jsbsim-trials "${JSBSIM_TRIALS:-5}" --workers 2 --out $R ;;
-    curves-shipped)  # the same curves for today's shipped policy (full_margin_fpa.toml seed 0) alone -> shipped-fpa-s0/
+    curves-shipped)  # the same curves for full_margin_fpa.toml seed 0 (shipped dbb2482 to the polish) alone -> shipped-fpa-s0/
       $UH robustness --policy reports/full-curriculum/policies/margin_fpa_s0.zip --label shipped-fpa-s0 \
         --scenarios scenario2 --trials 30 --jsbsim-trials "${JSBSIM_TRIALS:-5}" --workers 2 --out $R/shipped-fpa-s0 ;;
-    severe-detail)  # today's shipped policy's severe-turbulence JSBSim cell of the curves again, with each
+    curves-polish)  # the same curves for polish_wide.toml seed 2 (shipped after full_margin_fpa.toml seed 0) -> shipped-polish-s2/
+      $UH robustness --policy reports/full-curriculum/policies/polish_wide_s2.zip --label shipped-polish-s2 \
+        --scenarios scenario2 --trials 30 --jsbsim-trials "${JSBSIM_TRIALS:-5}" --workers 2 --out $R/shipped-polish-s2 ;;
+    severe-detail)  # full_margin_fpa.toml seed 0's severe-turbulence JSBSim cell of the curves again, with each
                     # trial's termination_detail (the curves' cells predate that column) -> shipped-fpa-s0/severe-detail
       ev $R/shipped-fpa-s0/severe-detail shipped-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip \
         --scenarios scenario2 --trials 5 --wind-mps 10 --wind-from-deg 270 --turbulence severe --dynamics jsbsim --workers 2 ;;
@@ -59,7 +62,7 @@ row() {
       $UH robustness --policy reports/c172p-policy/policies/c172p_full_s0.zip --label c172p-s0 --scenarios scenario2 \
         --wind-speeds 0 5 10 --turbulence-wind-mps 5 --trials 30 --jsbsim-trials "${JSBSIM_TRIALS:-5}" --workers 2 \
         --out $R/c172p-s0 ;;
-    severe-100)  # today's shipped policy in severe turbulence on JSBSim at scale: scenario 2, 25 trials a case,
+    severe-100)  # full_margin_fpa.toml seed 0 in severe turbulence on JSBSim at scale: scenario 2, 25 trials a case,
                  # and 100 random `hard` missions (1-5 subgoals, turns to 180 deg) -> shipped-fpa-s0/severe-100{,-hard}
       ev $R/shipped-fpa-s0/severe-100 shipped-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip \
         --scenarios scenario2 --trials 25 --wind-mps 10 --wind-from-deg 270 --turbulence severe --dynamics jsbsim --workers 2

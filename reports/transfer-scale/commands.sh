@@ -35,16 +35,25 @@ row() {
     report)
       $UH report $P/full-s0 $P/full-s0-hard $T/results/jsbsim-full-s0 $T/results/jsbsim-full-s0-hard --out $T \
         --title "Transfer at scale: the shipped policy on the point mass and on JSBSim f16, same missions" ;;
-    scale-shipped)  # the same 2,200 JSBSim missions for today's shipped policy (full_margin_fpa.toml seed 0) -> shipped-scale/
+    scale-shipped)  # the same 2,200 JSBSim missions for full_margin_fpa.toml seed 0 (shipped before the polish) -> shipped-scale/
       scale $T/shipped-scale/results margin_fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip ;;
     report-shipped)  # its report beside the point-mass rows of the same missions (reports/full-curriculum/results/variants/)
       local v=$P/variants/dbb2482-margin-fpa m=$T/shipped-scale/results
       $UH report $v/margin_fpa-s0 $v/margin_fpa-s0-hard $m/jsbsim-margin_fpa-s0 $m/jsbsim-margin_fpa-s0-hard --out $T/shipped-scale \
         --title "Transfer at scale: the shipped policy (full_margin_fpa.toml seed 0) on the point mass and on JSBSim f16" ;;
+    scale-polish)  # the same 2,200 JSBSim missions for polish_wide.toml seed 2 (shipped after margin_fpa-s0) -> polish-scale/
+      scale $T/polish-scale/results polish_wide-s2 reports/full-curriculum/policies/polish_wide_s2.zip ;;
+    report-polish)  # its report beside the point-mass rows of the same missions (variants/0866cf8-polish-wide/)
+      local v=$P/variants/0866cf8-polish-wide m=$T/polish-scale/results
+      $UH report $v/polish_wide-s2 $v/polish_wide-s2-hard $m/jsbsim-polish_wide-s2 $m/jsbsim-polish_wide-s2-hard \
+        --out $T/polish-scale \
+        --title "Transfer at scale: the shipped policy (polish_wide.toml seed 2) on the point mass and on JSBSim f16" ;;
     margin-s2)  # full_margin.toml seed 2 (shipped 3aaf101-dbb2482): 60 `hard` missions a count, both backends -> margin-s2/
       hard60 margin-s2 reports/full-curriculum/policies/margin_s2.zip "full_margin.toml seed 2" ;;
-    shipped)  # today's shipped policy (full_margin_fpa.toml seed 0), the same way -> margin-fpa-s0/
+    shipped)  # full_margin_fpa.toml seed 0 (shipped before the polish), the same way -> margin-fpa-s0/
       hard60 margin-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip "full_margin_fpa.toml seed 0" ;;
+    polish-wide-s2)  # polish_wide.toml seed 2 (margin_fpa-s0 fine-tuned on wider missions; shipped since), the same way
+      hard60 polish-wide-s2 reports/full-curriculum/policies/polish_wide_s2.zip "polish_wide.toml seed 2" ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
   esac
 }
