@@ -59,6 +59,24 @@ def data_dir(kind: str) -> Path:
     raise ConfigError(f"no {kind!r} data folder found; looked in {[str(c) for c in candidates]}")
 
 
+def data_file(path: str | os.PathLike, kind: str = "curriculum") -> Path:
+    """``path`` as given when it exists; a missing relative ``<kind>/NAME`` is the data folder's ``NAME``.
+
+    So the ``curriculum/...`` defaults of the commands (``missions --config``, ``finetune-gap
+    --config``, ``reproduce --config``) work from any folder: :func:`data_dir` finds the data
+    (``$UAV_HARNESS_DATA``, the checkout, the copy inside the package). Anything else is returned
+    unchanged, for the loader's own "does not exist" message.
+    """
+    p = Path(path)
+    if p.exists() or p.is_absolute() or len(p.parts) < 2 or p.parts[0] != kind:
+        return p
+    try:
+        found = data_dir(kind).joinpath(*p.parts[1:])
+    except ConfigError:
+        return p
+    return found if found.exists() else p
+
+
 def load_toml(path: str | os.PathLike, kind: str = "config file") -> dict[str, Any]:
     """Read a TOML file, turning syntax errors into a :class:`ConfigError` naming the file as ``kind``."""
     p = Path(path)

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Sequence
 
 from harness.atomic import atomic_path
-from harness.config import ConfigError
+from harness.config import ConfigError, data_file
 from harness.stats import wilson_interval
 
 #: Columns of ``gap.csv`` (one row per evaluation point).
@@ -63,14 +63,13 @@ def init_policy_file(policy_path: str | Path) -> Path:
     return p
 
 
-def load_init_weights(model, policy_path: str | Path, sha256: str = "") -> None:
-    """Copy the actor-critic weights of ``policy_path`` (an exported policy or checkpoint) into ``model``.
+def load_init_state(policy_path: str | Path, sha256: str = "") -> dict:
+    """The weights (``state_dict``) of the ``--init`` policy file, or a one-line ConfigError naming it.
 
-    Every weight of the file must exist in ``model.policy`` with the same shape (same
-    observation mode, action space and ``net_arch``); the model's RND target/predictor and
-    intrinsic value head keep their fresh initialisation. With ``sha256`` (recorded in the run's
-    resolved config when it was made) a file whose bytes changed since is refused: ``shipped`` and
-    a path name a file, not its content, and a fine-tuning run is only reproduced from the same weights.
+    With ``sha256`` (recorded in the run's resolved config when it was made) a file whose bytes
+    changed since is refused: ``shipped`` and a path name a file, not its content, and a fine-tuning
+    run is only reproduced from the same weights. :meth:`harness.train.Trainer.create` and
+    :func:`finetune_gap` call it before making their folder, so a bad file leaves nothing behind.
     """
     from harness.algos import load_policy
     from harness.provenance import file_sha256
@@ -83,12 +82,23 @@ def load_init_weights(model, policy_path: str | Path, sha256: str = "") -> None:
             f"init_policy_sha256 to fine-tune from this one"
         )
     try:
-        src = load_policy(p).state_dict()
+        return load_policy(p).state_dict()
     except Exception as e:  # noqa: BLE001 - any unpickling/format problem: the file is not a policy
         raise ConfigError(
             f"--init {str(policy_path)!r} could not be loaded as an SB3 policy ({type(e).__name__}: {e}); give a "
             f"trained policy (runs/NAME/final_policy.zip) or 'shipped'"
         ) from e
+
+
+def load_init_weights(model, policy_path: str | Path, sha256: str = "") -> None:
+    """Copy the actor-critic weights of ``policy_path`` (an exported policy or checkpoint) into ``model``.
+
+    Every weight of the file must exist in ``model.policy`` with the same shape (same
+    observation mode, action space and ``net_arch``); the model's RND target/predictor and
+    intrinsic value head keep their fresh initialisation. ``sha256``: see :func:`load_init_state`.
+    """
+    p = init_policy_file(policy_path)
+    src = load_init_state(policy_path, sha256)
     dst = model.policy.state_dict()
     bad = [
         f"{k} {tuple(v.shape)} vs {tuple(dst[k].shape) if k in dst else 'missing'}"
@@ -196,7 +206,8 @@ def finetune_gap(
 
     if chunks < 0 or chunk_steps < 1 or trials < 1:
         raise ConfigError(f"need chunks >= 0, chunk_steps >= 1, trials >= 1; got {chunks}, {chunk_steps}, {trials}")
-    cfg = load_train_config(config, seed=seed)
+    cfg = load_train_config(data_file(config), seed=seed)  # curriculum/NAME from any folder
+    load_init_state(init)  # a file that is not a policy fails here, before OUT is made
     env_over, algo_over = init_policy_overrides(init)
     cfg = dataclasses.replace(
         cfg,

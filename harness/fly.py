@@ -294,10 +294,13 @@ def check_reachable(
     length_m = polyline_length_m(np.asarray(pts), start)
     need_s = length_m / airspeed_max_mps
     if need_s > max_time_s:
+        least_s = math.ceil(need_s * 10) / 10  # rounded up: the limit the message names passes this check
+        if least_s < need_s:  # float rounding of need_s * 10
+            least_s = round(least_s + 0.1, 1)
         raise ConfigError(
             f"the mission is {length_m / 1000:.0f} km of legs from the start; even at the top airspeed "
-            f"{airspeed_max_mps:g} m/s that takes {need_s:.0f} s > --max-time-s {max_time_s:g}; "
-            f"raise --max-time-s (allowed range: >= {math.ceil(need_s)} s) or shorten the mission"
+            f"{airspeed_max_mps:g} m/s that takes {least_s:g} s > --max-time-s {max_time_s:g}; "
+            f"raise --max-time-s (allowed range: >= {least_s:g} s) or shorten the mission"
         )
 
 

@@ -24,7 +24,7 @@ from typing import Any, Sequence
 import numpy as np
 import pandas as pd
 
-from harness.config import ConfigError
+from harness.config import ConfigError, data_file
 from harness.envs.goal_env import make_env_config
 from harness.envs.missions import Mission, StartState
 from harness.missiongeom import mission_geometry, point_rows, turn_sign_changes
@@ -49,6 +49,7 @@ def stage_missions(config: str | Path, stage: str, n: int, seed: int) -> tuple[L
     from harness.train import load_train_config
 
     _check_count(n, seed)
+    config = data_file(config)  # curriculum/NAME from any folder
     cfg = load_train_config(config)
     names = [s.name for s in cfg.curriculum.stages]
     if stage not in names:

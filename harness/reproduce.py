@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING
 
 import pandas as pd
 
-from harness.config import REPO_ROOT, ConfigError
+from harness.config import REPO_ROOT, ConfigError, data_file
 
 if TYPE_CHECKING:
     from harness.reporting import ReportSummary
@@ -211,7 +211,7 @@ class _Eval:
 
 
 def _config_path(text: str) -> Path:
-    p = Path(text)
+    p = data_file(text)  # curriculum/NAME: the data folder's when not here
     if not p.is_file() and (REPO_ROOT / p).is_file():
         p = REPO_ROOT / p
     if not p.is_file():

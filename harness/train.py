@@ -282,6 +282,10 @@ class Trainer:
         run = Path(run_dir)
         if run.exists() and not run.is_dir():
             raise ConfigError(f"--run-dir {str(run)!r} is a file, not a folder; choose a new folder such as runs/NAME")
+        if config.init_policy:  # a file that is not that policy fails now, not after the folder, envs and model
+            from harness.finetune import load_init_state
+
+            load_init_state(config.init_policy, config.init_policy_sha256)
         run.mkdir(parents=True, exist_ok=True)
         lock = RunLock(run).acquire()
         try:

@@ -23,6 +23,9 @@ from harness.config import REPO_ROOT, ConfigError
 
 PAPER = str(REPO_ROOT / "curriculum" / "paper.toml")
 R = ["--no-progress"]
+#: a robustness run that flies little (a row it does not refuse fails fast, not after minutes)
+ROB_SMALL = ["--backends", "pointmass", "--scenarios", "scenario1/a", "--trials", "1", "--wind-speeds", "0"]
+ROB_SMALL += ["--turbulence-levels", "none", "--max-episode-steps", "30"]
 
 #: (argv, exit code, phrase of the error line)
 ROWS: list[tuple[list[str], int, str]] = [
@@ -202,6 +205,34 @@ ROWS: list[tuple[list[str], int, str]] = [
     (["sweep", "{tmp}/sweep_ok.toml", "--max-parallel", "0", "--dry-run"], 2, "--max-parallel: 0 is not allowed"),
     (["sweep", "{tmp}/sweep_ok.toml", "--trials", "0", "--dry-run"], 2, "--trials: 0 is not allowed"),
     (["sweep", "{tmp}/sweep_ok.toml", "--out", "{tmp}/file.txt", "--dry-run"], 2, "is an existing file"),
+    # -- missions --config without --stage (it would be ignored), an empty --label, fly's time-limit numbers
+    (
+        ["missions", "--config", PAPER],
+        2,
+        "only chooses the training config --stage draws from; add --stage NAME, NAME one of ['stage1', 'stage2_step1'",
+    ),
+    (["missions", "--config", PAPER, "--preset", "hard"], 2, "add --stage NAME, NAME one of ['stage1'"),
+    (
+        ["evaluate", "--policy", "scripted", "--label", "", "--scenarios", "scenario1/a", "--trials", "1"]
+        + ["--max-episode-steps", "30", "--out", "{tmp}/e_label"],
+        2,
+        "argument --label: '' is not allowed: the policy label must be a non-empty name",
+    ),
+    (
+        ["robustness", "--policy", "scripted", "--label", "", *ROB_SMALL, "--out", "{tmp}/rob_label"],
+        2,
+        "argument --label: '' is not allowed: the policy label must be a non-empty name",
+    ),
+    (
+        ["robustness", "--policy", "scripted", "--label", *ROB_SMALL, "--out", "{tmp}/rob_nolabel"],
+        2,
+        "--label is given without a value; give one label per --policy (1 here) or drop --label",
+    ),
+    (
+        ["fly", "--policy", "scripted", "--goal", "55000,0,5000", "--max-time-s", "30", "--out", "{tmp}/f"],
+        2,
+        "that takes 58.4 s > --max-time-s 30; raise --max-time-s (allowed range: >= 58.4 s)",
+    ),
 ]
 
 
@@ -337,6 +368,62 @@ def test_the_console_script_prints_no_traceback(tmp):
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
     assert "could not be loaded as an SB3 policy" in proc.stderr
+
+
+@pytest.mark.parametrize(
+    "init,phrase",
+    [
+        ("{tmp}/missing.zip", "is not a policy file"),
+        ("{tmp}/notzip.zip", "could not be loaded as an SB3 policy"),
+        ("{tmp}/paper.toml", "could not be loaded as an SB3 policy"),
+        ("{tmp}/badcard/curriculum.zip", "curriculum.card.json' is not valid JSON"),
+    ],
+)
+def test_train_with_a_bad_init_leaves_no_run_folder(tmp, capsys, init, phrase):
+    init = init.replace("{tmp}", str(tmp))
+    run_dir = tmp / f"r_init_{Path(init).parent.name}_{Path(init).stem}"
+    argv = ["train", "--config", PAPER, "--run-dir", str(run_dir), "--init", init, "--n-envs", "128", *R]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert phrase in err[-1] and ": error: " in err[-1], err
+    assert not run_dir.exists(), "the init policy is checked before the run folder is made"
+
+
+def test_default_configs_resolve_outside_the_checkout(tmp, tmp_path, monkeypatch, capsys):
+    """``missions --config`` and ``finetune-gap --config`` default to ``curriculum/...``: the data folder's."""
+    from harness.config import data_dir, data_file
+
+    monkeypatch.chdir(tmp_path)
+    assert not Path("curriculum").exists()
+    assert cli.main(["missions", "--stage", "stage1", "--n", "3", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["n_missions"] == 3
+    assert data_file("curriculum/finetune_full.toml") == data_dir("curriculum") / "finetune_full.toml"
+    # finetune-gap gets past its default config and refuses the bad --init before making --out
+    assert cli.main(["finetune-gap", "--init", str(tmp / "notzip.zip"), "--out", "fg"]) == 2
+    assert "could not be loaded as an SB3 policy" in capsys.readouterr().err.splitlines()[-1]
+    assert not Path("fg").exists()
+    # a path that is there is taken as given; a missing one is left for the loader's "does not exist"
+    (tmp_path / "curriculum").mkdir()
+    (tmp_path / "curriculum" / "finetune_full.toml").write_text("")
+    assert data_file("curriculum/finetune_full.toml") == Path("curriculum/finetune_full.toml")
+    assert data_file("curriculum/no_such.toml") == Path("curriculum/no_such.toml")
+    # $UAV_HARNESS_DATA comes first, as for aircraft/ and curriculum/ data
+    (tmp_path / "data" / "curriculum").mkdir(parents=True)
+    shutil.copy(PAPER, tmp_path / "data" / "curriculum" / "paper.toml")
+    monkeypatch.setenv("UAV_HARNESS_DATA", str(tmp_path / "data"))
+    monkeypatch.chdir(tmp)
+    assert data_file("curriculum/paper.toml") == tmp_path / "data" / "curriculum" / "paper.toml"
+
+
+def test_fly_time_limit_it_names_is_enough():
+    """The "allowed range" of an unreachable mission is a limit that passes the same check."""
+    from harness.envs.missions import StartState
+    from harness.fly import check_reachable, parse_goal
+
+    goals = [parse_goal("55000,0,5000")]
+    with pytest.raises(ConfigError, match=r"takes 58\.4 s .*allowed range: >= 58\.4 s"):
+        check_reachable(StartState(), goals, [], 600.0, 30.0)
+    check_reachable(StartState(), goals, [], 600.0, 58.4)
 
 
 # -- bad input through the Python API (no argv): the same one-line ConfigError -------------------------------

@@ -163,7 +163,7 @@ BAD_INPUT = [
     (
         "unreachable in time",
         lambda t: check_reachable(StartState(), [parse_goal("190000,0,5000")], [], 600.0, 100.0),
-        r"170 km of legs .* takes 283 s > --max-time-s 100; raise --max-time-s \(allowed range: >= 284 s\)",
+        r"170 km of legs .* takes 283\.4 s > --max-time-s 100; raise --max-time-s \(allowed range: >= 283\.4 s\)",
     ),
 ]
 

@@ -80,6 +80,20 @@ def positive_float(what: str = "the value") -> Callable[[str], float]:
     return float_range(0.0, math.inf, what, low_open=True, high_open=True)
 
 
+def name_text(what: str = "the name", example: str = "my_policy") -> Callable[[str], str]:
+    """A non-empty name (labels in tables and folder names): an empty or blank one is refused."""
+
+    def convert(text: str) -> str:
+        if not text.strip():
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not allowed: {what} must be a non-empty name; give one, e.g. {example}, or drop the flag"
+            )
+        return text
+
+    convert.__name__ = "name"
+    return convert
+
+
 def existing_dir(what: str = "folder") -> Callable[[str], Path]:
     """A path to an existing folder."""
 

@@ -15,7 +15,7 @@ import json
 import sys
 from typing import TYPE_CHECKING
 
-from harness.commands.argtypes import out_dir
+from harness.commands.argtypes import name_text, out_dir
 from harness.config import ConfigError, from_mapping
 
 if TYPE_CHECKING:
@@ -24,7 +24,12 @@ if TYPE_CHECKING:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--policy", required=True, help="'scripted', 'shipped', or a policy file (.zip)")
-    p.add_argument("--label", default=None, help="policy label in the tables (default: from the policy)")
+    p.add_argument(
+        "--label",
+        type=name_text("the policy label"),
+        default=None,
+        help="policy label in the tables (default: from the policy)",
+    )
     p.add_argument("--policy-stage", default="final", help="curriculum step the policy comes from (Figure 14)")
     p.add_argument(
         "--scenarios",

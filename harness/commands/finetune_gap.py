@@ -25,7 +25,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--config",
         default="curriculum/finetune_full.toml",
-        help="training config (its last stage, algo and env; default curriculum/finetune_full.toml)",
+        help="training config (its last stage, algo and env; default curriculum/finetune_full.toml, the "
+        "package's when not in this folder)",
     )
     p.add_argument(
         "--chunks", type=nonneg_int("chunks"), default=5, help="fine-tuning chunks (0: only evaluate --init)"

@@ -19,7 +19,10 @@ import json
 import sys
 
 from harness.commands.argtypes import SEED, nonneg_int, out_file, positive_int
-from harness.config import ConfigError
+from harness.config import ConfigError, data_file
+
+#: training config of ``--stage`` without ``--config`` (:func:`harness.config.data_file` finds it from any folder)
+DEFAULT_CONFIG = "curriculum/paper.toml"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -28,7 +31,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="scenarios TOML to show (default curriculum/scenarios.toml, when neither --stage nor --preset)",
     )
-    p.add_argument("--config", default="curriculum/paper.toml", help="training config of --stage")
+    p.add_argument(
+        "--config",
+        default=None,
+        help=f"training config --stage draws from (default {DEFAULT_CONFIG}, the package's when not in this "
+        "folder); only with --stage",
+    )
     p.add_argument("--stage", default=None, help="curriculum stage to sample missions from (e.g. stage2_step3)")
     p.add_argument("--preset", default=None, help="random-mission preset of curriculum/random_missions.toml")
     p.add_argument(
@@ -64,6 +72,14 @@ def run(args: argparse.Namespace) -> int:
         )
     if (args.stage or args.preset) and args.scenarios_file:
         raise ConfigError("--scenarios-file cannot be combined with --stage or --preset; choose one source")
+    if args.config and not args.stage:  # it would be ignored: only a stage's missions come from a training config
+        from harness.train import load_train_config
+
+        names = [s.name for s in load_train_config(data_file(args.config)).curriculum.stages]
+        raise ConfigError(
+            f"--config {args.config!r} only chooses the training config --stage draws from; add --stage NAME, "
+            f"NAME one of {names} (or drop --config)"
+        )
     if args.plot and args.plot.suffix:  # checked before drawing: matplotlib would refuse it only at the end
         from matplotlib.backend_bases import FigureCanvasBase
 
@@ -77,8 +93,9 @@ def run(args: argparse.Namespace) -> int:
     env = make_env_config()
     start, world = env.start, env.world
     if args.stage:
-        missions, start = M.stage_missions(args.config, args.stage, args.n, args.seed)
-        title = f"{args.config} stage {args.stage}: {args.n} missions (seed {args.seed})"
+        config = args.config or DEFAULT_CONFIG
+        missions, start = M.stage_missions(config, args.stage, args.n, args.seed)
+        title = f"{config} stage {args.stage}: {args.n} missions (seed {args.seed})"
     elif args.preset:
         missions = M.preset_missions(args.preset, args.n, args.seed, args.subgoals)
         title = f"random preset {args.preset!r}: {args.n} missions per subgoal count (seed {args.seed})"

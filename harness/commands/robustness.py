@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import argparse
 
-from harness.commands.argtypes import SEED, out_dir, positive_int
+from harness.commands.argtypes import SEED, name_text, out_dir, positive_int
+from harness.config import ConfigError
 from harness.disturbance import TURBULENCE_LEVELS
 
 
@@ -24,7 +25,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=["shipped", "scripted"],
         help="policies: shipped, scripted and/or policy files (default: shipped scripted)",
     )
-    p.add_argument("--label", nargs="*", default=[], help="labels of the policies in the tables (one each)")
+    p.add_argument(
+        "--label",
+        type=name_text("the policy label"),
+        nargs="*",
+        default=None,
+        help="labels of the policies in the tables and result folders (one per --policy; default: from each policy)",
+    )
     p.add_argument("--backends", nargs="+", default=["pointmass", "jsbsim"], choices=["pointmass", "jsbsim"])
     p.add_argument("--scenarios", nargs="+", default=["scenario2"], help="scenario or scenario/case names")
     p.add_argument(
@@ -56,6 +63,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from harness.robustness import RobustnessPlan, run_sweep, write_robustness
 
+    if args.label is not None and not args.label:  # `--label` alone: it would silently mean no labels
+        raise ConfigError(
+            f"--label is given without a value; give one label per --policy ({len(args.policy)} here) or drop --label"
+        )
     plan = RobustnessPlan(
         policies=tuple(args.policy),
         backends=tuple(args.backends),
@@ -70,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         twin=args.twin,
         max_episode_steps=args.max_episode_steps,
-        labels=tuple(args.label),
+        labels=tuple(args.label or ()),
     )
     trials = run_sweep(plan, args.out)
     table = write_robustness(plan, trials, args.out)
