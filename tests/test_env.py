@@ -364,6 +364,37 @@ def test_parallel_kernel_equals_serial_kernel(obs_mode="extended"):
     assert ends > n, "every aircraft ends at least one episode (the 60-step time limit included)"
 
 
+def test_single_env_bound_kernel_equals_the_dispatcher_across_rebuilt_arguments():
+    """The single env calls the post-step kernel's compiled overload directly (``GoalCore._post_step``); it must
+    give the dispatcher's results, also after the kernel's tuple arguments are rebuilt: a mission with more
+    goals reallocates the goal arrays (``_ep``) and ``set_max_episode_steps`` replaces ``_prm``."""
+    one_goal = Mission(((40_000.0, 0.0, 5_000.0),))
+    three_goals = Mission(((35_000.0, 0.0, 5_000.0), (50_000.0, 8_000.0, 6_000.0), (30_000.0, 6_000.0, 5_000.0)))
+    fast, ref = UAVGoalEnv(max_episode_steps=400), UAVGoalEnv(max_episode_steps=400)
+    core = ref.core
+    ref.core._post_step = lambda s, code: core._post(s, code, core._ep, core._prm, core._out)  # type: ignore[method-assign]
+    rng = np.random.default_rng(0)
+    rebinds = []
+    for k, mission in enumerate([one_goal, three_goals, one_goal, three_goals]):
+        if k == 2:
+            for env in (fast, ref):
+                env.core.set_max_episode_steps(150)
+        o1, _ = fast.reset(seed=k, options={"mission": mission})
+        o2, _ = ref.reset(seed=k, options={"mission": mission})
+        np.testing.assert_array_equal(o1, o2)
+        for _ in range(400):
+            a = int(rng.integers(0, 27))
+            s1, s2 = fast.step(a), ref.step(a)
+            np.testing.assert_array_equal(s1[0], s2[0])
+            assert s1[1:4] == s2[1:4]
+            assert s1[4]["active_goal"] == s2[4]["active_goal"]
+            if s1[2] or s1[3]:
+                break
+        rebinds.append(fast.core._post_bound[0] is fast.core._ep)
+    assert fast.core._ep is not None and all(rebinds)
+    assert fast.core.goals.shape[1] == 3  # the three-goal mission did reallocate the goal arrays
+
+
 def test_ending_at_a_miss_without_the_give_up_rule_is_a_config_error():
     from harness.config import ConfigError
 

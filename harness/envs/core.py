@@ -408,6 +408,8 @@ class GoalCore:
         self._out = StepOutputs(self.obs, self.reward, self.terminated, self.truncated, self.reason, self.detail)
         self._ep = self._episode_arrays()
         self._post = _post_parallel if n >= 512 else _post_serial  # threads pay off only for large n
+        #: (``_ep``, ``_prm``, ``_out``, compiled entry point) of the post-step kernel: see :meth:`_post_step`
+        self._post_bound: tuple | None = None
         #: domain randomisation (``[env.randomize]``); None when off (then nothing below is used)
         self.randomize = config.randomize if config.randomize.enabled else None
         #: the values each aircraft's current episode drew (calm/nominal before its first reset)
@@ -663,7 +665,25 @@ class GoalCore:
         """Apply (n, 3) action choices, step the backend, update goals/rewards/obs in place."""
         _apply_actions(act3, self.cmd_t, self.cmd_b, self.cmd_n, self.increments, self.limits)
         code = self.backend.step(self.cmd_t, self.cmd_b, self.cmd_n)
-        self._post(self._state_arrays(), code, self._ep, self._prm, self._out)
+        self._post_step(self._state_arrays(), code)
+
+    def _post_step(self, s: StateArrays, code: np.ndarray) -> None:
+        """Run the post-step kernel through the compiled overload of its argument types, resolved once.
+
+        numba's dispatcher types every argument on every call: for these tuples of some 50 arrays and
+        scalars that is ~10 us, most of a single-aircraft step. The types depend only on the tuples'
+        identity (``_ep``, ``_prm``, ``_out``: rebuilt objects rebind) and on the backend's state and
+        code arrays (the same dtype and layout every step of one backend), so the overload the
+        dispatcher chose on the first call serves every later call with the same tuples.
+        """
+        ep, prm, out, bound = self._ep, self._prm, self._out, self._post_bound
+        if bound is not None and bound[0] is ep and bound[1] is prm and bound[2] is out:
+            bound[3](s, code, ep, prm, out)
+            return
+        args = (s, code, ep, prm, out)
+        self._post(*args)  # compiles on first use; afterwards its overload for these types exists
+        sig = tuple(self._post.typeof_pyval(a) for a in args)
+        self._post_bound = (ep, prm, out, self._post.overloads[sig].entry_point)
 
     # -- reporting ------------------------------------------------------------------------
     def distance_to_active_m(self, i: int) -> float:
