@@ -119,9 +119,9 @@ row() {
       $UH train --config curriculum/polish_wide.toml --init reports/full-curriculum/policies/margin_fpa_s0.zip \
         --run-dir runs/pw_retrain_s2 --seed 2 --no-progress
       "${PY:-python}" -c 'import sys, torch
-a, b = (torch.load(p, map_location="cpu", weights_only=False) for p in sys.argv[1:])
+a, b = (torch.load(p, map_location="cpu", weights_only=False)["state_dict"] for p in sys.argv[1:])
 same = a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
-print(("every tensor equal" if same else "tensors DIFFER") + f": {len(a)} tensors of {sys.argv[1]} and {sys.argv[2]}")
+print(("every tensor equal" if same else "tensors DIFFER") + f": the {len(a)} tensors of {sys.argv[1]} and {sys.argv[2]}")
 sys.exit(0 if same else 1)' runs/pw_retrain_s2/final_policy.zip reports/full-curriculum/policies/polish_wide_s2.zip
       cp runs/pw_retrain_s2/final_policy.card.json "$OUT/variants/${MARGIN_VARIANTS[polish_wide]}/retrain_s2.card.json" ;;
     *) echo "unknown row $1" >&2; exit 2 ;;

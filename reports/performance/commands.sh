@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# The commands behind the README's Performance rows that had no committed output (audit of the README's figures):
+# each writes one JSON file under reports/performance/results/. Run on an otherwise idle machine, one row at a time.
+# Usage: bash reports/performance/commands.sh [ROW ...]   (default: env train learn evaluate)
+set -euo pipefail
+O=reports/performance/results
+UH="${UH:-uav-harness}"
+mkdir -p "$O"
+timed() {  # out.json command...: run the command, then write {"command", "wall_s", "rc", "commit", "utc"} to out.json
+  local out=$1; shift
+  local t0 t1 rc=0
+  t0=$(date +%s.%N); "$@" > /dev/null || rc=$?; t1=$(date +%s.%N)
+  printf '{"command": "%s", "wall_s": %.1f, "rc": %d, "commit": "%s", "utc": "%s"}\n' "$*" \
+    "$(awk -v a="$t0" -v b="$t1" 'BEGIN {print b - a}')" "$rc" "$(git rev-parse --short HEAD)" "$(date -u +%FT%TZ)" > "$out"
+  cat "$out"; return $rc
+}
+row() {
+  case "$1" in
+    env)       # single env and the batched VecEnv at N = 1, 256, 4096 (random actions, auto-resets included); three
+               # runs, since this 2-core host's rates vary by up to 2x between runs
+      rm -f "$O/bench_env.json"
+      for i in 1 2 3; do $UH bench env --json > "$O/bench_env_$i.json"; done ;;
+    train)     # the trainer (PPO+RND+SIL, curriculum/paper.toml) against plain SB3 on the same batched env
+      $UH bench train --json > "$O/bench_train.json" ;;
+    learn)     # stage 1 of the paper curriculum to 95 % success: wall-clock, steps, episodes
+      $UH bench learn --json > "$O/bench_learn.json" ;;
+    evaluate)  # the whole `evaluate` command with the shipped policy: 100 trials x its 11 default cases, point mass
+      local t; t=$(mktemp -d)
+      timed "$O/evaluate_shipped_100.json" $UH evaluate --policy shipped --trials 100 --out "$t/e"; rm -rf "$t" ;;
+    reproduce) # the whole paper-budget reproduction (baseline + curriculum + every evaluation and the report), ~15 min
+      local t; t=$(mktemp -d)
+      timed "$O/reproduce_paper_1seed.json" $UH reproduce --budget paper --seeds 1 --trials 100 \
+        --runs-dir "$t/runs" --out "$t/report"
+      # the training cards (train_wall_s of each part) and the Table 1 the run drew, beside the committed one
+      cp "$t/runs/paper/baseline_s0/final_policy.card.json" "$O/reproduce_paper_1seed_baseline.card.json"
+      cp "$t/runs/paper/curriculum_s0/final_policy.card.json" "$O/reproduce_paper_1seed_curriculum.card.json"
+      cp "$t/report/01_table1.csv" "$O/reproduce_paper_1seed_table1.csv"
+      rm -rf "$t" ;;
+    *) echo "unknown row $1" >&2; exit 2 ;;
+  esac
+}
+rows=("$@")
+[ ${#rows[@]} -gt 0 ] || rows=(env train learn evaluate)
+for r in "${rows[@]}"; do row "$r"; done
