@@ -283,8 +283,12 @@ class Trainer:
         if run.exists() and not run.is_dir():
             raise ConfigError(f"--run-dir {str(run)!r} is a file, not a folder; choose a new folder such as runs/NAME")
         if config.init_policy:  # a file that is not that policy fails now, not after the folder, envs and model
+            from harness.algos.ppo import set_compute_threads
             from harness.finetune import load_init_state
 
+            # torch's first operation must run at the config's thread count: loading the policy at the default
+            # count first changed every later result of the run (tests/test_finetune.py)
+            set_compute_threads(config.algo.torch_threads)
             load_init_state(config.init_policy, config.init_policy_sha256)
         run.mkdir(parents=True, exist_ok=True)
         lock = RunLock(run).acquire()

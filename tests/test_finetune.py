@@ -161,3 +161,35 @@ def test_init_overrides_come_from_the_policy_card(tmp_path):
     assert env == {"obs_mode": card["obs_mode"]} and algo == {"net_arch": tuple(card["algo"]["net_arch"])}
     (tmp_path / "bare.zip").write_bytes(b"")
     assert init_policy_overrides(tmp_path / "bare.zip") == ({}, {})
+
+
+def _train_init_in_a_new_process(tmp_path, name: str, prelude: str) -> dict:
+    """`train --init shipped` of a tiny config in a fresh Python process (``prelude`` runs first); its weights."""
+    import subprocess
+    import sys
+
+    import torch
+
+    from tests.tiny_config import write_tiny_config
+
+    cfg = write_tiny_config(tmp_path, n_envs=64, episodes=(200, 100))
+    run = tmp_path / name
+    argv = ["train", "--config", str(cfg), "--init", "shipped", "--run-dir", str(run), "--seed", "3", "--no-progress"]
+    code = f"{prelude}\nfrom harness.cli import main\nraise SystemExit(main({argv!r}))"
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO_ROOT, capture_output=True)
+    return torch.load(run / "final_policy.zip", map_location="cpu", weights_only=False)["state_dict"]
+
+
+def test_train_init_is_reproduced_whatever_ran_torch_first(tmp_path):
+    """A `train --init` run gives the same weights whether or not the process set the config's torch threads
+    before anything else. Trainer.create checks the --init file by loading it before the model is built; when
+    that first torch operation ran at the default thread count, every later result of the run changed (the
+    shipped policy's fine-tuning no longer reproduced its file). Fresh processes: in this one torch has run."""
+    import torch
+
+    plain = _train_init_in_a_new_process(tmp_path, "plain", "")
+    threads_first = _train_init_in_a_new_process(
+        tmp_path, "threads_first", "from harness.algos.ppo import set_compute_threads; set_compute_threads(1)"
+    )
+    assert plain.keys() == threads_first.keys()
+    assert all(torch.equal(plain[k], threads_first[k]) for k in plain)
