@@ -682,6 +682,9 @@ class GoalCore:
             return
         args = (s, code, ep, prm, out)
         self._post(*args)  # compiles on first use; afterwards its overload for these types exists
+        if not hasattr(self._post, "overloads"):  # NUMBA_DISABLE_JIT=1: a plain Python function, nothing to resolve
+            self._post_bound = (ep, prm, out, self._post)
+            return
         sig = tuple(self._post.typeof_pyval(a) for a in args)
         self._post_bound = (ep, prm, out, self._post.overloads[sig].entry_point)
 
