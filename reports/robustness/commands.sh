@@ -69,6 +69,13 @@ row() {
       ev $R/shipped-fpa-s0/severe-100-hard shipped-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip \
         --random-missions hard --random-n 100 --trials 1 --wind-mps 10 --wind-from-deg 270 --turbulence severe \
         --dynamics jsbsim --workers 2 ;;
+    severe-100-polish)  # the same for polish_wide.toml seed 2 (shipped after full_margin_fpa.toml seed 0) -> shipped-polish-s2/severe-100{,-hard}
+      local P2=reports/full-curriculum/policies/polish_wide_s2.zip
+      ev $R/shipped-polish-s2/severe-100 shipped-polish-s2 $P2 \
+        --scenarios scenario2 --trials 25 --wind-mps 10 --wind-from-deg 270 --turbulence severe --dynamics jsbsim --workers 2
+      ev $R/shipped-polish-s2/severe-100-hard shipped-polish-s2 $P2 \
+        --random-missions hard --random-n 100 --trials 1 --wind-mps 10 --wind-from-deg 270 --turbulence severe \
+        --dynamics jsbsim --workers 2 ;;
     severe-detail-air-rates)  # the same cell flown with the wheel's f16 FCS reading rates against the air
                               # (jsbsim.rate_gyros = "air", as every JSBSim turbulence result before that option)
       local ac=/tmp/uav-harness-f16-air-rates.toml
