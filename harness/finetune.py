@@ -194,6 +194,7 @@ def finetune_gap(
     folders of ``docs/data-contracts.md``), ``gap.csv``, ``gap.png``.
     """
     from harness.algos import build_model, export_policy
+    from harness.algos.ppo import set_compute_threads
     from harness.config import dump_toml, to_dict
     from harness.curriculum import StageSampler
     from harness.envs.goal_env import make_env_config
@@ -207,8 +208,6 @@ def finetune_gap(
     if chunks < 0 or chunk_steps < 1 or trials < 1:
         raise ConfigError(f"need chunks >= 0, chunk_steps >= 1, trials >= 1; got {chunks}, {chunk_steps}, {trials}")
     cfg = load_train_config(data_file(config), seed=seed)  # curriculum/NAME from any folder
-    from harness.algos.ppo import set_compute_threads
-
     set_compute_threads(cfg.algo.torch_threads)  # before torch's first operation, as Trainer.create
     load_init_state(init)  # a file that is not a policy fails here, before OUT is made
     env_over, algo_over = init_policy_overrides(init)

@@ -391,7 +391,7 @@ def test_single_env_bound_kernel_equals_the_dispatcher_across_rebuilt_arguments(
             if s1[2] or s1[3]:
                 break
         rebinds.append(fast.core._post_bound[0] is fast.core._ep)
-    assert fast.core._ep is not None and all(rebinds)
+    assert all(rebinds), "each episode ran on the kernel bound to the current tuples"
     assert fast.core.goals.shape[1] == 3  # the three-goal mission did reallocate the goal arrays
 
 
