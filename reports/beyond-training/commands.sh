@@ -42,6 +42,19 @@ row() {
              # per count: for them `short_legs` and `altitude_wide` lie inside training, `long` still beyond it
       P=reports/full-curriculum/policies
       for S in 0 1 2; do ev "pointmass-polish_wide_s$S" "polish_wide-s$S:curriculum" "$P/polish_wide_s$S.zip" pointmass 200; done ;;
+    polish-long)  # a second fine-tuning of the shipped policy with 2-10 goals (curriculum/polish_long.toml), 200 per
+                  # count; trained (~2.5 min a seed at 1 thread, 2 side by side) with
+                  #   uav-harness train --config curriculum/polish_long.toml \
+                  #     --init reports/full-curriculum/policies/polish_wide_s2.zip --run-dir runs/pl_sS --seed S
+                  # (seeds 0-1 trained at ff58dc2 from a copy of the config committed at ab5bb55, seed 2 at ab5bb55)
+      P=reports/full-curriculum/policies
+      for S in 0 1 2; do ev "pointmass-polish_long_s$S" "polish_long-s$S:curriculum" "$P/polish_long_s$S.zip" pointmass 200; done ;;
+    polish-again)  # the control: polish_wide.toml itself once more from the shipped policy (the same 2-6 goals), 200 per
+                   # count; trained (~1.5 min a seed) with
+                   #   uav-harness train --config curriculum/polish_wide.toml \
+                   #     --init reports/full-curriculum/policies/polish_wide_s2.zip --run-dir runs/pw2_sS --seed S
+      P=reports/full-curriculum/policies
+      for S in 0 1 2; do ev "pointmass-polish_wide2_s$S" "polish_wide2-s$S:curriculum" "$P/polish_wide2_s$S.zip" pointmass 200; done ;;
     jsbsim-polish)  # seed 2 of those (shipped since, chosen by validation) on JSBSim, the jsbsim row's missions
       ev jsbsim-polish_wide_s2 polish_wide-s2:curriculum reports/full-curriculum/policies/polish_wide_s2.zip jsbsim 60 ;;
     pointmass60-polish)  # the same 60 per count on the point mass for it (a like-for-like gap to jsbsim-polish)
@@ -60,5 +73,5 @@ row() {
   esac
 }
 rows=("$@")
-[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide polish jsbsim-polish pointmass60-polish table explain report)
+[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide polish polish-long polish-again jsbsim-polish pointmass60-polish table explain report)
 for r in "${rows[@]}"; do row "$r"; done
