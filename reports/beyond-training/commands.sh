@@ -55,6 +55,12 @@ row() {
                    #     --init reports/full-curriculum/policies/polish_wide_s2.zip --run-dir runs/pw2_sS --seed S
       P=reports/full-curriculum/policies
       for S in 0 1 2; do ev "pointmass-polish_wide2_s$S" "polish_wide2-s$S:curriculum" "$P/polish_wide2_s$S.zip" pointmass 200; done ;;
+    range)  # how far past `long` the 1,000 kg of fuel reach: the shipped policy and the scripted pilot on `long`'s
+            # geometry with 12, 16 and 20 subgoals, 100 missions per count, 4,000 steps allowed (~1 min)
+      for x in shipped scripted; do
+        $UH evaluate --policy $x --random-missions long --random-subgoals 12 16 20 --random-n 100 --trials 1 \
+          --max-episode-steps 4000 --workers 2 --no-trajectories --out "$R/range-$x" --json > "$R/range-$x.json"
+      done ;;
     jsbsim-polish)  # seed 2 of those (shipped since, chosen by validation) on JSBSim, the jsbsim row's missions
       ev jsbsim-polish_wide_s2 polish_wide-s2:curriculum reports/full-curriculum/policies/polish_wide_s2.zip jsbsim 60 ;;
     pointmass60-polish)  # the same 60 per count on the point mass for it (a like-for-like gap to jsbsim-polish)
@@ -73,5 +79,5 @@ row() {
   esac
 }
 rows=("$@")
-[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide polish polish-long polish-again jsbsim-polish pointmass60-polish table explain report)
+[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide polish polish-long polish-again range jsbsim-polish pointmass60-polish table explain report)
 for r in "${rows[@]}"; do row "$r"; done
