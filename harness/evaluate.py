@@ -127,7 +127,7 @@ def run_trials(
         snapshot(~done & record)
     if on_step is not None:
         on_step(core, done)
-    fuel0 = core.fuel0.copy()
+    fuel0 = core.fuel_start.copy()
     for _ in range(env_config.max_episode_steps):
         if obs_only:  # a learned policy: only the running aircraft need an action (and a random draw)
             alive = np.flatnonzero(~done)

@@ -112,6 +112,37 @@ def test_fuel_empty_reward():
     assert r == pytest.approx(-5.0 - 0.01)
 
 
+def test_start_fuel_fraction_starts_a_short_tank_read_over_the_full_one():
+    """Training's short tanks: fuel drawn in [lo, hi] of initial_fuel_kg per aircraft, the observation's fuel over
+    the full tank, fuel used counted from the start, the draws seeded; the default draws nothing."""
+    fuel_obs = 29  # harness/envs/observation.py: fuel / a full tank
+    cfg = {"obs_mode": "full", "initial_fuel_kg": 1000.0, "start_fuel_fraction": [0.2, 0.5]}
+    venv = UAVGoalVecEnv(64, mission=[(150_000.0, 0.0, 5_000.0)], config=cfg, seed=7)
+    obs = venv.reset()
+    core = venv.core
+    assert ((core.fuel_start >= 200.0) & (core.fuel_start <= 500.0)).all() and np.ptp(core.fuel_start) > 100.0
+    np.testing.assert_allclose(obs[:, fuel_obs], core.fuel_start / 1000.0)
+    again = UAVGoalVecEnv(64, mission=[(150_000.0, 0.0, 5_000.0)], config=cfg, seed=7)
+    np.testing.assert_array_equal(again.reset(), obs)
+    start = core.fuel_start.copy()
+    for _ in range(5):
+        obs, _, _, _ = venv.step(np.full(64, HOLD))
+    burnt = start - core.backend.get("fuel_kg")
+    assert (burnt > 0).all()
+    info = core.episode_infos(np.arange(64))
+    np.testing.assert_allclose([d["fuel_used_kg"] for d in info], burnt)
+    np.testing.assert_allclose(obs[:, fuel_obs], core.backend.get("fuel_kg") / 1000.0)
+    full = UAVGoalEnv(mission=[(150_000.0, 0.0, 5_000.0)], config={"obs_mode": "full"})
+    o, _ = full.reset(seed=0)
+    assert o[fuel_obs] == 1.0
+
+
+@pytest.mark.parametrize("fraction", [[0.0, 1.0], [0.5, 0.2], [0.5, 1.5], [0.5], "full"])
+def test_start_fuel_fraction_is_validated(fraction):
+    with pytest.raises(ConfigError, match="start_fuel_fraction="):
+        UAVGoalEnv(mission=[(150_000.0, 0.0, 5_000.0)], config={"start_fuel_fraction": fraction})
+
+
 def test_time_limit_is_truncation_not_termination():
     env = UAVGoalEnv(mission=[(150_000.0, 0.0, 5_000.0)], max_episode_steps=10)
     env.reset(seed=0)

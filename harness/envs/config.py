@@ -52,7 +52,12 @@ class EnvConfig:
     miss_radius_m: float = 6000.0  #: ... once the aircraft came this close to it
     miss_margin_m: float = 2000.0  #: ... and then moved this much farther than its closest approach
     max_episode_steps: int = 1000  #: time limit (truncation, never termination)
-    initial_fuel_kg: float = 1000.0  #: fuel at the start of every episode
+    initial_fuel_kg: float = 1000.0  #: a full tank: the fuel at an episode's start, and the observation's fuel scale
+    #: fuel at an episode's start as a fraction of ``initial_fuel_kg``, uniform in ``[lo, hi]`` per aircraft and
+    #: episode, drawn from the env's mission generator after the mission; the observation still reads fuel over
+    #: the full tank, so a short tank is seen as one. Training only (curriculum/polish_fuel.toml): missions that
+    #: run short of fuel teach economy. Default ``(1, 1)``: a full tank, nothing drawn
+    start_fuel_fraction: tuple[float, float] = (1.0, 1.0)
     world: WorldBox = field(default_factory=WorldBox)
     start: StartState = field(default_factory=StartState)
     rewards: RewardConfig = field(default_factory=RewardConfig)
@@ -84,6 +89,15 @@ class EnvConfig:
         )
         require(self.max_episode_steps >= 1, f"max_episode_steps={self.max_episode_steps} must be >= 1")
         require(self.initial_fuel_kg > 0, f"initial_fuel_kg={self.initial_fuel_kg} must be > 0")
+        lo_hi = self.start_fuel_fraction
+        require(
+            isinstance(lo_hi, (tuple, list))
+            and len(lo_hi) == 2
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in lo_hi)
+            and 0 < lo_hi[0] <= lo_hi[1] <= 1,
+            f"start_fuel_fraction={list(lo_hi) if isinstance(lo_hi, (tuple, list)) else lo_hi!r} must be [lo, hi] "
+            f"with 0 < lo <= hi <= 1 (fractions of initial_fuel_kg), e.g. [0.2, 1.0]; [1.0, 1.0]: a full tank",
+        )
         require(
             self.miss_radius_m >= self.goal_radius_m,
             f"miss_radius_m={self.miss_radius_m} must be >= goal_radius_m={self.goal_radius_m}",

@@ -90,7 +90,7 @@ class EpisodeArrays(NamedTuple):
     steps: np.ndarray  #: (n,) int64 agent steps of the episode
     ep_return: np.ndarray  #: (n,) extrinsic return so far
     path_m: np.ndarray  #: (n,) path length flown
-    fuel0_kg: np.ndarray  #: (n,) fuel at the episode start
+    fuel0_kg: np.ndarray  #: (n,) a full tank, the observation's fuel scale: the start fuel over its drawn fraction
     cmd_thrust_n: np.ndarray  #: (n,) held thrust command
     cmd_load_factor: np.ndarray  #: (n,) held load-factor command
 
@@ -393,7 +393,8 @@ class GoalCore:
         self.steps = np.zeros(n, np.int64)
         self.ep_return = np.zeros(n)
         self.path_m = np.zeros(n)
-        self.fuel0 = np.full(n, config.initial_fuel_kg)
+        self.fuel0 = np.full(n, config.initial_fuel_kg)  # the observation's fuel scale (EpisodeArrays.fuel0_kg)
+        self.fuel_start = np.full(n, config.initial_fuel_kg)  #: fuel at each episode's start (fuel used counts from it)
         self.prev = np.zeros((n, 3))
         self.cmd_t = np.zeros(n)
         self.cmd_b = np.zeros(n)
@@ -518,10 +519,11 @@ class GoalCore:
                 "heading_rad": np.radians([s.heading_deg for s in starts]),
                 "flight_path_rad": np.radians([s.flight_path_deg for s in starts]),
             }
-        init["fuel_kg"] = np.full(len(idx), cfg.initial_fuel_kg)
         b = self.backend
         if self.randomize is not None:
             self._draw_episode_parameters(idx, rngs)
+        fraction = self._draw_start_fuel_fraction(idx, rngs)
+        init["fuel_kg"] = cfg.initial_fuel_kg * fraction
         b.reset(idx, init)
         self.active[idx] = 0
         self.reached[idx] = False
@@ -529,7 +531,8 @@ class GoalCore:
         self.steps[idx] = 0
         self.ep_return[idx] = 0.0
         self.path_m[idx] = 0.0
-        self.fuel0[idx] = b.get("fuel_kg")[idx]
+        self.fuel_start[idx] = b.get("fuel_kg")[idx]
+        self.fuel0[idx] = self.fuel_start[idx] / fraction  # a full tank: exactly the start fuel by default
         self.prev[idx, 0] = b.get("north_m")[idx]
         self.prev[idx, 1] = b.get("east_m")[idx]
         self.prev[idx, 2] = b.get("altitude_m")[idx]
@@ -537,6 +540,20 @@ class GoalCore:
         self.cmd_b[idx] = 0.0
         self.cmd_n[idx] = 1.0
         self._encode_obs(idx)
+
+    def _draw_start_fuel_fraction(self, idx: np.ndarray, rngs: Sequence[np.random.Generator] | None) -> np.ndarray:
+        """Start fuel of aircraft ``idx`` over a full tank: ones by default (nothing drawn), else one uniform
+        in ``start_fuel_fraction`` per aircraft from ``rngs[j]`` (default: the core's own generator)."""
+        lo, hi = self.config.start_fuel_fraction
+        if lo == hi == 1.0:
+            return np.ones(len(idx))
+        if rngs is None:
+            if not hasattr(self, "_own_rng"):
+                self._own_rng = np.random.default_rng(self.config.disturbance.seed)
+            rngs = [self._own_rng] * len(idx)
+        elif len(rngs) != len(idx):
+            raise ValueError(f"{len(rngs)} generators for {len(idx)} aircraft; pass one per reset index")
+        return np.array([g.uniform(lo, hi) for g in rngs])
 
     def _draw_episode_parameters(self, idx: np.ndarray, rngs: Sequence[np.random.Generator] | None) -> None:
         """Draw (vectorised) and apply the randomised values of aircraft ``idx`` before their reset."""
@@ -712,7 +729,7 @@ class GoalCore:
             "episode_return": float(self.ep_return[i]),
             "episode_length": int(self.steps[i]),
             "path_length_m": float(self.path_m[i]),
-            "fuel_used_kg": float(self.fuel0[i] - self.backend.get("fuel_kg")[i]),
+            "fuel_used_kg": float(self.fuel_start[i] - self.backend.get("fuel_kg")[i]),
         }
         if self.episode_parameters is not None:  # randomisation on: the values this episode drew
             info.update(self.episode_parameter_rows(np.array([i]))[0])
@@ -724,7 +741,7 @@ class GoalCore:
         k = np.minimum(self.active[idx], ng - 1)
         dist = np.linalg.norm(self.goals[idx, k] - self.prev[idx], axis=1).tolist()
         reached = self.reached[idx]
-        fuel_used = (self.fuel0[idx] - self.backend.get("fuel_kg")[idx]).tolist()
+        fuel_used = (self.fuel_start[idx] - self.backend.get("fuel_kg")[idx]).tolist()
         cols = zip(
             ng.tolist(),
             self.reason[idx].tolist(),

@@ -37,7 +37,7 @@ index  meaning                                unit   range
 26     held thrust command / thrust_max_n                            -      [0, 1]
 27     held load factor (n - n_min) / (n_max - n_min)                -      [0, 1]
 28     airspeed (V - V_min) / (V_max - V_min) of the aircraft file   -      [0, 1]
-29     fuel / initial fuel of the episode                            -      [0, 1]
+29     fuel / a full tank (``initial_fuel_kg``)                       -      [0, 1]
 =====  ===========================================================  =====  ======
 
 Two modes without the jump at 180 degrees (``docs/assumptions.md``, "ECV without a jump"):
