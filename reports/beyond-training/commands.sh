@@ -61,6 +61,18 @@ row() {
         $UH evaluate --policy $x --random-missions long --random-subgoals 12 16 20 --random-n 100 --trials 1 \
           --max-episode-steps 4000 --workers 2 --no-trajectories --out "$R/range-$x" --json > "$R/range-$x.json"
       done ;;
+    polish-fuel)  # polish-again with a tank that may start short (curriculum/polish_fuel.toml: 20-100 % of the 1,000 kg at
+                  # each training episode's start): does it teach economy? The range missions and the three presets;
+                  # trained (~1.5 min a seed) at d48defe with
+                  #   uav-harness train --config curriculum/polish_fuel.toml \
+                  #     --init reports/full-curriculum/policies/polish_wide_s2.zip --run-dir runs/pf_sS --seed S
+      P=reports/full-curriculum/policies
+      for S in 0 1 2; do
+        $UH evaluate --policy "$P/polish_fuel_s$S.zip" --label "polish_fuel-s$S:curriculum" --random-missions long \
+          --random-subgoals 12 16 20 --random-n 100 --trials 1 --max-episode-steps 4000 --workers 2 --no-trajectories \
+          --out "$R/range-polish_fuel_s$S" --json > "$R/range-polish_fuel_s$S.json"
+        ev "pointmass-polish_fuel_s$S" "polish_fuel-s$S:curriculum" "$P/polish_fuel_s$S.zip" pointmass 200
+      done ;;
     jsbsim-polish)  # seed 2 of those (shipped since, chosen by validation) on JSBSim, the jsbsim row's missions
       ev jsbsim-polish_wide_s2 polish_wide-s2:curriculum reports/full-curriculum/policies/polish_wide_s2.zip jsbsim 60 ;;
     pointmass60-polish)  # the same 60 per count on the point mass for it (a like-for-like gap to jsbsim-polish)
@@ -79,5 +91,5 @@ row() {
   esac
 }
 rows=("$@")
-[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide polish polish-long polish-again range jsbsim-polish pointmass60-polish table explain report)
+[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide polish polish-long polish-again range polish-fuel jsbsim-polish pointmass60-polish table explain report)
 for r in "${rows[@]}"; do row "$r"; done
