@@ -90,15 +90,17 @@ def load_init_state(policy_path: str | Path, sha256: str = "") -> dict:
         ) from e
 
 
-def load_init_weights(model, policy_path: str | Path, sha256: str = "") -> None:
+def load_init_weights(model, policy_path: str | Path, sha256: str = "", state: dict | None = None) -> None:
     """Copy the actor-critic weights of ``policy_path`` (an exported policy or checkpoint) into ``model``.
 
     Every weight of the file must exist in ``model.policy`` with the same shape (same
     observation mode, action space and ``net_arch``); the model's RND target/predictor and
     intrinsic value head keep their fresh initialisation. ``sha256``: see :func:`load_init_state`.
+    ``state``: that file's weights as :func:`load_init_state` returned them (already checked), so
+    the file is not read twice; ``None`` reads it.
     """
     p = init_policy_file(policy_path)
-    src = load_init_state(policy_path, sha256)
+    src = state if state is not None else load_init_state(policy_path, sha256)
     dst = model.policy.state_dict()
     bad = [
         f"{k} {tuple(v.shape)} vs {tuple(dst[k].shape) if k in dst else 'missing'}"
@@ -209,7 +211,7 @@ def finetune_gap(
         raise ConfigError(f"need chunks >= 0, chunk_steps >= 1, trials >= 1; got {chunks}, {chunk_steps}, {trials}")
     cfg = load_train_config(data_file(config), seed=seed)  # curriculum/NAME from any folder
     set_compute_threads(cfg.algo.torch_threads)  # before torch's first operation, as Trainer.create
-    load_init_state(init)  # a file that is not a policy fails here, before OUT is made
+    init_state = load_init_state(init)  # a file that is not a policy fails here, before OUT is made
     env_over, algo_over = init_policy_overrides(init)
     cfg = dataclasses.replace(
         cfg,
@@ -232,7 +234,7 @@ def finetune_gap(
     rows: list[dict] = []
     try:
         model = build_model(venv, cfg.algo, seed=seed)
-        load_init_weights(model, init)
+        load_init_weights(model, init, state=init_state)
         steps, train_wall = 0, 0.0
         for k in range(chunks + 1):
             if k > 0:

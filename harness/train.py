@@ -274,6 +274,8 @@ class Trainer:
         self.already_finished = False  #: resume found a finished run with its final policy: nothing to do
         self.stop_signal: int | None = None  #: set by SIGINT/SIGTERM: checkpoint and stop at the next safe point
         self.last_checkpoint: Path | None = None
+        #: the ``--init`` weights :meth:`create` loaded to check them, used once by :meth:`_setup_new`
+        self._init_state: dict | None = None
 
     # -- construction --------------------------------------------------------------------
     @classmethod
@@ -289,7 +291,7 @@ class Trainer:
             # torch's first operation must run at the config's thread count: loading the policy at the default
             # count first changed every later result of the run (tests/test_finetune.py)
             set_compute_threads(config.algo.torch_threads)
-            load_init_state(config.init_policy, config.init_policy_sha256)
+            init_state = load_init_state(config.init_policy, config.init_policy_sha256)
         run.mkdir(parents=True, exist_ok=True)
         lock = RunLock(run).acquire()
         try:
@@ -304,7 +306,10 @@ class Trainer:
         except BaseException:
             lock.release()
             raise
-        return cls(config, run, progress, lock=lock)
+        trainer = cls(config, run, progress, lock=lock)
+        if config.init_policy:
+            trainer._init_state = init_state  # checked above: _setup_new copies these weights, not a second load
+        return trainer
 
     @classmethod
     def resume(cls, run_dir: str | Path, progress: bool = True) -> "Trainer":
@@ -451,7 +456,8 @@ class Trainer:
         if self.config.init_policy:  # fine-tuning: start from a trained policy's actor-critic
             from harness.finetune import load_init_weights
 
-            load_init_weights(self.model, self.config.init_policy, self.config.init_policy_sha256)
+            state, self._init_state = self._init_state, None
+            load_init_weights(self.model, self.config.init_policy, self.config.init_policy_sha256, state=state)
 
     def _restore_counters(self, tstate: dict) -> None:
         self.timesteps, self.wall_s = int(tstate["timesteps"]), float(tstate["wall_s"])

@@ -193,3 +193,36 @@ def test_train_init_is_reproduced_whatever_ran_torch_first(tmp_path):
     )
     assert plain.keys() == threads_first.keys()
     assert all(torch.equal(plain[k], threads_first[k]) for k in plain)
+
+
+def test_train_init_reads_the_policy_file_once(tmp_path, monkeypatch):
+    """Trainer.create loads the --init file to check it; the new model gets those weights without a second read."""
+    import dataclasses
+
+    import torch
+
+    import harness.algos
+    from harness.train import Trainer, with_overrides
+
+    shipped = REPO_ROOT / "reports" / "full-curriculum" / "policies" / "polish_wide_s2.zip"
+    reads = []
+    real_load = harness.algos.load_policy
+
+    def counting_load(path, *args, **kwargs):
+        reads.append(str(path))
+        return real_load(path, *args, **kwargs)
+
+    monkeypatch.setattr(harness.algos, "load_policy", counting_load)
+    cfg = load_train_config(REPO_ROOT / "curriculum" / "polish_wide.toml", seed=0)
+    cfg = with_overrides(
+        dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, batch_size=64)), n_envs=4, init=str(shipped)
+    )
+    trainer = Trainer.create(cfg, tmp_path / "run", progress=False)
+    try:
+        trainer._setup_new()
+        assert len(reads) == 1, f"the --init file was read {len(reads)} times: {reads}"
+        want = real_load(shipped).state_dict()
+        got = trainer.model.policy.state_dict()
+        assert all(torch.equal(got[k], v) for k, v in want.items()), "the model starts from the file's weights"
+    finally:
+        trainer.close()
