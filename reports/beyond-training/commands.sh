@@ -61,6 +61,10 @@ row() {
         $UH evaluate --policy $x --random-missions long --random-subgoals 12 16 20 --random-n 100 --trials 1 \
           --max-episode-steps 4000 --workers 2 --no-trajectories --out "$R/range-$x" --json > "$R/range-$x.json"
       done ;;
+    jsbsim-range)  # the shipped policy on JSBSim f16, the first 60 of the range missions at 12 and 16 subgoals (~10 min)
+      $UH evaluate --policy shipped --random-missions long --random-subgoals 12 16 --random-n 60 --trials 1 \
+        --max-episode-steps 4000 --dynamics jsbsim --workers 2 --no-trajectories --out "$R/range-shipped-jsbsim" \
+        --json > "$R/range-shipped-jsbsim.json" ;;
     polish-fuel)  # polish-again with a tank that may start short (curriculum/polish_fuel.toml: 20-100 % of the 1,000 kg at
                   # each training episode's start): does it teach economy? The range missions and the three presets;
                   # trained (~1.5 min a seed) at d48defe with
@@ -91,5 +95,5 @@ row() {
   esac
 }
 rows=("$@")
-[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide polish polish-long polish-again range polish-fuel jsbsim-polish pointmass60-polish table explain report)
+[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide polish polish-long polish-again range jsbsim-range polish-fuel jsbsim-polish pointmass60-polish table explain report)
 for r in "${rows[@]}"; do row "$r"; done
