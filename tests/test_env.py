@@ -143,6 +143,27 @@ def test_start_fuel_fraction_is_validated(fraction):
         UAVGoalEnv(mission=[(150_000.0, 0.0, 5_000.0)], config={"start_fuel_fraction": fraction})
 
 
+def test_fuel_price_adds_the_fuel_burnt_in_a_step_to_its_reward():
+    """RewardConfig.fuel_per_kg: each step's reward carries price x kg burnt in it; 0 (the paper) adds nothing."""
+    mission = [(150_000.0, 0.0, 5_000.0)]
+    priced = UAVGoalVecEnv(3, mission=mission, config={"rewards": {"fuel_per_kg": -0.5}}, seed=1)
+    plain = UAVGoalVecEnv(3, mission=mission, config={}, seed=1)
+    priced.reset(), plain.reset()
+    total = np.zeros(3)
+    for _ in range(4):
+        before = priced.core.backend.get("fuel_kg").copy()
+        _, r, _, _ = priced.step(np.full(3, HOLD))
+        _, r0, _, _ = plain.step(np.full(3, HOLD))
+        burnt = before - priced.core.backend.get("fuel_kg")
+        assert (burnt > 0).all()
+        np.testing.assert_allclose(r, r0 - 0.5 * burnt)
+        np.testing.assert_array_equal(r0, np.full(3, -0.01, np.float32))
+        total += r
+    np.testing.assert_allclose(priced.core.ep_return, total, rtol=1e-6)
+    with pytest.raises(ConfigError, match="rewards.fuel_per_kg=0.1"):
+        UAVGoalEnv(mission=mission, config={"rewards": {"fuel_per_kg": 0.1}})
+
+
 def test_time_limit_is_truncation_not_termination():
     env = UAVGoalEnv(mission=[(150_000.0, 0.0, 5_000.0)], max_episode_steps=10)
     env.reset(seed=0)

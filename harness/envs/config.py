@@ -22,6 +22,9 @@ class RewardConfig:
     fuel_empty: float = -5.0  #: running out of fuel before the final goal
     step: float = -0.01  #: every agent step
     diverged: float = -10.0  #: leaving the flight envelope (treated like leaving the environment)
+    #: per kg of fuel burnt in a step, added to that step's reward (this project's option, <= 0; the paper has
+    #: none: 0). A price on fuel, so that economy pays before the tank is dry (curriculum/polish_economy.toml)
+    fuel_per_kg: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -89,6 +92,10 @@ class EnvConfig:
         )
         require(self.max_episode_steps >= 1, f"max_episode_steps={self.max_episode_steps} must be >= 1")
         require(self.initial_fuel_kg > 0, f"initial_fuel_kg={self.initial_fuel_kg} must be > 0")
+        require(
+            self.rewards.fuel_per_kg <= 0,
+            f"rewards.fuel_per_kg={self.rewards.fuel_per_kg} must be <= 0 (a price per kg burnt, e.g. -0.02; 0: none)",
+        )
         lo_hi = self.start_fuel_fraction
         require(
             isinstance(lo_hi, (tuple, list))

@@ -681,8 +681,14 @@ class GoalCore:
     def step(self, act3: np.ndarray) -> None:
         """Apply (n, 3) action choices, step the backend, update goals/rewards/obs in place."""
         _apply_actions(act3, self.cmd_t, self.cmd_b, self.cmd_n, self.increments, self.limits)
+        price = self.config.rewards.fuel_per_kg
+        before = self.backend.get("fuel_kg").copy() if price else None
         code = self.backend.step(self.cmd_t, self.cmd_b, self.cmd_n)
         self._post_step(self._state_arrays(), code)
+        if before is not None:  # RewardConfig.fuel_per_kg: the price of this step's fuel (default 0: nothing here)
+            cost = price * (before - self.backend.get("fuel_kg"))
+            self.reward += cost
+            self.ep_return += cost
 
     def _post_step(self, s: StateArrays, code: np.ndarray) -> None:
         """Run the post-step kernel through the compiled overload of its argument types, resolved once.
