@@ -77,6 +77,29 @@ row() {
           --out "$R/range-polish_fuel_s$S" --json > "$R/range-polish_fuel_s$S.json"
         ev "pointmass-polish_fuel_s$S" "polish_fuel-s$S:curriculum" "$P/polish_fuel_s$S.zip" pointmass 200
       done ;;
+    economy)  # a price on fuel (curriculum/polish_economy.toml, -0.06 per kg; polish_economy_02 and _10: -0.02 and -0.1),
+              # each from the shipped polish_wide seed 2 as polish-again: the range missions and the three presets.
+              # The price was chosen on these range missions (one seed per price first); range-heldout checks it on
+              # others. Trained (~1.5 min a seed) at 7da669e with
+              #   uav-harness train --config curriculum/polish_economy[_02|_10].toml \
+              #     --init reports/full-curriculum/policies/polish_wide_s2.zip --run-dir runs/NAME --seed S
+      P=reports/full-curriculum/policies
+      for x in polish_economy_s0 polish_economy_s1 polish_economy_s2 polish_economy_02_s0 polish_economy_02_s1 \
+               polish_economy_02_s2 polish_economy_10_s0; do
+        l="${x%_s*}-s${x##*_s}:curriculum"
+        $UH evaluate --policy "$P/$x.zip" --label "$l" --random-missions long --random-subgoals 12 16 20 --random-n 100 \
+          --trials 1 --max-episode-steps 4000 --workers 2 --no-trajectories --out "$R/range-$x" --json > "$R/range-$x.json"
+        ev "pointmass-$x" "$l" "$P/$x.zip" pointmass 200
+      done ;;
+    range-heldout)  # the range check on other missions (mission seed 7000), for the polish_economy seeds, the policy
+                    # they start from (polish_wide_s2) and the scripted pilot
+      P=reports/full-curriculum/policies
+      for x in polish_wide_s2 polish_economy_s0 polish_economy_s1 polish_economy_s2 scripted; do
+        p="$P/$x.zip"; l="${x%_s*}-s${x##*_s}:curriculum"; [ "$x" = scripted ] && { p=scripted; l=scripted; }
+        $UH evaluate --policy "$p" --label "$l" --random-missions long --random-subgoals 12 16 20 --random-n 100 \
+          --trials 1 --seed 7000 --max-episode-steps 4000 --workers 2 --no-trajectories --out "$R/range7000-$x" \
+          --json > "$R/range7000-$x.json"
+      done ;;
     jsbsim-polish)  # seed 2 of those (shipped since, chosen by validation) on JSBSim, the jsbsim row's missions
       ev jsbsim-polish_wide_s2 polish_wide-s2:curriculum reports/full-curriculum/policies/polish_wide_s2.zip jsbsim 60 ;;
     pointmass60-polish)  # the same 60 per count on the point mass for it (a like-for-like gap to jsbsim-polish)
@@ -95,5 +118,5 @@ row() {
   esac
 }
 rows=("$@")
-[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide polish polish-long polish-again range jsbsim-range polish-fuel jsbsim-polish pointmass60-polish table explain report)
+[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide polish polish-long polish-again range jsbsim-range polish-fuel economy range-heldout jsbsim-polish pointmass60-polish table explain report)
 for r in "${rows[@]}"; do row "$r"; done

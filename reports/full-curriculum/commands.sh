@@ -32,6 +32,10 @@
 # at 0866cf8; seeds trained at 295fe22 from a copy with the same settings), S = 0 1 2:
 #   uav-harness train --config curriculum/polish_wide.toml --init reports/full-curriculum/policies/margin_fpa_s0.zip \
 #     --run-dir runs/pw_s$S --seed $S
+# and the shipped polish_wide seed 2 fine-tuned again with a price on fuel (curriculum/polish_economy.toml, committed at
+# 7da669e), S = 0 1 2:
+#   uav-harness train --config curriculum/polish_economy.toml --init reports/full-curriculum/policies/polish_wide_s2.zip \
+#     --run-dir runs/econ_sS --seed S
 # Usage: bash reports/full-curriculum/commands.sh [LABEL ...]   (default: every row below)
 set -euo pipefail
 OUT=reports/full-curriculum/results
@@ -58,7 +62,8 @@ seed_evals() {  # folder label policy: the three evaluations above of one seed's
 declare -A MARGIN_VARIANTS=([margin]=1a00854-margin [margin30]=1a00854-margin30 [margin_rnd1]=1e96ad0-margin-rnd1
   [margin_t2]=98abed3-margin-t2 [margin_fpa]=dbb2482-margin-fpa [margin_fast]=8d00924-margin-fast
   [margin_fpa_t2]=dd7515c-margin-fpa-t2 [margin_wide_t2]=940ed8d-margin-wide-t2
-  [margin_lean_t2]=0700b0a-margin-lean-t2 [polish_wide]=0866cf8-polish-wide)
+  [margin_lean_t2]=0700b0a-margin-lean-t2 [polish_wide]=0866cf8-polish-wide
+  [polish_economy]=7da669e-polish-economy)
 
 row() {
   case "$1" in
@@ -71,7 +76,8 @@ row() {
       seed_evals "$OUT/variants/4193b6a-prepolish" "full-s$s:curriculum" "runs/polish_full_s$s/policies/stage2_step3.zip" ;;
     margin-s0|margin-s1|margin-s2|margin30-s0|margin30-s2|margin_rnd1-s0|margin_rnd1-s1|margin_t2-s0|margin_t2-s1|margin_t2-s2|margin_fpa-s0|margin_fpa-s1|margin_fpa-s2|margin_fast-s0|margin_fast-s1|margin_fast-s2\
     |margin_fpa_t2-s0|margin_fpa_t2-s1|margin_fpa_t2-s2|margin_wide_t2-s0|margin_wide_t2-s1|margin_wide_t2-s2\
-    |margin_lean_t2-s0|margin_lean_t2-s1|margin_lean_t2-s2|polish_wide-s0|polish_wide-s1|polish_wide-s2)
+    |margin_lean_t2-s0|margin_lean_t2-s1|margin_lean_t2-s2|polish_wide-s0|polish_wide-s1|polish_wide-s2\
+    |polish_economy-s0|polish_economy-s1|polish_economy-s2)
       # the training-margin configs (curriculum/full_NAME.toml; policies committed as policies/NAME_sN.zip)
       n=${1%-s*}; seed_evals "$OUT/variants/${MARGIN_VARIANTS[$n]}" "$1:curriculum" "reports/full-curriculum/policies/${n}_s${1##*-s}.zip" ;;
     scripted) scen scripted scripted; hard scripted scripted ;;

@@ -52,6 +52,8 @@ row() {
       hard60 margin-s2 reports/full-curriculum/policies/margin_s2.zip "full_margin.toml seed 2" ;;
     shipped)  # full_margin_fpa.toml seed 0 (shipped before the polish), the same way -> margin-fpa-s0/
       hard60 margin-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip "full_margin_fpa.toml seed 0" ;;
+    polish-economy-s2)  # polish_economy.toml seed 2 (polish_wide seed 2 fine-tuned with a price on fuel), the same way
+      hard60 polish-economy-s2 reports/full-curriculum/policies/polish_economy_s2.zip "polish_economy.toml seed 2" ;;
     polish-wide-s2)  # polish_wide.toml seed 2 (margin_fpa-s0 fine-tuned on wider missions; shipped since), the same way
       hard60 polish-wide-s2 reports/full-curriculum/policies/polish_wide_s2.zip "polish_wide.toml seed 2" ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
