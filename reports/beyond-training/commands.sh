@@ -55,16 +55,24 @@ row() {
                    #     --init reports/full-curriculum/policies/polish_wide_s2.zip --run-dir runs/pw2_sS --seed S
       P=reports/full-curriculum/policies
       for S in 0 1 2; do ev "pointmass-polish_wide2_s$S" "polish_wide2-s$S:curriculum" "$P/polish_wide2_s$S.zip" pointmass 200; done ;;
-    range)  # how far past `long` the 1,000 kg of fuel reach: the shipped policy and the scripted pilot on `long`'s
-            # geometry with 12, 16 and 20 subgoals, 100 missions per count, 4,000 steps allowed (~1 min)
+    range)  # how far past `long` the 1,000 kg of fuel reach: the policy shipped when it was measured (polish_wide seed 2;
+            # results folder range-shipped) and the scripted pilot on `long`'s geometry with 12, 16 and 20 subgoals, 100
+            # missions per count, 4,000 steps allowed (~1 min)
       for x in shipped scripted; do
-        $UH evaluate --policy $x --random-missions long --random-subgoals 12 16 20 --random-n 100 --trials 1 \
+        p=$x; [ $x = shipped ] && p=reports/full-curriculum/policies/polish_wide_s2.zip
+        $UH evaluate --policy $p --random-missions long --random-subgoals 12 16 20 --random-n 100 --trials 1 \
           --max-episode-steps 4000 --workers 2 --no-trajectories --out "$R/range-$x" --json > "$R/range-$x.json"
       done ;;
-    jsbsim-range)  # the shipped policy on JSBSim f16, the first 60 of the range missions at 12 and 16 subgoals (~10 min)
-      $UH evaluate --policy shipped --random-missions long --random-subgoals 12 16 --random-n 60 --trials 1 \
-        --max-episode-steps 4000 --dynamics jsbsim --workers 2 --no-trajectories --out "$R/range-shipped-jsbsim" \
-        --json > "$R/range-shipped-jsbsim.json" ;;
+    jsbsim-range)  # polish_wide seed 2 (shipped when measured) on JSBSim f16, the first 60 of the range missions at 12 and
+                   # 16 subgoals (~4 min); jsbsim-range-economy: the same for polish_economy seed 2 (shipped since)
+      $UH evaluate --policy reports/full-curriculum/policies/polish_wide_s2.zip --random-missions long \
+        --random-subgoals 12 16 --random-n 60 --trials 1 --max-episode-steps 4000 --dynamics jsbsim --workers 2 \
+        --no-trajectories --out "$R/range-shipped-jsbsim" --json > "$R/range-shipped-jsbsim.json" ;;
+    jsbsim-range-economy)
+      $UH evaluate --policy reports/full-curriculum/policies/polish_economy_s2.zip \
+        --label polish_economy-s2:curriculum --random-missions long --random-subgoals 12 16 --random-n 60 --trials 1 \
+        --max-episode-steps 4000 --dynamics jsbsim --workers 2 --no-trajectories \
+        --out "$R/range-polish_economy_s2-jsbsim" --json > "$R/range-polish_economy_s2-jsbsim.json" ;;
     polish-fuel)  # polish-again with a tank that may start short (curriculum/polish_fuel.toml: 20-100 % of the 1,000 kg at
                   # each training episode's start): does it teach economy? The range missions and the three presets;
                   # trained (~1.5 min a seed) at d48defe with
@@ -118,5 +126,5 @@ row() {
   esac
 }
 rows=("$@")
-[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide polish polish-long polish-again range jsbsim-range polish-fuel economy range-heldout jsbsim-polish pointmass60-polish table explain report)
+[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide polish polish-long polish-again range jsbsim-range polish-fuel economy range-heldout jsbsim-range-economy jsbsim-polish pointmass60-polish table explain report)
 for r in "${rows[@]}"; do row "$r"; done

@@ -114,13 +114,14 @@ row() {
       for x in full-s0 scripted paper-full-s0 paper-ecv-s0; do f+=("$OUT/$x" "$OUT/$x-hard"); done
       $UH report "${f[@]}" --run runs/pw_retrain_s2 --out reports/full-curriculum \
         --title "Full curriculum (issue 9): redrawn scenario 2 and hard random missions" ;;
-    ship)  # the shipped policy: polish_wide.toml's seed best on the validation missions (499 / 499 / 500 of 500 for
-           # seeds 0 / 1 / 2; a tie goes to the lower seed), fine-tuned from full_margin_fpa.toml seed 0
-           # (policies/margin_fpa_s0.zip, shipped before it, chosen the same way: 498 / 498 / 494). Before that:
-           # full_margin.toml seed 2 (policies/margin_s2.zip, validation 495 / 493 / 499 for that config's seeds), and
-           # before that full.toml seed 0 (policies/full_s0.zip)
-      v=$OUT/variants/${MARGIN_VARIANTS[polish_wide]}
-      "${PY:-python}" -m harness.commands.ship reports/full-curriculum/policies/polish_wide_s2.zip "$v/polish_wide-s2" ;;
+    ship)  # the shipped policy: polish_economy.toml seed 2 (validation 498 / 498 / 499 of 500 for seeds 0 / 1 / 2),
+           # polish_wide.toml seed 2 (policies/polish_wide_s2.zip, shipped before it and chosen the same way: 499 / 499 /
+           # 500) fine-tuned with a price on fuel: it flies 16 subgoals at 94-100 % where its start made 77-84 (README,
+           # beyond-training). polish_wide seed 2 was full_margin_fpa.toml seed 0 fine-tuned (policies/margin_fpa_s0.zip,
+           # shipped before it: 498 / 498 / 494); before that full_margin.toml seed 2 (policies/margin_s2.zip, 495 / 493 /
+           # 499) and full.toml seed 0 (policies/full_s0.zip)
+      v=$OUT/variants/${MARGIN_VARIANTS[polish_economy]}
+      "${PY:-python}" -m harness.commands.ship reports/full-curriculum/policies/polish_economy_s2.zip "$v/polish_economy-s2" ;;
     polish_wide-retrain-s2)  # the shipped policy trained again from the committed config (~2 min alone at 1 thread):
                              # the same tensors as policies/polish_wide_s2.zip? Its card -> variants/.../retrain_s2.card.json
       $UH train --config curriculum/polish_wide.toml --init reports/full-curriculum/policies/margin_fpa_s0.zip \
