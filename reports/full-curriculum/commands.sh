@@ -104,15 +104,16 @@ row() {
       "${PY:-python}" reports/full-curriculum/climbs.py "$t/margin" "$t/fpa" --csv "$OUT/climbs.csv"; rm -rf "$t" ;;
     variants)  # per seed: Table 1 columns, hard per count, validation, stalls, hard failures on turns > 150 deg
       "${PY:-python}" reports/full-curriculum/variants.py "$OUT" "$OUT"/variants/*/ --csv "$OUT/variants.csv" ;;
-    report)  # the committed report: polish_wide.toml's seeds (seed 2 shipped), the policy they were fine-tuned from
-             # (full_margin_fpa.toml seed 0, shipped before) and full.toml seed 0 (shipped before that), the references
-             # and the scripted pilot; learning curve of the shipped seed's run trained again from the committed config
-             # (runs/pw_retrain_s2: `commands.sh polish_wide-retrain-s2`, the same tensors as the shipped file)
-      f=(); v=$OUT/variants/${MARGIN_VARIANTS[polish_wide]}
-      for x in polish_wide-s0 polish_wide-s1 polish_wide-s2; do f+=("$v/$x" "$v/$x-hard"); done
+    report)  # the committed report: polish_economy.toml's seeds (seed 2 shipped), the policy they were fine-tuned from
+             # (polish_wide.toml seed 2, shipped before) and its start (full_margin_fpa.toml seed 0, shipped before that),
+             # the references and the scripted pilot; learning curve of the shipped seed's run from the committed config
+             # (runs/econ_s2: the `uav-harness train` line at the top, the same tensors as the shipped file)
+      f=(); v=$OUT/variants/${MARGIN_VARIANTS[polish_economy]}
+      for x in polish_economy-s0 polish_economy-s1 polish_economy-s2; do f+=("$v/$x" "$v/$x-hard"); done
+      v=$OUT/variants/${MARGIN_VARIANTS[polish_wide]}; f+=("$v/polish_wide-s2" "$v/polish_wide-s2-hard")
       v=$OUT/variants/${MARGIN_VARIANTS[margin_fpa]}; f+=("$v/margin_fpa-s0" "$v/margin_fpa-s0-hard")
-      for x in full-s0 scripted paper-full-s0 paper-ecv-s0; do f+=("$OUT/$x" "$OUT/$x-hard"); done
-      $UH report "${f[@]}" --run runs/pw_retrain_s2 --out reports/full-curriculum \
+      for x in scripted paper-full-s0 paper-ecv-s0; do f+=("$OUT/$x" "$OUT/$x-hard"); done
+      $UH report "${f[@]}" --run runs/econ_s2 --out reports/full-curriculum \
         --title "Full curriculum (issue 9): redrawn scenario 2 and hard random missions" ;;
     ship)  # the shipped policy: polish_economy.toml seed 2 (validation 498 / 498 / 499 of 500 for seeds 0 / 1 / 2),
            # polish_wide.toml seed 2 (policies/polish_wide_s2.zip, shipped before it and chosen the same way: 499 / 499 /
