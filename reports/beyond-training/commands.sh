@@ -108,6 +108,11 @@ row() {
           --trials 1 --seed 7000 --max-episode-steps 4000 --workers 2 --no-trajectories --out "$R/range7000-$x" \
           --json > "$R/range7000-$x.json"
       done ;;
+    jsbsim-economy)  # polish_economy seed 2 (shipped since) on JSBSim, the jsbsim row's missions (~15-30 min), and the
+                     # same 60 per count on the point mass
+      P=reports/full-curriculum/policies
+      ev jsbsim-polish_economy_s2 polish_economy-s2:curriculum "$P/polish_economy_s2.zip" jsbsim 60
+      ev pointmass-polish_economy_s2-60 polish_economy-s2:curriculum "$P/polish_economy_s2.zip" pointmass 60 ;;
     jsbsim-polish)  # seed 2 of those (shipped since, chosen by validation) on JSBSim, the jsbsim row's missions
       ev jsbsim-polish_wide_s2 polish_wide-s2:curriculum reports/full-curriculum/policies/polish_wide_s2.zip jsbsim 60 ;;
     pointmass60-polish)  # the same 60 per count on the point mass for it (a like-for-like gap to jsbsim-polish)
@@ -126,5 +131,5 @@ row() {
   esac
 }
 rows=("$@")
-[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide polish polish-long polish-again range jsbsim-range polish-fuel economy range-heldout jsbsim-range-economy jsbsim-polish pointmass60-polish table explain report)
+[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide polish polish-long polish-again range jsbsim-range polish-fuel economy range-heldout jsbsim-range-economy jsbsim-economy jsbsim-polish pointmass60-polish table explain report)
 for r in "${rows[@]}"; do row "$r"; done
