@@ -48,6 +48,13 @@ row() {
       $UH report $v/polish_wide-s2 $v/polish_wide-s2-hard $m/jsbsim-polish_wide-s2 $m/jsbsim-polish_wide-s2-hard \
         --out $T/polish-scale \
         --title "Transfer at scale: the shipped policy (polish_wide.toml seed 2) on the point mass and on JSBSim f16" ;;
+    scale-economy)  # the same 2,200 JSBSim missions for polish_economy.toml seed 2 (shipped after polish_wide-s2) -> economy-scale/
+      scale $T/economy-scale/results polish_economy-s2 reports/full-curriculum/policies/polish_economy_s2.zip ;;
+    report-economy)  # its report beside the point-mass rows of the same missions (variants/7da669e-polish-economy/)
+      local v=$P/variants/7da669e-polish-economy m=$T/economy-scale/results
+      $UH report $v/polish_economy-s2 $v/polish_economy-s2-hard $m/jsbsim-polish_economy-s2 \
+        $m/jsbsim-polish_economy-s2-hard --out $T/economy-scale \
+        --title "Transfer at scale: the shipped policy (polish_economy.toml seed 2) on the point mass and on JSBSim f16" ;;
     margin-s2)  # full_margin.toml seed 2 (shipped 3aaf101-dbb2482): 60 `hard` missions a count, both backends -> margin-s2/
       hard60 margin-s2 reports/full-curriculum/policies/margin_s2.zip "full_margin.toml seed 2" ;;
     shipped)  # full_margin_fpa.toml seed 0 (shipped before the polish), the same way -> margin-fpa-s0/
