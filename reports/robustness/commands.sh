@@ -53,6 +53,9 @@ row() {
     curves-polish)  # the same curves for polish_wide.toml seed 2 (shipped after full_margin_fpa.toml seed 0) -> shipped-polish-s2/
       $UH robustness --policy reports/full-curriculum/policies/polish_wide_s2.zip --label shipped-polish-s2 \
         --scenarios scenario2 --trials 30 --jsbsim-trials "${JSBSIM_TRIALS:-5}" --workers 2 --out $R/shipped-polish-s2 ;;
+    curves-economy)  # the same curves for polish_economy.toml seed 2 (shipped after polish_wide.toml seed 2) -> shipped-economy-s2/
+      $UH robustness --policy reports/full-curriculum/policies/polish_economy_s2.zip --label shipped-economy-s2 \
+        --scenarios scenario2 --trials 30 --jsbsim-trials "${JSBSIM_TRIALS:-5}" --workers 2 --out $R/shipped-economy-s2 ;;
     severe-detail)  # full_margin_fpa.toml seed 0's severe-turbulence JSBSim cell of the curves again, with each
                     # trial's termination_detail (the curves' cells predate that column) -> shipped-fpa-s0/severe-detail
       ev $R/shipped-fpa-s0/severe-detail shipped-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip \
