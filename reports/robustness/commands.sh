@@ -72,6 +72,13 @@ row() {
       ev $R/shipped-fpa-s0/severe-100-hard shipped-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip \
         --random-missions hard --random-n 100 --trials 1 --wind-mps 10 --wind-from-deg 270 --turbulence severe \
         --dynamics jsbsim --workers 2 ;;
+    severe-100-economy)  # the same for polish_economy.toml seed 2 (shipped after polish_wide.toml seed 2) -> shipped-economy-s2/severe-100{,-hard}
+      local P3=reports/full-curriculum/policies/polish_economy_s2.zip
+      ev $R/shipped-economy-s2/severe-100 shipped-economy-s2 $P3 \
+        --scenarios scenario2 --trials 25 --wind-mps 10 --wind-from-deg 270 --turbulence severe --dynamics jsbsim --workers 2
+      ev $R/shipped-economy-s2/severe-100-hard shipped-economy-s2 $P3 \
+        --random-missions hard --random-n 100 --trials 1 --wind-mps 10 --wind-from-deg 270 --turbulence severe \
+        --dynamics jsbsim --workers 2 ;;
     severe-100-polish)  # the same for polish_wide.toml seed 2 (shipped after full_margin_fpa.toml seed 0) -> shipped-polish-s2/severe-100{,-hard}
       local P2=reports/full-curriculum/policies/polish_wide_s2.zip
       ev $R/shipped-polish-s2/severe-100 shipped-polish-s2 $P2 \
