@@ -422,8 +422,9 @@ class GoalCore:
                     f"mass); {type(self.backend).__name__} has none: set randomize.enabled = false"
                 )
             self.episode_parameters = EpisodeParameters.nominal(n)
-            #: draws for callers that pass no generators (the envs pass their mission generators)
-            self._own_rng = np.random.default_rng(config.disturbance.seed)
+        #: per-reset draws (randomisation, short tanks) for callers that pass no generators (the envs pass their
+        #: mission generators); nothing is drawn from it while both are off
+        self._own_rng = np.random.default_rng(config.disturbance.seed)
 
     # -- resets ---------------------------------------------------------------------------
     def _ensure_capacity(self, k: int) -> None:
@@ -547,22 +548,22 @@ class GoalCore:
         lo, hi = self.config.start_fuel_fraction
         if lo == hi == 1.0:
             return np.ones(len(idx))
+        return np.array([g.uniform(lo, hi) for g in self._reset_generators(idx, rngs)])
+
+    def _reset_generators(
+        self, idx: np.ndarray, rngs: Sequence[np.random.Generator] | None
+    ) -> Sequence[np.random.Generator]:
+        """One generator per reset aircraft: ``rngs`` checked against ``idx``, or the core's own for all."""
         if rngs is None:
-            if not hasattr(self, "_own_rng"):
-                self._own_rng = np.random.default_rng(self.config.disturbance.seed)
-            rngs = [self._own_rng] * len(idx)
-        elif len(rngs) != len(idx):
+            return [self._own_rng] * len(idx)
+        if len(rngs) != len(idx):
             raise ValueError(f"{len(rngs)} generators for {len(idx)} aircraft; pass one per reset index")
-        return np.array([g.uniform(lo, hi) for g in rngs])
+        return rngs
 
     def _draw_episode_parameters(self, idx: np.ndarray, rngs: Sequence[np.random.Generator] | None) -> None:
         """Draw (vectorised) and apply the randomised values of aircraft ``idx`` before their reset."""
         assert self.randomize is not None and self.episode_parameters is not None
-        if rngs is None:
-            rngs = [self._own_rng] * len(idx)
-        elif len(rngs) != len(idx):
-            raise ValueError(f"{len(rngs)} generators for {len(idx)} aircraft; pass one per reset index")
-        drawn, seeds = self.randomize.draw_from(rngs)
+        drawn, seeds = self.randomize.draw_from(self._reset_generators(idx, rngs))
         for have, new in zip(self.episode_parameters, drawn):
             have[idx] = new
         backend: Any = self.backend  # the point mass: its per-aircraft methods were checked in __init__
