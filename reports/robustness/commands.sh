@@ -15,6 +15,14 @@ ev() {  # out label policy [evaluate flags...]: one evaluation folder + its JSON
   local out=$1 label=$2 policy=$3; shift 3
   $UH evaluate --policy "$policy" --label "$label" --no-trajectories --out "$out" --json "$@" > "$out.json"
 }
+severe100() {  # label policy: JSBSim, severe turbulence, 10 m/s wind at scale: scenario 2, 25 trials a case, and 100
+               # random `hard` missions per count (1-5 subgoals) -> $R/label/severe-100{,-hard}
+  ev $R/$1/severe-100 $1 $2 \
+    --scenarios scenario2 --trials 25 --wind-mps 10 --wind-from-deg 270 --turbulence severe --dynamics jsbsim --workers 2
+  ev $R/$1/severe-100-hard $1 $2 \
+    --random-missions hard --random-n 100 --trials 1 --wind-mps 10 --wind-from-deg 270 --turbulence severe \
+    --dynamics jsbsim --workers 2
+}
 row() {
   case "$1" in
     acceptance)  # moderate turbulence + 10 m/s wind on scenario 2, both backends (100 / 25 trials a case)
@@ -65,27 +73,12 @@ row() {
       $UH robustness --policy reports/c172p-policy/policies/c172p_full_s0.zip --label c172p-s0 --scenarios scenario2 \
         --wind-speeds 0 5 10 --turbulence-wind-mps 5 --trials 30 --jsbsim-trials "${JSBSIM_TRIALS:-5}" --workers 2 \
         --out $R/c172p-s0 ;;
-    severe-100)  # full_margin_fpa.toml seed 0 in severe turbulence on JSBSim at scale: scenario 2, 25 trials a case,
-                 # and 100 random `hard` missions (1-5 subgoals, turns to 180 deg) -> shipped-fpa-s0/severe-100{,-hard}
-      ev $R/shipped-fpa-s0/severe-100 shipped-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip \
-        --scenarios scenario2 --trials 25 --wind-mps 10 --wind-from-deg 270 --turbulence severe --dynamics jsbsim --workers 2
-      ev $R/shipped-fpa-s0/severe-100-hard shipped-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip \
-        --random-missions hard --random-n 100 --trials 1 --wind-mps 10 --wind-from-deg 270 --turbulence severe \
-        --dynamics jsbsim --workers 2 ;;
-    severe-100-economy)  # the same for polish_economy.toml seed 2 (shipped after polish_wide.toml seed 2) -> shipped-economy-s2/severe-100{,-hard}
-      local P3=reports/full-curriculum/policies/polish_economy_s2.zip
-      ev $R/shipped-economy-s2/severe-100 shipped-economy-s2 $P3 \
-        --scenarios scenario2 --trials 25 --wind-mps 10 --wind-from-deg 270 --turbulence severe --dynamics jsbsim --workers 2
-      ev $R/shipped-economy-s2/severe-100-hard shipped-economy-s2 $P3 \
-        --random-missions hard --random-n 100 --trials 1 --wind-mps 10 --wind-from-deg 270 --turbulence severe \
-        --dynamics jsbsim --workers 2 ;;
-    severe-100-polish)  # the same for polish_wide.toml seed 2 (shipped after full_margin_fpa.toml seed 0) -> shipped-polish-s2/severe-100{,-hard}
-      local P2=reports/full-curriculum/policies/polish_wide_s2.zip
-      ev $R/shipped-polish-s2/severe-100 shipped-polish-s2 $P2 \
-        --scenarios scenario2 --trials 25 --wind-mps 10 --wind-from-deg 270 --turbulence severe --dynamics jsbsim --workers 2
-      ev $R/shipped-polish-s2/severe-100-hard shipped-polish-s2 $P2 \
-        --random-missions hard --random-n 100 --trials 1 --wind-mps 10 --wind-from-deg 270 --turbulence severe \
-        --dynamics jsbsim --workers 2 ;;
+    severe-100)  # full_margin_fpa.toml seed 0 in severe turbulence on JSBSim at scale -> shipped-fpa-s0/severe-100{,-hard}
+      severe100 shipped-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip ;;
+    severe-100-economy)  # the same for polish_economy.toml seed 2 (shipped after polish_wide.toml seed 2)
+      severe100 shipped-economy-s2 reports/full-curriculum/policies/polish_economy_s2.zip ;;
+    severe-100-polish)  # the same for polish_wide.toml seed 2 (shipped after full_margin_fpa.toml seed 0)
+      severe100 shipped-polish-s2 reports/full-curriculum/policies/polish_wide_s2.zip ;;
     severe-detail-air-rates)  # the same cell flown with the wheel's f16 FCS reading rates against the air
                               # (jsbsim.rate_gyros = "air", as every JSBSim turbulence result before that option)
       local ac=/tmp/uav-harness-f16-air-rates.toml
