@@ -411,6 +411,7 @@ class GoalCore:
         self._post = _post_parallel if n >= 512 else _post_serial  # threads pay off only for large n
         #: (``_ep``, ``_prm``, ``_out``, compiled entry point) of the post-step kernel: see :meth:`_post_step`
         self._post_bound: tuple | None = None
+        self._fuel_price = config.rewards.fuel_per_kg  #: RewardConfig.fuel_per_kg, read every step (0: no price)
         #: domain randomisation (``[env.randomize]``); None when off (then nothing below is used)
         self.randomize = config.randomize if config.randomize.enabled else None
         #: the values each aircraft's current episode drew (calm/nominal before its first reset)
@@ -682,7 +683,7 @@ class GoalCore:
     def step(self, act3: np.ndarray) -> None:
         """Apply (n, 3) action choices, step the backend, update goals/rewards/obs in place."""
         _apply_actions(act3, self.cmd_t, self.cmd_b, self.cmd_n, self.increments, self.limits)
-        price = self.config.rewards.fuel_per_kg
+        price = self._fuel_price
         before = self.backend.get("fuel_kg").copy() if price else None
         code = self.backend.step(self.cmd_t, self.cmd_b, self.cmd_n)
         self._post_step(self._state_arrays(), code)
