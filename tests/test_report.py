@@ -310,6 +310,41 @@ def test_failure_reason_panels_wrap_three_a_row():
     assert FAILURE_PANELS_PER_ROW == 3 and len(tops) == 3 and len(lefts) == 3
 
 
+def test_table1_policy_labels_fit_their_cells():
+    """The label of polish_economy_15-s1:curriculum (final) ran past both edges of the table's first column."""
+    from harness.reporting.figures import draw_table1
+
+    rows = [
+        dict(
+            source="project",
+            method="Our Method",
+            policy=name,
+            policy_stage="final",
+            backend="pointmass",
+            column=col,
+            success_rate=1.0,
+            ci_low=0.96,
+            ci_high=1.0,
+            successes=100,
+            trials=100,
+        )
+        for name in ("s-s0:curriculum", "polish_economy_15-s1:curriculum", "a_much_longer_config_name_15-s1:curriculum")
+        for col in ("Simple tasks", "Round trip")
+    ]
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.table import Table
+
+    fig = draw_table1(pd.DataFrame(rows))
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    tab = fig.findobj(Table)[0]
+    for row in (1, 2, 3):
+        cell = tab[row, 0]
+        text, box = cell.get_text().get_window_extent(renderer), cell.get_window_extent(renderer)
+        assert box.x0 <= text.x0 and text.x1 <= box.x1, (cell.get_text().get_text(), text, box)
+
+
 @pytest.mark.parametrize("n_cases", [7, 16])
 def test_case_axis_tilts_crowded_labels_only(n_cases):
     """Table 1 cases plus five `hard` counts (16 bars) ran "hard 2sg" into "hard 3sg": tilted past 12."""

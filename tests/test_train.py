@@ -434,7 +434,7 @@ def test_a_stage_scales_the_entropy_bonus_and_learning_rate_while_it_trains(tmp_
 
 
 def test_shipped_margin_config_trains_inside_the_narrowed_envelope_and_evaluation_does_not(tmp_path, monkeypatch):
-    """curriculum/polish_economy.toml, the shipped policy's config (polish_wide.toml's seed 2, itself
+    """curriculum/polish_economy_15.toml, the shipped policy's config (polish_wide.toml's seed 2, itself
     full_margin_fpa.toml's seed 0 fine-tuned on wider missions, fine-tuned again with a price on fuel, with their
     margins): its training envs end a flight below 70 + 20 m/s or above 80 - 35 deg of flight-path angle and price
     each kg of fuel; the shipped policy is evaluated on the aircraft's own envelope (no margin) and the paper's
@@ -442,12 +442,12 @@ def test_shipped_margin_config_trains_inside_the_narrowed_envelope_and_evaluatio
     from harness import evaluate as ev
     from harness.envs.core import GoalCore
 
-    cfg = load_train_config(REPO_ROOT / "curriculum" / "polish_economy.toml")
+    cfg = load_train_config(REPO_ROOT / "curriculum" / "polish_economy_15.toml")
     card = json.loads((REPO_ROOT / "harness" / "data" / "policies" / "curriculum.card.json").read_text())
-    assert card["config"] == "polish_economy"  # the shipped policy comes from this file
+    assert card["config"] == "polish_economy_15"  # the shipped policy comes from this file
     train_env = Trainer(cfg, tmp_path)._stage_env_config()
     assert (train_env.airspeed_margin_mps, train_env.flight_path_margin_deg) == (20.0, 35.0)
-    assert train_env.rewards.fuel_per_kg == -0.06
+    assert train_env.rewards.fuel_per_kg == -0.15
     prm = GoalCore(train_env, n=1)._prm
     assert prm.airspeed_floor_mps == pytest.approx(90.0)
     assert prm.flight_path_ceiling_rad == pytest.approx(1.4 - math.radians(35.0))

@@ -291,7 +291,8 @@ def draw_table1(df: pd.DataFrame) -> Figure:
         cell.set_facecolor(_tint(color) if backend else "#F2F2F2")
         if c == 0 and backend:
             cell.get_text().set_color(policy_color(label.split(" ")[0]))
-            cell.set_text_props(weight="bold")
+            # bold 8 pt fits ~30 characters (underscores are wide); a longer label shrinks, not clipped
+            cell.set_text_props(weight="bold", fontsize=min(8.0, 8.0 * 30 / len(label)))
     ylabels = [f"{lab}: {m}" if not b else f"{lab}, {backend_label(b)}" for lab, m, b, _, _ in entries]
     y = np.arange(len(entries))
     axes = bottom.subplots(1, len(columns), sharey=True)

@@ -108,6 +108,40 @@ row() {
           --trials 1 --seed 7000 --max-episode-steps 4000 --workers 2 --no-trajectories --out "$R/range7000-$x" \
           --json > "$R/range7000-$x.json"
       done ;;
+    economy-high)  # higher prices on fuel (curriculum/polish_economy_15.toml and _25: -0.15 and -0.25 per kg), each from
+                   # polish_wide seed 2 as economy: the range missions and the three presets. Why: at -0.06 the policy
+                   # still ran dry on most 20-subgoal missions. The price was chosen on these range missions again
+                   # (-0.15; seed 1 shipped since, by validation); range-heldout-high checks it on others. Every seed
+                   # trained (~2 min a seed, two side by side) from the file before its commit (cards: 4e82a01; the
+                   # file committed at 8891d54 unchanged; seed 0 gave the same tensors from a /tmp copy first), with
+                   #   uav-harness train --config curriculum/polish_economy_15.toml \
+                   #     --init reports/full-curriculum/policies/polish_wide_s2.zip --run-dir runs/NAME --seed S
+      P=reports/full-curriculum/policies
+      for x in polish_economy_15_s0 polish_economy_15_s1 polish_economy_15_s2 polish_economy_25_s0 \
+               polish_economy_25_s1 polish_economy_25_s2; do
+        l="${x%_s*}-s${x##*_s}:curriculum"
+        $UH evaluate --policy "$P/$x.zip" --label "$l" --random-missions long --random-subgoals 12 16 20 --random-n 100 \
+          --trials 1 --max-episode-steps 4000 --workers 2 --no-trajectories --out "$R/range-$x" --json > "$R/range-$x.json"
+        ev "pointmass-$x" "$l" "$P/$x.zip" pointmass 200
+      done ;;
+    range-heldout-high)  # the range check on other missions (mission seed 7000) for the economy-high seeds
+      P=reports/full-curriculum/policies
+      for x in polish_economy_15_s0 polish_economy_15_s1 polish_economy_15_s2 polish_economy_25_s0 \
+               polish_economy_25_s1 polish_economy_25_s2; do
+        $UH evaluate --policy "$P/$x.zip" --label "${x%_s*}-s${x##*_s}:curriculum" --random-missions long \
+          --random-subgoals 12 16 20 --random-n 100 --trials 1 --seed 7000 --max-episode-steps 4000 --workers 2 \
+          --no-trajectories --out "$R/range7000-$x" --json > "$R/range7000-$x.json"
+      done ;;
+    jsbsim-range-economy-15)  # polish_economy_15 seed 1 (shipped since) on JSBSim: as jsbsim-range-economy
+      $UH evaluate --policy reports/full-curriculum/policies/polish_economy_15_s1.zip \
+        --label polish_economy_15-s1:curriculum --random-missions long --random-subgoals 12 16 --random-n 60 --trials 1 \
+        --max-episode-steps 4000 --dynamics jsbsim --workers 2 --no-trajectories \
+        --out "$R/range-polish_economy_15_s1-jsbsim" --json > "$R/range-polish_economy_15_s1-jsbsim.json" ;;
+    jsbsim-economy-15)  # polish_economy_15 seed 1 (shipped since) on JSBSim, the jsbsim row's missions (~10 min), and the
+                        # same 60 per count on the point mass
+      P=reports/full-curriculum/policies
+      ev jsbsim-polish_economy_15_s1 polish_economy_15-s1:curriculum "$P/polish_economy_15_s1.zip" jsbsim 60
+      ev pointmass-polish_economy_15_s1-60 polish_economy_15-s1:curriculum "$P/polish_economy_15_s1.zip" pointmass 60 ;;
     jsbsim-economy)  # polish_economy seed 2 (shipped since) on JSBSim, the jsbsim row's missions (~15-30 min), and the
                      # same 60 per count on the point mass
       P=reports/full-curriculum/policies
@@ -131,5 +165,5 @@ row() {
   esac
 }
 rows=("$@")
-[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide polish polish-long polish-again range jsbsim-range polish-fuel economy range-heldout jsbsim-range-economy jsbsim-economy jsbsim-polish pointmass60-polish table explain report)
+[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide polish polish-long polish-again range jsbsim-range polish-fuel economy range-heldout jsbsim-range-economy jsbsim-economy economy-high range-heldout-high jsbsim-range-economy-15 jsbsim-economy-15 jsbsim-polish pointmass60-polish table explain report)
 for r in "${rows[@]}"; do row "$r"; done

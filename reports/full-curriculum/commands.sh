@@ -36,6 +36,10 @@
 # 7da669e), S = 0 1 2:
 #   uav-harness train --config curriculum/polish_economy.toml --init reports/full-curriculum/policies/polish_wide_s2.zip \
 #     --run-dir runs/econ_sS --seed S
+# and the same at higher prices (curriculum/polish_economy_15.toml and _25.toml, committed unchanged at 8891d54 after
+# every seed was trained from it: the cards' 4e82a01), S = 0 1 2:
+#   uav-harness train --config curriculum/polish_economy_15.toml --init reports/full-curriculum/policies/polish_wide_s2.zip \
+#     --run-dir runs/econ15_sS --seed S
 # Usage: bash reports/full-curriculum/commands.sh [LABEL ...]   (default: every row below)
 set -euo pipefail
 OUT=reports/full-curriculum/results
@@ -63,7 +67,18 @@ declare -A MARGIN_VARIANTS=([margin]=1a00854-margin [margin30]=1a00854-margin30 
   [margin_t2]=98abed3-margin-t2 [margin_fpa]=dbb2482-margin-fpa [margin_fast]=8d00924-margin-fast
   [margin_fpa_t2]=dd7515c-margin-fpa-t2 [margin_wide_t2]=940ed8d-margin-wide-t2
   [margin_lean_t2]=0700b0a-margin-lean-t2 [polish_wide]=0866cf8-polish-wide
-  [polish_economy]=7da669e-polish-economy)
+  [polish_economy]=7da669e-polish-economy [polish_economy_15]=8891d54-polish-economy-15
+  [polish_economy_25]=8891d54-polish-economy-25)
+
+retrain() {  # config init seed run policy card: train `run` (unless it is there) and compare its tensors with `policy`
+  [ -f "$4/final_policy.zip" ] || $UH train --config "$1" --init "$2" --run-dir "$4" --seed "$3" --no-progress
+  "${PY:-python}" -c 'import sys, torch
+a, b = (torch.load(p, map_location="cpu", weights_only=False)["state_dict"] for p in sys.argv[1:])
+same = a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+print(("every tensor equal" if same else "tensors DIFFER") + f": the {len(a)} tensors of {sys.argv[1]} and {sys.argv[2]}")
+sys.exit(0 if same else 1)' "$4/final_policy.zip" "$5"
+  cp "$4/final_policy.card.json" "$6"
+}
 
 row() {
   case "$1" in
@@ -77,7 +92,8 @@ row() {
     margin-s0|margin-s1|margin-s2|margin30-s0|margin30-s2|margin_rnd1-s0|margin_rnd1-s1|margin_t2-s0|margin_t2-s1|margin_t2-s2|margin_fpa-s0|margin_fpa-s1|margin_fpa-s2|margin_fast-s0|margin_fast-s1|margin_fast-s2\
     |margin_fpa_t2-s0|margin_fpa_t2-s1|margin_fpa_t2-s2|margin_wide_t2-s0|margin_wide_t2-s1|margin_wide_t2-s2\
     |margin_lean_t2-s0|margin_lean_t2-s1|margin_lean_t2-s2|polish_wide-s0|polish_wide-s1|polish_wide-s2\
-    |polish_economy-s0|polish_economy-s1|polish_economy-s2)
+    |polish_economy-s0|polish_economy-s1|polish_economy-s2|polish_economy_15-s0|polish_economy_15-s1|polish_economy_15-s2\
+    |polish_economy_25-s0|polish_economy_25-s1|polish_economy_25-s2)
       # the training-margin configs (curriculum/full_NAME.toml; policies committed as policies/NAME_sN.zip)
       n=${1%-s*}; seed_evals "$OUT/variants/${MARGIN_VARIANTS[$n]}" "$1:curriculum" "reports/full-curriculum/policies/${n}_s${1##*-s}.zip" ;;
     scripted) scen scripted scripted; hard scripted scripted ;;
@@ -104,35 +120,37 @@ row() {
       "${PY:-python}" reports/full-curriculum/climbs.py "$t/margin" "$t/fpa" --csv "$OUT/climbs.csv"; rm -rf "$t" ;;
     variants)  # per seed: Table 1 columns, hard per count, validation, stalls, hard failures on turns > 150 deg
       "${PY:-python}" reports/full-curriculum/variants.py "$OUT" "$OUT"/variants/*/ --csv "$OUT/variants.csv" ;;
-    report)  # the committed report: polish_economy.toml's seeds (seed 2 shipped), the policy they were fine-tuned from
-             # (polish_wide.toml seed 2, shipped before) and its start (full_margin_fpa.toml seed 0, shipped before that),
-             # the references and the scripted pilot; learning curve of the shipped seed's run from the committed config
-             # (runs/econ_s2: the `uav-harness train` line at the top, the same tensors as the shipped file)
-      f=(); v=$OUT/variants/${MARGIN_VARIANTS[polish_economy]}
-      for x in polish_economy-s0 polish_economy-s1 polish_economy-s2; do f+=("$v/$x" "$v/$x-hard"); done
+    report)  # the committed report: polish_economy_15.toml's seeds (seed 1 shipped), polish_economy.toml seed 2 (shipped
+             # before), the policy both were fine-tuned from (polish_wide.toml seed 2, shipped before that) and its start
+             # (full_margin_fpa.toml seed 0), the references and the scripted pilot; learning curve of the shipped seed's
+             # run from the committed config (runs/econ15_s1: the `uav-harness train` line at the top, the same tensors
+             # as the shipped file)
+      f=(); v=$OUT/variants/${MARGIN_VARIANTS[polish_economy_15]}
+      for x in polish_economy_15-s0 polish_economy_15-s1 polish_economy_15-s2; do f+=("$v/$x" "$v/$x-hard"); done
+      v=$OUT/variants/${MARGIN_VARIANTS[polish_economy]}; f+=("$v/polish_economy-s2" "$v/polish_economy-s2-hard")
       v=$OUT/variants/${MARGIN_VARIANTS[polish_wide]}; f+=("$v/polish_wide-s2" "$v/polish_wide-s2-hard")
       v=$OUT/variants/${MARGIN_VARIANTS[margin_fpa]}; f+=("$v/margin_fpa-s0" "$v/margin_fpa-s0-hard")
       for x in scripted paper-full-s0 paper-ecv-s0; do f+=("$OUT/$x" "$OUT/$x-hard"); done
-      $UH report "${f[@]}" --run runs/econ_s2 --out reports/full-curriculum \
+      $UH report "${f[@]}" --run runs/econ15_s1 --out reports/full-curriculum \
         --title "Full curriculum (issue 9): redrawn scenario 2 and hard random missions" ;;
-    ship)  # the shipped policy: polish_economy.toml seed 2 (validation 498 / 498 / 499 of 500 for seeds 0 / 1 / 2),
-           # polish_wide.toml seed 2 (policies/polish_wide_s2.zip, shipped before it and chosen the same way: 499 / 499 /
-           # 500) fine-tuned with a price on fuel: it flies 16 subgoals at 94-100 % where its start made 77-84 (README,
-           # beyond-training). polish_wide seed 2 was full_margin_fpa.toml seed 0 fine-tuned (policies/margin_fpa_s0.zip,
+    ship)  # the shipped policy: polish_economy_15.toml seed 1 (validation 499 / 500 / 499 of 500 for seeds 0 / 1 / 2),
+           # polish_wide.toml seed 2 (policies/polish_wide_s2.zip) fine-tuned with -0.15 reward per kg of fuel: it flies
+           # 20 subgoals at 60-83 % where polish_economy.toml (-0.06; its seed 2, policies/polish_economy_s2.zip, shipped
+           # before it and chosen the same way: 498 / 498 / 499) made 17-37 (README, beyond-training). polish_wide seed 2
+           # (shipped before that: 499 / 499 / 500) was full_margin_fpa.toml seed 0 fine-tuned (policies/margin_fpa_s0.zip,
            # shipped before it: 498 / 498 / 494); before that full_margin.toml seed 2 (policies/margin_s2.zip, 495 / 493 /
            # 499) and full.toml seed 0 (policies/full_s0.zip)
-      v=$OUT/variants/${MARGIN_VARIANTS[polish_economy]}
-      "${PY:-python}" -m harness.commands.ship reports/full-curriculum/policies/polish_economy_s2.zip "$v/polish_economy-s2" ;;
-    polish_wide-retrain-s2)  # the shipped policy trained again from the committed config (~2 min alone at 1 thread):
-                             # the same tensors as policies/polish_wide_s2.zip? Its card -> variants/.../retrain_s2.card.json
-      $UH train --config curriculum/polish_wide.toml --init reports/full-curriculum/policies/margin_fpa_s0.zip \
-        --run-dir runs/pw_retrain_s2 --seed 2 --no-progress
-      "${PY:-python}" -c 'import sys, torch
-a, b = (torch.load(p, map_location="cpu", weights_only=False)["state_dict"] for p in sys.argv[1:])
-same = a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
-print(("every tensor equal" if same else "tensors DIFFER") + f": the {len(a)} tensors of {sys.argv[1]} and {sys.argv[2]}")
-sys.exit(0 if same else 1)' runs/pw_retrain_s2/final_policy.zip reports/full-curriculum/policies/polish_wide_s2.zip
-      cp runs/pw_retrain_s2/final_policy.card.json "$OUT/variants/${MARGIN_VARIANTS[polish_wide]}/retrain_s2.card.json" ;;
+      v=$OUT/variants/${MARGIN_VARIANTS[polish_economy_15]}
+      "${PY:-python}" -m harness.commands.ship reports/full-curriculum/policies/polish_economy_15_s1.zip "$v/polish_economy_15-s1" ;;
+    polish_wide-retrain-s2)  # polish_wide seed 2 (shipped 4ef766c-7da669e) trained again from the committed config (~2 min
+                             # alone at 1 thread): the same tensors as policies/polish_wide_s2.zip? -> variants/.../retrain_s2.card.json
+      retrain curriculum/polish_wide.toml reports/full-curriculum/policies/margin_fpa_s0.zip 2 runs/pw_retrain_s2 \
+        reports/full-curriculum/policies/polish_wide_s2.zip "$OUT/variants/${MARGIN_VARIANTS[polish_wide]}/retrain_s2.card.json" ;;
+    polish_economy_15-retrain-s1)  # the shipped policy (polish_economy_15 seed 1) trained again from the committed config,
+                                   # into the run the report's learning curve reads (kept if it is there)
+      retrain curriculum/polish_economy_15.toml reports/full-curriculum/policies/polish_wide_s2.zip 1 runs/econ15_s1 \
+        reports/full-curriculum/policies/polish_economy_15_s1.zip \
+        "$OUT/variants/${MARGIN_VARIANTS[polish_economy_15]}/retrain_s1.card.json" ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
   esac
 }

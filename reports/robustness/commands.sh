@@ -64,6 +64,10 @@ row() {
     curves-economy)  # the same curves for polish_economy.toml seed 2 (shipped after polish_wide.toml seed 2) -> shipped-economy-s2/
       $UH robustness --policy reports/full-curriculum/policies/polish_economy_s2.zip --label shipped-economy-s2 \
         --scenarios scenario2 --trials 30 --jsbsim-trials "${JSBSIM_TRIALS:-5}" --workers 2 --out $R/shipped-economy-s2 ;;
+    curves-economy-15)  # the same curves for polish_economy_15.toml seed 1 (shipped after polish_economy.toml seed 2)
+                        # -> shipped-economy-15-s1/
+      $UH robustness --policy reports/full-curriculum/policies/polish_economy_15_s1.zip --label shipped-economy-15-s1 \
+        --scenarios scenario2 --trials 30 --jsbsim-trials "${JSBSIM_TRIALS:-5}" --workers 2 --out $R/shipped-economy-15-s1 ;;
     severe-detail)  # full_margin_fpa.toml seed 0's severe-turbulence JSBSim cell of the curves again, with each
                     # trial's termination_detail (the curves' cells predate that column) -> shipped-fpa-s0/severe-detail
       ev $R/shipped-fpa-s0/severe-detail shipped-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip \
@@ -77,6 +81,8 @@ row() {
       severe100 shipped-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip ;;
     severe-100-economy)  # the same for polish_economy.toml seed 2 (shipped after polish_wide.toml seed 2)
       severe100 shipped-economy-s2 reports/full-curriculum/policies/polish_economy_s2.zip ;;
+    severe-100-economy-15)  # the same for polish_economy_15.toml seed 1 (shipped after polish_economy.toml seed 2)
+      severe100 shipped-economy-15-s1 reports/full-curriculum/policies/polish_economy_15_s1.zip ;;
     severe-100-polish)  # the same for polish_wide.toml seed 2 (shipped after full_margin_fpa.toml seed 0)
       severe100 shipped-polish-s2 reports/full-curriculum/policies/polish_wide_s2.zip ;;
     severe-detail-air-rates)  # the same cell flown with the wheel's f16 FCS reading rates against the air

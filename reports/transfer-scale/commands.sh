@@ -61,6 +61,16 @@ row() {
       hard60 margin-fpa-s0 reports/full-curriculum/policies/margin_fpa_s0.zip "full_margin_fpa.toml seed 0" ;;
     polish-economy-s2)  # polish_economy.toml seed 2 (polish_wide seed 2 fine-tuned with a price on fuel), the same way
       hard60 polish-economy-s2 reports/full-curriculum/policies/polish_economy_s2.zip "polish_economy.toml seed 2" ;;
+    polish-economy-15-s1)  # polish_economy_15.toml seed 1 (polish_wide seed 2 fine-tuned at -0.15 per kg of fuel; shipped
+                           # after polish_economy-s2), the same way
+      hard60 polish-economy-15-s1 reports/full-curriculum/policies/polish_economy_15_s1.zip "polish_economy_15.toml seed 1" ;;
+    scale-economy-15)  # the same 2,200 JSBSim missions for polish_economy_15.toml seed 1 -> economy-15-scale/
+      scale $T/economy-15-scale/results polish_economy_15-s1 reports/full-curriculum/policies/polish_economy_15_s1.zip ;;
+    report-economy-15)  # its report beside the point-mass rows of the same missions (variants/8891d54-polish-economy-15/)
+      local v=$P/variants/8891d54-polish-economy-15 m=$T/economy-15-scale/results
+      $UH report $v/polish_economy_15-s1 $v/polish_economy_15-s1-hard $m/jsbsim-polish_economy_15-s1 \
+        $m/jsbsim-polish_economy_15-s1-hard --out $T/economy-15-scale \
+        --title "Transfer at scale: the shipped policy (polish_economy_15.toml seed 1) on the point mass and on JSBSim f16" ;;
     polish-wide-s2)  # polish_wide.toml seed 2 (margin_fpa-s0 fine-tuned on wider missions; shipped since), the same way
       hard60 polish-wide-s2 reports/full-curriculum/policies/polish_wide_s2.zip "polish_wide.toml seed 2" ;;
     *) echo "unknown row $1" >&2; exit 2 ;;
