@@ -345,6 +345,36 @@ def test_table1_policy_labels_fit_their_cells():
         assert box.x0 <= text.x0 and text.x1 <= box.x1, (cell.get_text().get_text(), text, box)
 
 
+def test_page_title_clears_a_wide_legend():
+    """A centred page title ran under the right-hand legend when a policy label was long."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from harness.reporting.figures import draw_transfer_gap
+
+    label = "polish-economy-15-s1:curriculum"
+    df = pd.DataFrame(
+        [
+            dict(
+                policy=label,
+                policy_stage="final",
+                scenario="random_hard",
+                case=f"{k} subgoals",
+                gap=0.0,
+                gap_low=-0.06,
+                gap_high=0.06,
+            )
+            for k in range(1, 6)
+        ]
+    )
+    fig = draw_transfer_gap(df)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    title = fig._suptitle.get_window_extent(renderer)  # type: ignore[union-attr]
+    legend = fig.legends[0].get_window_extent(renderer)
+    assert title.x1 < legend.x0 or title.y0 > legend.y1, (title, legend)
+
+
 @pytest.mark.parametrize("n_cases", [7, 16])
 def test_case_axis_tilts_crowded_labels_only(n_cases):
     """Table 1 cases plus five `hard` counts (16 bars) ran "hard 2sg" into "hard 3sg": tilted past 12."""

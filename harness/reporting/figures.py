@@ -80,7 +80,8 @@ def new_figure(
     """A page-sized figure with a bold title and an optional one-line subtitle."""
     with matplotlib.rc_context(FONT):
         fig = Figure(figsize=size, layout=layout)
-    fig.suptitle(title, fontweight="bold")
+    # left-aligned: a wide legend at the right of the page ("outside right upper") ran over a centred title
+    fig.suptitle(title, fontweight="bold", x=0.01, ha="left")
     if subtitle:
         fig.supxlabel(textwrap.fill(subtitle, 180), fontsize=8, color="0.3")
     return fig
