@@ -17,6 +17,16 @@ ev() {  # name label policy backend n: the three presets, n missions per subgoal
   $UH evaluate --policy "$3" --label "$2" --random-missions "${PRESETS[@]}" --random-n "$5" --trials 1 \
     --dynamics "$4" --workers 2 --no-trajectories --out "$R/$1" --json > "$R/$1.json"
 }
+range_presets() {  # policy names under reports/full-curriculum/policies: the range missions (`long`'s geometry, 12 / 16
+                  # / 20 subgoals, 100 each, 4,000 steps) and the three presets (200 per count) of each
+  local P=reports/full-curriculum/policies x l
+  for x in "$@"; do
+    l="${x%_s*}-s${x##*_s}:curriculum"
+    $UH evaluate --policy "$P/$x.zip" --label "$l" --random-missions long --random-subgoals 12 16 20 --random-n 100 \
+      --trials 1 --max-episode-steps 4000 --workers 2 --no-trajectories --out "$R/range-$x" --json > "$R/range-$x.json"
+    ev "pointmass-$x" "$l" "$P/$x.zip" pointmass 200
+  done
+}
 row() {
   case "$1" in
     pointmass)  # 200 missions per count, ~1 min
@@ -78,27 +88,15 @@ row() {
                   # trained (~1.5 min a seed) at d48defe with
                   #   uav-harness train --config curriculum/polish_fuel.toml \
                   #     --init reports/full-curriculum/policies/polish_wide_s2.zip --run-dir runs/pf_sS --seed S
-      P=reports/full-curriculum/policies
-      for S in 0 1 2; do
-        $UH evaluate --policy "$P/polish_fuel_s$S.zip" --label "polish_fuel-s$S:curriculum" --random-missions long \
-          --random-subgoals 12 16 20 --random-n 100 --trials 1 --max-episode-steps 4000 --workers 2 --no-trajectories \
-          --out "$R/range-polish_fuel_s$S" --json > "$R/range-polish_fuel_s$S.json"
-        ev "pointmass-polish_fuel_s$S" "polish_fuel-s$S:curriculum" "$P/polish_fuel_s$S.zip" pointmass 200
-      done ;;
+      range_presets polish_fuel_s0 polish_fuel_s1 polish_fuel_s2 ;;
     economy)  # a price on fuel (curriculum/polish_economy.toml, -0.06 per kg; polish_economy_02 and _10: -0.02 and -0.1),
               # each from the shipped polish_wide seed 2 as polish-again: the range missions and the three presets.
               # The price was chosen on these range missions (one seed per price first); range-heldout checks it on
               # others. Trained (~1.5 min a seed) at 7da669e with
               #   uav-harness train --config curriculum/polish_economy[_02|_10].toml \
               #     --init reports/full-curriculum/policies/polish_wide_s2.zip --run-dir runs/NAME --seed S
-      P=reports/full-curriculum/policies
-      for x in polish_economy_s0 polish_economy_s1 polish_economy_s2 polish_economy_02_s0 polish_economy_02_s1 \
-               polish_economy_02_s2 polish_economy_10_s0; do
-        l="${x%_s*}-s${x##*_s}:curriculum"
-        $UH evaluate --policy "$P/$x.zip" --label "$l" --random-missions long --random-subgoals 12 16 20 --random-n 100 \
-          --trials 1 --max-episode-steps 4000 --workers 2 --no-trajectories --out "$R/range-$x" --json > "$R/range-$x.json"
-        ev "pointmass-$x" "$l" "$P/$x.zip" pointmass 200
-      done ;;
+      range_presets polish_economy_s0 polish_economy_s1 polish_economy_s2 polish_economy_02_s0 polish_economy_02_s1 \
+        polish_economy_02_s2 polish_economy_10_s0 ;;
     range-heldout)  # the range check on other missions (mission seed 7000), for the polish_economy seeds, the policy
                     # they start from (polish_wide_s2) and the scripted pilot
       P=reports/full-curriculum/policies
@@ -116,14 +114,8 @@ row() {
                    # file committed at 8891d54 unchanged; seed 0 gave the same tensors from a /tmp copy first), with
                    #   uav-harness train --config curriculum/polish_economy_15.toml \
                    #     --init reports/full-curriculum/policies/polish_wide_s2.zip --run-dir runs/NAME --seed S
-      P=reports/full-curriculum/policies
-      for x in polish_economy_15_s0 polish_economy_15_s1 polish_economy_15_s2 polish_economy_25_s0 \
-               polish_economy_25_s1 polish_economy_25_s2; do
-        l="${x%_s*}-s${x##*_s}:curriculum"
-        $UH evaluate --policy "$P/$x.zip" --label "$l" --random-missions long --random-subgoals 12 16 20 --random-n 100 \
-          --trials 1 --max-episode-steps 4000 --workers 2 --no-trajectories --out "$R/range-$x" --json > "$R/range-$x.json"
-        ev "pointmass-$x" "$l" "$P/$x.zip" pointmass 200
-      done ;;
+      range_presets polish_economy_15_s0 polish_economy_15_s1 polish_economy_15_s2 polish_economy_25_s0 \
+        polish_economy_25_s1 polish_economy_25_s2 ;;
     range-heldout-high)  # the range check on other missions (mission seed 7000) for the economy-high seeds
       P=reports/full-curriculum/policies
       for x in polish_economy_15_s0 polish_economy_15_s1 polish_economy_15_s2 polish_economy_25_s0 \
