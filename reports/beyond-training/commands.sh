@@ -129,6 +129,12 @@ row() {
         --label polish_economy_15-s1:curriculum --random-missions long --random-subgoals 12 16 --random-n 60 --trials 1 \
         --max-episode-steps 4000 --dynamics jsbsim --workers 2 --no-trajectories \
         --out "$R/range-polish_economy_15_s1-jsbsim" --json > "$R/range-polish_economy_15_s1-jsbsim.json" ;;
+    jsbsim-range20-economy-15)  # the same at 20 subgoals (the first 60 of those missions; a count's draws do not depend on
+                                # the other counts asked for)
+      $UH evaluate --policy reports/full-curriculum/policies/polish_economy_15_s1.zip \
+        --label polish_economy_15-s1:curriculum --random-missions long --random-subgoals 20 --random-n 60 --trials 1 \
+        --max-episode-steps 4000 --dynamics jsbsim --workers 2 --no-trajectories \
+        --out "$R/range20-polish_economy_15_s1-jsbsim" --json > "$R/range20-polish_economy_15_s1-jsbsim.json" ;;
     jsbsim-economy-15)  # polish_economy_15 seed 1 (shipped since) on JSBSim, the jsbsim row's missions (~10 min), and the
                         # same 60 per count on the point mass
       P=reports/full-curriculum/policies
@@ -157,5 +163,5 @@ row() {
   esac
 }
 rows=("$@")
-[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide polish polish-long polish-again range jsbsim-range polish-fuel economy range-heldout jsbsim-range-economy jsbsim-economy economy-high range-heldout-high jsbsim-range-economy-15 jsbsim-economy-15 jsbsim-polish pointmass60-polish table explain report)
+[ ${#rows[@]} -gt 0 ] || rows=(pointmass pointmass60 jsbsim lagged seeds wide polish polish-long polish-again range jsbsim-range polish-fuel economy range-heldout jsbsim-range-economy jsbsim-economy economy-high range-heldout-high jsbsim-range-economy-15 jsbsim-range20-economy-15 jsbsim-economy-15 jsbsim-polish pointmass60-polish table explain report)
 for r in "${rows[@]}"; do row "$r"; done
