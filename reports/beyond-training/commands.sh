@@ -152,7 +152,8 @@ row() {
     explain)  # fuel, time and speed per backend, JSBSim / paper-twin ratios, the scripted pilot's missed altitudes and
               # three ten-subgoal flights' thrust and fuel flow on both backends (~20 s) -> $R/explain.txt
       "${PY:-python}" $B/explain.py "$R" --flights 3 --policy "$SHIPPED" > "$R/explain.txt" ;;
-    table)  # success per preset and subgoal count of every results folder, with Wilson intervals -> $R/success.csv
+    table)  # success per preset and subgoal count of every results folder, with Wilson intervals, median ground speed
+           # and fuel per 100 km -> $R/success.csv
       "${PY:-python}" $B/table.py "$R" --csv "$R/success.csv" ;;
     report)
       # the shipped policy on the same 60 missions per count on both backends (the 200-mission folder holds those 60

@@ -2,8 +2,9 @@
 
 Reads ``trials.parquet`` of each folder under a results folder (the ``evaluate --out`` folders that
 ``commands.sh`` writes), and gives one row per (folder, preset, subgoal count): missions,
-successes, success rate with its Wilson 95 % interval (``harness.results.random_by_subgoals``) and the
-failed missions by reason (``harness.reasons.failure_reasons_of``: a mission whose final goal was
+successes, success rate with its Wilson 95 % interval (``harness.results.random_by_subgoals``), the
+median ground speed (path length over flight time; calm air, so about the airspeed) and the median
+fuel per 100 km flown, over all its missions, and the failed missions by reason (``harness.reasons.failure_reasons_of``: a mission whose final goal was
 reached after a skipped subgoal reads ``subgoal_missed``). Tables only: pandas and the results and
 reasons helpers; no simulation code.
 
@@ -30,6 +31,17 @@ def success_table(results: Path) -> pd.DataFrame:
         if rnd.empty:
             continue
         rates = random_by_subgoals(rnd, by=())
+        economy = (
+            rnd.assign(
+                ground_speed_mps=rnd["path_length_m"] / rnd["time_s"],
+                fuel_kg_per_100km=1e5 * rnd["fuel_used_kg"] / rnd["path_length_m"],
+            )
+            .groupby(["preset", "n_subgoals"])[["ground_speed_mps", "fuel_kg_per_100km"]]
+            .median()
+            .add_suffix("_median")
+            .reset_index()
+        )
+        rates = rates.merge(economy, on=["preset", "n_subgoals"], how="left")
         failed = rnd[~rnd["success"]]
         reasons = (
             failed.assign(reason=failure_reasons_of(failed["termination_reason"]))
