@@ -4,9 +4,9 @@ Reads ``trials.parquet`` of each folder under a results folder (the ``evaluate -
 ``commands.sh`` writes), and gives one row per (folder, preset, subgoal count): missions,
 successes, success rate with its Wilson 95 % interval (``harness.results.random_by_subgoals``), the
 median ground speed (path length over flight time; calm air, so about the airspeed) and the median
-fuel per 100 km flown, over all its missions, and the failed missions by reason (``harness.reasons.failure_reasons_of``: a mission whose final goal was
-reached after a skipped subgoal reads ``subgoal_missed``). Tables only: pandas and the results and
-reasons helpers; no simulation code.
+fuel per 100 km flown, and the failed missions by reason (``harness.reasons.failure_reasons_of``: a
+mission whose final goal was reached after a skipped subgoal reads ``subgoal_missed``). Tables only:
+pandas and the results and reasons helpers; no simulation code.
 
     python reports/beyond-training/table.py RESULTS_DIR [--csv OUT.csv]
 """
