@@ -28,6 +28,19 @@ T = TypeVar("T", bound="DataclassInstance")
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
+def repo_relative(path: str | Path) -> str:
+    """``path`` relative to :data:`REPO_ROOT` when it lies inside the checkout, else unchanged.
+
+    For paths written into shared records (policy cards): ``reports/.../x.zip`` means the
+    same file in every clone, ``/home/someone/uav-harness/reports/.../x.zip`` only on one machine.
+    """
+    p = Path(path)
+    try:
+        return p.resolve().relative_to(REPO_ROOT).as_posix() if p.is_absolute() else str(path)
+    except ValueError:
+        return str(path)
+
+
 class ConfigError(ValueError):
     """A config value is missing, unknown or out of range; the message says how to fix it."""
 

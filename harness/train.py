@@ -52,7 +52,16 @@ import numpy as np
 from harness import __version__
 from harness.algos.config import AlgoConfig
 from harness.atomic import atomic_path, atomic_write_text
-from harness.config import ConfigError, RunInterrupted, dump_toml, from_mapping, load_toml, require, to_dict
+from harness.config import (
+    ConfigError,
+    RunInterrupted,
+    dump_toml,
+    from_mapping,
+    load_toml,
+    repo_relative,
+    require,
+    to_dict,
+)
 from harness.curriculum import CurriculumConfig, CurriculumState, StageSampler
 from harness.envs.goal_env import make_env_config
 from harness.provenance import provenance
@@ -573,8 +582,11 @@ class Trainer:
                 "net_arch": list(self.config.algo.net_arch),
             },
         }
-        if self.config.init_policy:  # fine-tuned: the weights it started from, by name and content
-            card["init_policy"] = {"path": self.config.init_policy, "sha256": self.config.init_policy_sha256}
+        if self.config.init_policy:  # fine-tuned: the weights it started from, by name (repo-relative) and content
+            card["init_policy"] = {
+                "path": repo_relative(self.config.init_policy),
+                "sha256": self.config.init_policy_sha256,
+            }
         atomic_write_text(policy_path.with_suffix(".card.json"), json.dumps(card, indent=2, sort_keys=True))
 
     # -- stopping --------------------------------------------------------------------------

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 import shutil
 
 import numpy as np
@@ -152,7 +153,6 @@ def test_gap_figure_from_its_table(tmp_path):
 
 
 def test_init_overrides_come_from_the_policy_card(tmp_path):
-    import json
 
     from harness.policies import shipped_policy_path
 
@@ -224,5 +224,19 @@ def test_train_init_reads_the_policy_file_once(tmp_path, monkeypatch):
         want = real_load(shipped).state_dict()
         got = trainer.model.policy.state_dict()
         assert all(torch.equal(got[k], v) for k, v in want.items()), "the model starts from the file's weights"
+        trainer._write_card(tmp_path / "p.zip", "final")
+        card = json.loads((tmp_path / "p.card.json").read_text())
+        # the card names the start by its repo path, the same in every clone (the config keeps it absolute for --resume)
+        assert cfg.init_policy == str(shipped)
+        assert card["init_policy"]["path"] == "reports/full-curriculum/policies/polish_wide_s2.zip"
     finally:
         trainer.close()
+
+
+def test_repo_relative_only_rewrites_paths_inside_the_checkout(tmp_path):
+    from harness.config import REPO_ROOT, repo_relative
+
+    assert repo_relative(REPO_ROOT / "curriculum" / "full.toml") == "curriculum/full.toml"
+    assert repo_relative(str(tmp_path / "x.zip")) == str(tmp_path / "x.zip")  # outside: unchanged
+    assert repo_relative("runs/a/final_policy.zip") == "runs/a/final_policy.zip"  # already relative
+    assert repo_relative("shipped") == "shipped"
