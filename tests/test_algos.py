@@ -454,7 +454,8 @@ def test_rollout_scales_rewards_and_bootstraps_time_outs():
     ids=["rnd+sil", "predictor-in-epoch-1-only", "multidiscrete"],
 )
 def test_speed_ups_change_no_bit(monkeypatch, overrides, env_kwargs):
-    """foreach Adam and unchecked distributions train exactly as torch's defaults (per-tensor Adam, checks on)."""
+    """foreach Adam, unchecked distributions and the RND targets embedded once per rollout train exactly as
+    torch's defaults (per-tensor Adam, checks on) and a target forward pass in every predictor minibatch."""
     fast = train(tiny(**overrides), seed=4, **env_kwargs)
     groups = fast.policy.optimizer.param_groups
     assert len(groups) == 2 and all(g["foreach"] for g in groups), "both groups (policy, RND predictor) use foreach"
@@ -466,6 +467,7 @@ def test_speed_ups_change_no_bit(monkeypatch, overrides, env_kwargs):
     monkeypatch.setattr(
         ActorCriticRNDPolicy, "_get_action_dist_from_latent", ActorCriticPolicy._get_action_dist_from_latent
     )
+    monkeypatch.setattr(RND, "predictor_loss", lambda self, obs, target: RND.prediction_error(self, obs).mean())
     default = train(tiny(**overrides), seed=4, **env_kwargs)
     assert not any(g["foreach"] for g in default.policy.optimizer.param_groups)
     assert_same(policy_state(fast), policy_state(default))
@@ -474,13 +476,16 @@ def test_speed_ups_change_no_bit(monkeypatch, overrides, env_kwargs):
 
 
 def test_predictor_rows_are_the_masked_rows_of_the_minibatch():
-    """The predictor gathers only its rows of each minibatch: the same values, in the same order, as masking all."""
+    """The predictor gathers only its rows of each minibatch: the same values, in the same order, as masking all;
+    their target embeddings, gathered from the rollout's, are the target net's on those rows, bit for bit."""
     model = train(tiny(), seed=2)
-    buf = model.rollout_buffer
+    buf, rnd = model.rollout_buffer, model.policy.rnd
     for data in buf.get(64):
         chosen = th.rand(len(data.indices)) < 0.25
         masked = th.as_tensor(buf.rnd_obs[data.indices])[chosen]
-        assert th.equal(buf.rnd_obs_rows(data.indices[chosen.numpy()]), masked)
+        obs, target = buf.rnd_rows(data.indices[chosen.numpy()])
+        assert th.equal(obs, masked)
+        assert th.equal(target, rnd.embed_target(masked))
         assert len(masked) > 0
 
 

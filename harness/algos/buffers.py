@@ -30,7 +30,7 @@ class RNDRolloutBufferSamples(NamedTuple):
     """SB3's ``RolloutBufferSamples`` fields plus the intrinsic values and the minibatch's row indices.
 
     The RND inputs are not gathered here: the predictor trains on a random part of each
-    minibatch (``rnd_update_proportion``), and :meth:`HarnessRolloutBuffer.rnd_obs_rows`
+    minibatch (``rnd_update_proportion``), and :meth:`HarnessRolloutBuffer.rnd_rows`
     gathers only those rows (the same values as gathering all and masking, a quarter of the copying).
     """
 
@@ -59,9 +59,11 @@ class HarnessRolloutBuffer(RolloutBuffer):
         n_envs: int = 1,
         with_rnd: bool = False,
         rnd_obs_dim: int = 0,
+        rnd_target_dim: int = 0,
     ):
         self.with_rnd = with_rnd
         self.rnd_obs_dim = rnd_obs_dim
+        self.rnd_target_dim = rnd_target_dim
         super().__init__(buffer_size, observation_space, action_space, device, gae_lambda, gamma, n_envs)
 
     def reset(self) -> None:
@@ -75,6 +77,9 @@ class HarnessRolloutBuffer(RolloutBuffer):
             self.rewards_int = np.zeros(shape, dtype=np.float32)
             self.returns_int = np.zeros(shape, dtype=np.float32)
             self.rnd_obs = np.zeros((*shape, self.rnd_obs_dim), dtype=np.float32)
+            #: RND target embeddings of ``rnd_obs``, (buffer_size * n_envs, rnd_target_dim) in time-major
+            #: rows (t * n_envs + e; not flattened env-major as the arrays above), set by the algorithm
+            self.rnd_target = th.zeros((0, self.rnd_target_dim), device=self.device)
 
     def add_extras(
         self,
@@ -141,6 +146,13 @@ class HarnessRolloutBuffer(RolloutBuffer):
             obs, actions, values, log_prob, advantages, returns, values_int, returns_int, batch_inds
         )
 
-    def rnd_obs_rows(self, rows: np.ndarray) -> th.Tensor:
-        """The normalised next observations of flattened rollout ``rows`` (call inside :meth:`get`)."""
-        return th.as_tensor(self.rnd_obs[rows], device=self.device)
+    def rnd_rows(self, rows: np.ndarray) -> tuple[th.Tensor, th.Tensor]:
+        """Normalised next observations of flattened rollout ``rows`` and their target embeddings (in :meth:`get`).
+
+        The frozen target's embeddings were computed once for the rollout (its RND bonus);
+        gathering them gives the values the target net computes on the gathered rows
+        (``tests/test_algos.py``), without a forward pass per minibatch.
+        """
+        obs = th.as_tensor(self.rnd_obs[rows], device=self.device)
+        env, step = np.divmod(rows, self.buffer_size)  # flattened env-major row = env * buffer_size + step
+        return obs, self.rnd_target[th.as_tensor(step * self.n_envs + env, device=self.device)]

@@ -12,7 +12,8 @@
 ``train``
     Without RND: SB3's ``PPO.train`` unchanged. With RND: the same PPO loop plus the
     intrinsic value loss and the predictor loss on a random ``rnd_update_proportion`` of
-    each minibatch, in the first ``rnd_update_epochs`` epochs (default: all). With SIL:
+    each minibatch, in the first ``rnd_update_epochs`` epochs (default: all); the frozen
+    target's embeddings come from the rollout's bonus pass, not a forward pass per minibatch. With SIL:
     ``sil_updates_per_iteration`` prioritised SIL steps after the PPO epochs, through the
     policy's Adam (as in the reference PPO+SIL).
 
@@ -165,7 +166,11 @@ class PPORNDSIL(PPO):
         obs_shape = self.observation_space.shape
         assert obs_shape is not None, f"observation space {self.observation_space} has no shape"
         obs_dim = int(np.prod(obs_shape))
-        self.rollout_buffer_kwargs = {"with_rnd": cfg.rnd, "rnd_obs_dim": obs_dim if cfg.rnd else 0}
+        self.rollout_buffer_kwargs = {
+            "with_rnd": cfg.rnd,
+            "rnd_obs_dim": obs_dim if cfg.rnd else 0,
+            "rnd_target_dim": cfg.rnd_output_dim if cfg.rnd else 0,
+        }
         super()._setup_model()
         self.sil_buffer = None
         if cfg.sil:
@@ -362,8 +367,11 @@ class PPORNDSIL(PPO):
         with th.no_grad():
             norm_obs = rnd.normalize_obs(th.as_tensor(flat, device=self.device))
             # chunks keep the activations in cache: ~2.5x faster than one 100k-row pass on CPU
-            raw_t = th.cat([rnd.prediction_error(chunk) for chunk in th.split(norm_obs, _RND_CHUNK)])
+            chunks = th.split(norm_obs, _RND_CHUNK)
+            targets = [rnd.embed_target(chunk) for chunk in chunks]
+            raw_t = th.cat([rnd.prediction_error(chunk, target) for chunk, target in zip(chunks, targets)])
             raw = raw_t.cpu().numpy().reshape(n_steps, n_envs)
+        buffer.rnd_target = th.cat(targets)  # time-major rows; the predictor's minibatches gather from it
         filtered = np.empty(raw.shape, dtype=np.float64)  # non-episodic discounted forward filter per env
         running = self._rnd_return_filter
         assert running is not None  # sized in _setup_model
@@ -425,7 +433,7 @@ class PPORNDSIL(PPO):
                     chosen = th.rand(len(data.indices), device=self.device) < cfg.rnd_update_proportion
                     if bool(chosen.any()):
                         rows = data.indices[chosen.cpu().numpy()]
-                        rnd_loss = rnd.predictor_loss(self.rollout_buffer.rnd_obs_rows(rows))
+                        rnd_loss = rnd.predictor_loss(*self.rollout_buffer.rnd_rows(rows))
                         loss = loss + rnd_loss
                         logs["rnd"].append(rnd_loss.item())
                     else:

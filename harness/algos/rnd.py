@@ -114,12 +114,21 @@ class RND(nn.Module):
         x = obs.reshape(obs.shape[0], -1).to(th.float32)
         return ((x - mean) / std).clamp_(-self.obs_clip, self.obs_clip)
 
-    def prediction_error(self, norm_obs: th.Tensor) -> th.Tensor:
-        """Per-sample mean squared error between predictor and target, shape (N,)."""
+    def embed_target(self, norm_obs: th.Tensor) -> th.Tensor:
+        """The frozen target's embedding f(x), shape (N, output_dim), without gradient."""
         with th.no_grad():
-            target = self.target(norm_obs)
+            return self.target(norm_obs)
+
+    def prediction_error(self, norm_obs: th.Tensor, target: th.Tensor | None = None) -> th.Tensor:
+        """Per-sample mean squared error between predictor and target, shape (N,).
+
+        :param target: ``embed_target(norm_obs)`` if already computed (the target never
+            changes, so a rollout's embeddings serve all its PPO epochs); ``None`` computes it.
+        """
+        if target is None:
+            target = self.embed_target(norm_obs)
         return (self.predictor(norm_obs) - target).pow(2).mean(dim=1)
 
-    def predictor_loss(self, norm_obs: th.Tensor) -> th.Tensor:
-        """Mean prediction error of a batch: the predictor's training loss."""
-        return self.prediction_error(norm_obs).mean()
+    def predictor_loss(self, norm_obs: th.Tensor, target: th.Tensor | None = None) -> th.Tensor:
+        """Mean prediction error of a batch: the predictor's loss (``target`` as in :meth:`prediction_error`)."""
+        return self.prediction_error(norm_obs, target).mean()
