@@ -47,6 +47,12 @@ def load_scenarios(path: str | Path | None = None, world: WorldBox | None = None
     world = world or WorldBox()
     out: dict[str, dict[str, Mission]] = {}
     for scen, body in data.items():
+        require(
+            not is_random_scenario(scen),
+            f"{p}: scenario name {scen!r} is reserved for random missions ('random', '{RANDOM_PREFIX}<preset>'); "
+            f"rename it, e.g. [my_{scen}.cases.a]",
+        )
+        require("/" not in scen, f"{p}: scenario name {scen!r} has a '/' (it separates scenario/case); rename it")
         if not isinstance(body, dict) or "cases" not in body:
             raise ConfigError(
                 f"{p}: scenario {scen!r} needs a [{scen}.cases.<name>] table with goals = [[n, e, h], ...]"
@@ -57,6 +63,10 @@ def load_scenarios(path: str | Path | None = None, world: WorldBox | None = None
         if not isinstance(body["cases"], dict):
             raise ConfigError(f"{p}: {scen}.cases must be a table of [{scen}.cases.<name>] entries with goals")
         for case, cbody in body["cases"].items():
+            require(
+                "/" not in case,
+                f"{p}: case name {scen}.cases.{case!r} has a '/' (it separates scenario/case); rename it",
+            )
             if not isinstance(cbody, dict) or "goals" not in cbody:
                 raise ConfigError(f"{p}: {scen}.cases.{case} needs goals = [[north_m, east_m, altitude_m], ...]")
             unknown = sorted(set(cbody) - {"description", "goals"})
@@ -138,7 +148,13 @@ class RandomMissionGenerator:
             )
             if all(inner.contains(g) for g in goals):
                 return Mission(tuple(goals), name=f"random/n{self.n_subgoals}")
-        raise ConfigError("could not draw a random mission inside the world box; shorten leg_length_m")
+        raise ConfigError(
+            f"could not draw a random mission of {self.n_subgoals} subgoals (legs {self.leg_length_m} m, altitudes "
+            f"{self.altitude_m} m, {self.margin_m:g} m from the edges) inside the world box (north "
+            f"{world.north_min_m:g}..{world.north_max_m:g} m, east {world.east_min_m:g}..{world.east_max_m:g} m, "
+            f"altitude {world.altitude_min_m:g}..{world.altitude_max_m:g} m) in 1000 draws; give fewer subgoals, "
+            f"shorter legs, a smaller margin_m or altitudes inside the box"
+        )
 
 
 @dataclass(frozen=True)

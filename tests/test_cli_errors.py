@@ -106,6 +106,10 @@ ROWS: list[tuple[list[str], int, str]] = [
     ),
     # -- missions
     (["missions", "--scenarios-file", "{tmp}/scenario_key.toml"], 2, "unknown key(s) ['descriptio'] in [s]"),
+    (["missions", "--scenarios-file", "{tmp}/reserved.toml"], 2, "scenario name 'random' is reserved for random"),
+    (["missions", "--scenarios-file", "{tmp}/slash_scenario.toml"], 2, "scenario name 's/1' has a '/'"),
+    (["missions", "--scenarios-file", "{tmp}/slash_case.toml"], 2, "case name s.cases.'a/b' has a '/'"),
+    (["missions", "--preset", "paper", "--subgoals", "40"], 2, "could not draw a random mission of 40 subgoals (legs"),
     (["missions", "--n", "-1"], 2, "--n: -1 is not allowed"),
     (["missions", "--max-rows", "-1"], 2, "--max-rows: -1 is not allowed"),
     (["missions", "--seed", "-1"], 2, "--seed: -1 is not allowed"),
@@ -252,6 +256,9 @@ def tmp(tmp_path_factory) -> Path:
     (d / "env_not_table.toml").write_text('extends = "paper.toml"\nenv = 5\n')
     (d / "bad_budget.toml").write_text('extends = "paper.toml"\n[budgets]\npaper = -1.0\n')
     (d / "case_key.toml").write_text("[s.cases.a]\ngoals = [[60000.0, 0.0, 5000.0]]\nradius_m = 500.0\n")
+    (d / "reserved.toml").write_text("[random.cases.a]\ngoals = [[60000.0, 0.0, 5000.0]]\n")
+    (d / "slash_scenario.toml").write_text('["s/1".cases.a]\ngoals = [[60000.0, 0.0, 5000.0]]\n')
+    (d / "slash_case.toml").write_text('[s.cases."a/b"]\ngoals = [[60000.0, 0.0, 5000.0]]\n')
     (d / "scenario_key.toml").write_text('[s]\ndescriptio = "x"\n[s.cases.a]\ngoals = [[60000.0, 0.0, 5000.0]]\n')
     (d / "script_key.toml").write_text("[[event]]\nat_s = 5\nteleport = [60000.0, 0.0, 5000.0]\n")
     f16 = (REPO_ROOT / "aircraft" / "f16.toml").read_text()
