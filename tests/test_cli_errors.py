@@ -171,6 +171,12 @@ ROWS: list[tuple[list[str], int, str]] = [
     (["reproduce", "--seeds", "0"], 2, "--seeds: 0 is not allowed"),
     (["calibrate", "--aircraft", "sopwith"], 2, "unknown aircraft 'sopwith'"),
     (["calibrate", "--write-twin"], 2, "--write-twin writes the lagged twin that --twin fits; add --twin"),
+    (
+        ["evaluate", "--policy", "scripted", "--twin", "lagged", "--aircraft", "c172p"]
+        + ["--scenarios", "scenario1/a", "--trials", "1", "--out", "{tmp}/e"],
+        2,
+        "run `uav-harness calibrate --aircraft c172p --twin --write-twin`",
+    ),
     (["calibrate", "--json", "{tmp}/empty"], 2, "is a folder; give the JSON file to write"),
     # -- files of the wrong kind: a binary file as TOML or CSV, a folder as a file, an empty scenarios file
     (["train", "--config", "{tmp}/binary.toml", "--run-dir", "{tmp}/r", *R], 2, "binary.toml' is not UTF-8 text"),

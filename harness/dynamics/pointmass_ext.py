@@ -140,7 +140,7 @@ def twin_params(aircraft, twin: str) -> TwinParams:
     if not section:
         raise ConfigError(
             f"twin='lagged' needs a [pointmass.twin] table in aircraft {aircraft.name!r}; "
-            f"run `uav-harness calibrate --aircraft {aircraft.name} --write` or use twin='paper'"
+            f"run `uav-harness calibrate --aircraft {aircraft.name} --twin --write-twin` or use twin='paper'"
         )
     return from_mapping(TwinParams, dict(section), where="pointmass.twin")
 
