@@ -170,6 +170,8 @@ ROWS: list[tuple[list[str], int, str]] = [
     (["demo", "--jsbsim-trials", "-2"], 2, "--jsbsim-trials: -2 is not allowed"),
     (["reproduce", "--seeds", "0"], 2, "--seeds: 0 is not allowed"),
     (["calibrate", "--aircraft", "sopwith"], 2, "unknown aircraft 'sopwith'"),
+    (["bench", "learn", "--out", "{tmp}/file.txt"], 2, "--out '{tmp}/file.txt' is a file, not a folder"),
+    (["bench", "learn", "--out", "{tmp}/badcard"], 2, "is not empty; `bench learn` times a new run"),
     (["calibrate", "--write-twin"], 2, "--write-twin writes the lagged twin that --twin fits; add --twin"),
     (
         ["evaluate", "--policy", "scripted", "--twin", "lagged", "--aircraft", "c172p"]

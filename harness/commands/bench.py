@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from harness.commands.argtypes import SEED, positive_float, positive_int
 from harness.config import ConfigError
@@ -56,6 +57,15 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--components belongs to `bench train`, not `bench {args.what}`; drop it")
     if args.what == "train" and args.out:
         raise ConfigError("--out belongs to `bench learn` (it keeps the run folder), not `bench train`; drop it")
+    if args.what == "learn" and args.out:  # the trainer's own checks speak of --run-dir, a flag bench does not have
+        out = Path(args.out)
+        if out.is_file():
+            raise ConfigError(f"--out {args.out!r} is a file, not a folder; choose a new folder such as runs/NAME")
+        if out.is_dir() and any(out.iterdir()):
+            raise ConfigError(
+                f"--out {args.out!r} is not empty; `bench learn` times a new run: choose a new folder such as "
+                f"runs/NAME (continue a run in it with `uav-harness train --resume {args.out}`)"
+            )
     if args.what == "env" and args.dynamics == "pointmass":
         from harness.bench import bench_env_pointmass
 
