@@ -105,7 +105,10 @@ class StageConfig:
             self.n_goals_max == 0 or self.n_goals_max >= self.n_goals,
             f"{where}: n_goals_max={self.n_goals_max} must be 0 (fixed n_goals) or >= n_goals={self.n_goals}",
         )
-        require(self.max_episode_steps >= 1, f"{where}: max_episode_steps must be >= 1")
+        require(
+            self.max_episode_steps >= 1,
+            f"{where}: max_episode_steps={self.max_episode_steps} must be >= 1 (agent steps of 1 s)",
+        )
         require(
             len(self.leg_length_m) == 2 and 0 < self.leg_length_m[0] <= self.leg_length_m[1],
             f"{where}: leg_length_m={list(self.leg_length_m)} must be [lo, hi] with 0 < lo <= hi",
