@@ -47,6 +47,7 @@ __all__ = [
     "local_to_geodetic",
     "geodetic_to_local",
     "export_acmi",
+    "FINITE_COLUMNS",
 ]
 
 DEFAULT_REFERENCE_LAT_DEG = 36.0
@@ -58,6 +59,8 @@ BACKEND_ACMI_COLORS = {"pointmass": "Blue", "jsbsim": "Red"}
 _AIRCRAFT_ID0 = 0x100
 _GOAL_ID0 = 0x10000
 _TRIAL_KEY = ["backend", "policy", "policy_stage", "scenario", "case", "seed", "trial"]
+#: columns that must be finite in every exported row (the frame times and the positions)
+FINITE_COLUMNS = ("t_s", "north_m", "east_m", "altitude_m")
 
 
 @overload
@@ -148,6 +151,12 @@ def export_acmi(
     traj = validate_table(trajectories, TRAJECTORIES_SCHEMA, Path(path), "trajectories")
     if traj.empty:
         raise ValueError("no trajectory rows to export; check the --scenario/--case/--trial/--backend filters")
+    finite = np.isfinite(traj[list(FINITE_COLUMNS)].to_numpy(dtype=float)).all(axis=1)
+    if not finite.all():
+        raise ValueError(
+            f"{int((~finite).sum())} of {len(traj)} trajectory rows have a NaN or infinite "
+            f"{'/'.join(FINITE_COLUMNS)}; ACMI needs finite times and positions: drop those trials or re-evaluate"
+        )
     traj = traj.sort_values(_TRIAL_KEY + ["t_s"], kind="stable").reset_index(drop=True)
     frames: dict[float, list[str]] = {}
 

@@ -253,6 +253,17 @@ def reproduce(
     label = label.strip()
     if label and not all(ch.isalnum() or ch in "-_." for ch in label):
         raise ConfigError(f"--label {label!r}: use letters, digits, '-', '_' or '.' (it names folders)")
+    for flag, given, folder, example in (
+        ("--runs-dir", runs_dir, Path(runs_dir) / budget, "runs/reproduce"),
+        ("--out", out, Path(out) / "results", "reports/reproduce"),
+    ):
+        for q in (folder, *folder.parents):
+            if q.exists() and not q.is_dir():
+                where = "is" if q == Path(given) else f"cannot hold folders: {str(q)!r} is"
+                raise ConfigError(
+                    f"{flag} {str(given)!r} {where} an existing file, not a folder; give a folder path (created "
+                    f"if missing), e.g. {flag} {example}"
+                )
     config = _config_path(str(config))
     baseline = None if baseline_config is None else _config_path(str(baseline_config))
     prefix = f"{label}_" if label else ""

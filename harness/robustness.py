@@ -32,6 +32,9 @@ from harness.config import ConfigError, require
 from harness.disturbance import TURBULENCE_LEVELS, Disturbance, TurbulenceLevel
 from harness.provenance import command_line
 
+#: characters a policy label may use besides letters and digits (labels name result folders)
+LABEL_CHARS = "-_.:+"
+
 
 @dataclass(frozen=True)
 class RobustnessPlan:
@@ -66,8 +69,32 @@ class RobustnessPlan:
             not self.labels or len(self.labels) == len(self.policies),
             f"robustness: {len(self.labels)} labels for {len(self.policies)} policies; give one per policy",
         )
+        for lab in self.labels:
+            require(
+                bool(lab) and not lab.startswith(".") and all(ch.isalnum() or ch in LABEL_CHARS for ch in lab),
+                f"robustness: --label {lab!r} is not allowed: a label names result folders, so use letters, digits "
+                f"and {' '.join(repr(c) for c in LABEL_CHARS)} (no '/', no leading '.'), e.g. robust-s0",
+            )
+        tags = self.tags()
+        dups = sorted({t for t in tags if tags.count(t) > 1})
+        require(
+            not dups,
+            f"robustness: label(s) {dups} given to more than one policy ({' '.join(self.policies)}), which would "
+            f"merge their results; give each --policy its own --label"
+            if self.labels
+            else f"robustness: policies {list(self.policies)} share the name(s) {dups}, which would merge their "
+            f"results; give one distinct --label per --policy",
+        )
         for w in (*self.wind_speeds_mps, self.turbulence_wind_mps):
             Disturbance(wind_mps=w, wind_from_deg=self.wind_from_deg).validate()
+
+    def tags(self) -> list[str]:
+        """Folder name of each policy under ``OUT/results/<backend>/``: its label, else its name or file stem."""
+        labels: tuple[str | None, ...] = self.labels or tuple(None for _ in self.policies)
+        return [
+            label or (Path(spec).stem if spec not in ("shipped", "scripted") else spec)
+            for spec, label in zip(self.policies, labels)
+        ]
 
     def cells(self) -> dict[str, list[tuple[float, str]]]:
         """Sweep name -> its (wind_mps, turbulence) points."""
@@ -98,8 +125,7 @@ def run_sweep(plan: RobustnessPlan, out: str | Path, progress: bool = True) -> p
     done = 0
     for backend in plan.backends:
         trials = plan.jsbsim_trials if backend == "jsbsim" else plan.trials
-        for spec, label in zip(plan.policies, labels):
-            tag = label or (Path(spec).stem if spec not in ("shipped", "scripted") else spec)
+        for spec, label, tag in zip(plan.policies, labels, plan.tags()):
             for wind, level in points:
                 turbulence = cast(TurbulenceLevel, level)  # a level: plan.validate() checked it
                 dist = Disturbance(

@@ -60,6 +60,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterator
 
 from harness.atomic import atomic_path, atomic_write_text
+from harness.commands.argtypes import SEED_MAX
 from harness.config import ConfigError, RunInterrupted, data_dir, dump_toml, load_toml, require
 
 #: A running task rewrites its status file this often (seconds) ...
@@ -138,7 +139,10 @@ class EvaluationSpec:
         require(len(self.stages) >= 1, f'evaluation {self.name!r}: stages is empty; use ["final"]')
         require(self.workers >= 1, f"evaluation {self.name!r}: workers={self.workers} must be >= 1")
         require(self.max_episode_steps >= 1, f"evaluation {self.name!r}: max_episode_steps must be >= 1")
-        require(self.seed >= 0, f"evaluation {self.name!r}: seed={self.seed} must be >= 0")
+        require(
+            0 <= self.seed <= SEED_MAX,
+            f"evaluation {self.name!r}: seed={self.seed} must be >= 0 and <= {SEED_MAX} (0 .. 2**32 - 1)",
+        )
         require(
             all(k >= 0 for k in self.random_subgoals),
             f"evaluation {self.name!r}: random_subgoals={list(self.random_subgoals)} must list subgoal counts >= 0, "
@@ -226,9 +230,11 @@ def load_sweep(path: str | os.PathLike) -> SweepSpec:
         require(len(set(shown)) == len(shown), f"axis {key!r} = {values!r} repeats a value; list each once")
         require(key not in RESULT_COLUMNS, f"axis {key!r} clashes with a results column; rename it")
         if key == "seed":
+            bad = [v for v in values if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= SEED_MAX]
             require(
-                all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in values),
-                f"axis seed = {values!r} must list integers >= 0",
+                not bad,
+                f"axis seed = {values!r} must list integers >= 0 and <= {SEED_MAX} (0 .. 2**32 - 1); "
+                f"change {bad} in the sweep file {str(p)!r}",
             )
         if key == "curriculum":
             require(
@@ -723,11 +729,31 @@ def eval_cell(cell_dir: str, key: str, ev: EvaluationSpec, backend: str, stage: 
 
 # ----------------------------------------------------------------------------- status of a sweep folder
 def _sweep_json(out: Path) -> dict:
-    meta = _read_json(out / "sweep.json")
-    if meta is None:
+    path = out / "sweep.json"
+    if not path.is_file():
         raise ConfigError(
             f"{out} is not a sweep folder (no sweep.json); run `uav-harness sweep SWEEP.toml --out {out}`"
         )
+    try:
+        meta = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        meta, why = None, f"{type(e).__name__}: {e}"
+    else:
+        why = "it does not list the sweep's axes and cells"
+    ok = (
+        isinstance(meta, dict)
+        and "name" in meta
+        and isinstance(meta.get("axes"), list)
+        and isinstance(meta.get("cells"), list)
+        and all(isinstance(a, dict) and "key" in a for a in meta["axes"])
+        and all(isinstance(c, dict) and {"id", "axes", "evaluations"} <= set(c) for c in meta["cells"])
+    )
+    if not ok:
+        raise ConfigError(
+            f"{path} is corrupt ({why}); rerun `uav-harness sweep SWEEP.toml --out {out}` with the same sweep "
+            f"file to rewrite it (finished cells are kept), or remove the folder {out}"
+        )
+    assert isinstance(meta, dict)
     return meta
 
 
@@ -1019,6 +1045,53 @@ def plan_sweep(spec: SweepSpec, out: str | os.PathLike) -> SweepPlan:
     return plan
 
 
+_ADDRESS_RE = re.compile(
+    r"(?:ray://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9.-]*[A-Za-z0-9])?):(?P<port>[0-9]{1,5})"
+)
+_ADDRESS_FORMS = (
+    "`auto` (the Ray cluster this machine belongs to), ray://HOST:PORT (a Ray client, e.g. ray://head:10001) "
+    "or HOST:PORT (the cluster's head, e.g. 10.0.0.5:6379)"
+)
+#: seconds to wait for the TCP port of ``--address HOST:PORT`` before giving up
+ADDRESS_PROBE_S = 5.0
+
+
+def check_ray_address(address: str) -> tuple[str, int] | None:
+    """Validate the form of a ``--address``; returns (host, port), or None for ``auto``.
+
+    Raises :class:`ConfigError` naming the value, the allowed forms and the fix.
+    """
+    if address == "auto":
+        return None
+    m = _ADDRESS_RE.fullmatch(address)
+    if m is None or not 1 <= int(m["port"]) <= 65535:
+        raise ConfigError(
+            f"--address {address!r} is not allowed: give {_ADDRESS_FORMS}, or drop --address to start a local "
+            f"Ray instance"
+        )
+    return m["host"].strip("[]"), int(m["port"])
+
+
+def _address_error(address: str, why: str) -> ConfigError:
+    return ConfigError(
+        f"cannot connect to the Ray cluster at --address {address!r} ({why}); start one with `ray start --head` "
+        f"(then use --address auto), check the host and port, or drop --address to use a local Ray instance"
+    )
+
+
+def probe_ray_address(address: str, timeout_s: float = ADDRESS_PROBE_S) -> None:
+    """Check the form of ``address`` and, for HOST:PORT forms, that its TCP port answers (fast failure)."""
+    import socket
+
+    hp = check_ray_address(address)
+    if hp is None:
+        return
+    try:
+        socket.create_connection(hp, timeout=timeout_s).close()
+    except OSError as e:
+        raise _address_error(address, f"{hp[0]}:{hp[1]} does not answer: {e.strerror or e}") from None
+
+
 def _init_ray(address: str | None, num_cpus: int | None) -> bool:
     """Connect to ``address`` or start the embedded local instance; True if this call started Ray."""
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no usage reports (and no network) from a sweep
@@ -1033,7 +1106,19 @@ def _init_ray(address: str | None, num_cpus: int | None) -> bool:
         "configure_logging": True,
     }
     if address:
-        ray.init(address=address, **kw)
+        import warnings
+
+        check_ray_address(address)
+        # Ray warns (with its source line) before raising on a client timeout: keep only our one line then
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                ray.init(address=address, **kw)
+            except (ConnectionError, TimeoutError) as e:
+                ray.shutdown()
+                raise _address_error(address, " ".join(str(e).split()) or type(e).__name__) from None
+        for w in caught:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         return True
     for attempt in range(1, STARTUP_ATTEMPTS + 1):
         try:
@@ -1074,6 +1159,8 @@ def run_sweep(
 
     o = Path(out).resolve()
     require(max_parallel is None or max_parallel >= 1, f"--max-parallel {max_parallel} must be >= 1")
+    if address:
+        probe_ray_address(address)  # before anything is written
     o.mkdir(parents=True, exist_ok=True)
     with _file_lock(o / ".driver.lock", f"sweep folder {o}"):
         plan = plan_sweep(spec, o)

@@ -41,14 +41,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from harness.evaluate import evaluate_policy_to
-    from harness.reporting import build_report
-
     if args.trials < 1:
         raise ConfigError(f"--trials {args.trials} must be >= 1")
+    if args.scenarios is not None and not args.scenarios:
+        raise ConfigError(
+            "--scenarios is given without a name: nothing to evaluate; give scenario or scenario/case names, "
+            "e.g. --scenarios scenario1 scenario2/c, or drop --scenarios for all"
+        )
+    from harness.evaluate import evaluate_policy_to  # after the checks: bad input fails before slow imports
+    from harness.reporting import build_report
+
     out = Path(args.out)
+    jsbsim_trials = args.trials if args.jsbsim_trials is None else args.jsbsim_trials
+    plan = [("pointmass", args.trials)] + ([("jsbsim", jsbsim_trials)] if jsbsim_trials > 0 else [])
+    if jsbsim_trials == 0:
+        print("--jsbsim-trials 0: JSBSim skipped, the report covers the point mass only", file=sys.stderr)
     folders = []
-    for backend, n in (("pointmass", args.trials), ("jsbsim", args.jsbsim_trials or args.trials)):
+    for backend, n in plan:
         print(f"evaluating {args.policy} on {backend} ({n} trials per case)", file=sys.stderr)
         folders.append(
             evaluate_policy_to(

@@ -13,7 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from harness.acmi import DEFAULT_REFERENCE_LAT_DEG, DEFAULT_REFERENCE_LON_DEG
+from harness.acmi import DEFAULT_REFERENCE_LAT_DEG, DEFAULT_REFERENCE_LON_DEG, FINITE_COLUMNS
 from harness.commands.argtypes import SEED, existing_dir, float_range, nonneg_int, out_file
 
 
@@ -58,6 +58,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``export-acmi``; returns 0, or 2 with a message naming the problem."""
+    import numpy as np
+
     from harness.acmi import export_acmi
     from harness.reporting.io import TRIAL_KEY, SchemaError, load_missions, load_trajectories
 
@@ -71,6 +73,15 @@ def run(args: argparse.Namespace) -> int:
         missions = load_missions(folder / "missions.csv") if (folder / "missions.csv").is_file() else None
     except SchemaError as e:
         print(f"uav-harness export-acmi: error: {e}", file=sys.stderr)
+        return 2
+    table = folder / "trajectories.parquet"
+    if traj.empty:
+        print(
+            f"uav-harness export-acmi: error: {table} has no rows (the table itself is empty, before any filter): "
+            f"the evaluation recorded no trajectories; rerun `uav-harness evaluate ... --out {folder}` without "
+            f"--no-trajectories",
+            file=sys.stderr,
+        )
         return 2
     sel = traj
     for col in ("scenario", "case", "trial", "seed", "backend", "policy", "policy_stage"):
@@ -86,6 +97,19 @@ def run(args: argparse.Namespace) -> int:
             )
             return 2
         sel = sel[keep]
+    finite = np.isfinite(sel[list(FINITE_COLUMNS)].to_numpy(dtype=float)).all(axis=1)
+    if not finite.all():
+        bad = sel[~finite]
+        cols = [c for c in FINITE_COLUMNS if not np.isfinite(bad[c].to_numpy(dtype=float)).all()]
+        first = bad.iloc[0]
+        print(
+            f"uav-harness export-acmi: error: {table}: {len(bad)} of {len(sel)} selected rows have a NaN or "
+            f"infinite {'/'.join(cols)} (first: {first['scenario']} {first['case']} trial {first['trial']}, "
+            f"{first['backend']}); ACMI needs finite times and positions: re-evaluate into {folder}, or export "
+            f"other trials with --scenario/--case/--trial",
+            file=sys.stderr,
+        )
+        return 2
     path = export_acmi(
         sel, args.out, missions, reference_lat_deg=args.reference_lat_deg, reference_lon_deg=args.reference_lon_deg
     )

@@ -49,7 +49,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="prefix of this config's runs, result folders and policy labels (LABEL:curriculum), so "
         "several configs can share one --out; default: none",
     )
-    p.add_argument("--runs-dir", default="runs/reproduce", help="where training runs go")
+    p.add_argument(
+        "--runs-dir",
+        type=out_dir("training runs folder"),
+        default="runs/reproduce",
+        help="where training runs go (a folder; created if missing)",
+    )
     p.add_argument(
         "--out",
         type=out_dir("report folder"),

@@ -35,8 +35,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--address",
         default=None,
-        help="Ray cluster to use: `auto` (this machine's running cluster) or ray://HOST:10001; "
-        "default: start an embedded local Ray instance",
+        help="Ray cluster to use: `auto` (this machine's running cluster), ray://HOST:PORT (a Ray client, "
+        "e.g. ray://head:10001) or HOST:PORT (the head's GCS, e.g. 10.0.0.5:6379); default: start an embedded "
+        "local Ray instance",
     )
     p.add_argument(
         "--num-cpus",
@@ -88,6 +89,10 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.folder:
         raise ConfigError(f"unexpected argument {args.folder!r}; give the output folder with --out")
+    if args.address is not None:  # a bad or unreachable address fails before the sweep file is read
+        S.check_ray_address(args.address)
+        if not args.dry_run:
+            S.probe_ray_address(args.address)
     spec = S.load_sweep(args.sweep)
     if args.budget is not None or args.trials is not None or args.random_n is not None:
         spec = S.scaled_sweep(spec, args.budget, args.trials, args.random_n)

@@ -103,7 +103,24 @@ def load_sweep_tables(folder: str | Path) -> SweepTables:
     p = Path(folder)
     if not (p / "sweep.json").is_file():
         raise SchemaError(f"{p}: not a sweep folder (no sweep.json); run `uav-harness sweep SWEEP.toml --out {p}`")
-    meta = json.loads((p / "sweep.json").read_text())
+    try:
+        meta = json.loads((p / "sweep.json").read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        meta, why = None, f"{type(e).__name__}: {e}"
+    else:
+        why = "it does not list the sweep's name, axes and cells"
+    if not (
+        isinstance(meta, dict)
+        and "name" in meta
+        and isinstance(meta.get("axes"), list)
+        and isinstance(meta.get("cells"), list)
+        and all(isinstance(a, dict) and "key" in a for a in meta["axes"])
+        and all(isinstance(c, dict) and "id" in c for c in meta["cells"])
+    ):
+        raise SchemaError(
+            f"{p / 'sweep.json'} is corrupt ({why}); rerun `uav-harness sweep SWEEP.toml --out {p}` with the same "
+            f"sweep file to rewrite it (finished cells are kept), or remove the folder {p}"
+        )
     if not (p / "results.parquet").is_file():
         raise SchemaError(f"{p}: no results.parquet; run `uav-harness sweep merge {p}` (or finish the sweep)")
     res = pd.read_parquet(p / "results.parquet")
