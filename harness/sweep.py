@@ -984,6 +984,15 @@ def _write_cell_sources(spec: SweepSpec, out: Path, cells: list[Cell]) -> None:
     from harness.config import to_dict
     from harness.train import load_resolved_config, load_train_config
 
+    try:  # a folder of another sweep: its cells would be orphaned under this sweep's sweep.json
+        other = json.loads((out / "sweep.json").read_text()).get("name")
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
+        other = None  # none there, or corrupt (rewritten below, as its message says)
+    if isinstance(other, str) and other != spec.name:
+        raise ConfigError(
+            f"{out} holds sweep {other!r}, not {spec.name!r} ({spec.path}); use a new --out for this sweep, "
+            f"or remove {out} to replace that sweep"
+        )
     for c in cells:
         run = out / "cells" / c.id
         resolved = run / "config.resolved.toml"

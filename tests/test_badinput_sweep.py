@@ -6,6 +6,7 @@ code and the error line; nothing trains, nothing flies JSBSim and no Ray cluster
 
 from __future__ import annotations
 
+import json
 import shutil
 import socket
 import sys
@@ -248,3 +249,21 @@ def test_export_acmi_library_refuses_nan_time(tmp_path):
 
 if __name__ == "__main__":
     sys.exit(pytest.main([__file__, "-q"]))
+
+
+# ----------------------------------------------------------------------------- a folder of another sweep
+def test_sweep_into_the_folder_of_another_sweep_is_refused(tmp_path):
+    """Writing sweep 'sw' over sweep 'other' would orphan other's cells under sw's sweep.json: refused."""
+    from harness.config import ConfigError
+    from harness.sweep import _write_cell_sources, expand_cells, load_sweep
+
+    spec = load_sweep(_sweep_file(tmp_path))
+    out = tmp_path / "SW"
+    out.mkdir()
+    (out / "sweep.json").write_text(json.dumps({"name": "other", "axes": [], "cells": []}))
+    with pytest.raises(ConfigError, match="holds sweep 'other', not 'sw'"):
+        _write_cell_sources(spec, out, expand_cells(spec))
+    assert json.loads((out / "sweep.json").read_text())["name"] == "other", "the other sweep's record is kept"
+    (out / "sweep.json").write_text(json.dumps({"name": "sw", "axes": [], "cells": []}))
+    _write_cell_sources(spec, out, expand_cells(spec))  # its own folder: rewritten (a rerun, more seeds)
+    assert json.loads((out / "sweep.json").read_text())["name"] == "sw"
