@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 from typing import NoReturn
 
@@ -33,11 +34,57 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+#: A value that starts with a minus sign and is a number or a comma-separated list of numbers
+#: (``-5000,0,5000``, ``-33.9,151.2,5000``, ``-1e3``): never an option, whatever argparse guesses.
+_NEGATIVE_NUMBERS = re.compile(
+    r"-(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?(?:\s*,\s*[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)*"
+)
+
+
 class OneLineErrorParser(argparse.ArgumentParser):
-    """An ``ArgumentParser`` whose usage errors are one line (``uav-harness CMD: error: ...``) and exit code 2."""
+    """An ``ArgumentParser`` whose usage errors are one line (``uav-harness CMD: error: ...``) and exit code 2.
+
+    A flag taking one value accepts a value that starts with a minus sign in the space form too
+    (``fly --goal -5000,0,5000``, ``fly --latlon -33.9,151.2,5000``): argparse alone takes such a
+    token for an unknown option and stops with "expected one argument", so :meth:`parse_known_args`
+    first attaches it to its flag (``--goal=-5000,0,5000``).
+    """
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+    def parse_known_args(self, args=None, namespace=None):
+        args = sys.argv[1:] if args is None else list(args)
+        return super().parse_known_args(self._attach_negative_values(args), namespace)
+
+    def _one_value_flag(self, token: str) -> argparse.Action | None:
+        """The optional action ``token`` names (exactly or as a unique ``--`` prefix) when it takes one value."""
+        action = self._option_string_actions.get(token)
+        if action is None and self.allow_abbrev and token.startswith("--") and "=" not in token:
+            found = {a for s, a in self._option_string_actions.items() if s.startswith(token)}
+            action = found.pop() if len(found) == 1 else None
+        return action if action is not None and action.nargs is None and action.option_strings else None
+
+    def _attach_negative_values(self, args: list[str]) -> list[str]:
+        out: list[str] = []
+        i = 0
+        while i < len(args):
+            token = args[i]
+            if token == "--":  # everything after it is positional
+                return out + args[i:]
+            nxt = args[i + 1] if i + 1 < len(args) else None
+            if (
+                nxt is not None
+                and nxt not in self._option_string_actions
+                and _NEGATIVE_NUMBERS.fullmatch(nxt)
+                and self._one_value_flag(token) is not None
+            ):
+                out.append(f"{token}={nxt}")
+                i += 2
+                continue
+            out.append(token)
+            i += 1
+        return out
 
 
 def build_parser() -> argparse.ArgumentParser:

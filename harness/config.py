@@ -27,6 +27,10 @@ T = TypeVar("T", bound="DataclassInstance")
 #: Repository root when running from a checkout; data folders live beside ``harness/``.
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
+#: Largest seed numpy's legacy global generator (used by SB3's seeding) accepts; seeds are 0 .. SEED_MAX
+#: (``--seed`` flags: :data:`harness.commands.argtypes.SEED`; a training config's ``seed``: ``TrainConfig``).
+SEED_MAX = 2**32 - 1
+
 
 def repo_relative(path: str | Path) -> str:
     """``path`` relative to :data:`REPO_ROOT` when it lies inside the checkout, else unchanged.

@@ -55,6 +55,10 @@ def init_policy_file(policy_path: str | Path) -> Path:
     from harness.policies import shipped_policy_path
 
     p = shipped_policy_path() if str(policy_path) == "shipped" else Path(policy_path)
+    if str(policy_path) and p.is_dir():
+        from harness.policies import policy_fix_for_folder
+
+        raise ConfigError(f"--init {str(policy_path)!r} is a folder, not a policy file; {policy_fix_for_folder(p)}")
     if not p.is_file():
         raise ConfigError(
             f"--init {str(policy_path)!r} is not a policy file; give a trained policy "
@@ -84,9 +88,11 @@ def load_init_state(policy_path: str | Path, sha256: str = "") -> dict:
     try:
         return load_policy(p).state_dict()
     except Exception as e:  # noqa: BLE001 - any unpickling/format problem: the file is not a policy
+        from harness.policies import not_a_policy
+
         raise ConfigError(
-            f"--init {str(policy_path)!r} could not be loaded as an SB3 policy ({type(e).__name__}: {e}); give a "
-            f"trained policy (runs/NAME/final_policy.zip) or 'shipped'"
+            f"--init {str(policy_path)!r} {not_a_policy(p, e)}; give a trained policy (runs/NAME/final_policy.zip) "
+            f"or 'shipped'"
         ) from e
 
 

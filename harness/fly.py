@@ -284,11 +284,14 @@ def check_reachable(
     events: Sequence[GoalEvent],
     airspeed_max_mps: float,
     max_time_s: float,
+    given_s: float | None = None,
 ) -> None:
     """Refuse a mission that cannot be flown within ``max_time_s`` even at the top airspeed.
 
     The bound is the polyline start -> waypoints -> appended goals flown at the aircraft's
-    maximum airspeed: a mission failing it is unreachable whatever the policy.
+    maximum airspeed: a mission failing it is unreachable whatever the policy. ``given_s``:
+    the ``--max-time-s`` as the user gave it, quoted in the message (``max_time_s`` is the
+    limit in whole agent steps it was rounded up to); default ``max_time_s``.
     """
     pts = [w.point for w in waypoints] + [g for e in events if e.action == "append" for g in e.goals]
     length_m = polyline_length_m(np.asarray(pts), start)
@@ -299,7 +302,8 @@ def check_reachable(
             least_s = round(least_s + 0.1, 1)
         raise ConfigError(
             f"the mission is {length_m / 1000:.0f} km of legs from the start; even at the top airspeed "
-            f"{airspeed_max_mps:g} m/s that takes {least_s:g} s > --max-time-s {max_time_s:g}; "
+            f"{airspeed_max_mps:g} m/s that takes {least_s:g} s > --max-time-s "
+            f"{max_time_s if given_s is None else given_s:g}; "
             f"raise --max-time-s (allowed range: >= {least_s:g} s) or shorten the mission"
         )
 
@@ -548,19 +552,22 @@ def fly(
     name: str = "mission",
     progress: ProgressPrinter | None = None,
     policy_stage: str = "final",
+    max_time_s: float | None = None,
 ) -> FlightResult:
     """Fly ``waypoints`` with ``policy``: ``trials`` seeded copies together, events applied in flight.
 
     Validates everything first (:func:`check_waypoints`, :func:`check_reachable`; ConfigError
     before any simulation), then runs :func:`harness.evaluate.run_case` with a
     :class:`FlightRecorder` and assembles the tables and :func:`summarize_flight`'s summary.
+    ``max_time_s``: the ``--max-time-s`` given (quoted in messages; the limit flown is
+    ``env_config``'s, in whole agent steps, see :func:`flight_config`).
     """
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise ConfigError(f"trials={trials!r} must be an integer >= 1")
     check_waypoints(waypoints, env_config.world)
     aircraft = load_aircraft(env_config.aircraft)
-    max_time_s = env_config.max_episode_steps * env_config.agent_dt_s
-    check_reachable(env_config.start, waypoints, events, aircraft.pointmass.airspeed_max_mps, max_time_s)
+    limit_s = env_config.max_episode_steps * env_config.agent_dt_s
+    check_reachable(env_config.start, waypoints, events, aircraft.pointmass.airspeed_max_mps, limit_s, max_time_s)
     mission = Mission(tuple(w.point for w in waypoints), name=name)
     seeds = [seed + t for t in range(trials)]
     recorder = FlightRecorder(events=list(events), agent_dt_s=env_config.agent_dt_s, progress=progress)

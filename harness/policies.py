@@ -57,6 +57,10 @@ class SB3Policy:
 
     def __init__(self, path: str | Path, name: str | None = None, deterministic: bool = False) -> None:
         p = Path(path)
+        if str(path) == "":
+            raise ConfigError(f"--policy '' is empty; {POLICY_FIX}")
+        if p.is_dir():
+            raise ConfigError(f"--policy {str(path)!r} is a folder, not a policy file; {policy_fix_for_folder(p)}")
         if not p.is_file():
             raise ConfigError(
                 f"policy file {str(p)!r} does not exist; pass --policy PATH to a trained policy "
@@ -67,7 +71,7 @@ class SB3Policy:
         try:
             self.policy = load_policy(p)
         except Exception as e:  # noqa: BLE001 - report any unpickling/shape problem with the path
-            raise ConfigError(f"policy file {str(p)!r} could not be loaded as an SB3 policy: {e}") from e
+            raise ConfigError(f"--policy {str(path)!r} {not_a_policy(p, e)}; {POLICY_FIX}") from e
         bad = [k for k, v in self.policy.state_dict().items() if v.is_floating_point() and not v.isfinite().all()]
         if bad:
             raise ConfigError(
@@ -108,6 +112,69 @@ class SB3Policy:
         cdf = np.cumsum(probs, axis=1)
         cdf[:, -1] = 1.0
         return (cdf < u[:, None]).sum(axis=1)
+
+
+#: What to give instead of a file that is not a policy (the end of the one-line messages).
+POLICY_FIX = "give a final_policy.zip or policies/<stage>.zip from a run folder, or 'shipped'"
+
+
+def policy_fix_for_folder(folder: Path) -> str:
+    """The fix for a folder given as a policy: a policy file inside it when it holds one (a run folder's
+    final_policy.zip, a checkpoint's model.zip, one of policies/), else :data:`POLICY_FIX`."""
+    try:
+        inside = sorted(p for p in folder.glob("*.zip") if p.is_file())
+    except OSError:
+        inside = []
+    if inside:
+        best = next((p for p in inside if p.name in ("final_policy.zip", "model.zip")), inside[0])
+        return f"give a policy file inside it, e.g. {str(best)!r}, or 'shipped'"
+    return POLICY_FIX
+
+
+def not_a_policy(path: Path, error: BaseException) -> str:
+    """Why ``path`` failed to load as a policy (``error``), in a few words, for a one-line message.
+
+    "could not be loaded as an SB3 policy: not a policy saved by uav-harness train or SB3 (REASON)",
+    REASON from the file's bytes where they tell (empty, not a zip, truncated), else the error's type.
+    """
+    import pickle
+    import zipfile
+
+    try:
+        size = path.stat().st_size
+        with path.open("rb") as f:
+            head = f.read(8)
+    except OSError as e:
+        return f"could not be read ({e.strerror or type(e).__name__})"
+    if size == 0:
+        reason = "the file is empty"
+    elif not zipfile.is_zipfile(path):
+        if head.startswith(b"PK"):
+            reason = "a truncated or damaged zip archive"
+        else:
+            kinds = {b"\x89PNG": "a PNG image", b"\xff\xd8\xff": "a JPEG image", b"%PDF": "a PDF file"}
+            kind = next((k for magic, k in kinds.items() if head.startswith(magic)), "")
+            reason = f"not a zip archive{': ' + kind if kind else ''}"
+    elif not _holds_saved_object(path) or isinstance(
+        error, (KeyError, TypeError, IndexError, AttributeError, EOFError, pickle.UnpicklingError)
+    ):
+        reason = "a zip archive without a saved policy's data"
+    else:
+        text = " ".join(str(error).split())
+        reason = f"{type(error).__name__}: {text[:100]}{'...' if len(text) > 100 else ''}"
+    return f"could not be loaded as an SB3 policy: not a policy saved by uav-harness train or SB3 ({reason})"
+
+
+def _holds_saved_object(path: Path) -> bool:
+    """The zip at ``path`` is a torch archive (``.../data.pkl``) or an SB3 checkpoint (``data``, ``policy.pth``)."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            names = z.namelist()
+    except (OSError, zipfile.BadZipFile):
+        return False
+    return any(n.endswith("/data.pkl") for n in names) or {"data", "policy.pth"} <= set(names)
 
 
 def _read_card(path: Path) -> dict | None:

@@ -53,6 +53,7 @@ from harness import __version__
 from harness.algos.config import AlgoConfig
 from harness.atomic import atomic_path, atomic_write_text
 from harness.config import (
+    SEED_MAX,
     ConfigError,
     RunInterrupted,
     dump_toml,
@@ -145,6 +146,11 @@ class TrainConfig:
         require(self.n_envs >= 1, f"n_envs={self.n_envs} must be >= 1")
         require(self.checkpoint_interval_s > 0, f"checkpoint_interval_s={self.checkpoint_interval_s} must be > 0")
         require(self.first_checkpoint_s > 0, f"first_checkpoint_s={self.first_checkpoint_s} must be > 0")
+        require(
+            0 <= self.seed <= SEED_MAX,
+            f"seed={self.seed} is not allowed: it must be an integer in [0, {SEED_MAX}] (the seeds numpy accepts); "
+            f"set e.g. seed = 0, or give --seed",
+        )
         names = [s.name for s in self.curriculum.stages]
         for s in self.only_stages:
             require(s in names, f"only_stages entry {s!r} is not a stage of the curriculum; stages: {names}")

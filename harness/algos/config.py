@@ -37,12 +37,18 @@ episodes of 100-1000 steps ending with +20 goal / -10 out of box / -5 fuel, -0.0
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 from harness.config import ConfigError
 
 #: Activation names accepted by :attr:`AlgoConfig.activation` (torch.nn class names).
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
+
+
+#: Most ``torch_threads`` allowed: torch and numba start that many threads per process; the largest
+#: machines have a few hundred cores, and a config made on one must still load on a small one.
+MAX_TORCH_THREADS = 256
 
 
 @dataclass(frozen=True)
@@ -114,6 +120,13 @@ class AlgoConfig:
             need(getattr(self, name) > 0, name, "> 0", f"set a positive {name}")
         for name in ("n_steps", "n_epochs", "rnd_output_dim", "sil_buffer_size", "sil_batch_size", "torch_threads"):
             need(getattr(self, name) >= 1, name, "an integer >= 1", f"set {name} to 1 or more")
+        need(
+            self.torch_threads <= MAX_TORCH_THREADS,
+            "torch_threads",
+            f"an integer in [1, {MAX_TORCH_THREADS}]",
+            f"set it to at most this machine's {os.cpu_count() or 1} cores, e.g. 1 or 2 (more threads than cores "
+            f"only slow training; a typo such as 100000 would exhaust memory in numba's thread pool)",
+        )
         need(
             self.batch_size >= 2,
             "batch_size",

@@ -16,8 +16,7 @@ import math
 from pathlib import Path
 from typing import Callable
 
-#: Largest seed numpy's legacy global generator (used by SB3's seeding) accepts.
-SEED_MAX = 2**32 - 1
+from harness.config import SEED_MAX  # noqa: F401 - re-exported: the seed range of every --seed
 
 
 def _int(text: str, what: str) -> int:
@@ -25,6 +24,16 @@ def _int(text: str, what: str) -> int:
         return int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer; give {what} as a whole number") from None
+
+
+def integer(what: str = "the value") -> Callable[[str], int]:
+    """Any whole number (the range is checked later, by the command, with its own message)."""
+
+    def convert(text: str) -> int:
+        return _int(text, what)
+
+    convert.__name__ = "int"
+    return convert
 
 
 def int_range(low: int, high: int | None = None, what: str = "the value") -> Callable[[str], int]:
@@ -75,6 +84,22 @@ def float_range(
     return convert
 
 
+def number(what: str = "the value") -> Callable[[str], float]:
+    """Any finite float (the range is checked later, by the command or config, with its own message)."""
+
+    def convert(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number; give {what} as a number") from None
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{text} is not allowed: {what} must be a finite number")
+        return v
+
+    convert.__name__ = "float"
+    return convert
+
+
 def positive_float(what: str = "the value") -> Callable[[str], float]:
     """A finite float > 0 (durations, scales)."""
     return float_range(0.0, math.inf, what, low_open=True, high_open=True)
@@ -87,6 +112,27 @@ def name_text(what: str = "the name", example: str = "my_policy") -> Callable[[s
         if not text.strip():
             raise argparse.ArgumentTypeError(
                 f"{text!r} is not allowed: {what} must be a non-empty name; give one, e.g. {example}, or drop the flag"
+            )
+        return text
+
+    convert.__name__ = "name"
+    return convert
+
+
+def case_name(what: str = "the name", example: str = "my_mission") -> Callable[[str], str]:
+    """A name that labels table rows (a mission's case): non-empty and without ``/``.
+
+    The tables join scenario and case as ``scenario/case`` (``evaluate --scenarios``, the report's
+    case keys), so a ``/`` inside a case name would make its key ambiguous.
+    """
+    non_empty = name_text(what, example)
+
+    def convert(text: str) -> str:
+        non_empty(text)
+        if "/" in text:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not allowed: {what} must not contain '/' (tables name cases scenario/case); "
+                f"give e.g. {text.replace('/', '_')}"
             )
         return text
 

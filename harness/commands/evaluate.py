@@ -15,7 +15,7 @@ import json
 import sys
 from typing import TYPE_CHECKING
 
-from harness.commands.argtypes import name_text, out_dir
+from harness.commands.argtypes import SEED, name_text, nonneg_int, number, out_dir, positive_int
 from harness.config import ConfigError, from_mapping
 
 if TYPE_CHECKING:
@@ -48,22 +48,39 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--random-subgoals",
-        type=int,
+        type=nonneg_int("a subgoal count"),
         nargs="*",
         default=None,
         help="subgoal counts of the random missions (default: the preset's; 1 2 3 for --scenarios random)",
     )
-    p.add_argument("--random-n", type=int, default=100, help="random missions drawn per subgoal count and preset")
-    p.add_argument("--trials", type=int, default=30, help="trials per case and per random mission (paper: 30)")
     p.add_argument(
-        "--seed", type=int, default=0, help="seed of trial 0 (trial t uses seed + t) and of the random-mission draws"
+        "--random-n",
+        type=positive_int("the number of random missions"),
+        default=100,
+        help="random missions drawn per subgoal count and preset",
+    )
+    p.add_argument(
+        "--trials",
+        type=positive_int("the number of trials"),
+        default=30,
+        help="trials per case and per random mission (paper: 30)",
+    )
+    p.add_argument(
+        "--seed", type=SEED, default=0, help="seed of trial 0 (trial t uses seed + t) and of the random-mission draws"
     )
     p.add_argument("--dynamics", default="pointmass", help="backend: pointmass or jsbsim")
     p.add_argument("--aircraft", default=None, help="aircraft file (default: the policy card's, else f16)")
-    p.add_argument("--workers", type=int, default=2, help="JSBSim worker processes for a batch of trials")
+    p.add_argument(
+        "--workers",
+        type=positive_int("the number of JSBSim workers"),
+        default=2,
+        help="JSBSim worker processes for a batch of trials",
+    )
     p.add_argument("--obs-mode", default=None, help="observation mode (default: the policy card's, else full)")
     p.add_argument("--deterministic", action="store_true", help="greedy actions instead of sampling")
-    p.add_argument("--max-episode-steps", type=int, default=2000)
+    p.add_argument(
+        "--max-episode-steps", type=positive_int("the episode's step limit"), default=2000, help="time limit in steps"
+    )
     p.add_argument("--no-trajectories", action="store_true", help="skip trajectories.parquet")
     p.add_argument(
         "--json",
@@ -78,16 +95,21 @@ def add_disturbance_arguments(p: argparse.ArgumentParser) -> None:
     """``--wind-mps --wind-from-deg --wind-shear-mps-per-km --turbulence --twin`` (evaluate, robustness)."""
     from harness.disturbance import TURBULENCE_LEVELS
 
-    p.add_argument("--wind-mps", type=float, default=0.0, help="steady wind speed, m/s (default 0: calm air)")
+    p.add_argument(
+        "--wind-mps",
+        type=number("the wind speed in m/s (0..100)"),
+        default=0.0,
+        help="steady wind speed, m/s (default 0: calm air)",
+    )
     p.add_argument(
         "--wind-from-deg",
-        type=float,
+        type=number("the wind direction in degrees (-360..360)"),
         default=270.0,
         help="direction the wind blows from, degrees clockwise from north (default 270: from the west)",
     )
     p.add_argument(
         "--wind-shear-mps-per-km",
-        type=float,
+        type=number("the wind shear in m/s per km (-50..50)"),
         default=0.0,
         help="wind speed change per km above 5 km altitude (default 0)",
     )

@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 from harness.acmi import DEFAULT_REFERENCE_LAT_DEG, DEFAULT_REFERENCE_LON_DEG
-from harness.commands.argtypes import SEED, out_dir
+from harness.commands.argtypes import SEED, case_name, integer, number, out_dir
 from harness.config import ConfigError
 
 EXAMPLE = "uav-harness fly --goal 55000,0,5000 --goal 70000,20000,6000 --goal 26000,8000,5000 --out flights/x"
@@ -67,14 +67,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--ref-lat",
-        type=float,
+        type=number("the reference latitude in degrees (-85..85)"),
         default=DEFAULT_REFERENCE_LAT_DEG,
         help=f"latitude (deg) of the env frame's origin for --latlon and the ACMI file "
         f"(default {DEFAULT_REFERENCE_LAT_DEG}, allowed -85..85)",
     )
     g.add_argument(
         "--ref-lon",
-        type=float,
+        type=number("the reference longitude in degrees (-180..180)"),
         default=DEFAULT_REFERENCE_LON_DEG,
         help=f"longitude (deg) of the origin (default {DEFAULT_REFERENCE_LON_DEG}, allowed -180..180)",
     )
@@ -90,19 +90,39 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--aircraft", default="f16", help="aircraft file in aircraft/ (default f16)")
     p.add_argument("--seed", type=SEED, default=0, help="seed of copy 0; copy t uses seed + t")
     p.add_argument(
-        "--trials", type=int, default=1, help="seeded copies flown together (starts perturbed like evaluation trials)"
+        "--trials",
+        type=integer("the number of copies (>= 1)"),
+        default=1,
+        help="seeded copies flown together (starts perturbed like evaluation trials)",
     )
-    p.add_argument("--workers", type=int, default=2, help="JSBSim worker processes for several copies")
-    p.add_argument("--max-time-s", type=float, default=2000.0, help="sim-time limit of the flight (s)")
+    p.add_argument(
+        "--workers",
+        type=integer("the number of JSBSim workers (>= 1)"),
+        default=2,
+        help="JSBSim worker processes for several copies",
+    )
+    p.add_argument(
+        "--max-time-s",
+        type=number("the time limit in seconds (> 0)"),
+        default=2000.0,
+        help="sim-time limit of the flight (s)",
+    )
     p.add_argument("--obs-mode", default=None, help="observation mode (default: the policy card's, else full)")
-    p.add_argument("--name", default="mission", help="mission name in the tables, figure and ACMI file")
+    p.add_argument(
+        "--name",
+        type=case_name("the mission name", "my_mission"),
+        default="mission",
+        help="mission name in the tables, figure and ACMI file (not empty, no '/')",
+    )
     p.add_argument("--quiet", action="store_true", help="no live progress")
     p.add_argument("--out", type=out_dir(), required=True, metavar="DIR", help="output folder")
     w = p.add_argument_group("wind and turbulence (harness.disturbance; default calm air, the paper's setting)")
-    w.add_argument("--wind-mps", type=float, default=0.0, help="steady wind speed (m/s, 0..100)")
+    w.add_argument(
+        "--wind-mps", type=number("the wind speed in m/s (0..100)"), default=0.0, help="steady wind speed (m/s, 0..100)"
+    )
     w.add_argument(
         "--wind-from-deg",
-        type=float,
+        type=number("the wind direction in degrees (-360..360)"),
         default=0.0,
         help="direction the wind blows from, degrees clockwise from north (270 = from the west)",
     )
@@ -164,7 +184,15 @@ def run(args: argparse.Namespace) -> int:
     cfg = flight_config(make_env_config(base, obs_mode=obs_mode, backend_options=options), args.max_time_s)
     progress = None if args.quiet else ProgressPrinter(sys.stderr)
     result = fly(
-        policy, waypoints, cfg, trials=args.trials, seed=args.seed, events=events, name=args.name, progress=progress
+        policy,
+        waypoints,
+        cfg,
+        trials=args.trials,
+        seed=args.seed,
+        events=events,
+        name=args.name,
+        progress=progress,
+        max_time_s=args.max_time_s,
     )
     out = Path(args.out)
     written = write_flight(result, out, args, cfg, policy, time.perf_counter() - t0)

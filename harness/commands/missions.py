@@ -40,7 +40,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stage", default=None, help="curriculum stage to sample missions from (e.g. stage2_step3)")
     p.add_argument("--preset", default=None, help="random-mission preset of curriculum/random_missions.toml")
     p.add_argument(
-        "--subgoals", type=int, nargs="*", default=None, help="subgoal counts of --preset (default: the preset's)"
+        "--subgoals",
+        type=nonneg_int("a subgoal count"),
+        nargs="*",
+        default=None,
+        help="subgoal counts of --preset (default: the preset's)",
     )
     p.add_argument(
         "--n",

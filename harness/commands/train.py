@@ -47,10 +47,10 @@ def run(args: argparse.Namespace) -> int:
             args.config
             or args.run_dir
             or args.seed is not None
-            or args.budget
+            or args.budget is not None
             or args.n_envs
-            or args.init
-            or args.dynamics
+            or args.init is not None
+            or args.dynamics is not None
         ):
             raise ConfigError(
                 "--resume continues a run with its own config.resolved.toml; drop "
@@ -65,9 +65,17 @@ def run(args: argparse.Namespace) -> int:
             )
             return 0
     else:
+        for flag, value, fix in (
+            ("--init", args.init, "give 'shipped' or a policy .zip, or drop --init to start from fresh networks"),
+            ("--dynamics", args.dynamics, "give pointmass or jsbsim, or drop --dynamics for the config's"),
+        ):
+            if value is not None and not value.strip():
+                raise ConfigError(f"{flag} {value!r} is empty; {fix}")
         if not args.config or not args.run_dir:
             raise ConfigError("give --config CONFIG.toml and --run-dir runs/NAME (or --resume runs/NAME)")
-        cfg = load_train_config(args.config, seed=args.seed, budget=args.budget or "paper")
+        # an empty --budget is refused (load_train_config's message), not read as the default paper budget
+        budget = "paper" if args.budget is None else args.budget
+        cfg = load_train_config(args.config, seed=args.seed, budget=budget)
         cfg = with_overrides(cfg, n_envs=args.n_envs, dynamics=args.dynamics, init=args.init)
         trainer = Trainer.create(cfg, args.run_dir, progress=not args.no_progress)
     final = trainer.run()

@@ -7,7 +7,8 @@ imported lazily so the point-mass path never loads JSBSim.
 from __future__ import annotations
 
 import importlib
-from typing import Any, Callable
+import inspect
+from typing import Any, Callable, Mapping
 
 from harness.config import AircraftConfig, ConfigError, load_aircraft
 from harness.dynamics.base import INITIAL_FIELDS, STATE_FIELDS, BackendState, Divergence, DynamicsBackend
@@ -17,6 +18,55 @@ BACKENDS: dict[str, str | type[DynamicsBackend]] = {
     "pointmass": "harness.dynamics.pointmass:PointMassBackend",
     "jsbsim": "harness.dynamics.jsbsim_backend:JSBSimBackend",
 }
+
+
+#: The keyword options each built-in backend takes through ``[env] backend_options``: its constructor's
+#: keywords less those the env config passes itself (:data:`SET_BY_ENV`). Kept as data so that checking a
+#: config never imports JSBSim; ``tests/test_badinput_train.py`` compares them with the constructors.
+BACKEND_OPTIONS: dict[str, tuple[str, ...]] = {
+    "pointmass": ("integrator", "substep_s"),
+    "jsbsim": ("autopilot", "dt_s", "index_offset", "n_workers", "reuse_exec", "verbose"),
+}
+#: Constructor keywords the env config sets itself (:meth:`harness.envs.config.EnvConfig.backend_kwargs`,
+#: :func:`make_backend`), each with where to set it instead of ``backend_options``.
+SET_BY_ENV: dict[str, str] = {
+    "aircraft": "[env] aircraft",
+    "n": "n_envs (the number of aircraft)",
+    "agent_dt_s": "[env] agent_dt_s",
+    "disturbance": "[env.disturbance]",
+    "twin": "[env] twin",
+    "episode_parameters": "[env.randomize]",
+}
+
+
+def backend_option_names(name: str) -> tuple[str, ...] | None:
+    """The ``backend_options`` keys backend ``name`` accepts, sorted; ``None`` when it takes any
+    (``**options``) or the name is not registered (:func:`backend_class` reports that)."""
+    target = BACKENDS.get(name)
+    if isinstance(target, type):  # registered as a class: read its constructor
+        params = inspect.signature(target.__init__).parameters
+        if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+            return None
+        return tuple(sorted(k for k in list(params)[1:] if k not in SET_BY_ENV))
+    return BACKEND_OPTIONS.get(name)
+
+
+def check_backend_options(name: str, options: Mapping[str, Any]) -> None:
+    """Refuse a ``backend_options`` key backend ``name`` does not take, naming the key, backend and allowed keys."""
+    allowed = backend_option_names(name)
+    if allowed is None:
+        return
+    for key in options:
+        if key in SET_BY_ENV:
+            raise ConfigError(
+                f"backend_options key {key!r} is set by the env config itself, not through backend_options; "
+                f"remove it and use {SET_BY_ENV[key]} instead"
+            )
+        if key not in allowed:
+            raise ConfigError(
+                f"backend_options key {key!r} is not an option of the {name!r} backend; allowed keys: "
+                f"{list(allowed)}; remove it or fix its spelling"
+            )
 
 
 def register_backend(name: str, target: str | type[DynamicsBackend]) -> None:
@@ -50,12 +100,15 @@ def make_backend(
 
 __all__ = [
     "BACKENDS",
+    "BACKEND_OPTIONS",
     "INITIAL_FIELDS",
     "STATE_FIELDS",
     "BackendState",
     "Divergence",
     "DynamicsBackend",
     "backend_class",
+    "backend_option_names",
+    "check_backend_options",
     "make_backend",
     "register_backend",
 ]

@@ -7,6 +7,7 @@ from typing import Literal
 
 from harness.config import require
 from harness.disturbance import Disturbance
+from harness.dynamics import check_backend_options
 from harness.envs.missions import StartState, WorldBox
 from harness.envs.observation import OBS_MODES
 from harness.randomize import Randomization
@@ -109,11 +110,15 @@ class EnvConfig:
             self.miss_radius_m >= self.goal_radius_m,
             f"miss_radius_m={self.miss_radius_m} must be >= goal_radius_m={self.goal_radius_m}",
         )
+        self._validate_backend_options()
         self.world.validate()
         self.disturbance.validate()
         self._validate_randomize()
         start = (self.start.north_m, self.start.east_m, self.start.altitude_m)
         require(self.world.contains(start), f"start point {start} lies outside the world box; move it inside")
+
+    def _validate_backend_options(self) -> None:
+        check_backend_options(self.dynamics, self.backend_options)
 
     def _validate_randomize(self) -> None:
         r, d = self.randomize, self.disturbance
