@@ -22,6 +22,9 @@ row() {
       for i in 1 2 3; do $UH bench env --json > "$O/bench_env_$i.json"; done ;;
     train)     # the trainer (PPO+RND+SIL, curriculum/paper.toml) against plain SB3 on the same batched env
       $UH bench train --json > "$O/bench_train.json" ;;
+    components-t2)  # the shipped config at 2 threads against plain PPO, with the RND / SIL split (issue 12), 15 s each
+      $UH bench train --config curriculum/full_margin_fpa_t2.toml --seconds 15 --components --json \
+        > "$O/bench_train_components_t2_$(git rev-parse --short HEAD).json" ;;
     learn)     # stage 1 of the paper curriculum to 95 % success: wall-clock, steps, episodes
       $UH bench learn --json > "$O/bench_learn.json" ;;
     evaluate)  # the whole `evaluate` command with the shipped policy: 100 trials x its 11 default cases, point mass
