@@ -240,3 +240,28 @@ def test_repo_relative_only_rewrites_paths_inside_the_checkout(tmp_path):
     assert repo_relative(str(tmp_path / "x.zip")) == str(tmp_path / "x.zip")  # outside: unchanged
     assert repo_relative("runs/a/final_policy.zip") == "runs/a/final_policy.zip"  # already relative
     assert repo_relative("shipped") == "shipped"
+
+
+def test_train_init_says_when_the_card_replaces_the_config_observation(tmp_path, monkeypatch, capsys):
+    """`train --config paper_ecv.toml --init shipped`: the card's obs_mode replaces the config's; the CLI says so."""
+    from harness import train as train_mod
+    from harness.commands import train as train_cmd
+    from harness.policies import shipped_policy_path
+
+    def fake_create(cfg, run_dir, progress=True):
+        raise SystemExit(0)
+
+    monkeypatch.setattr(train_mod.Trainer, "create", staticmethod(fake_create))
+    card = json.loads(shipped_policy_path().with_suffix(".card.json").read_text())
+    fields = dict(resume=None, seed=None, budget="quick", n_envs=None, dynamics=None, no_progress=True)
+    args = type(
+        "A",
+        (),
+        dict(
+            fields, config=str(REPO_ROOT / "curriculum" / "paper_ecv.toml"), run_dir=str(tmp_path / "r"), init="shipped"
+        ),
+    )()
+    with pytest.raises(SystemExit):
+        train_cmd.run(args)
+    err = capsys.readouterr().err
+    assert f"--init shipped: its policy card sets obs_mode 'paper' -> {card['obs_mode']!r}" in err, err

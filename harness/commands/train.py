@@ -11,6 +11,7 @@ flags' changes (:func:`harness.train.with_overrides`).
 from __future__ import annotations
 
 import argparse
+import sys
 
 from harness.commands.argtypes import SEED, positive_int
 from harness.config import ConfigError
@@ -76,7 +77,22 @@ def run(args: argparse.Namespace) -> int:
         # an empty --budget is refused (load_train_config's message), not read as the default paper budget
         budget = "paper" if args.budget is None else args.budget
         cfg = load_train_config(args.config, seed=args.seed, budget=budget)
+        given = cfg
         cfg = with_overrides(cfg, n_envs=args.n_envs, dynamics=args.dynamics, init=args.init)
+        if args.init:  # the weights fix the observation and network; say so where they replace the config's
+            changed = [
+                f"{key} {old!r} -> {new!r}"
+                for key, old, new in (
+                    ("obs_mode", given.env.get("obs_mode", "full"), cfg.env.get("obs_mode", "full")),
+                    ("algo.net_arch", list(given.algo.net_arch), list(cfg.algo.net_arch)),
+                )
+                if old != new
+            ]
+            if changed:
+                print(
+                    f"--init {args.init}: its policy card sets {', '.join(changed)} (the config's value replaced)",
+                    file=sys.stderr,
+                )
         trainer = Trainer.create(cfg, args.run_dir, progress=not args.no_progress)
     final = trainer.run()
     print(
