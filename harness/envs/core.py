@@ -343,6 +343,12 @@ class GoalCore:
         self.config = config
         self.n = int(n)
         self.aircraft = load_aircraft(config.aircraft)
+        capacity_kg = self.aircraft.pointmass.fuel_capacity_kg
+        require(  # before a backend starts: the point mass would clamp it, and the observation's fuel scale is it
+            config.initial_fuel_kg <= capacity_kg,
+            f"initial_fuel_kg={config.initial_fuel_kg:g} is more than aircraft {self.aircraft.name!r} holds "
+            f"({capacity_kg:g} kg, fuel_capacity_kg of its [pointmass] table); set at most {capacity_kg:g}",
+        )
         self.backend = (
             backend
             if backend is not None
