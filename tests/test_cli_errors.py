@@ -84,6 +84,21 @@ ROWS: list[tuple[list[str], int, str]] = [
     (["evaluate", "--policy", "scripted", "--obs-mode", "sonar", "--out", "{tmp}/e"], 2, "'sonar'"),
     (["evaluate", "--policy", "scripted", "--scenarios", "scenario9", "--out", "{tmp}/e"], 2, "unknown scenario"),
     (
+        [
+            "evaluate",
+            "--policy",
+            "scripted",
+            "--scenarios",
+            "scenario1/a",
+            "--random-subgoals",
+            "2",
+            "--out",
+            "{tmp}/e",
+        ],
+        2,
+        "--random-subgoals 2 sets the subgoal counts of random missions, and none is asked for",
+    ),
+    (
         ["evaluate", "--policy", "scripted", "--scenarios-file", "{tmp}/words.toml", "--out", "{tmp}/e"],
         2,
         "north_m = 'far' is not a finite number",

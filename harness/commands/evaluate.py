@@ -160,6 +160,12 @@ def run(args: argparse.Namespace) -> int:
     for k in args.random_subgoals or []:
         if k < 0:
             raise ConfigError(f"--random-subgoals {k}: subgoal counts must be integers >= 0, e.g. 1 2 3")
+    if args.random_subgoals is not None and not args.random_missions and "random" not in (args.scenarios or []):
+        raise ConfigError(
+            f"--random-subgoals {' '.join(map(str, args.random_subgoals))} sets the subgoal counts of random "
+            f"missions, and none is asked for; add --random-missions PRESET (e.g. hard) or --scenarios random, "
+            f"or drop --random-subgoals"
+        )
     text = sys.stderr if args.json else sys.stdout
     res = evaluate_policy_to(
         args.out,
