@@ -87,9 +87,15 @@ class SB3Policy:
     def check_spaces(self, observation_space, action_space) -> None:
         ps = self.policy.observation_space
         if ps.shape != observation_space.shape:
+            from harness.envs.observation import OBS_DIM
+
+            trained = (self.card or {}).get("obs_mode")
+            fits = [m for m, d in OBS_DIM.items() if ps.shape == (d,)]
+            mode = f"--obs-mode {trained}" if trained in fits else f"an obs_mode of that size: {fits}" if fits else ""
             raise ConfigError(
                 f"policy {str(self.path)!r} expects observations of shape {ps.shape} but the env gives "
                 f"{observation_space.shape}; evaluate with the obs_mode it was trained with"
+                + (f" ({mode})" if mode else "")
             )
         if getattr(self.policy.action_space, "n", None) != getattr(action_space, "n", None):
             raise ConfigError(f"policy {str(self.path)!r} action space {self.policy.action_space} != {action_space}")

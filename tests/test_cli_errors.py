@@ -84,6 +84,11 @@ ROWS: list[tuple[list[str], int, str]] = [
     (["evaluate", "--policy", "scripted", "--obs-mode", "sonar", "--out", "{tmp}/e"], 2, "'sonar'"),
     (["evaluate", "--policy", "scripted", "--scenarios", "scenario9", "--out", "{tmp}/e"], 2, "unknown scenario"),
     (
+        ["evaluate", "--policy", "shipped", "--obs-mode", "paper", "--scenarios", "scenario1/a", "--out", "{tmp}/e"],
+        2,
+        "evaluate with the obs_mode it was trained with (--obs-mode ",  # the shipped card's mode
+    ),
+    (
         [
             "evaluate",
             "--policy",
