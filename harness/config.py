@@ -133,9 +133,18 @@ def _check_type(where: str, value: Any, tp: Any) -> Any:
             raise ConfigError(f"{where}={value!r} is not allowed; use one of {list(allowed)}")
         return value
     if origin in (tuple, list):
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{where}={value!r} must be a list")
         args = typing.get_args(tp)
+        if not isinstance(value, (list, tuple)):
+            fixed = origin is tuple and args and args[-1] is not Ellipsis
+            items = [getattr(a, "__name__", str(a)) for a in (args if fixed else args[:1])]
+            what = (
+                f"a list of {len(args)} values ({', '.join(items)})"
+                if fixed
+                else f"a list of {items[0]} values"
+                if items
+                else "a list"
+            )
+            raise ConfigError(f"{where}={value!r} must be {what}, in brackets: [...]")
         if origin is tuple and args and args[-1] is not Ellipsis:
             if len(args) != len(value):
                 raise ConfigError(f"{where}={value!r} must have {len(args)} items")

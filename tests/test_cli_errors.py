@@ -42,6 +42,11 @@ ROWS: list[tuple[list[str], int, str]] = [
     (["train", "--config", "{tmp}/bad_stage.toml", "--run-dir", "{tmp}/r", *R], 2, "episodes=0 must be >= 1"),
     (["train", "--config", "{tmp}/env_not_table.toml", "--run-dir", "{tmp}/r", *R], 2, "env=5 must be a table"),
     (
+        ["train", "--config", "{tmp}/fuel_scalar.toml", "--run-dir", "{tmp}/r", *R],
+        2,
+        "start_fuel_fraction=3.0 must be a list of 2 values (float, float), in brackets",
+    ),
+    (
         ["train", "--config", "{tmp}/fuel_over.toml", "--run-dir", "{tmp}/r", *R],
         2,
         "initial_fuel_kg=1e+09 is more than aircraft 'f16' holds (3162.4 kg",
@@ -286,6 +291,7 @@ def tmp(tmp_path_factory) -> Path:
     (d / "bad_env.toml").write_text('extends = "paper.toml"\n[env]\nobs_mode = "sonar"\n')
     (d / "bad_extends.toml").write_text('extends = "nope.toml"\nname = "x"\n')
     (d / "bad_stage.toml").write_text('extends = "paper.toml"\n[[curriculum.stages]]\nname = "s"\nepisodes = 0\n')
+    (d / "fuel_scalar.toml").write_text('extends = "paper.toml"\n[env]\nstart_fuel_fraction = 3.0\n')
     (d / "fuel_over.toml").write_text('extends = "paper.toml"\n[env]\ninitial_fuel_kg = 1e9\n')
     (d / "env_not_table.toml").write_text('extends = "paper.toml"\nenv = 5\n')
     (d / "bad_budget.toml").write_text('extends = "paper.toml"\n[budgets]\npaper = -1.0\n')
