@@ -148,18 +148,7 @@ def run(args: argparse.Namespace) -> int:
     from harness.evaluate import evaluate_policy_to, summarize
     from harness.results import evaluation_json, format_random_tables, is_random_scenario, median_path_efficiency
 
-    for flag, v, low in (
-        ("--trials", args.trials, 1),
-        ("--random-n", args.random_n, 1),
-        ("--seed", args.seed, 0),
-        ("--workers", args.workers, 1),
-        ("--max-episode-steps", args.max_episode_steps, 1),
-    ):
-        if v < low:
-            raise ConfigError(f"{flag} {v} must be an integer >= {low}")
-    for k in args.random_subgoals or []:
-        if k < 0:
-            raise ConfigError(f"--random-subgoals {k}: subgoal counts must be integers >= 0, e.g. 1 2 3")
+    # --trials, --random-n, --seed, --workers, --max-episode-steps, --random-subgoals: ranges checked by their types
     if args.random_subgoals is not None and not args.random_missions and "random" not in (args.scenarios or []):
         raise ConfigError(
             f"--random-subgoals {' '.join(map(str, args.random_subgoals))} sets the subgoal counts of random "

@@ -41,6 +41,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """``uav-harness train``: exit 0 when finished (or already finished), 128 + signal when stopped by one."""
+    from harness.envs.goal_env import make_env_config
     from harness.train import Trainer, load_train_config, with_overrides
 
     if args.resume:
@@ -83,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
             changed = [
                 f"{key} {old!r} -> {new!r}"
                 for key, old, new in (
-                    ("obs_mode", given.env.get("obs_mode", "full"), cfg.env.get("obs_mode", "full")),
+                    ("obs_mode", make_env_config(given.env).obs_mode, make_env_config(cfg.env).obs_mode),
                     ("algo.net_arch", list(given.algo.net_arch), list(cfg.algo.net_arch)),
                 )
                 if old != new
