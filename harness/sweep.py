@@ -60,8 +60,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterator
 
 from harness.atomic import atomic_path, atomic_write_text
-from harness.commands.argtypes import SEED_MAX
-from harness.config import ConfigError, RunInterrupted, data_dir, dump_toml, load_toml, require
+from harness.config import SEED_MAX, ConfigError, RunInterrupted, data_dir, dump_toml, load_toml, require
 
 #: A running task rewrites its status file this often (seconds) ...
 HEARTBEAT_S = 5.0
@@ -435,7 +434,7 @@ def _utc() -> str:
 def _read_json(path: Path) -> dict | None:
     try:
         return json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError):
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
         return None
 
 
@@ -984,10 +983,10 @@ def _write_cell_sources(spec: SweepSpec, out: Path, cells: list[Cell]) -> None:
     from harness.config import to_dict
     from harness.train import load_resolved_config, load_train_config
 
-    try:  # a folder of another sweep: its cells would be orphaned under this sweep's sweep.json
-        other = json.loads((out / "sweep.json").read_text()).get("name")
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
-        other = None  # none there, or corrupt (rewritten below, as its message says)
+    # a folder of another sweep: its cells would be orphaned under this sweep's sweep.json (none there, or
+    # corrupt: rewritten below, as its message says)
+    meta = _read_json(out / "sweep.json")
+    other = meta.get("name") if isinstance(meta, dict) else None
     if isinstance(other, str) and other != spec.name:
         raise ConfigError(
             f"{out} holds sweep {other!r}, not {spec.name!r} ({spec.path}); use a new --out for this sweep, "
