@@ -87,12 +87,25 @@ class OneLineErrorParser(argparse.ArgumentParser):
         return out
 
 
+class SubcommandParser(OneLineErrorParser):
+    """The parser of one subcommand: it refuses arguments it does not know itself, so the message names the
+    subcommand and points to its own help (``uav-harness CMD: error: unrecognized arguments: --x (see
+    `uav-harness CMD --help`)``); argparse would leave them to the top-level parser, whose message points to
+    ``uav-harness --help``, where the subcommand's flags are not listed."""
+
+    def parse_known_args(self, args=None, namespace=None):
+        namespace, extras = super().parse_known_args(args, namespace)
+        if extras:
+            self.error(f"unrecognized arguments: {' '.join(extras)}")
+        return namespace, extras
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineErrorParser(prog="uav-harness", description=__doc__.splitlines()[0])
     parser.add_argument(
         "--debug", action="store_true", help="show the Python traceback of an error instead of the one-line message"
     )
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=SubcommandParser)
     for name, (mod_name, help_) in COMMANDS.items():
         try:
             mod = importlib.import_module(mod_name)

@@ -230,6 +230,20 @@ def require(cond: bool, message: str) -> None:
         raise ConfigError(message)
 
 
+def check_plain_name(what: str, name: str, becomes: str) -> None:
+    """Refuse a ``name = ...`` of a config that is path-like: empty, with ``/`` or ``\\``, or starting with ``.``.
+
+    ``what`` names it in the message (``config name``, ``stage name``), ``becomes`` says what it names (a
+    folder or file name: a ``../x`` there would write outside the folder, a ``.x`` would hide it).
+    """
+    if not name.strip() or "/" in name or "\\" in name or name.startswith("."):
+        fixed = name.replace("/", "_").replace("\\", "_").lstrip(".").strip() or "my_run"
+        raise ConfigError(
+            f"{what} {name!r} is not allowed: {becomes}, so it must be non-empty, without '/' or '\\' and "
+            f"not start with '.'; set e.g. name = {fixed!r}"
+        )
+
+
 # --------------------------------------------------------------------------------------
 # Aircraft files (aircraft/<name>.toml)
 # --------------------------------------------------------------------------------------
@@ -298,6 +312,13 @@ class CommandConfig:
             require(getattr(self, name) > 0, f"commands.{name}={getattr(self, name)!r} must be > 0")
 
 
+#: Most thrust an aircraft file may give, in units of its empty weight (``mass_empty_kg`` x g), for both
+#: ``pointmass.thrust_max_sl_n`` and ``commands.thrust_max_n``. Jet fighters reach about 1.2-1.8 at empty
+#: weight with afterburner (the f16 file: 0.8 dry, the c172p: 0.3-0.45); 3 leaves room for any fixed-wing UAV yet
+#: refuses a slipped unit or exponent (1e30 N), which the point mass would fly as a rocket.
+THRUST_TO_WEIGHT_MAX = 3.0
+
+
 @dataclass(frozen=True)
 class AircraftConfig:
     """One airframe as data: point-mass parameters, command limits, JSBSim section."""
@@ -315,6 +336,22 @@ class AircraftConfig:
     pilot: dict[str, Any] = field(default_factory=dict)
     #: calibration flight plan (``harness.calibrate.CalibrationPlan`` fields); empty = the f16's plan
     calibration_flights: dict[str, Any] = field(default_factory=dict)
+
+    def validate(self) -> None:
+        from harness.atmosphere import G0_MPS2
+
+        weight_n = self.pointmass.mass_empty_kg * G0_MPS2
+        for key, thrust_n in (
+            ("pointmass.thrust_max_sl_n", self.pointmass.thrust_max_sl_n),
+            ("commands.thrust_max_n", self.commands.thrust_max_n),
+        ):
+            require(
+                thrust_n <= THRUST_TO_WEIGHT_MAX * weight_n,
+                f"{key}={thrust_n:g} N is {thrust_n / weight_n:.3g} times the empty weight ({weight_n:.0f} N of "
+                f"pointmass.mass_empty_kg={self.pointmass.mass_empty_kg:g}); a thrust-to-weight ratio of at most "
+                f"{THRUST_TO_WEIGHT_MAX:g} is plausible: give the thrust in newtons, at most "
+                f"{THRUST_TO_WEIGHT_MAX * weight_n:.0f} N",
+            )
 
 
 def available_aircraft() -> list[str]:

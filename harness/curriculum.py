@@ -39,7 +39,7 @@ from typing import Iterable, Literal
 
 import numpy as np
 
-from harness.config import ConfigError, require
+from harness.config import ConfigError, check_plain_name, require
 from harness.envs.missions import Mission, StartState, WorldBox
 
 
@@ -98,6 +98,7 @@ class StageConfig:
     learning_rate_scale: float = 1.0  #: factor on the algorithm's ``learning_rate`` while this stage trains
 
     def validate(self) -> None:
+        check_plain_name("stage name", self.name, "it becomes the file name policies/<stage>.zip of a run")
         where = f"stage {self.name!r}"
         require(self.episodes >= 1, f"{where}: episodes={self.episodes} must be >= 1")
         require(self.n_goals >= 1, f"{where}: n_goals={self.n_goals} must be >= 1")
@@ -179,6 +180,21 @@ class CurriculumConfig:
         require(len(set(names)) == len(names), f"stage names must be unique, got {names}")
         require(0 < self.success_threshold <= 1, f"success_threshold={self.success_threshold} must be in (0, 1]")
         require(self.success_window >= 1, f"success_window={self.success_window} must be >= 1")
+
+    def check_world(self, world: WorldBox) -> None:
+        """Refuse a stage whose ``altitude_band_m`` leaves the world box's altitudes (goals there could never be
+        flown to: the episode ends out of bounds); ``world`` is the env config's box, in which stages are drawn."""
+        lo_m, hi_m = world.altitude_min_m, world.altitude_max_m
+        for s in self.stages:
+            band = s.altitude_band_m
+            require(
+                not band or lo_m <= band[0] <= band[1] <= hi_m,
+                f"stage {s.name!r}: altitude_band_m={list(band)} leaves the world box's altitudes "
+                f"[{lo_m:g}, {hi_m:g}] m (world.altitude_min_m, altitude_max_m): its goals would lie outside the box; "
+                f"keep the band inside, e.g. [{max(lo_m, min(band[0], hi_m)):g}, {min(band[1], hi_m):g}]"
+                if band
+                else "",
+            )
 
     def scaled(self, factor: float) -> "CurriculumConfig":
         """The same curriculum with every episode budget multiplied by ``factor`` (quick budgets)."""

@@ -41,6 +41,7 @@ from harness.missiongeom import max_turn_deg, point_rows, polyline_length_m
 from harness.provenance import command_line, file_sha256, git_commit, package_versions
 from harness.reasons import mission_success
 from harness.results import is_random_scenario, success_rates
+from harness.runfolder import is_evaluation
 
 #: Half-widths of the uniform initial-state perturbation of a trial.
 PERTURBATION = {"north_m": 500.0, "east_m": 500.0, "altitude_m": 100.0, "heading_deg": 2.0, "airspeed_mps": 5.0}
@@ -518,7 +519,7 @@ def evaluate_policy_to(
     if twin != "paper":
         request["twin"] = twin
     out = Path(out)
-    if reuse and (out / "meta.json").is_file() and (out / "trials.parquet").is_file():
+    if reuse and is_evaluation(out):
         try:
             old = json.loads((out / "meta.json").read_text())
         except json.JSONDecodeError:

@@ -66,6 +66,7 @@ class SB3Policy:
                 f"policy file {str(p)!r} does not exist; pass --policy PATH to a trained policy "
                 f"(e.g. runs/NAME/final_policy.zip or the shipped policy: --policy shipped)"
             )
+        card = _read_card(p)  # a bad card fails before the (slower) load of the weights
         from harness.algos import load_policy  # torch import only when a learned policy is used
 
         try:
@@ -82,7 +83,7 @@ class SB3Policy:
         self.path = p
         self.name = name or p.stem
         self.deterministic = deterministic
-        self.card = _read_card(p)
+        self.card = card
 
     def check_spaces(self, observation_space, action_space) -> None:
         ps = self.policy.observation_space
@@ -201,7 +202,40 @@ def _read_card(path: Path) -> dict | None:
             f"policy card {str(card)!r} holds a JSON {type(data).__name__}, not an object of card "
             f"fields (policy, obs_mode, ...); fix it or delete it"
         )
+    _check_card_fields(card, data)
     return data
+
+
+def _check_card_fields(card: Path, data: dict) -> None:
+    """Check the card fields the harness takes as settings (``obs_mode``, ``aircraft``: the defaults of
+    evaluate/fly; ``algo.net_arch``: the network of ``--init``) with the rules of the configs they go into,
+    so a bad value is refused naming the card as its source, not as if a flag or config had given it."""
+    from harness.config import from_mapping, load_aircraft
+    from harness.envs.config import EnvConfig
+
+    def where(e: ConfigError) -> ConfigError:
+        return ConfigError(
+            f"policy card {str(card)!r}: {e}; fix that field of the card, or delete the card to use the policy "
+            f"without it (obs_mode and aircraft then come from the flags)"
+        )
+
+    try:
+        if data.get("obs_mode") not in (None, ""):
+            from_mapping(EnvConfig, {"obs_mode": data["obs_mode"]})
+        if data.get("aircraft") not in (None, ""):
+            if not isinstance(data["aircraft"], str):
+                raise ConfigError(f"aircraft={data['aircraft']!r} must be a string: an aircraft name or .toml path")
+            load_aircraft(data["aircraft"])
+        algo = data.get("algo")
+        if algo not in (None, {}):
+            if not isinstance(algo, dict):
+                raise ConfigError(f"algo={algo!r} must be an object (rnd, sil, net_arch)")
+            if algo.get("net_arch"):
+                from harness.algos.config import AlgoConfig
+
+                from_mapping(AlgoConfig, {"net_arch": algo["net_arch"]}, where="algo")
+    except ConfigError as e:
+        raise where(e) from None
 
 
 def shipped_policy_path() -> Path:
@@ -209,10 +243,20 @@ def shipped_policy_path() -> Path:
     return Path(__file__).resolve().parent / "data" / "policies" / "curriculum.zip"
 
 
+#: The name the shipped policy flies under in the tables (``--policy shipped``).
+SHIPPED_NAME = "curriculum"
+
+
+def policy_name(spec: str) -> str:
+    """The name :func:`make_policy` gives ``spec`` in the tables (without a label): ``scripted``, the shipped
+    policy's :data:`SHIPPED_NAME`, else the policy file's stem (``runs/X/final_policy.zip`` -> ``final_policy``)."""
+    return spec if spec == "scripted" else SHIPPED_NAME if spec == "shipped" else Path(spec).stem
+
+
 def make_policy(spec: str, deterministic: bool = False) -> Policy:
-    """``scripted``, ``shipped`` or a path to a policy file."""
+    """``scripted``, ``shipped`` or a path to a policy file, named :func:`policy_name` of ``spec``."""
     if spec == "scripted":
         return ScriptedPolicy()
     if spec == "shipped":
-        return SB3Policy(shipped_policy_path(), name="curriculum", deterministic=deterministic)
-    return SB3Policy(spec, deterministic=deterministic)
+        return SB3Policy(shipped_policy_path(), name=policy_name(spec), deterministic=deterministic)
+    return SB3Policy(spec, name=policy_name(spec), deterministic=deterministic)

@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING
 import pandas as pd
 
 from harness.config import REPO_ROOT, ConfigError, data_file
+from harness.runfolder import is_evaluation
 
 if TYPE_CHECKING:
     from harness.reporting import ReportSummary
@@ -92,7 +93,7 @@ def result_folders(results_dir: Path, scenarios_sha256: str | None = None) -> li
     """
     out = []
     for f in sorted(p for p in Path(results_dir).glob("*") if p.is_dir()):
-        if not ((f / "trials.parquet").is_file() and (f / "meta.json").is_file()):
+        if not is_evaluation(f):
             continue
         if scenarios_sha256 is not None:
             try:

@@ -75,15 +75,17 @@ class RobustnessPlan:
                 f"robustness: --label {lab!r} is not allowed: a label names result folders, so use letters, digits "
                 f"and {' '.join(repr(c) for c in LABEL_CHARS)} (no '/', no leading '.'), e.g. robust-s0",
             )
-        tags = self.tags()
-        dups = sorted({t for t in tags if tags.count(t) > 1})
+        # folder names and table names: policies sharing either would merge their results
+        tags, names = self.tags(), self.names()
+        dups = sorted({t for t in tags if tags.count(t) > 1} | {n for n in names if names.count(n) > 1})
         require(
             not dups,
             f"robustness: label(s) {dups} given to more than one policy ({' '.join(self.policies)}), which would "
             f"merge their results; give each --policy its own --label"
             if self.labels
-            else f"robustness: policies {list(self.policies)} share the name(s) {dups}, which would merge their "
-            f"results; give one distinct --label per --policy",
+            else f"robustness: policies {list(self.policies)} share the name(s) {dups} (folders {tags}, names in the "
+            f"tables {names}), which would merge their results; give one distinct --label per --policy, e.g. "
+            f"--label {' '.join(f'{t}-{k}' for k, t in enumerate(tags))}",
         )
         for w in (*self.wind_speeds_mps, self.turbulence_wind_mps):
             Disturbance(wind_mps=w, wind_from_deg=self.wind_from_deg).validate()
@@ -95,6 +97,14 @@ class RobustnessPlan:
             label or (Path(spec).stem if spec not in ("shipped", "scripted") else spec)
             for spec, label in zip(self.policies, labels)
         ]
+
+    def names(self) -> list[str]:
+        """Name of each policy in the tables (the trials' ``policy`` column): its label, else the name the
+        policy flies under (:func:`harness.policies.policy_name`: ``shipped`` is ``curriculum``)."""
+        from harness.policies import policy_name
+
+        labels: tuple[str | None, ...] = self.labels or tuple(None for _ in self.policies)
+        return [label or policy_name(spec) for spec, label in zip(self.policies, labels)]
 
     def cells(self) -> dict[str, list[tuple[float, str]]]:
         """Sweep name -> its (wind_mps, turbulence) points."""

@@ -1,5 +1,10 @@
 """Training run folders: the single-writer lock, checkpoint discovery and ``episodes.csv`` repair.
 
+Also the one rule each for recognising a finished command's folder: :func:`is_training_run`
+(``config.resolved.toml``, written first by ``train``) and :func:`is_evaluation` (``trials.parquet``
+and ``meta.json``, written by :func:`harness.evaluate.write_results`); :func:`refuse_foreign_folder`
+stops a command (``fly``, ``demo``) from mixing its files into either.
+
 No torch or SB3 here: these helpers decide *which* checkpoint a resume uses and bring
 ``episodes.csv`` in line with it; :mod:`harness.train` loads the networks.
 
@@ -35,6 +40,10 @@ LOCK_NAME = "run.lock"
 SET_ASIDE_DIR = "damaged"
 #: Files every checkpoint folder holds.
 CHECKPOINT_FILES = ("model.zip", "trainer_state.json", "torch_rng.pt")
+#: The file that marks a training run folder: ``Trainer.create`` writes it before anything else.
+RUN_CONFIG_NAME = "config.resolved.toml"
+#: The files that mark an evaluation folder (``harness.evaluate.write_results`` writes both, with the tables).
+EVALUATION_FILES = ("trials.parquet", "meta.json")
 #: Keys ``trainer_state.json`` must hold.
 TRAINER_STATE_KEYS = ("format", "timesteps", "wall_s", "episodes_logged", "curriculum", "env_rng_states", "numpy_rng")
 
@@ -43,9 +52,47 @@ class DamagedCheckpoint(Exception):
     """A checkpoint folder is incomplete or unreadable (the message says which file and why)."""
 
 
-def warn(message: str) -> None:
-    """One warning line on stderr (``uav-harness train: warning: ...``)."""
-    print(f"uav-harness train: warning: {message}", file=sys.stderr, flush=True)
+def warn(message: str, command: str = "train") -> None:
+    """One warning line on stderr (``uav-harness COMMAND: warning: ...``)."""
+    print(f"uav-harness {command}: warning: {message}", file=sys.stderr, flush=True)
+
+
+def is_training_run(folder: str | os.PathLike) -> bool:
+    """True when ``folder`` is a training run folder (it holds :data:`RUN_CONFIG_NAME`)."""
+    return (Path(folder) / RUN_CONFIG_NAME).is_file()
+
+
+def is_evaluation(folder: str | os.PathLike) -> bool:
+    """True when ``folder`` is an evaluation folder (it holds every one of :data:`EVALUATION_FILES`)."""
+    return all((Path(folder) / name).is_file() for name in EVALUATION_FILES)
+
+
+def describe_evaluation(folder: str | os.PathLike) -> str:
+    """A few words on the evaluation in ``folder`` from its ``meta.json`` (policy, backend, when), for messages."""
+    try:
+        meta = json.loads((Path(folder) / "meta.json").read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        meta = None
+    if not isinstance(meta, dict):
+        return "its meta.json unreadable"
+    policy, backend, made = meta.get("policy"), meta.get("backend"), meta.get("created_utc")
+    what = " ".join(w for w in (f"policy {policy!r}" if policy else "", f"on {backend}" if backend else "") if w)
+    return ", ".join(w for w in (what, f"made {made}" if made else "") if w) or "no details in its meta.json"
+
+
+def refuse_foreign_folder(folder: str | os.PathLike, command: str, example: str, flag: str = "--out") -> None:
+    """Raise :class:`ConfigError` when ``folder`` holds a training run or an evaluation: ``command`` would mix
+    its own files into it. ``example`` is a folder to suggest instead (``flights/x``)."""
+    if is_training_run(folder):
+        holds = f"a training run ({RUN_CONFIG_NAME})"
+    elif is_evaluation(folder):
+        holds = f"an evaluation ({' and '.join(EVALUATION_FILES)}: {describe_evaluation(folder)})"
+    else:
+        return
+    raise ConfigError(
+        f"{flag} {str(folder)!r} holds {holds}; `uav-harness {command}` would mix its files into it; "
+        f"give another {flag}, e.g. {example}"
+    )
 
 
 class RunLock:

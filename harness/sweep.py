@@ -61,6 +61,7 @@ from typing import Any, Callable, Iterator
 
 from harness.atomic import atomic_path, atomic_write_text
 from harness.config import SEED_MAX, ConfigError, RunInterrupted, data_dir, dump_toml, load_toml, require
+from harness.runfolder import is_training_run
 
 #: A running task rewrites its status file this often (seconds) ...
 HEARTBEAT_S = 5.0
@@ -627,7 +628,7 @@ def train_cell(
             stack.enter_context(status)
             stack.enter_context(_log_to(run / "train.log"))
             cfg = load_train_config(run / "cell.toml", seed=seed, budget=budget)
-            if (run / "config.resolved.toml").is_file():  # resumes from the newest intact checkpoint, if any
+            if is_training_run(run):  # resumes from the newest intact checkpoint, if any
                 trainer = Trainer.resume(run, progress=False)
             else:
                 trainer = Trainer.create(cfg, run, progress=False)

@@ -56,6 +56,7 @@ from harness.config import (
     SEED_MAX,
     ConfigError,
     RunInterrupted,
+    check_plain_name,
     dump_toml,
     from_mapping,
     load_toml,
@@ -67,12 +68,14 @@ from harness.curriculum import CurriculumConfig, CurriculumState, StageSampler
 from harness.envs.goal_env import make_env_config
 from harness.provenance import provenance
 from harness.runfolder import (
+    RUN_CONFIG_NAME,
     SET_ASIDE_DIR,
     DamagedCheckpoint,
     RunLock,
     checkpoint_candidates,
     episode_rows,
     fsync_file,
+    is_training_run,
     read_trainer_state,
     remove_partial_checkpoints,
     set_aside,
@@ -143,6 +146,9 @@ class TrainConfig:
     init_policy_sha256: str = ""
 
     def validate(self) -> None:
+        check_plain_name(
+            "config name", self.name, "it names the run's policies (cards, tables) and may become a folder name"
+        )
         require(self.n_envs >= 1, f"n_envs={self.n_envs} must be >= 1")
         require(self.checkpoint_interval_s > 0, f"checkpoint_interval_s={self.checkpoint_interval_s} must be > 0")
         require(self.first_checkpoint_s > 0, f"first_checkpoint_s={self.first_checkpoint_s} must be > 0")
@@ -154,7 +160,8 @@ class TrainConfig:
         names = [s.name for s in self.curriculum.stages]
         for s in self.only_stages:
             require(s in names, f"only_stages entry {s!r} is not a stage of the curriculum; stages: {names}")
-        make_env_config(self.env)  # validates the env overrides
+        world = make_env_config(self.env).world  # validates the env overrides
+        self.curriculum.check_world(world)
         check_budgets(self.budgets)
 
 
@@ -258,6 +265,20 @@ def load_resolved_config(path: str | Path) -> TrainConfig:
         raise ConfigError(f"config {str(p)!r}: {e}") from None
 
 
+def warn_if_no_cuda(device: str) -> None:
+    """Warn (one line) when ``algo.device`` asks for CUDA on a machine without it: SB3 then trains on the CPU
+    without a word. A warning, not an error: a run trained on a GPU machine must still resume on a CPU one."""
+    if device.split(":")[0] != "cuda":
+        return
+    import torch
+
+    if not torch.cuda.is_available():
+        warn(
+            f"algo.device = {device!r} but this machine has no CUDA device (torch.cuda.is_available() is False), "
+            f'so the run trains on the CPU; set algo.device = "cpu" (or "auto") to train there without this warning'
+        )
+
+
 class TrainingInterrupted(RunInterrupted):
     """SIGINT/SIGTERM stopped training after a checkpoint; the message says how to resume."""
 
@@ -291,6 +312,7 @@ class Trainer:
         self.last_checkpoint: Path | None = None
         #: the ``--init`` weights :meth:`create` loaded to check them, used once by :meth:`_setup_new`
         self._init_state: dict | None = None
+        warn_if_no_cuda(config.algo.device)
 
     # -- construction --------------------------------------------------------------------
     @classmethod
@@ -342,9 +364,9 @@ class Trainer:
                 f"run folder {str(run)!r} does not exist; give the --run-dir of an earlier "
                 f"`uav-harness train --config ...`"
             )
-        if not (run / "config.resolved.toml").is_file():
+        if not is_training_run(run):
             raise ConfigError(
-                f"{str(run)!r} is not a training run folder (no config.resolved.toml); give the "
+                f"{str(run)!r} is not a training run folder (no {RUN_CONFIG_NAME}); give the "
                 f"--run-dir of an earlier `uav-harness train --config ...`"
             )
         lock = RunLock(run).acquire()

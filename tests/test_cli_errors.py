@@ -26,6 +26,8 @@ R = ["--no-progress"]
 #: a robustness run that flies little (a row it does not refuse fails fast, not after minutes)
 ROB_SMALL = ["--backends", "pointmass", "--scenarios", "scenario1/a", "--trials", "1", "--wind-speeds", "0"]
 ROB_SMALL += ["--turbulence-levels", "none", "--max-episode-steps", "30"]
+#: an evaluation that flies little (a row it does not refuse fails fast, not after minutes)
+EV_SMALL = ["--scenarios", "scenario1/a", "--trials", "1", "--max-episode-steps", "30", "--out", "{tmp}/e"]
 
 #: (argv, exit code, phrase of the error line)
 ROWS: list[tuple[list[str], int, str]] = [
@@ -275,6 +277,85 @@ ROWS: list[tuple[list[str], int, str]] = [
         2,
         "that takes 58.4 s > --max-time-s 30; raise --max-time-s (allowed range: >= 58.4 s)",
     ),
+    # -- leftovers of the fuzzing run: implausible values, flags that did nothing, messages that could point better
+    # (each refused before any flying; were it not, EV_SMALL / --n 3 / ROB_SMALL keep the run to seconds)
+    (
+        ["evaluate", "--policy", "scripted", "--aircraft", "{tmp}/thrust.toml", *EV_SMALL],
+        2,
+        "commands.thrust_max_n=1e+30 N is 1.28e+25 times the empty weight (78422 N of pointmass.mass_empty_kg=7996.8)"
+        "; a thrust-to-weight ratio of at most 3 is plausible: give the thrust in newtons, at most 235265 N",
+    ),
+    (
+        ["evaluate", "--policy", "scripted", "--aircraft", "{tmp}/substep.toml", *EV_SMALL],
+        2,
+        "aircraft 'f16' [pointmass]: substep_s=5.0 is not allowed: the integrator substep must be in (0, 1] s, at "
+        "most the agent step agent_dt_s=1 s (a longer one would run as one 1 s step); set substep_s <= 1 there",
+    ),
+    (
+        ["missions", "--config", "{tmp}/substep_options.toml", "--stage", "stage1", "--n", "3"],
+        2,
+        "[env] backend_options: substep_s=2.0 is not allowed: the integrator substep must be in (0, 1] s",
+    ),
+    (
+        ["missions", "--config", "{tmp}/band.toml", "--stage", "s", "--n", "3"],
+        2,
+        "stage 's': altitude_band_m=[5000.0, 40000.0] leaves the world box's altitudes [0, 30000] m "
+        "(world.altitude_min_m, altitude_max_m): its goals would lie outside the box; keep the band inside, "
+        "e.g. [5000, 30000]",
+    ),
+    (
+        ["missions", "--config", "{tmp}/slash_name.toml", "--stage", "stage1", "--n", "3"],
+        2,
+        "config name 'runs/x' is not allowed: it names the run's policies (cards, tables) and may become a folder "
+        "name, so it must be non-empty, without '/' or '\\' and not start with '.'; set e.g. name = 'runs_x'",
+    ),
+    (
+        ["missions", "--config", "{tmp}/backslash_name.toml", "--stage", "stage1", "--n", "3"],
+        2,
+        "config name 'a\\\\b' is not allowed",
+    ),
+    (["missions", "--config", "{tmp}/dot_name.toml", "--stage", "stage1", "--n", "3"], 2, "config name '.x' is not"),
+    (
+        ["missions", "--config", "{tmp}/slash_stage.toml", "--stage", "a/b", "--n", "3"],
+        2,
+        "stage name 'a/b' is not allowed: it becomes the file name policies/<stage>.zip of a run",
+    ),
+    (
+        ["missions", "--n", "5"],
+        2,
+        "--n 5: this flag sets how missions are drawn, and none is drawn; add --stage NAME (missions of a training "
+        "stage) or --preset NAME (random missions of curriculum/random_missions.toml), or drop it",
+    ),
+    (["missions", "--seed", "3", "--subgoals", "1", "2"], 2, "--seed 3 --subgoals 1 2: these flags set how missions"),
+    (["missions", "--subgoals"], 2, "--subgoals: this flag sets how missions are drawn, and none is drawn"),
+    (
+        ["missions", "--stage", "stage1", "--subgoals", "2"],
+        2,
+        "--subgoals 2 sets the subgoal counts of --preset, and --stage draws its stage's own goal counts",
+    ),
+    (
+        ["evaluate", "--policy", "{tmp}/badfield/curriculum.zip", *EV_SMALL],
+        2,
+        "policy card '{tmp}/badfield/curriculum.card.json': obs_mode='sonar' is not allowed; use one of ['paper'",
+    ),
+    (
+        ["evaluate", "--policy", "{tmp}/badaircraft/curriculum.zip", *EV_SMALL],
+        2,
+        "policy card '{tmp}/badaircraft/curriculum.card.json': unknown aircraft 'sopwith'",
+    ),
+    (
+        ["missions", "--bogus", "1"],
+        2,
+        "uav-harness missions: error: unrecognized arguments: --bogus 1 (see `uav-harness missions --help`)",
+    ),
+    (["--bogus", "missions"], 2, "uav-harness: error: unrecognized arguments: --bogus (see `uav-harness --help`)"),
+    (
+        ["robustness", "--policy", "shipped", "{tmp}/other/curriculum.zip", *ROB_SMALL, "--out", "{tmp}/rob_same"],
+        2,
+        "robustness: policies ['shipped', '{tmp}/other/curriculum.zip'] share the name(s) ['curriculum'] (folders "
+        "['shipped', 'curriculum'], names in the tables ['curriculum', 'curriculum']), which would merge their "
+        "results; give one distinct --label per --policy, e.g. --label shipped-0 curriculum-1",
+    ),
 ]
 
 
@@ -306,6 +387,18 @@ def tmp(tmp_path_factory) -> Path:
     (d / "bad_cd0.toml").write_text(f16.replace("\ncd0 = ", "\ncd0 = -0.02 # ", 1))
     assert f16.count('\nrate_gyros = "body"') == 1
     (d / "bad_gyros.toml").write_text(f16.replace('\nrate_gyros = "body"', '\nrate_gyros = "gyro"', 1))
+    assert f16.count("\nthrust_max_n = ") == 1 and f16.count("\nsubstep_s = 1.0") == 1
+    (d / "thrust.toml").write_text(f16.replace("\nthrust_max_n = ", "\nthrust_max_n = 1e30 # ", 1))
+    (d / "substep.toml").write_text(f16.replace("\nsubstep_s = 1.0", "\nsubstep_s = 5.0", 1))
+    (d / "substep_options.toml").write_text('extends = "paper.toml"\n[env]\nbackend_options = {substep_s = 2.0}\n')
+    (d / "band.toml").write_text(
+        'extends = "paper.toml"\n[[curriculum.stages]]\nname = "s"\nepisodes = 10\nn_goals = 2\n'
+        "altitude_band_m = [5000.0, 40000.0]\n"
+    )
+    (d / "slash_name.toml").write_text('extends = "paper.toml"\nname = "runs/x"\n')
+    (d / "backslash_name.toml").write_text('extends = "paper.toml"\nname = "a\\\\b"\n')
+    (d / "dot_name.toml").write_text('extends = "paper.toml"\nname = ".x"\n')
+    (d / "slash_stage.toml").write_text('extends = "paper.toml"\n[[curriculum.stages]]\nname = "a/b"\nepisodes = 10\n')
     sweep = f'name = "x"\nbase = "{PAPER}"\n'
     (d / "sweep_axes.toml").write_text(sweep + "axes = 5\n")
     (d / "sweep_seed.toml").write_text(sweep + "[axes]\nseed = [-1]\n")
@@ -324,6 +417,13 @@ def tmp(tmp_path_factory) -> Path:
     shipped = REPO_ROOT / "harness" / "data" / "policies" / "curriculum.zip"
     shutil.copy(shipped, d / "badcard" / "curriculum.zip")
     (d / "badcard" / "curriculum.card.json").write_text('{"obs_mode": "full",')
+    for folder, field in (("badfield", {"obs_mode": "sonar"}), ("badaircraft", {"aircraft": "sopwith"})):
+        (d / folder).mkdir()
+        shutil.copy(shipped, d / folder / "curriculum.zip")
+        card = json.loads(shipped.with_suffix(".card.json").read_text())
+        (d / folder / "curriculum.card.json").write_text(json.dumps({**card, **field}))
+    (d / "other").mkdir()  # another policy file named like the shipped one, no card
+    shutil.copy(shipped, d / "other" / "curriculum.zip")
     (d / "run").mkdir()
     (d / "binary.toml").write_bytes(b"PK\x03\x04\x80\xff\xfe not text")
     (d / "binary.csv").write_bytes(b"\xff\xfe\x00n\x00o\x00r\x00t\x00h")

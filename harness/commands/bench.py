@@ -45,7 +45,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="train: also time the trainer with RND and SIL off, RND only and SIL only (at 2 threads), "
         "and print what each adds per env step",
     )
-    p.add_argument("--seed", type=SEED, default=0, help="learn: training seed")
+    p.add_argument("--seed", type=SEED, default=None, help="learn: training seed (default 0)")
     p.add_argument("--out", default=None, metavar="RUN_DIR", help="learn: keep the run in this new folder")
 
 
@@ -55,6 +55,11 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--config and --out belong to `bench train` / `bench learn`, not `bench env`; drop them")
     if args.components and args.what != "train":
         raise ConfigError(f"--components belongs to `bench train`, not `bench {args.what}`; drop it")
+    if args.seed is not None and args.what != "learn":  # env and train fly fixed seeds (figures comparable)
+        raise ConfigError(
+            f"--seed {args.seed} belongs to `bench learn` (its training seed), not `bench {args.what}`, which "
+            f"always measures the same seeded workload; drop it"
+        )
     if args.what == "train" and args.out:
         raise ConfigError("--out belongs to `bench learn` (it keeps the run folder), not `bench train`; drop it")
     if args.what == "learn" and args.out:  # the trainer's own checks speak of --run-dir, a flag bench does not have
@@ -77,11 +82,11 @@ def run(args: argparse.Namespace) -> int:
     elif args.what == "learn" and args.config:
         from harness.bench_train import bench_learn_curriculum
 
-        res = bench_learn_curriculum(args.config, seed=args.seed, run_dir=args.out)
+        res = bench_learn_curriculum(args.config, seed=0 if args.seed is None else args.seed, run_dir=args.out)
     elif args.what == "learn":
         from harness.bench_train import bench_learn
 
-        res = bench_learn(seed=args.seed, run_dir=args.out)
+        res = bench_learn(seed=0 if args.seed is None else args.seed, run_dir=args.out)
     else:
         from harness.bench_train import bench_train, format_bench_train
 

@@ -39,9 +39,11 @@ def run(args: argparse.Namespace) -> int:
     from harness.evaluate import evaluate_policy_to
     from harness.policies import shipped_policy_path
     from harness.reporting import build_report
+    from harness.runfolder import refuse_foreign_folder
 
     t0 = time.perf_counter()
     out = Path(args.out)
+    refuse_foreign_folder(out, "demo", "reports/demo")  # its report and results/ would mix into that folder's
     policies = ["scripted"]
     if shipped_policy_path().is_file():
         policies.insert(0, "shipped")

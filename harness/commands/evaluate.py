@@ -147,6 +147,7 @@ def run(args: argparse.Namespace) -> int:
     """Check the counts, evaluate into ``--out`` and print the per-case summary, random tables and reasons."""
     from harness.evaluate import evaluate_policy_to, summarize
     from harness.results import evaluation_json, format_random_tables, is_random_scenario, median_path_efficiency
+    from harness.runfolder import describe_evaluation, is_evaluation, warn
 
     # --trials, --random-n, --seed, --workers, --max-episode-steps, --random-subgoals: ranges checked by their types
     if args.random_subgoals is not None and not args.random_missions and "random" not in (args.scenarios or []):
@@ -154,6 +155,12 @@ def run(args: argparse.Namespace) -> int:
             f"--random-subgoals {' '.join(map(str, args.random_subgoals))} sets the subgoal counts of random "
             f"missions, and none is asked for; add --random-missions PRESET (e.g. hard) or --scenarios random, "
             f"or drop --random-subgoals"
+        )
+    if is_evaluation(args.out):  # replacing it is fine, doing so silently is not
+        warn(
+            f"--out {str(args.out)!r} holds an earlier evaluation ({describe_evaluation(args.out)}); this evaluation "
+            f"replaces its results (give another --out to keep them)",
+            "evaluate",
         )
     text = sys.stderr if args.json else sys.stdout
     res = evaluate_policy_to(

@@ -164,12 +164,14 @@ def run(args: argparse.Namespace) -> int:
     from harness.envs.goal_env import make_env_config
     from harness.fly import ProgressPrinter, check_waypoints, flight_config, fly, load_script
     from harness.policies import make_policy
+    from harness.runfolder import refuse_foreign_folder
 
     t0 = time.perf_counter()
     if args.trials < 1:
         raise ConfigError(f"--trials {args.trials} must be an integer >= 1")
     if args.workers < 1:
         raise ConfigError(f"--workers {args.workers} must be an integer >= 1")
+    refuse_foreign_folder(args.out, "fly", "flights/x")  # before flying: its files would mix into that folder's
     waypoints = collect_waypoints(args)
     from harness.missionscale import scale_env_config  # another airframe's own start and world box ([missions])
 

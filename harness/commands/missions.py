@@ -23,6 +23,8 @@ from harness.config import ConfigError, data_file
 
 #: training config of ``--stage`` without ``--config`` (:func:`harness.config.data_file` finds it from any folder)
 DEFAULT_CONFIG = "curriculum/paper.toml"
+#: ``--n`` and ``--seed`` when not given (None there: the flag was not given, so it can be refused when unused)
+DEFAULT_N, DEFAULT_SEED = 100, 0
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -44,15 +46,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=nonneg_int("a subgoal count"),
         nargs="*",
         default=None,
-        help="subgoal counts of --preset (default: the preset's)",
+        help="subgoal counts of --preset (default: the preset's); only with --preset",
     )
     p.add_argument(
         "--n",
         type=positive_int("missions to draw"),
-        default=100,
-        help="missions to draw (--stage), or per subgoal count (--preset)",
+        default=None,
+        help=f"missions to draw (--stage), or per subgoal count (--preset); default {DEFAULT_N}",
     )
-    p.add_argument("--seed", type=SEED, default=0, help="seed of the draws (--preset: the same as evaluate --seed)")
+    p.add_argument(
+        "--seed",
+        type=SEED,
+        default=None,
+        help=f"seed of the draws of --stage or --preset (--preset: as evaluate --seed); default {DEFAULT_SEED}",
+    )
     p.add_argument(
         "--plot",
         type=out_file("the image file", "missions.png"),
@@ -84,6 +91,25 @@ def run(args: argparse.Namespace) -> int:
             f"--config {args.config!r} only chooses the training config --stage draws from; add --stage NAME, "
             f"NAME one of {names} (or drop --config)"
         )
+    subgoals = None if args.subgoals is None else " ".join(map(str, args.subgoals))
+    given = [
+        f"{flag} {v}".strip()
+        for flag, v in (("--n", args.n), ("--seed", args.seed), ("--subgoals", subgoals))
+        if v is not None
+    ]
+    if given and not (args.stage or args.preset):  # they would be ignored: the scenarios file is shown as drawn
+        raise ConfigError(
+            f"{' '.join(given)}: {'this flag sets' if len(given) == 1 else 'these flags set'} how missions are drawn, "
+            f"and none is drawn; add --stage NAME (missions of a training stage) or --preset NAME (random missions of "
+            f"curriculum/random_missions.toml), or drop {'it' if len(given) == 1 else 'them'}"
+        )
+    if subgoals is not None and args.stage:  # a stage's goal counts come from its config
+        raise ConfigError(
+            f"--subgoals {subgoals} sets the subgoal counts of --preset, and --stage draws its stage's own goal "
+            f"counts (n_goals in the config); drop --subgoals, or use --preset NAME instead of --stage"
+        )
+    n = DEFAULT_N if args.n is None else args.n
+    seed = DEFAULT_SEED if args.seed is None else args.seed
     if args.plot and args.plot.suffix:  # checked before drawing: matplotlib would refuse it only at the end
         from matplotlib.backend_bases import FigureCanvasBase
 
@@ -98,11 +124,11 @@ def run(args: argparse.Namespace) -> int:
     start, world = env.start, env.world
     if args.stage:
         config = args.config or DEFAULT_CONFIG
-        missions, start = M.stage_missions(config, args.stage, args.n, args.seed)
-        title = f"{config} stage {args.stage}: {args.n} missions (seed {args.seed})"
+        missions, start = M.stage_missions(config, args.stage, n, seed)
+        title = f"{config} stage {args.stage}: {n} missions (seed {seed})"
     elif args.preset:
-        missions = M.preset_missions(args.preset, args.n, args.seed, args.subgoals)
-        title = f"random preset {args.preset!r}: {args.n} missions per subgoal count (seed {args.seed})"
+        missions = M.preset_missions(args.preset, n, seed, args.subgoals)
+        title = f"random preset {args.preset!r}: {n} missions per subgoal count (seed {seed})"
     else:
         missions = M.scenario_missions(args.scenarios_file)
         title = f"test missions of {args.scenarios_file or 'curriculum/scenarios.toml'}"

@@ -69,6 +69,22 @@ def check_backend_options(name: str, options: Mapping[str, Any]) -> None:
             )
 
 
+def check_substep(substep_s: Any, agent_dt_s: float, where: str) -> float:
+    """The point mass's integrator substep in seconds: in ``(0, agent_dt_s]``, else a :class:`ConfigError`
+    naming ``where`` it was set (``[env] backend_options``, ``aircraft 'f16' [pointmass]``).
+
+    A substep longer than the agent step would silently run as one substep of the agent step.
+    """
+    ok = isinstance(substep_s, (int, float)) and not isinstance(substep_s, bool) and 0 < substep_s <= agent_dt_s
+    if not ok:
+        raise ConfigError(
+            f"{where}: substep_s={substep_s!r} is not allowed: the integrator substep must be in "
+            f"(0, {agent_dt_s:g}] s, at most the agent step agent_dt_s={agent_dt_s:g} s (a longer one would run as "
+            f"one {agent_dt_s:g} s step); set substep_s <= {agent_dt_s:g} there"
+        )
+    return float(substep_s)
+
+
 def register_backend(name: str, target: str | type[DynamicsBackend]) -> None:
     """Register a backend class (or ``"module:Class"`` path) under ``name``."""
     BACKENDS[name] = target
@@ -109,6 +125,7 @@ __all__ = [
     "backend_class",
     "backend_option_names",
     "check_backend_options",
+    "check_substep",
     "make_backend",
     "register_backend",
 ]

@@ -37,6 +37,7 @@ import numpy as np
 from harness.atmosphere import G0_MPS2, RHO0_KGPM3, isa_density_sound
 from harness.config import AircraftConfig, ConfigError, PointMassParams
 from harness.disturbance import WIND_FIELDS
+from harness.dynamics import check_substep
 from harness.dynamics.base import INITIAL_FIELDS, STATE_FIELDS, Divergence, DynamicsBackend
 
 # Row indices of the packed state array (7, n).
@@ -249,9 +250,8 @@ class PointMassBackend(DynamicsBackend):
         self.aircraft = aircraft
         pm = aircraft.pointmass
         self.params = pm
-        sub = pm.substep_s if substep_s is None else float(substep_s)
-        if not sub > 0:
-            raise ValueError(f"substep_s={substep_s!r} must be > 0 seconds")
+        where = f"aircraft {aircraft.name!r} [pointmass]" if substep_s is None else "backend option"
+        sub = check_substep(pm.substep_s if substep_s is None else substep_s, self.agent_dt_s, where)
         self.n_substeps = max(1, int(math.ceil(self.agent_dt_s / sub - 1e-9)))
         self.substep_s = self.agent_dt_s / self.n_substeps
         self.integrator = pm.integrator if integrator is None else integrator

@@ -7,7 +7,7 @@ from typing import Literal
 
 from harness.config import require
 from harness.disturbance import Disturbance
-from harness.dynamics import check_backend_options
+from harness.dynamics import check_backend_options, check_substep
 from harness.envs.missions import StartState, WorldBox
 from harness.envs.observation import OBS_MODES
 from harness.randomize import Randomization
@@ -119,6 +119,8 @@ class EnvConfig:
 
     def _validate_backend_options(self) -> None:
         check_backend_options(self.dynamics, self.backend_options)
+        if self.dynamics == "pointmass" and "substep_s" in self.backend_options:  # the aircraft's: at the backend
+            check_substep(self.backend_options["substep_s"], self.agent_dt_s, "[env] backend_options")
 
     def _validate_randomize(self) -> None:
         r, d = self.randomize, self.disturbance
