@@ -448,22 +448,36 @@ def test_rollout_scales_rewards_and_bootstraps_time_outs():
     assert n_truncated > 0
 
 
+def torch_clip_and_step(model: PPORNDSIL) -> None:
+    """What PPORNDSIL._clip_and_step replaces: torch's clip_grad_norm_ per group with gradients, optimizer.step()."""
+    for group in model.policy.optimizer.param_groups:
+        if any(p.grad is not None for p in group["params"]):
+            th.nn.utils.clip_grad_norm_(group["params"], model.max_grad_norm)
+    model.policy.optimizer.step()
+
+
 @pytest.mark.parametrize(
     "overrides, env_kwargs",
     [({}, {}), ({"rnd_update_epochs": 1}, {}), ({}, {"multi_discrete": True})],
     ids=["rnd+sil", "predictor-in-epoch-1-only", "multidiscrete"],
 )
 def test_speed_ups_change_no_bit(monkeypatch, overrides, env_kwargs):
-    """foreach Adam, unchecked distributions and the RND targets embedded once per rollout train exactly as
-    torch's defaults (per-tensor Adam, checks on) and a target forward pass in every predictor minibatch."""
+    """The flat clip-and-Adam step, foreach Adam, unchecked distributions and the RND targets embedded once per
+    rollout train exactly as torch's defaults (clip_grad_norm_ and per-tensor Adam, checks on) and a target
+    forward pass in every predictor minibatch."""
     fast = train(tiny(**overrides), seed=4, **env_kwargs)
     groups = fast.policy.optimizer.param_groups
     assert len(groups) == 2 and all(g["foreach"] for g in groups), "both groups (policy, RND predictor) use foreach"
+    flat = fast._flat_adam._groups
+    assert sorted(flat) == [0, 1], "both groups were stepped over flat buffers"
+    for index, group in enumerate(groups):  # the parameters are views into their group's buffer
+        assert all(p.untyped_storage().data_ptr() == flat[index].params.data_ptr() for p in group["params"])
     with th.no_grad():
         obs = th.as_tensor(fast.rollout_buffer.observations[:8])
         dist = fast.policy.get_distribution(obs).distribution
     assert not any(d._validate_args for d in (dist if isinstance(dist, list) else [dist]))
     monkeypatch.setattr(PPORNDSIL, "_use_foreach_adam", lambda self: None)
+    monkeypatch.setattr(PPORNDSIL, "_clip_and_step", torch_clip_and_step)
     monkeypatch.setattr(
         ActorCriticRNDPolicy, "_get_action_dist_from_latent", ActorCriticPolicy._get_action_dist_from_latent
     )

@@ -15,7 +15,9 @@
     each minibatch, in the first ``rnd_update_epochs`` epochs (default: all); the frozen
     target's embeddings come from the rollout's bonus pass, not a forward pass per minibatch. With SIL:
     ``sil_updates_per_iteration`` prioritised SIL steps after the PPO epochs, through the
-    policy's Adam (as in the reference PPO+SIL).
+    policy's Adam (as in the reference PPO+SIL). The gradient clipping and Adam steps of both
+    go through :class:`~harness.algos.flat_adam.FlatAdamStep`: torch's numbers, one kernel call
+    per operation instead of one per parameter tensor.
 
 With ``rnd = sil = False`` and ``reward_scale = 1`` it trains exactly like ``PPO``.
 
@@ -59,6 +61,7 @@ from torch.nn import functional as F
 
 from harness.algos.buffers import HarnessRolloutBuffer
 from harness.algos.config import AlgoConfig
+from harness.algos.flat_adam import FlatAdamStep
 from harness.algos.policy import ActorCriticRNDPolicy
 from harness.algos.sil import SILReplay, sil_losses
 from harness.atomic import atomic_path
@@ -123,6 +126,7 @@ class PPORNDSIL(PPO):
         self.sil_buffer: SILReplay | None = None
         self.last_losses: dict[str, float] = {}
         self._rnd_return_filter: np.ndarray | None = None
+        self._flat_adam: FlatAdamStep | None = None  # built at the first update (the optimiser comes with the policy)
         if isinstance(policy, str):  # "MlpPolicy" and friends: the one policy this algorithm has
             policy = ActorCriticRNDPolicy
         if not (isinstance(policy, type) and issubclass(policy, ActorCriticRNDPolicy)):
@@ -204,8 +208,18 @@ class PPORNDSIL(PPO):
             for group in optimizer.param_groups:
                 group["foreach"] = True
 
+    def _clip_and_step(self) -> None:
+        """``clip_grad_norm_(group, max_grad_norm)`` for each optimiser group with gradients, then the Adam step.
+
+        Through :class:`~harness.algos.flat_adam.FlatAdamStep`: torch's numbers with one call per
+        operation instead of one per tensor (``tests/test_algos.py`` trains both ways).
+        """
+        if self._flat_adam is None or self._flat_adam.optimizer is not self.policy.optimizer:
+            self._flat_adam = FlatAdamStep(self.policy.optimizer)
+        self._flat_adam.clip_and_step(self.max_grad_norm)
+
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "sil_buffer", "last_losses"]
+        return [*super()._excluded_save_params(), "sil_buffer", "last_losses", "_flat_adam"]
 
     def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
         """SB3's schedule for every parameter group except the RND predictor's (fixed rate)."""
@@ -407,8 +421,6 @@ class PPORNDSIL(PPO):
         self._update_learning_rate(self.policy.optimizer)
         # SB3 declares clip_range as float | Schedule; PPO._setup_model turns it into a Schedule
         clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
-        ac_params = self.policy.actor_critic_parameters()
-        predictor_params = list(rnd.predictor.parameters())
         logs: dict[str, list[float]] = defaultdict(list)
         predictor_epochs = cfg.rnd_update_epochs or self.n_epochs
         for epoch in range(self.n_epochs):
@@ -441,10 +453,9 @@ class PPORNDSIL(PPO):
 
                 self.policy.optimizer.zero_grad()
                 loss.backward()
-                th.nn.utils.clip_grad_norm_(ac_params, self.max_grad_norm)
-                if train_predictor:
-                    th.nn.utils.clip_grad_norm_(predictor_params, self.max_grad_norm)
-                self.policy.optimizer.step()
+                # clip_grad_norm_ of the actor-critic's and (when it trains) the predictor's gradients, then
+                # optimizer.step(): torch's numbers, over flat buffers
+                self._clip_and_step()
                 with th.no_grad():
                     log_ratio = log_prob - data.old_log_prob
                     logs["approx_kl"].append(float(th.mean((th.exp(log_ratio) - 1) - log_ratio)))
@@ -474,7 +485,6 @@ class PPORNDSIL(PPO):
             self._log("sil/valid_samples", 0)
             return
         self.policy.set_training_mode(True)
-        params = self.policy.actor_critic_parameters()
         discrete = isinstance(self.action_space, spaces.Discrete)
         logs: dict[str, list[float]] = defaultdict(list)
         for _ in range(cfg.sil_updates_per_iteration):
@@ -494,8 +504,7 @@ class PPORNDSIL(PPO):
             )
             self.policy.optimizer.zero_grad()
             (cfg.sil_loss_coef * out.total).backward()
-            th.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
-            self.policy.optimizer.step()
+            self._clip_and_step()  # clip_grad_norm_(params) and step: the predictor has no gradient here
             replay.update_priorities(batch.indices, out.clipped_advantages.cpu().numpy())
             logs["policy_loss"].append(out.policy.item())
             logs["value_loss"].append(out.value.item())
