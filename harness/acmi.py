@@ -243,11 +243,3 @@ def export_acmi(
     with atomic_path(out) as tmp:
         tmp.write_text("\n".join(lines) + "\n", encoding="utf-8", newline="\n")
     return out
-
-
-if __name__ == "__main__":  # `python -m harness.acmi RESULTS_DIR --out FILE.acmi` runs `uav-harness export-acmi`
-    import sys
-
-    from harness.cli import main
-
-    raise SystemExit(main(["export-acmi", *sys.argv[1:]]))

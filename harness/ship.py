@@ -74,9 +74,3 @@ def ship(policy: Path, results: list[Path], dest: Path | None = None) -> Path:
     shutil.copyfile(policy, dest)
     dest.with_suffix(".card.json").write_text(json.dumps(card, indent=2, sort_keys=True) + "\n")
     return dest
-
-
-if __name__ == "__main__":  # `python -m harness.ship ...` (older docs) runs the command
-    from harness.commands.ship import main
-
-    raise SystemExit(main())
