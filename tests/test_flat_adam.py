@@ -66,7 +66,7 @@ def test_flat_step_is_torchs_bit_for_bit(threads):
     th.set_num_threads(threads)
     try:
         ref, new = build(0), build(0)
-        flat = FlatAdamStep(new[1], one_thread=False)
+        flat = FlatAdamStep(new[1])
         for step in range(300):
             set_grads(step, ref[0])
             set_grads(step, new[0])
@@ -122,15 +122,3 @@ def test_other_adam_options_go_to_torch():
         flat.clip_and_step(0.5)
     assert not flat._groups, "no flat layout for a group torch must step"
     assert_same(ref, new)
-
-
-def test_one_thread_option_restores_the_thread_count():
-    old = th.get_num_threads()
-    th.set_num_threads(2)
-    try:
-        modules, opt = build(5)
-        set_grads(0, modules)
-        FlatAdamStep(opt, one_thread=True).clip_and_step(0.5)
-        assert th.get_num_threads() == 2
-    finally:
-        th.set_num_threads(old)

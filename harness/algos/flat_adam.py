@@ -73,15 +73,10 @@ class FlatAdamStep:
 
     :param optimizer: the optimiser to step; its parameters are rebound (``p.data``) to views
         into a flat buffer at the first step, values unchanged.
-    :param one_thread: run the clipping and step on one torch thread and restore the count
-        after. The buffers (~50k elements) are just over torch's grain for splitting an
-        element-wise operation over threads, and on two threads each call costs more than it
-        saves; one thread gives the same numbers (element-wise results do not depend on the split).
     """
 
-    def __init__(self, optimizer: th.optim.Optimizer, one_thread: bool = True) -> None:
+    def __init__(self, optimizer: th.optim.Optimizer) -> None:
         self.optimizer = optimizer
-        self.one_thread = one_thread
         self._groups: dict[int, _FlatGroup] = {}
 
     # ------------------------------------------------------------------ eligibility and layout
@@ -171,17 +166,9 @@ class FlatAdamStep:
                 th.nn.utils.clip_grad_norm_(group["params"], max_grad_norm)
             self.optimizer.step()
             return
-        # the norms at the caller's thread count: a reduction's rounding can depend on how it is split
-        scales = [self._clip_scale(group, max_grad_norm) for _, group in stepped]
-        threads = th.get_num_threads()
-        if self.one_thread and threads != 1:
-            th.set_num_threads(1)
-        try:  # element-wise from here: the same numbers on any thread count
-            for (index, group), scale in zip(stepped, scales):
-                self._step_group(group, self._layout(index, group["params"]), scale)
-        finally:
-            if self.one_thread and threads != 1:
-                th.set_num_threads(threads)
+        for index, group in stepped:
+            scale = self._clip_scale(group, max_grad_norm)
+            self._step_group(group, self._layout(index, group["params"]), scale)
 
     @staticmethod
     def _clip_scale(group: dict, max_grad_norm: float) -> th.Tensor:
