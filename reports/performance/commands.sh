@@ -25,6 +25,31 @@ row() {
     components-t2)  # the shipped config at 2 threads against plain PPO, with the RND / SIL split (issue 12), 15 s each
       $UH bench train --config curriculum/full_margin_fpa_t2.toml --seconds 15 --components --json \
         > "$O/bench_train_components_t2_$(git rev-parse --short HEAD).json" ;;
+    components-t2-runs)  # components-t2 N times (RUNS, default 3) into results/components-t2/COMMIT_runK.json: this
+                         # host's ratio spreads by +-6 % between runs of the same code, so compare medians
+      mkdir -p "$O/components-t2"
+      for i in $(seq 1 "${RUNS:-3}"); do
+        $UH bench train --config curriculum/full_margin_fpa_t2.toml --seconds 15 --components --json \
+          > "$O/components-t2/$(git rev-parse --short HEAD)_run$i.json"
+      done ;;
+    components-t2-summary)  # per commit: the ratio of each run of components-t2-runs and their median (contended
+                            # runs, named *_contended.json, are listed but left out of the median)
+      "${PY:-python}" - "$O/components-t2" <<'PYEOF'
+import json, pathlib, statistics, sys
+runs = {}
+for f in sorted(pathlib.Path(sys.argv[1]).glob("*_run*.json")):
+    if not f.stat().st_size:  # a run still writing
+        continue
+    r = json.loads(f.read_text())
+    runs.setdefault(f.name.split("_")[0], []).append((f.stem, r["harness_at_config_threads_vs_best_plain_ppo"],
+                                                      r["harness_t2"]["cpu_per_wall"]))
+for commit, rows in runs.items():
+    kept = [x for name, x, _ in rows if not name.endswith("_contended")]
+    print(f"{commit}: median {statistics.median(kept):.3f} of {len(kept)} runs; "
+          + ", ".join(f"{x:.3f}{' (contended, cpu/wall %.2f)' % c if n.endswith('_contended') else ''}"
+                      for n, x, c in rows))
+PYEOF
+      ;;
     learn)     # stage 1 of the paper curriculum to 95 % success: wall-clock, steps, episodes
       $UH bench learn --json > "$O/bench_learn.json" ;;
     evaluate)  # the whole `evaluate` command with the shipped policy: 100 trials x its 11 default cases, point mass
