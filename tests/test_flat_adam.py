@@ -44,6 +44,15 @@ def torch_clip_and_step(opt: th.optim.Adam, max_norm: float) -> None:
     opt.step()
 
 
+def side_by_side(ref, new, steps: range, step_new) -> None:
+    """The same gradients into both; torch's clip-and-step for ``ref``, ``step_new(max_norm)`` for ``new``."""
+    for step in steps:
+        set_grads(step, ref[0])
+        set_grads(step, new[0])
+        torch_clip_and_step(ref[1], 0.5)
+        step_new(0.5)
+
+
 def assert_same(ref: tuple[list[nn.Module], th.optim.Adam], new: tuple[list[nn.Module], th.optim.Adam]) -> None:
     for (name, a), b in zip(
         ((n, p) for m in ref[0] for n, p in m.named_parameters()), (p for m in new[0] for p in m.parameters())
@@ -67,13 +76,10 @@ def test_flat_step_is_torchs_bit_for_bit(threads):
     try:
         ref, new = build(0), build(0)
         flat = FlatAdamStep(new[1])
-        for step in range(300):
-            set_grads(step, ref[0])
-            set_grads(step, new[0])
-            torch_clip_and_step(ref[1], 0.5)
-            flat.clip_and_step(0.5)
-            if step == 150:  # resume: torch's load_state_dict makes new state tensors; the layout is rebuilt
-                new[1].load_state_dict(copy.deepcopy(new[1].state_dict()))
+        side_by_side(ref, new, range(150), flat.clip_and_step)
+        # resume: torch's load_state_dict makes new state tensors; the flat layout is rebuilt from them
+        new[1].load_state_dict(copy.deepcopy(new[1].state_dict()))
+        side_by_side(ref, new, range(150, 300), flat.clip_and_step)
         assert_same(ref, new)
     finally:
         th.set_num_threads(old)
@@ -93,21 +99,12 @@ def test_parameters_become_aligned_views_of_one_buffer_per_group():
 
 def test_state_dict_loads_into_torchs_adam_and_continues_identically():
     ref, new = build(2), build(2)
-    flat = FlatAdamStep(new[1])
-    for step in range(20):
-        set_grads(step, ref[0])
-        set_grads(step, new[0])
-        torch_clip_and_step(ref[1], 0.5)
-        flat.clip_and_step(0.5)
+    side_by_side(ref, new, range(20), FlatAdamStep(new[1]).clip_and_step)
     plain = build(3)  # other initial values: all of them come from the state dicts
     for m, src in zip(plain[0], new[0]):
         m.load_state_dict(src.state_dict())
     plain[1].load_state_dict(copy.deepcopy(new[1].state_dict()))
-    for step in range(20, 40):
-        set_grads(step, ref[0])
-        set_grads(step, plain[0])
-        torch_clip_and_step(ref[1], 0.5)
-        torch_clip_and_step(plain[1], 0.5)
+    side_by_side(ref, plain, range(20, 40), lambda max_norm: torch_clip_and_step(plain[1], max_norm))
     assert_same(ref, plain)
 
 
@@ -115,10 +112,6 @@ def test_other_adam_options_go_to_torch():
     """AMSGrad (or weight decay, maximize, ...) is not the formula FlatAdamStep runs: torch steps it, unchanged."""
     ref, new = build(4, amsgrad=True), build(4, amsgrad=True)
     flat = FlatAdamStep(new[1])
-    for step in range(10):
-        set_grads(step, ref[0])
-        set_grads(step, new[0])
-        torch_clip_and_step(ref[1], 0.5)
-        flat.clip_and_step(0.5)
+    side_by_side(ref, new, range(10), flat.clip_and_step)
     assert not flat._groups, "no flat layout for a group torch must step"
     assert_same(ref, new)

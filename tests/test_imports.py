@@ -43,8 +43,9 @@ def test_gymnasium_id_registered_by_the_env_package():
 def test_library_never_imports_command_line_code():
     """Only harness/cli.py and harness/commands/ may import harness.commands or harness.cli (command-line code
     kept apart from the library): found statically, so an import inside a function or a ``__main__`` block counts."""
-    import ast
     from pathlib import Path
+
+    from import_scan import imported_modules
 
     package = Path(__file__).resolve().parent.parent / "harness"
     offenders = []
@@ -52,17 +53,9 @@ def test_library_never_imports_command_line_code():
         rel = path.relative_to(package).as_posix()
         if rel == "cli.py" or rel.startswith("commands/"):
             continue
-        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
-            names = (
-                [a.name for a in node.names]
-                if isinstance(node, ast.Import)
-                else [node.module or ""]
-                if isinstance(node, ast.ImportFrom)
-                else []
-            )
-            offenders += [
-                f"harness/{rel}:{node.lineno} imports {n}"
-                for n in names
-                if n in ("harness.cli", "harness.commands") or n.startswith("harness.commands.")
-            ]
+        offenders += [
+            f"harness/{rel}:{line} imports {n}"
+            for line, n in imported_modules(path)
+            if n in ("harness.cli", "harness.commands") or n.startswith("harness.commands.")
+        ]
     assert not offenders, offenders

@@ -7,7 +7,6 @@ with harness.reporting.tables, so a wrong aggregation in the report cannot hide.
 from __future__ import annotations
 
 import argparse
-import ast
 import re
 import shutil
 from pathlib import Path
@@ -16,6 +15,7 @@ import matplotlib.image
 import numpy as np
 import pandas as pd
 import pytest
+from import_scan import imported_modules
 
 from harness.commands.report import add_arguments as add_report_arguments
 from harness.commands.report import run as run_report
@@ -530,13 +530,5 @@ def test_report_modules_import_no_simulation_code():
     ]
     forbidden = ("harness.dynamics", "harness.envs", "harness.algos", "harness.evaluate")
     for f in files:
-        for node in ast.walk(ast.parse(f.read_text())):
-            names = (
-                [a.name for a in node.names]
-                if isinstance(node, ast.Import)
-                else [node.module or ""]
-                if isinstance(node, ast.ImportFrom)
-                else []
-            )
-            for n in names:
-                assert not n.startswith(forbidden), f"{f.name} imports {n}"
+        for _, n in imported_modules(f):
+            assert not n.startswith(forbidden), f"{f.name} imports {n}"
