@@ -86,11 +86,20 @@ def test_evaluate_onto_an_earlier_evaluation_says_it_replaces_it(tmp_path, capsy
     ], "one warning line, before the evaluation starts"
 
 
-@pytest.mark.parametrize("kind", ["new", "training run"])
-def test_evaluate_into_a_folder_without_an_evaluation_warns_nothing(tmp_path, capsys, no_flying, kind):
-    out = tmp_path / "new" if kind == "new" else _training_run(tmp_path)
-    assert cli.main(["evaluate", "--policy", "scripted", "--out", str(out)]) == 2
+def test_evaluate_into_a_new_folder_warns_nothing(tmp_path, capsys, no_flying):
+    assert cli.main(["evaluate", "--policy", "scripted", "--out", str(tmp_path / "new")]) == 2
     assert "warning" not in capsys.readouterr().err
+
+
+def test_evaluate_into_a_training_run_is_refused(tmp_path, capsys, no_flying):
+    out = _training_run(tmp_path)
+    before = _files(out)
+    line = _error(capsys, ["evaluate", "--policy", "scripted", "--out", str(out)])
+    assert line == (
+        f"uav-harness evaluate: error: --out '{out}' holds a training run (config.resolved.toml); "
+        f"`uav-harness evaluate` would mix its files into it; give another --out, e.g. results/NAME"
+    )
+    assert _files(out) == before, "nothing written into the run folder"
 
 
 @pytest.mark.parametrize("kind", ["evaluation", "training run"])

@@ -147,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
     """Check the counts, evaluate into ``--out`` and print the per-case summary, random tables and reasons."""
     from harness.evaluate import evaluate_policy_to, summarize
     from harness.results import evaluation_json, format_random_tables, is_random_scenario, median_path_efficiency
-    from harness.runfolder import describe_evaluation, is_evaluation, warn
+    from harness.runfolder import describe_evaluation, is_evaluation, is_training_run, refuse_foreign_folder, warn
 
     # --trials, --random-n, --seed, --workers, --max-episode-steps, --random-subgoals: ranges checked by their types
     if args.random_subgoals is not None and not args.random_missions and "random" not in (args.scenarios or []):
@@ -156,6 +156,8 @@ def run(args: argparse.Namespace) -> int:
             f"missions, and none is asked for; add --random-missions PRESET (e.g. hard) or --scenarios random, "
             f"or drop --random-subgoals"
         )
+    if is_training_run(args.out):  # its trials, tables and meta.json would mix into the run's files
+        refuse_foreign_folder(args.out, "evaluate", "results/NAME")
     if is_evaluation(args.out):  # replacing it is fine, doing so silently is not
         warn(
             f"--out {str(args.out)!r} holds an earlier evaluation ({describe_evaluation(args.out)}); this evaluation "
