@@ -145,7 +145,8 @@ def _killpg(proc: subprocess.Popen) -> None:
 # deadline, the sweep command fails to start: run it again when the machine is quieter.
 def test_sweep_killed_midway_and_rerun_trains_no_cell_twice(tmp_path):
     """Cells 128 and 64 train; 4096 exceeds the 256-sample rollout and fails; SIGKILL mid-cell-3, rerun."""
-    sweep = _write(tmp_path, batch_sizes=(128, 4096, 64))
+    # 240 stage-1 episodes: the third cell is still training when the poller sees its first periodic checkpoint
+    sweep = _write(tmp_path, batch_sizes=(128, 4096, 64), e1=240)
     out = tmp_path / "out"
     first, failing, third = (out / "cells" / f"batch_size-{b}" for b in (128, 4096, 64))
     proc = subprocess.Popen(

@@ -152,9 +152,10 @@ def test_kill_9_early_after_first_checkpoint_and_mid_stage_then_resume_finishes(
     (3) in the middle of stage 2. The finished episodes.csv counts episodes 0..N-1 without gaps or
     repeats, and every row a checkpoint covered at a kill is still there, unchanged.
     """
-    # stage 2 is long enough (160 episodes, a few seconds) that a periodic checkpoint lands in it even on a
-    # fast idle machine; with 16 episodes the run could finish before the poller saw one (a race)
-    cfg_path = tiny_config(tmp_path, e1=48, e2=160, interval=0.4, first=0.2)
+    # each stage is long enough (300 and 240 episodes, over a second each on a fast idle machine) that a
+    # periodic checkpoint lands in it; with 48 stage-1 episodes a resume on a fast machine once finished
+    # stage 1 before its first periodic checkpoint (0.2 s) and the poller never saw one there (a race)
+    cfg_path = tiny_config(tmp_path, e1=300, e2=240, interval=0.4, first=0.2)
     run = tmp_path / "run"
     # the first run is the real console entry (python -m harness.cli); the resumes are forked from this
     # process, so they start on modules already imported (torch imports torch._dynamo on its first optimiser)
@@ -209,7 +210,8 @@ def _interrupt_after(monkeypatch, n_saves: int, signum=signal.SIGTERM) -> None:
 
 
 def test_sigterm_checkpoints_then_exits_non_zero_and_resume_continues(tmp_path, monkeypatch, capsys):
-    cfg_path = tiny_config(tmp_path, e1=30, e2=10, interval=0.2, first=0.2)
+    # 200 stage-1 episodes (over a second on a fast machine): the run outlasts the first periodic checkpoint
+    cfg_path = tiny_config(tmp_path, e1=200, e2=10, interval=0.2, first=0.2)
     run = tmp_path / "run"
     _interrupt_after(monkeypatch, 2)  # the start checkpoint, then the first periodic one
     rc = cli.main(["train", "--config", str(cfg_path), "--run-dir", str(run), "--no-progress"])
