@@ -473,7 +473,7 @@ def evaluate_policy_to(
     * ``reuse``: when ``out`` already holds an evaluation of exactly this request (same
       arguments, same policy file and scenario-file contents), keep it instead of flying again.
     """
-    from harness.policies import make_policy, shipped_policy_path
+    from harness.policies import card_setting, make_policy, shipped_policy_path
     from harness.scenarios import default_scenarios_file, draw_random_cases, random_preset
 
     mission_seed = seed if mission_seed is None else mission_seed
@@ -532,13 +532,12 @@ def evaluate_policy_to(
     policy = make_policy(policy_spec, deterministic=deterministic)
     if label:
         policy.name = label
-    card = getattr(policy, "card", None) or {}
     n_total = len(cases) * trials + len(rnd_cases) * (random_trials or trials)
     options = {"n_workers": max(1, min(workers, n_total))} if backend == "jsbsim" else {}
     cfg = make_env_config(
         dynamics=backend,
-        aircraft=aircraft or card.get("aircraft") or "f16",
-        obs_mode=obs_mode or card.get("obs_mode") or "full",
+        aircraft=card_setting(policy, "aircraft", aircraft, "f16"),
+        obs_mode=card_setting(policy, "obs_mode", obs_mode, "full"),
         max_episode_steps=max_episode_steps,
         backend_options=options,
         disturbance=disturbance,

@@ -210,22 +210,16 @@ def _check_card_fields(card: Path, data: dict) -> None:
     """Check the card fields the harness takes as settings (``obs_mode``, ``aircraft``: the defaults of
     evaluate/fly; ``algo.net_arch``: the network of ``--init``) with the rules of the configs they go into,
     so a bad value is refused naming the card as its source, not as if a flag or config had given it."""
-    from harness.config import from_mapping, load_aircraft
+    from harness.config import from_mapping
     from harness.envs.config import EnvConfig
-
-    def where(e: ConfigError) -> ConfigError:
-        return ConfigError(
-            f"policy card {str(card)!r}: {e}; fix that field of the card, or delete the card to use the policy "
-            f"without it (obs_mode and aircraft then come from the flags)"
-        )
 
     try:
         if data.get("obs_mode") not in (None, ""):
             from_mapping(EnvConfig, {"obs_mode": data["obs_mode"]})
-        if data.get("aircraft") not in (None, ""):
-            if not isinstance(data["aircraft"], str):
-                raise ConfigError(f"aircraft={data['aircraft']!r} must be a string: an aircraft name or .toml path")
-            load_aircraft(data["aircraft"])
+        # the aircraft is only type-checked here: it is loaded where it is used (card_setting), so a card
+        # naming an aircraft file deleted since still serves with --aircraft
+        if data.get("aircraft") not in (None, "") and not isinstance(data["aircraft"], str):
+            raise ConfigError(f"aircraft={data['aircraft']!r} must be a string: an aircraft name or .toml path")
         algo = data.get("algo")
         if algo not in (None, {}):
             if not isinstance(algo, dict):
@@ -235,7 +229,43 @@ def _check_card_fields(card: Path, data: dict) -> None:
 
                 from_mapping(AlgoConfig, {"net_arch": algo["net_arch"]}, where="algo")
     except ConfigError as e:
-        raise where(e) from None
+        raise _card_error(card, e) from None
+
+
+def _card_error(card: Path, e: ConfigError) -> ConfigError:
+    """``e`` about a field of ``card``, named as the card's, with the two fixes."""
+    return ConfigError(
+        f"policy card {str(card)!r}: {e}; fix that field of the card, or delete the card to use the policy "
+        f"without it (obs_mode and aircraft then come from the flags)"
+    )
+
+
+def card_setting(policy: Policy, field: str, flag: str | None, fallback: str) -> str:
+    """The ``aircraft`` or ``obs_mode`` a command flies ``policy`` with: the flag's value, else the
+    policy card's, else ``fallback``.
+
+    The card's aircraft is loaded here, only when it is the one used: an aircraft file that no longer
+    exists (or no longer loads) is refused naming the card, and ``--aircraft`` replaces it without error.
+    """
+    if flag:
+        return flag
+    value = (getattr(policy, "card", None) or {}).get(field)
+    if not value:
+        return fallback
+    if field == "aircraft":
+        from harness.config import available_aircraft, load_aircraft
+
+        try:
+            load_aircraft(value)
+        except ConfigError as e:
+            path = getattr(policy, "path", None)
+            card = str(path.with_suffix(".card.json")) if isinstance(path, Path) else "(its card)"
+            raise ConfigError(
+                f"policy card {card!r}: aircraft={value!r}, the policy's default airframe, does not load ({e}); "
+                f"pass --aircraft NAME (one of {available_aircraft()} or a .toml file) to fly it on another, "
+                "or fix that field of the card"
+            ) from None
+    return str(value)
 
 
 def shipped_policy_path() -> Path:

@@ -341,7 +341,14 @@ ROWS: list[tuple[list[str], int, str]] = [
     (
         ["evaluate", "--policy", "{tmp}/badaircraft/curriculum.zip", *EV_SMALL],
         2,
-        "policy card '{tmp}/badaircraft/curriculum.card.json': unknown aircraft 'sopwith'",
+        "policy card '{tmp}/badaircraft/curriculum.card.json': aircraft='sopwith', the policy's default airframe, "
+        "does not load (unknown aircraft 'sopwith'; available: ['c172p', 'f16']",
+    ),
+    (
+        ["fly", "--policy", "{tmp}/badaircraft/curriculum.zip", "--goal", "30000,0,5000", "--out", "{tmp}/f"],
+        2,
+        "policy card '{tmp}/badaircraft/curriculum.card.json': aircraft='sopwith', the policy's default airframe, "
+        "does not load",
     ),
     (
         ["missions", "--bogus", "1"],

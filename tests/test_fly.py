@@ -226,6 +226,40 @@ def test_cli_wind_flags_reach_the_env_config_and_are_validated(tmp_path, capsys)
     assert rc == 2 and len(err.splitlines()) == 1 and "wind_mps=200.0" in err, err
 
 
+def test_the_policy_cards_aircraft_is_the_default_and_a_deleted_one_is_refused_only_where_used(tmp_path, capsys):
+    """evaluate and fly take the aircraft from --aircraft, else the policy card, else f16 (one rule:
+    ``policies.card_setting``); a card naming an aircraft file deleted since fails naming the card, and only
+    without --aircraft."""
+    import shutil
+
+    from harness.config import REPO_ROOT
+
+    shipped = REPO_ROOT / "harness" / "data" / "policies" / "curriculum.zip"
+    policy = tmp_path / "pol" / "p.zip"
+    policy.parent.mkdir()
+    shutil.copy(shipped, policy)
+    card = json.loads(shipped.with_suffix(".card.json").read_text())
+    gone = tmp_path / "my_c172p.toml"  # an aircraft file the policy was trained on, deleted since
+    policy.with_suffix(".card.json").write_text(json.dumps({**card, "aircraft": str(gone)}))
+    ev = ["evaluate", "--policy", str(policy), "--scenarios", "scenario1/a", "--trials", "1"]
+    ev += ["--max-episode-steps", "20"]
+    fl = ["fly", "--policy", str(policy), "--goal", "30000,0,5000", "--max-time-s", "30", "--quiet"]
+    for argv in (ev + ["--out", str(tmp_path / "e0")], fl + ["--out", str(tmp_path / "f0")]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert f"policy card '{policy.with_suffix('.card.json')}': " in err and "--aircraft" in err, err
+        assert "Traceback" not in err and str(gone) in err, err
+    assert main(ev + ["--aircraft", "f16", "--out", str(tmp_path / "e1")]) == 0, capsys.readouterr().err
+    assert json.loads((tmp_path / "e1" / "meta.json").read_text())["aircraft"] == "f16"
+    assert main(fl + ["--aircraft", "f16", "--out", str(tmp_path / "f1")]) == 0, capsys.readouterr().err
+    assert json.loads((tmp_path / "f1" / "summary.json").read_text())["inputs"]["aircraft"] == "f16"
+    # a card naming an aircraft that loads: fly takes it as the default, as evaluate does
+    policy.with_suffix(".card.json").write_text(json.dumps({**card, "aircraft": "c172p"}))
+    c172p = ["fly", "--policy", str(policy), "--goal", "8000,0,2000", "--max-time-s", "400", "--quiet"]
+    assert main(c172p + ["--out", str(tmp_path / "f2")]) == 0, capsys.readouterr().err
+    assert json.loads((tmp_path / "f2" / "summary.json").read_text())["inputs"]["aircraft"] == "c172p"
+
+
 def test_geodesy_round_trip_and_latlon_waypoint():
     lat, lon = local_to_geodetic(55_000.0, -12_000.0, 36.0, 125.0)
     n, e = geodetic_to_local(lat, lon, 36.0, 125.0)

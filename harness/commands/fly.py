@@ -87,7 +87,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--policy", default="shipped", help="'shipped' (default), 'scripted', or a policy file (.zip)")
     p.add_argument("--deterministic", action="store_true", help="greedy actions instead of sampling")
     p.add_argument("--dynamics", default="pointmass", choices=["pointmass", "jsbsim"], help="flight model")
-    p.add_argument("--aircraft", default="f16", help="aircraft file in aircraft/ (default f16)")
+    p.add_argument(
+        "--aircraft",
+        default=None,
+        help="aircraft name in aircraft/ or .toml file (default: the policy card's, else f16)",
+    )
     p.add_argument("--seed", type=SEED, default=0, help="seed of copy 0; copy t uses seed + t")
     p.add_argument(
         "--trials",
@@ -163,7 +167,7 @@ def disturbance_from_args(args: argparse.Namespace):
 def run(args: argparse.Namespace) -> int:
     from harness.envs.goal_env import make_env_config
     from harness.fly import ProgressPrinter, check_waypoints, flight_config, fly, load_script
-    from harness.policies import make_policy
+    from harness.policies import card_setting, make_policy
     from harness.runfolder import refuse_foreign_folder
 
     t0 = time.perf_counter()
@@ -175,13 +179,14 @@ def run(args: argparse.Namespace) -> int:
     waypoints = collect_waypoints(args)
     from harness.missionscale import scale_env_config  # another airframe's own start and world box ([missions])
 
+    policy = make_policy(args.policy, deterministic=args.deterministic)  # its card may name the aircraft
+    aircraft = card_setting(policy, "aircraft", args.aircraft, "f16")
     base = scale_env_config(
-        make_env_config(dynamics=args.dynamics, aircraft=args.aircraft, disturbance=disturbance_from_args(args))
+        make_env_config(dynamics=args.dynamics, aircraft=aircraft, disturbance=disturbance_from_args(args))
     )
-    check_waypoints(waypoints, base.world)  # before loading a policy or starting JSBSim
+    check_waypoints(waypoints, base.world)  # before starting JSBSim
     events = load_script(args.script, base.world, args.max_time_s) if args.script else []
-    policy = make_policy(args.policy, deterministic=args.deterministic)
-    obs_mode = args.obs_mode or ((getattr(policy, "card", None) or {}).get("obs_mode")) or "full"
+    obs_mode = card_setting(policy, "obs_mode", args.obs_mode, "full")
     options = {"n_workers": max(1, min(args.workers, args.trials))} if args.dynamics == "jsbsim" else {}
     cfg = flight_config(make_env_config(base, obs_mode=obs_mode, backend_options=options), args.max_time_s)
     progress = None if args.quiet else ProgressPrinter(sys.stderr)
