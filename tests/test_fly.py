@@ -197,12 +197,12 @@ def test_cli_refuses_bad_waypoint_before_flight(tmp_path, capsys, goal, pattern)
 def test_cli_wind_flags_reach_the_env_config_and_are_validated(tmp_path, capsys):
     import argparse
 
-    from harness.commands.fly import add_arguments, disturbance_from_args
+    from harness.commands.fly import add_arguments, flight_disturbance
 
     p = argparse.ArgumentParser()
     add_arguments(p)
     calm = p.parse_args(["--goal", "30000,0,5000", "--out", "x"])
-    assert disturbance_from_args(calm) is None  # calm air: the default backend path
+    assert flight_disturbance(calm) is None  # calm air: the default backend path
     windy = p.parse_args(
         [
             "--goal",
@@ -219,8 +219,19 @@ def test_cli_wind_flags_reach_the_env_config_and_are_validated(tmp_path, capsys)
             "3",
         ]
     )
-    d = disturbance_from_args(windy)
+    d = flight_disturbance(windy)
     assert (d.wind_mps, d.wind_from_deg, d.turbulence, d.seed) == (12.0, 270.0, "light", 3)
+    # the same flags and defaults as evaluate's (harness.commands.wind): a speed alone blows from the west
+    from harness.commands import evaluate as evaluate_cmd
+    from harness.commands.wind import disturbance_from_args
+
+    pe = argparse.ArgumentParser()
+    evaluate_cmd.add_arguments(pe)
+    flags = ["--wind-mps", "12", "--wind-shear-mps-per-km", "2", "--twin", "lagged"]
+    f_args = p.parse_args(["--goal", "30000,0,5000", "--out", "x", *flags])
+    e_args = pe.parse_args(["--policy", "shipped", "--out", "x", *flags])
+    assert flight_disturbance(f_args) == disturbance_from_args(e_args)
+    assert flight_disturbance(f_args).wind_from_deg == 270.0 and f_args.twin == e_args.twin == "lagged"
     rc = main(["fly", "--goal", "30000,0,5000", "--wind-mps", "200", "--out", str(tmp_path / "x"), "--quiet"])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and len(err.splitlines()) == 1 and "wind_mps=200.0" in err, err

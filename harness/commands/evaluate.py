@@ -15,11 +15,12 @@ import json
 import sys
 from typing import TYPE_CHECKING
 
-from harness.commands.argtypes import SEED, name_text, nonneg_int, number, out_dir, positive_int
-from harness.config import ConfigError, from_mapping
+from harness.commands.argtypes import SEED, name_text, nonneg_int, out_dir, positive_int
+from harness.commands.wind import add_disturbance_arguments, disturbance_from_args
+from harness.config import ConfigError
 
 if TYPE_CHECKING:
-    from harness.disturbance import Disturbance
+    pass
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -89,58 +90,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     add_disturbance_arguments(p)
     p.add_argument("--out", required=True, type=out_dir("results folder"), help="results folder")
-
-
-def add_disturbance_arguments(p: argparse.ArgumentParser) -> None:
-    """``--wind-mps --wind-from-deg --wind-shear-mps-per-km --turbulence --twin`` (evaluate, robustness)."""
-    from harness.disturbance import TURBULENCE_LEVELS
-
-    p.add_argument(
-        "--wind-mps",
-        type=number("the wind speed in m/s (0..100)"),
-        default=0.0,
-        help="steady wind speed, m/s (default 0: calm air)",
-    )
-    p.add_argument(
-        "--wind-from-deg",
-        type=number("the wind direction in degrees (-360..360)"),
-        default=270.0,
-        help="direction the wind blows from, degrees clockwise from north (default 270: from the west)",
-    )
-    p.add_argument(
-        "--wind-shear-mps-per-km",
-        type=number("the wind shear in m/s per km (-50..50)"),
-        default=0.0,
-        help="wind speed change per km above 5 km altitude (default 0)",
-    )
-    p.add_argument(
-        "--turbulence",
-        choices=TURBULENCE_LEVELS,
-        default="none",
-        help="MIL-F-8785C Dryden turbulence level (trial t's gusts come from its seed)",
-    )
-    p.add_argument(
-        "--twin",
-        choices=("paper", "lagged"),
-        default="paper",
-        help="point-mass twin: paper (instant bank/n) or lagged (the fitted [pointmass.twin])",
-    )
-
-
-def disturbance_from_args(args: argparse.Namespace) -> Disturbance:
-    """The :class:`Disturbance` of the ``--wind-*`` / ``--turbulence`` flags (validated, one-line errors)."""
-    from harness.disturbance import Disturbance
-
-    return from_mapping(
-        Disturbance,
-        {
-            "wind_mps": args.wind_mps,
-            "wind_from_deg": args.wind_from_deg,
-            "shear_mps_per_km": args.wind_shear_mps_per_km,
-            "turbulence": args.turbulence,
-        },
-        where="disturbance",
-    )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -25,6 +25,7 @@ from pathlib import Path
 
 from harness.acmi import DEFAULT_REFERENCE_LAT_DEG, DEFAULT_REFERENCE_LON_DEG
 from harness.commands.argtypes import SEED, case_name, integer, number, out_dir
+from harness.commands.wind import add_disturbance_arguments, disturbance_from_args
 from harness.config import ConfigError
 
 EXAMPLE = "uav-harness fly --goal 55000,0,5000 --goal 70000,20000,6000 --goal 26000,8000,5000 --out flights/x"
@@ -121,21 +122,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no live progress")
     p.add_argument("--out", type=out_dir(), required=True, metavar="DIR", help="output folder")
     w = p.add_argument_group("wind and turbulence (harness.disturbance; default calm air, the paper's setting)")
-    w.add_argument(
-        "--wind-mps", type=number("the wind speed in m/s (0..100)"), default=0.0, help="steady wind speed (m/s, 0..100)"
-    )
-    w.add_argument(
-        "--wind-from-deg",
-        type=number("the wind direction in degrees (-360..360)"),
-        default=0.0,
-        help="direction the wind blows from, degrees clockwise from north (270 = from the west)",
-    )
-    w.add_argument(
-        "--turbulence",
-        default="none",
-        choices=["none", "light", "moderate", "severe"],
-        help="MIL-F-8785C Dryden turbulence level (seeded by --seed)",
-    )
+    add_disturbance_arguments(w, turbulence_seed="copy t's gusts come from --seed + t")
 
 
 def collect_waypoints(args: argparse.Namespace) -> list:
@@ -149,18 +136,10 @@ def collect_waypoints(args: argparse.Namespace) -> list:
     return out
 
 
-def disturbance_from_args(args: argparse.Namespace):
-    """The :class:`~harness.disturbance.Disturbance` of the wind flags, or None for calm air (the default path)."""
-    from harness.disturbance import as_disturbance
-
-    d = as_disturbance(
-        {
-            "wind_mps": args.wind_mps,
-            "wind_from_deg": args.wind_from_deg,
-            "turbulence": args.turbulence,
-            "seed": args.seed,
-        }
-    )
+def flight_disturbance(args: argparse.Namespace):
+    """The wind flags' :class:`~harness.disturbance.Disturbance` seeded by ``--seed``, or None for calm air
+    (the default backend path)."""
+    d = disturbance_from_args(args, seed=args.seed)
     return d if d.active else None
 
 
@@ -182,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
     policy = make_policy(args.policy, deterministic=args.deterministic)  # its card may name the aircraft
     aircraft = card_setting(policy, "aircraft", args.aircraft, "f16")
     base = scale_env_config(
-        make_env_config(dynamics=args.dynamics, aircraft=aircraft, disturbance=disturbance_from_args(args))
+        make_env_config(dynamics=args.dynamics, aircraft=aircraft, disturbance=flight_disturbance(args), twin=args.twin)
     )
     check_waypoints(waypoints, base.world)  # before starting JSBSim
     events = load_script(args.script, base.world, args.max_time_s) if args.script else []
@@ -265,6 +244,7 @@ def write_flight(result, out: Path, args: argparse.Namespace, cfg, policy, wall_
         "wall_s": wall_s,
         **provenance(),
         "disturbance": cfg.disturbance.columns(),
+        "twin": cfg.twin,
     }
     summary = dict(result.summary, inputs=meta, files=[p.name for p in written] + ["summary.json"])
     write("summary.json", lambda p: p.write_text(json.dumps(summary, indent=2, default=str) + "\n"))

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 
 from harness.commands.argtypes import SEED, name_text, out_dir, positive_int
+from harness.commands.wind import add_twin_argument
 from harness.config import ConfigError
 from harness.disturbance import TURBULENCE_LEVELS
 
@@ -55,7 +56,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--seed", type=SEED, default=0, help="trial t of every cell uses seed + t (also its gusts)")
     p.add_argument("--workers", type=positive_int("JSBSim worker processes"), default=2, help="JSBSim worker processes")
-    p.add_argument("--twin", choices=("paper", "lagged"), default="paper", help="point-mass twin")
+    add_twin_argument(p)
     p.add_argument("--max-episode-steps", type=positive_int("steps per episode"), default=2000)
     p.add_argument("--out", type=out_dir(), default="reports/robustness", help="output folder")
 
