@@ -209,6 +209,7 @@ def finetune_gap(
     from harness.envs.vec_env import UAVGoalVecEnv
     from harness.evaluate import evaluate_policy_to
     from harness.missionscale import ScaledSampler, mission_scale, scale_env_config
+    from harness.policies import card_path
     from harness.provenance import file_sha256
     from harness.reporting.finetune import plot_gap
     from harness.train import load_train_config
@@ -249,7 +250,7 @@ def finetune_gap(
                 train_wall += time.perf_counter() - t0
                 steps = int(model.num_timesteps)
             pol = export_policy(model, out / "policies" / f"steps_{steps}.zip")
-            (pol.with_suffix(".card.json")).write_text(
+            card_path(pol).write_text(
                 json.dumps(
                     {
                         "policy": f"finetune_{steps}",

@@ -184,10 +184,15 @@ def _holds_saved_object(path: Path) -> bool:
     return any(n.endswith("/data.pkl") for n in names) or {"data", "policy.pth"} <= set(names)
 
 
+def card_path(policy_file: Path) -> Path:
+    """The card beside a policy file: ``NAME.zip`` -> ``NAME.card.json`` (written by train, finetune and ship)."""
+    return policy_file.with_suffix(".card.json")
+
+
 def _read_card(path: Path) -> dict | None:
     import json
 
-    card = path.with_suffix(".card.json")
+    card = card_path(path)
     if not card.is_file():
         return None
     try:
@@ -259,7 +264,7 @@ def card_setting(policy: Policy, field: str, flag: str | None, fallback: str) ->
             load_aircraft(value)
         except ConfigError as e:
             path = getattr(policy, "path", None)
-            card = str(path.with_suffix(".card.json")) if isinstance(path, Path) else "(its card)"
+            card = str(card_path(path)) if isinstance(path, Path) else "(its card)"
             raise ConfigError(
                 f"policy card {card!r}: aircraft={value!r}, the policy's default airframe, does not load ({e}); "
                 f"pass --aircraft NAME (one of {available_aircraft()} or a .toml file) to fly it on another, "

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from harness.policies import shipped_policy_path
+from harness.policies import card_path, shipped_policy_path
 
 
 def measured_results(folders: list[Path]) -> dict:
@@ -67,10 +67,10 @@ def ship(policy: Path, results: list[Path], dest: Path | None = None) -> Path:
     """Copy ``policy`` to ``dest`` (default: the shipped policy path) with its card and :func:`measured_results`."""
     dest = dest or shipped_policy_path()
     dest.parent.mkdir(parents=True, exist_ok=True)
-    train_card = policy.with_suffix(".card.json")
+    train_card = card_path(policy)
     card = json.loads(train_card.read_text()) if train_card.is_file() else {}
     card["source_policy"] = str(policy)
     card["measured"] = measured_results(results)
     shutil.copyfile(policy, dest)
-    dest.with_suffix(".card.json").write_text(json.dumps(card, indent=2, sort_keys=True) + "\n")
+    card_path(dest).write_text(json.dumps(card, indent=2, sort_keys=True) + "\n")
     return dest

@@ -66,6 +66,7 @@ from harness.config import (
 )
 from harness.curriculum import CurriculumConfig, CurriculumState, StageSampler
 from harness.envs.goal_env import make_env_config
+from harness.policies import card_path
 from harness.provenance import provenance
 from harness.runfolder import (
     RUN_CONFIG_NAME,
@@ -615,7 +616,7 @@ class Trainer:
                 "path": repo_relative(self.config.init_policy),
                 "sha256": self.config.init_policy_sha256,
             }
-        atomic_write_text(policy_path.with_suffix(".card.json"), json.dumps(card, indent=2, sort_keys=True))
+        atomic_write_text(card_path(policy_path), json.dumps(card, indent=2, sort_keys=True))
 
     # -- stopping --------------------------------------------------------------------------
     def request_stop(self, signum: int = signal.SIGINT) -> None:

@@ -45,7 +45,7 @@ def test_library_never_imports_command_line_code():
     kept apart from the library): found statically, so an import inside a function or a ``__main__`` block counts."""
     from pathlib import Path
 
-    from import_scan import imported_modules
+    from tests.import_scan import imported_modules
 
     package = Path(__file__).resolve().parent.parent / "harness"
     offenders = []

@@ -15,13 +15,13 @@ import matplotlib.image
 import numpy as np
 import pandas as pd
 import pytest
-from import_scan import imported_modules
 
 from harness.commands.report import add_arguments as add_report_arguments
 from harness.commands.report import run as run_report
 from harness.reasons import SUBGOAL_MISSED, normalize_label
 from harness.reporting import SchemaError, build_report
 from harness.stats import newcombe_interval, wilson_interval
+from tests.import_scan import imported_modules
 
 FIX = Path(__file__).parent / "fixtures"
 PM, JSB, RUN = FIX / "results_pointmass", FIX / "results_jsbsim", FIX / "run_curriculum"

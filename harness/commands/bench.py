@@ -82,11 +82,11 @@ def run(args: argparse.Namespace) -> int:
     elif args.what == "learn" and args.config:
         from harness.bench_train import bench_learn_curriculum
 
-        res = bench_learn_curriculum(args.config, seed=0 if args.seed is None else args.seed, run_dir=args.out)
+        res = bench_learn_curriculum(args.config, seed=args.seed or 0, run_dir=args.out)
     elif args.what == "learn":
         from harness.bench_train import bench_learn
 
-        res = bench_learn(seed=0 if args.seed is None else args.seed, run_dir=args.out)
+        res = bench_learn(seed=args.seed or 0, run_dir=args.out)
     else:
         from harness.bench_train import bench_train, format_bench_train
 

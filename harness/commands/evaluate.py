@@ -13,14 +13,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import TYPE_CHECKING
 
 from harness.commands.argtypes import SEED, name_text, nonneg_int, out_dir, positive_int
 from harness.commands.wind import add_disturbance_arguments, disturbance_from_args
 from harness.config import ConfigError
-
-if TYPE_CHECKING:
-    pass
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
