@@ -50,6 +50,12 @@ for commit, rows in runs.items():
                       for n, x, c in rows))
 PYEOF
       ;;
+    update-parts)  # direct timing of the parts of one trainer update (update_parts.py), RUNS times (default 3)
+      mkdir -p "$O/update-parts"
+      for i in $(seq 1 "${RUNS:-3}"); do
+        "${PY:-python}" reports/performance/update_parts.py --json \
+          > "$O/update-parts/$(git rev-parse --short HEAD)_run$i.json"
+      done ;;
     learn)     # stage 1 of the paper curriculum to 95 % success: wall-clock, steps, episodes
       $UH bench learn --json > "$O/bench_learn.json" ;;
     evaluate)  # the whole `evaluate` command with the shipped policy: 100 trials x its 11 default cases, point mass
