@@ -61,6 +61,7 @@ def measure(config: str, n: int, reps: int) -> dict:
     model.learn(total_timesteps=a.n_steps * cfg.n_envs)
     _fill_sil_replay(model)
     policy, buf, rnd = model.policy, model.rollout_buffer, model.policy.rnd
+    assert rnd is not None, f"{config} trains without RND: there is no predictor to time"
     opt = policy.optimizer
     data = next(iter(buf.get(a.batch_size)))
     actions = data.actions.long().flatten()
@@ -77,7 +78,9 @@ def measure(config: str, n: int, reps: int) -> dict:
 
     def minibatch(with_predictor: bool) -> None:
         values, values_int, log_prob, entropy = policy.evaluate_actions_int(data.observations, actions)
-        loss = values.mean() + values_int.mean() + log_prob.mean() + entropy.mean()
+        loss = values.mean() + values_int.mean() + log_prob.mean()
+        if entropy is not None:
+            loss = loss + entropy.mean()
         if with_predictor:
             loss = loss + rnd.predictor_loss(*buf.rnd_rows(rows))
         opt.zero_grad()
