@@ -7,7 +7,9 @@ rollout and minibatch sizes):
   with torch's default thread count (the README's first-script baseline);
 - ``plain_ppo_t1`` / ``plain_ppo_t2``: plain SB3 ``PPO`` on the project's batched
   ``UAVGoalVecEnv`` with the paper config's n_envs, n_steps, batch_size, n_epochs, gamma,
-  GAE lambda, clip range, entropy / value coefficients and network, at 1 and 2 torch threads;
+  GAE lambda, clip range, entropy / value coefficients and network (its activation module too:
+  ``FastTanh`` under ``algo.fast_numerics``; its action distribution stays SB3's), at 1 and 2
+  torch threads;
 - ``harness_t1`` / ``harness_t2``: the trainer's algorithm (``build_model``: PPO + RND + SIL as
   configured) on the same env at 1 and 2 torch threads;
 - with ``components`` (``bench train --components``), at the largest thread count N: the trainer
@@ -239,9 +241,10 @@ def bench_train(
         seed=0,
         device="cpu",
     )
-    from harness.algos.ppo import ACTIVATION_FNS, set_compute_threads
+    from harness.algos.ppo import activation_class, set_compute_threads
 
-    policy_kwargs = {"net_arch": list(a.net_arch), "activation_fn": ACTIVATION_FNS[a.activation]}
+    # the trainer's activation module (FastTanh under fast_numerics): the same network, like with like
+    policy_kwargs = {"net_arch": list(a.net_arch), "activation_fn": activation_class(a)}
     res: dict[str, Any] = {
         "config": str(cfg_path.name),
         "n_envs": cfg.n_envs,
@@ -252,6 +255,7 @@ def bench_train(
         "rnd": a.rnd,
         "sil": a.sil,
         "config_torch_threads": a.torch_threads,
+        "fast_numerics": a.fast_numerics,
         "cpu_count": os.cpu_count(),
         "seconds_per_measurement": seconds,
     }

@@ -69,6 +69,9 @@ class AlgoConfig:
     net_arch: tuple[int, ...] = (128, 128)  #: hidden layer widths, used for both the policy and value MLPs
     activation: str = "tanh"  #: hidden activation of policy/value MLPs: one of ACTIVATIONS
     reward_scale: float = 0.05  #: factor on env rewards before the critic and SIL see them (+20 -> +1)
+    #: numpy's tanh and a log-softmax categorical (``harness.algos.numerics``): the same functions within an ulp
+    #: or two, faster on CPU, not bit-identical to torch's (so other runs from the same seeds); off: torch's own
+    fast_numerics: bool = False
 
     # ---- Random network distillation ----
     rnd: bool = True  #: add the RND exploration bonus (second, intrinsic value head)

@@ -21,13 +21,18 @@ from typing import Any
 
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.distributions import Distribution
+from stable_baselines3.common.distributions import (
+    CategoricalDistribution,
+    Distribution,
+    MultiCategoricalDistribution,
+)
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from stable_baselines3.common.preprocessing import get_flattened_obs_dim
 from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 from torch.distributions import Distribution as TorchDistribution
 
+from harness.algos.numerics import FastCategorical
 from harness.algos.rnd import RND
 
 
@@ -38,6 +43,9 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
     :param rnd_output_dim: RND embedding size.
     :param rnd_learning_rate: Adam step size of the predictor (fixed, not scheduled).
     :param rnd_obs_clip: clip of the normalised RND inputs.
+    :param fast_numerics: categorical action distributions as
+        :class:`~harness.algos.numerics.FastCategorical` (log-softmax normalisation); the
+        activation itself comes in ``activation_fn``.
     Other arguments: see ``ActorCriticPolicy``.
     """
 
@@ -51,8 +59,10 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
         rnd_output_dim: int = 64,
         rnd_learning_rate: float = 1e-4,
         rnd_obs_clip: float = 5.0,
+        fast_numerics: bool = False,
         **kwargs: Any,
     ):
+        self.fast_numerics = bool(fast_numerics)
         self.rnd_net_arch = tuple(rnd_net_arch) if rnd_net_arch is not None else None
         self.rnd_output_dim = rnd_output_dim
         self.rnd_learning_rate = rnd_learning_rate
@@ -89,6 +99,8 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
         fails loudly when it samples (``torch.multinomial`` raises). Only the distribution objects
         built here are affected; torch's global default is restored at once.
         """
+        if self.fast_numerics and isinstance(self.action_dist, (CategoricalDistribution, MultiCategoricalDistribution)):
+            return self._fast_categorical(self.action_net(latent_pi))
         checked = TorchDistribution._validate_args
         TorchDistribution.set_default_validate_args(False)  # the checks in the constructors
         try:
@@ -99,6 +111,16 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
         for d in inner if isinstance(inner, list) else [inner]:
             if isinstance(d, TorchDistribution):
                 d._validate_args = False  # the checks in log_prob and entropy
+        return dist
+
+    def _fast_categorical(self, logits: th.Tensor) -> Distribution:
+        """SB3's (multi-)categorical distribution object holding :class:`FastCategorical` s of ``logits``."""
+        dist = self.action_dist
+        if isinstance(dist, MultiCategoricalDistribution):
+            dist.distribution = [FastCategorical(z) for z in th.split(logits, list(dist.action_dims), dim=1)]
+        else:
+            assert isinstance(dist, CategoricalDistribution)
+            dist.distribution = FastCategorical(logits)
         return dist
 
     def actor_critic_parameters(self) -> list[nn.Parameter]:
@@ -113,6 +135,8 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
             rnd_learning_rate=self.rnd_learning_rate,
             rnd_obs_clip=self.rnd_obs_clip,
         )
+        if self.fast_numerics:  # only then, as policy_kwargs_from_config
+            data.update(fast_numerics=True)
         return data
 
     def _latents(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:

@@ -62,6 +62,7 @@ from torch.nn import functional as F
 from harness.algos.buffers import HarnessRolloutBuffer
 from harness.algos.config import AlgoConfig
 from harness.algos.flat_adam import FlatAdamStep
+from harness.algos.numerics import FastTanh
 from harness.algos.policy import ActorCriticRNDPolicy
 from harness.algos.sil import SILReplay, sil_losses
 from harness.atomic import atomic_path
@@ -80,11 +81,20 @@ ACTIVATION_FNS: dict[str, type[nn.Module]] = {
 }
 
 
+def activation_class(cfg: AlgoConfig) -> type[nn.Module]:
+    """The hidden layers' activation module of ``cfg``: :class:`FastTanh` for tanh under ``fast_numerics``."""
+    if cfg.fast_numerics and cfg.activation == "tanh":
+        return FastTanh
+    return ACTIVATION_FNS[cfg.activation]
+
+
 def policy_kwargs_from_config(cfg: AlgoConfig) -> dict[str, Any]:
     """``policy_kwargs`` of :class:`ActorCriticRNDPolicy` for ``cfg``."""
     kwargs: dict[str, Any] = dict(
-        net_arch=dict(pi=list(cfg.net_arch), vf=list(cfg.net_arch)), activation_fn=ACTIVATION_FNS[cfg.activation]
+        net_arch=dict(pi=list(cfg.net_arch), vf=list(cfg.net_arch)), activation_fn=activation_class(cfg)
     )
+    if cfg.fast_numerics:  # only then: the kwargs of torch's numbers stay those of the files saved before it
+        kwargs.update(fast_numerics=True)
     if cfg.rnd:
         kwargs.update(
             rnd_net_arch=tuple(cfg.rnd_net_arch),

@@ -1,0 +1,124 @@
+"""``algo.fast_numerics``: numpy's tanh and a log-softmax categorical, against torch's own forms.
+
+They must compute the same functions (to an ulp or two), give the same gradients, train
+reproducibly, leave the default path untouched (torch's modules, torch's numbers) and ship as
+plain SB3 files.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import PPO
+from stable_baselines3.common.policies import ActorCriticPolicy
+from test_algos import STEPS, assert_same, policy_state, tiny, train
+from torch import nn
+from torch.distributions import Categorical
+from toy_envs import GoalLineVecEnv
+
+from harness.algos import build_model, export_policy
+from harness.algos.numerics import FastCategorical, FastTanh
+from harness.algos.ppo import PPORNDSIL
+from harness.config import from_mapping
+
+F32_EPS = float(np.finfo(np.float32).eps)
+
+
+@pytest.mark.parametrize("dtype", [th.float32, th.float64])
+def test_fast_tanh_is_tanh_within_an_ulp_with_torchs_gradient(dtype):
+    x = th.cat([th.linspace(-12, 12, 4004, dtype=dtype), th.randn(2996, dtype=dtype) * 3]).reshape(-1, 7)
+    x = x.t().requires_grad_(True)  # non-contiguous: the numpy path must see the values in order
+    y_fast, y_torch = FastTanh()(x), th.tanh(x)
+    eps = float(th.finfo(dtype).eps)
+    assert th.all((y_fast - y_torch).abs() <= eps * th.clamp(y_torch.abs(), min=1e-3)), "more than an ulp from tanh"
+    grad = th.randn_like(y_torch)
+    (g_fast,) = th.autograd.grad(y_fast, x, grad)
+    # backward is torch's tanh_backward on the (fast) output: grad * (1 - y^2)
+    th.testing.assert_close(g_fast, grad * (1 - y_fast.detach() ** 2), rtol=0, atol=4 * eps)
+    with th.inference_mode():
+        assert th.equal(FastTanh()(x.detach()), y_fast.detach())
+
+
+@pytest.mark.parametrize("scale", [0.01, 3.0, 40.0])
+def test_fast_categorical_is_torchs_categorical_with_the_same_gradients(scale):
+    """Up to scale 40 the 27 logits of a confident policy: most exp(logit - max) underflow float32."""
+    logits = (th.randn(512, 27, generator=th.Generator().manual_seed(1)) * scale).requires_grad_(True)
+    actions = th.randint(0, 27, (512,), generator=th.Generator().manual_seed(2))
+    fast, ref = FastCategorical(logits), Categorical(logits=logits)
+    exact = Categorical(logits=logits.detach().double())  # float64: the exact values, for float32's purposes
+    for name, of in [
+        ("normalised logits", lambda d: d.logits),
+        ("probs", lambda d: d.probs),
+        ("log_prob", lambda d: d.log_prob(actions)),
+        ("entropy", lambda d: d.entropy()),
+    ]:
+        truth = of(exact)
+        err_fast = (of(fast).detach().double() - truth).abs().max().item()
+        err_torch = (of(ref).detach().double() - truth).abs().max().item()
+        # never worse than torch's own rounding (log-softmax is the more precise of the two for large logits)
+        assert err_fast <= err_torch + 2 * F32_EPS * max(1.0, truth.abs().max().item()), (name, err_fast, err_torch)
+    assert th.equal(fast.probs.argmax(-1), ref.probs.argmax(-1))
+    (g_fast,) = th.autograd.grad((fast.log_prob(actions) + 0.01 * fast.entropy()).mean(), logits)
+    (g_ref,) = th.autograd.grad((ref.log_prob(actions) + 0.01 * ref.entropy()).mean(), logits)
+    logits64 = logits.detach().double().requires_grad_(True)
+    exact = Categorical(logits=logits64)
+    (g_exact,) = th.autograd.grad((exact.log_prob(actions) + 0.01 * exact.entropy()).mean(), logits64)
+    err_fast, err_torch = ((g - g_exact).abs().max().item() for g in (g_fast.double(), g_ref.double()))
+    assert err_fast <= err_torch + 2 * F32_EPS * g_exact.abs().max().item(), (err_fast, err_torch)
+    th.manual_seed(3)
+    drawn = fast.sample((4000,))
+    freq = th.stack([(drawn == k).float().mean(0) for k in range(27)], -1)  # (512, 27) sampled frequencies
+    assert (freq - fast.probs.detach()).abs().max() < 0.05, "samples do not follow the probabilities"
+
+
+def test_fast_numerics_builds_the_fast_modules_and_the_default_builds_torchs():
+    fast = build_model(GoalLineVecEnv(8), tiny(fast_numerics=True), seed=0).policy
+    default = build_model(GoalLineVecEnv(8), tiny(), seed=0).policy
+    obs = th.zeros(4, *GoalLineVecEnv(8).observation_space.shape)
+    assert {type(m) for m in fast.mlp_extractor.modules()} >= {FastTanh}
+    assert type(fast.get_distribution(obs).distribution) is FastCategorical
+    assert not any(isinstance(m, FastTanh) for m in default.modules())
+    assert type(default.get_distribution(obs).distribution) is Categorical
+    assert "fast_numerics" not in default._get_constructor_parameters()  # default files stay as they were
+    # the same initial weights: only the numerics differ
+    assert_same(fast.mlp_extractor.state_dict(), default.mlp_extractor.state_dict())
+    assert from_mapping(type(tiny()), {"fast_numerics": True}).fast_numerics is True
+
+
+def test_fast_numerics_trains_reproducibly_close_to_torchs_numbers():
+    a, b = train(tiny(fast_numerics=True), seed=3), train(tiny(fast_numerics=True), seed=3)
+    assert_same(policy_state(a), policy_state(b))
+    assert_same(a.sil_buffer.state_dict(), b.sil_buffer.state_dict())
+    # one iteration from the same seed: the same trajectory, weights within rounding of torch's numbers
+    fast, ref = train(tiny(fast_numerics=True), steps=16 * 8, seed=3), train(tiny(), steps=16 * 8, seed=3)
+    for key, value in policy_state(ref).items():
+        th.testing.assert_close(policy_state(fast)[key], value, rtol=1e-4, atol=1e-6, msg=key)
+
+
+def test_fast_numerics_multidiscrete_log_prob_is_the_sum_over_dimensions():
+    model = train(tiny(fast_numerics=True), steps=STEPS // 3, multi_discrete=True)
+    obs = th.randn(32, *model.observation_space.shape)
+    acts = th.stack([th.randint(0, 3, (32,)), th.randint(0, 2, (32,))], 1)
+    with th.no_grad():
+        _, log_prob, _ = model.policy.evaluate_actions(obs, acts)
+        dims = model.policy.get_distribution(obs).distribution
+        assert all(type(d) is FastCategorical for d in dims)
+        th.testing.assert_close(log_prob, sum(d.log_prob(acts[:, j]) for j, d in enumerate(dims)))
+
+
+def test_fast_numerics_saves_loads_and_exports_as_plain_sb3(tmp_path):
+    model = train(tiny(fast_numerics=True), steps=STEPS // 3)
+    model.save(tmp_path / "model.zip")
+    loaded = PPORNDSIL.load(tmp_path / "model.zip", env=model.env)
+    assert loaded.policy.fast_numerics and loaded.algo_config.fast_numerics
+    assert_same(policy_state(loaded), policy_state(model))
+    obs = GoalLineVecEnv(8).reset()
+    expected, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(
+        PPO.load(tmp_path / "model.zip", device="cpu").predict(obs, deterministic=True)[0], expected
+    )
+    shipped = ActorCriticPolicy.load(str(export_policy(model, tmp_path / "policy.pt")), device="cpu")
+    assert type(shipped) is ActorCriticPolicy and shipped.activation_fn is nn.Tanh  # plain SB3, torch's tanh
+    assert not any(isinstance(m, FastTanh) for m in shipped.modules())
+    np.testing.assert_array_equal(shipped.predict(obs, deterministic=True)[0], expected)
