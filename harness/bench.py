@@ -5,17 +5,18 @@ The training benchmarks are :mod:`harness.bench_train`, the JSBSim one :mod:`har
 
 from __future__ import annotations
 
-import os
 import time
 
 import numpy as np
+
+from harness.hostinfo import host_facts
 
 
 def bench_env_pointmass(sizes: tuple[int, ...] = (1, 256, 4096), seconds: float = 3.0) -> dict:
     """Agent-steps/s of the single env (N = 1) and the batched VecEnv (N > 1), hold-all actions."""
     from harness.envs import UAVGoalEnv, UAVGoalVecEnv
 
-    out: dict = {"dynamics": "pointmass", "cpu_count": os.cpu_count(), "numba_threads": _numba_threads()}
+    out: dict = {"dynamics": "pointmass", **host_facts(), "numba_threads": _numba_threads()}
     for n in sizes:
         if n == 1:
             env = UAVGoalEnv()

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from harness.config import load_aircraft
+from harness.hostinfo import host_facts
 from harness.units import M_TO_FT, MPS_TO_FPS
 
 
@@ -225,7 +226,7 @@ def bench_jsbsim(
         "ipc_round_trip_ms": 1e3 * t_tiny,
         "reset_reuse_ms": reset_reuse_ms,
         "reset_fresh_ms": reset_fresh_ms,
-        "cpu_count": os.cpu_count(),
+        **host_facts(),
         "load_average_1min": os.getloadavg()[0],
         **(bench_missions(aircraft, n_workers, missions_trials) if missions_trials > 0 else {}),
     }

@@ -48,6 +48,8 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
+from harness.hostinfo import host_facts
+
 SECTIONS = ("env_step", "policy_inference", "rnd_rollout", "sil_store", "ppo_update", "sil_update")
 
 
@@ -256,7 +258,7 @@ def bench_train(
         "sil": a.sil,
         "config_torch_threads": a.torch_threads,
         "fast_numerics": a.fast_numerics,
-        "cpu_count": os.cpu_count(),
+        **host_facts(),
         "seconds_per_measurement": seconds,
     }
 
@@ -418,7 +420,7 @@ def bench_learn_curriculum(
         "n_envs": cfg.n_envs,
         "torch_threads": cfg.algo.torch_threads,
         "torch_threads_used": torch.get_num_threads(),
-        "cpu_count": os.cpu_count(),
+        **host_facts(),
         "promotion": cur.promotion,
         "success_threshold": cur.success_threshold,
         "success_window_episodes": cur.success_window,
@@ -480,5 +482,5 @@ def bench_learn(threshold: float = 0.95, window: int = 1000, seed: int = 0, run_
             "steps_per_s": t.timesteps / wall,
             "n_envs": cfg.n_envs,
             "seed": seed,
-            "cpu_count": os.cpu_count(),
+            **host_facts(),
         }

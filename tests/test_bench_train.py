@@ -121,6 +121,7 @@ def test_bench_learn_curriculum_reports_each_promotion_and_the_end(tmp_path, cap
     res = json.loads(capsys.readouterr().out)
     assert (run / "final_policy.zip").is_file()  # --out keeps an ordinary run folder
     assert res["seed"] == 3 and res["n_envs"] == 8 and res["torch_threads"] == 1 and res["cpu_count"] >= 1
+    assert isinstance(res["cpu_simd"], list) and res["torch_cpu_capability"]  # which kernels made the numbers
     assert res["config"] == str(cfg) and res["promotion"] == "success"
     proms = res["promotions"]
     assert [p["stage"] for p in proms] == ["stage1", "stage2_step1"] and [p["stage_index"] for p in proms] == [0, 1]
