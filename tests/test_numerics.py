@@ -1,4 +1,4 @@
-"""``algo.fast_numerics``: numpy's tanh and a log-softmax categorical, against torch's own forms.
+"""``algo.fast_tanh`` and ``algo.fast_categorical``: numpy's tanh and a log-softmax categorical, against torch's.
 
 They must compute the same functions (to an ulp or two), give the same gradients, train
 reproducibly, leave the default path untouched (torch's modules, torch's numbers) and ship as
@@ -72,32 +72,46 @@ def test_fast_categorical_is_torchs_categorical_with_the_same_gradients(scale):
     assert (freq - fast.probs.detach()).abs().max() < 0.05, "samples do not follow the probabilities"
 
 
-def test_fast_numerics_builds_the_fast_modules_and_the_default_builds_torchs():
-    fast = build_model(GoalLineVecEnv(8), tiny(fast_numerics=True), seed=0).policy
+def test_fast_forms_builds_the_fast_modules_and_the_default_builds_torchs():
+    fast = build_model(GoalLineVecEnv(8), tiny(fast_tanh=True, fast_categorical=True), seed=0).policy
     default = build_model(GoalLineVecEnv(8), tiny(), seed=0).policy
     obs = th.zeros(4, *GoalLineVecEnv(8).observation_space.shape)
     assert {type(m) for m in fast.mlp_extractor.modules()} >= {FastTanh}
     assert type(fast.get_distribution(obs).distribution) is FastCategorical
     assert not any(isinstance(m, FastTanh) for m in default.modules())
     assert type(default.get_distribution(obs).distribution) is Categorical
-    assert "fast_numerics" not in default._get_constructor_parameters()  # default files stay as they were
+    assert "fast_categorical" not in default._get_constructor_parameters()  # default files stay as they were
     # the same initial weights: only the numerics differ
     assert_same(fast.mlp_extractor.state_dict(), default.mlp_extractor.state_dict())
-    assert from_mapping(type(tiny()), {"fast_numerics": True}).fast_numerics is True
+    cfg = from_mapping(type(tiny()), {"fast_tanh": True, "fast_categorical": False})
+    assert cfg.fast_tanh is True and cfg.fast_categorical is False
+    # one without the other
+    only_cat = build_model(GoalLineVecEnv(8), tiny(fast_categorical=True), seed=0).policy
+    assert not any(isinstance(m, FastTanh) for m in only_cat.modules())
+    assert type(only_cat.get_distribution(obs).distribution) is FastCategorical
+    only_tanh = build_model(GoalLineVecEnv(8), tiny(fast_tanh=True), seed=0).policy
+    assert any(isinstance(m, FastTanh) for m in only_tanh.modules())
+    assert type(only_tanh.get_distribution(obs).distribution) is Categorical
 
 
-def test_fast_numerics_trains_reproducibly_close_to_torchs_numbers():
-    a, b = train(tiny(fast_numerics=True), seed=3), train(tiny(fast_numerics=True), seed=3)
+def test_fast_forms_trains_reproducibly_close_to_torchs_numbers():
+    a, b = (
+        train(tiny(fast_tanh=True, fast_categorical=True), seed=3),
+        train(tiny(fast_tanh=True, fast_categorical=True), seed=3),
+    )
     assert_same(policy_state(a), policy_state(b))
     assert_same(a.sil_buffer.state_dict(), b.sil_buffer.state_dict())
     # one iteration from the same seed: the same trajectory, weights within rounding of torch's numbers
-    fast, ref = train(tiny(fast_numerics=True), steps=16 * 8, seed=3), train(tiny(), steps=16 * 8, seed=3)
+    fast, ref = (
+        train(tiny(fast_tanh=True, fast_categorical=True), steps=16 * 8, seed=3),
+        train(tiny(), steps=16 * 8, seed=3),
+    )
     for key, value in policy_state(ref).items():
         th.testing.assert_close(policy_state(fast)[key], value, rtol=1e-4, atol=1e-6, msg=key)
 
 
-def test_fast_numerics_multidiscrete_log_prob_is_the_sum_over_dimensions():
-    model = train(tiny(fast_numerics=True), steps=STEPS // 3, multi_discrete=True)
+def test_fast_forms_multidiscrete_log_prob_is_the_sum_over_dimensions():
+    model = train(tiny(fast_tanh=True, fast_categorical=True), steps=STEPS // 3, multi_discrete=True)
     obs = th.randn(32, *model.observation_space.shape)
     acts = th.stack([th.randint(0, 3, (32,)), th.randint(0, 2, (32,))], 1)
     with th.no_grad():
@@ -107,11 +121,11 @@ def test_fast_numerics_multidiscrete_log_prob_is_the_sum_over_dimensions():
         th.testing.assert_close(log_prob, sum(d.log_prob(acts[:, j]) for j, d in enumerate(dims)))
 
 
-def test_fast_numerics_saves_loads_and_exports_as_plain_sb3(tmp_path):
-    model = train(tiny(fast_numerics=True), steps=STEPS // 3)
+def test_fast_forms_saves_loads_and_exports_as_plain_sb3(tmp_path):
+    model = train(tiny(fast_tanh=True, fast_categorical=True), steps=STEPS // 3)
     model.save(tmp_path / "model.zip")
     loaded = PPORNDSIL.load(tmp_path / "model.zip", env=model.env)
-    assert loaded.policy.fast_numerics and loaded.algo_config.fast_numerics
+    assert loaded.policy.fast_categorical and loaded.algo_config.fast_tanh and loaded.algo_config.fast_categorical
     assert_same(policy_state(loaded), policy_state(model))
     obs = GoalLineVecEnv(8).reset()
     expected, _ = model.predict(obs, deterministic=True)

@@ -69,9 +69,13 @@ class AlgoConfig:
     net_arch: tuple[int, ...] = (128, 128)  #: hidden layer widths, used for both the policy and value MLPs
     activation: str = "tanh"  #: hidden activation of policy/value MLPs: one of ACTIVATIONS
     reward_scale: float = 0.05  #: factor on env rewards before the critic and SIL see them (+20 -> +1)
-    #: numpy's tanh and a log-softmax categorical (``harness.algos.numerics``): the same functions within an ulp
-    #: or two, faster on CPU, not bit-identical to torch's (so other runs from the same seeds); off: torch's own
-    fast_numerics: bool = False
+    # Faster CPU forms of two functions (``harness.algos.numerics``): the same functions within an ulp or two,
+    # not bit-identical to torch's, so the same seed trains another run; off (torch's own) by default.
+    #: the action distribution normalised by log-softmax (torch's ``z - logsumexp(z)`` is slow for confident policies)
+    fast_categorical: bool = False
+    #: the tanh activation's forward by numpy: one thread, so it pays only where numpy's tanh beats torch's at the
+    #: thread count in use (README, Performance: slower at 2 threads on an AVX2 host)
+    fast_tanh: bool = False
 
     # ---- Random network distillation ----
     rnd: bool = True  #: add the RND exploration bonus (second, intrinsic value head)

@@ -1,14 +1,17 @@
-"""Faster CPU forms of the policy's tanh and its categorical distribution (``AlgoConfig.fast_numerics``).
+"""Faster CPU forms of the policy's tanh and its categorical distribution.
 
-Both compute the same functions as torch's own to within a unit or two in the last place, and
-cost less on a CPU; neither is bit-identical to torch's, so a config that turns them on trains
-different runs from the same seed (still reproducible run to run on one machine).
+``AlgoConfig.fast_categorical`` and ``AlgoConfig.fast_tanh`` turn them on, one each. Both compute
+the same functions as torch's own to within a unit or two in the last place; neither is
+bit-identical to torch's, so a config that turns one on trains different runs from the same seed
+(still reproducible run to run on one machine).
 
-- :class:`FastTanh`: torch's ``tanh`` kernel (Sleef's 1-ulp tanh) takes ~2 ns an element on the
-  2-core AMD EPYC hosts of this project, where numpy's ``tanh`` (its own SIMD form) takes ~0.3 ns
-  on one thread: 4 of them are a quarter of a 4,096-row PPO minibatch of the 128x128 tanh MLP.
-  Forward with ``numpy.tanh`` (within 1 ulp of torch's), backward with torch's own
-  ``tanh_backward`` on the saved output (``grad * (1 - y^2)``, as ``nn.Tanh``).
+- :class:`FastTanh`: forward with ``numpy.tanh`` (within 1 ulp of torch's Sleef tanh), backward
+  with torch's own ``tanh_backward`` on the saved output (``grad * (1 - y^2)``, as ``nn.Tanh``).
+  Whether it pays depends on the host: on one 2-core AMD EPYC host torch's tanh took ~2 ns an
+  element and numpy's ~0.3 ns, four tanh layers being a quarter of a 4,096-row PPO minibatch of
+  the 128x128 MLP; on an AVX2 host of the same family numpy's took ~3 ns against torch's ~5 ns
+  on one thread, and numpy's runs on one thread where torch's uses all of ``torch_threads``, so
+  at 2 threads it made training slower there (README, Performance).
 - :class:`FastCategorical`: torch's ``Categorical(logits=z)`` normalises with
   ``z - logsumexp(z)``, whose ``exp`` of very negative numbers (``exp(x)`` for ``x < -87`` is
   denormal or zero in float32) falls on a slow path, 30x slower: a confident policy's 27 logits

@@ -43,9 +43,8 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
     :param rnd_output_dim: RND embedding size.
     :param rnd_learning_rate: Adam step size of the predictor (fixed, not scheduled).
     :param rnd_obs_clip: clip of the normalised RND inputs.
-    :param fast_numerics: categorical action distributions as
-        :class:`~harness.algos.numerics.FastCategorical` (log-softmax normalisation); the
-        activation itself comes in ``activation_fn``.
+    :param fast_categorical: categorical action distributions as
+        :class:`~harness.algos.numerics.FastCategorical` (log-softmax normalisation).
     Other arguments: see ``ActorCriticPolicy``.
     """
 
@@ -59,10 +58,10 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
         rnd_output_dim: int = 64,
         rnd_learning_rate: float = 1e-4,
         rnd_obs_clip: float = 5.0,
-        fast_numerics: bool = False,
+        fast_categorical: bool = False,
         **kwargs: Any,
     ):
-        self.fast_numerics = bool(fast_numerics)
+        self.fast_categorical = bool(fast_categorical)
         self.rnd_net_arch = tuple(rnd_net_arch) if rnd_net_arch is not None else None
         self.rnd_output_dim = rnd_output_dim
         self.rnd_learning_rate = rnd_learning_rate
@@ -99,7 +98,9 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
         fails loudly when it samples (``torch.multinomial`` raises). Only the distribution objects
         built here are affected; torch's global default is restored at once.
         """
-        if self.fast_numerics and isinstance(self.action_dist, (CategoricalDistribution, MultiCategoricalDistribution)):
+        if self.fast_categorical and isinstance(
+            self.action_dist, (CategoricalDistribution, MultiCategoricalDistribution)
+        ):
             return self._fast_categorical(self.action_net(latent_pi))
         checked = TorchDistribution._validate_args
         TorchDistribution.set_default_validate_args(False)  # the checks in the constructors
@@ -135,8 +136,8 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
             rnd_learning_rate=self.rnd_learning_rate,
             rnd_obs_clip=self.rnd_obs_clip,
         )
-        if self.fast_numerics:  # only then, as policy_kwargs_from_config
-            data.update(fast_numerics=True)
+        if self.fast_categorical:  # only then, as policy_kwargs_from_config
+            data.update(fast_categorical=True)
         return data
 
     def _latents(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:

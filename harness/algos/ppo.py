@@ -82,8 +82,8 @@ ACTIVATION_FNS: dict[str, type[nn.Module]] = {
 
 
 def activation_class(cfg: AlgoConfig) -> type[nn.Module]:
-    """The hidden layers' activation module of ``cfg``: :class:`FastTanh` for tanh under ``fast_numerics``."""
-    if cfg.fast_numerics and cfg.activation == "tanh":
+    """The hidden layers' activation module of ``cfg``: :class:`FastTanh` for tanh under ``fast_tanh``."""
+    if cfg.fast_tanh and cfg.activation == "tanh":
         return FastTanh
     return ACTIVATION_FNS[cfg.activation]
 
@@ -93,8 +93,8 @@ def policy_kwargs_from_config(cfg: AlgoConfig) -> dict[str, Any]:
     kwargs: dict[str, Any] = dict(
         net_arch=dict(pi=list(cfg.net_arch), vf=list(cfg.net_arch)), activation_fn=activation_class(cfg)
     )
-    if cfg.fast_numerics:  # only then: the kwargs of torch's numbers stay those of the files saved before it
-        kwargs.update(fast_numerics=True)
+    if cfg.fast_categorical:  # only then: the kwargs of torch's numbers stay those of the files saved before it
+        kwargs.update(fast_categorical=True)
     if cfg.rnd:
         kwargs.update(
             rnd_net_arch=tuple(cfg.rnd_net_arch),

@@ -32,15 +32,16 @@ row() {
         $UH bench train --config curriculum/full_margin_fpa_t2.toml --seconds 15 --components --json \
           > "$O/components-t2/$(git rev-parse --short HEAD)_run$i.json"
       done ;;
-    components-fastnum-runs)  # the same for curriculum/full_margin_fpa_t2_fastnum.toml (fast numerics; plain PPO
-                              # gets its FastTanh too) into results/components-fastnum/
-      mkdir -p "$O/components-fastnum"
+    components-fastnum-runs|components-fastcat-runs)  # the same for curriculum/full_margin_fpa_t2_{fastnum,fastcat}.toml
+      # (both fast forms / the log-softmax categorical only; plain PPO gets the FastTanh of fastnum too), into
+      # results/components-{fastnum,fastcat}/
+      local d=${1%-runs}; mkdir -p "$O/$d"
       for i in $(seq 1 "${RUNS:-3}"); do
-        $UH bench train --config curriculum/full_margin_fpa_t2_fastnum.toml --seconds 15 --components --json \
-          > "$O/components-fastnum/$(git rev-parse --short HEAD)_run$i.json"
+        $UH bench train --config "curriculum/full_margin_fpa_t2_${d#components-}.toml" --seconds 15 --components --json \
+          > "$O/$d/$(git rev-parse --short HEAD)_run$i.json"
       done ;;
-    components-t2-summary|components-fastnum-summary)  # per commit: the ratio of each run of components-*-runs and
-                            # their median (contended runs, named *_contended.json, are listed but left out of the median)
+    components-t2-summary|components-fastnum-summary|components-fastcat-summary)  # per commit: the ratio of each
+      # run of components-*-runs and their median (contended runs, named *_contended.json, are listed but left out of the median)
       local d=${1%-summary}
       "${PY:-python}" - "$O/$d" <<'PYEOF'
 import json, pathlib, statistics, sys
@@ -63,12 +64,6 @@ PYEOF
       for i in $(seq 1 "${RUNS:-3}"); do
         "${PY:-python}" reports/performance/update_parts.py --json \
           > "$O/update-parts/$(git rev-parse --short HEAD)_run$i.json"
-      done ;;
-    update-parts-fastnum)  # the same for the fast-numerics config, into results/update-parts/COMMIT_fastnum_runK.json
-      mkdir -p "$O/update-parts"
-      for i in $(seq 1 "${RUNS:-3}"); do
-        "${PY:-python}" reports/performance/update_parts.py --config curriculum/full_margin_fpa_t2_fastnum.toml --json \
-          > "$O/update-parts/$(git rev-parse --short HEAD)_fastnum_run$i.json"
       done ;;
     learn)     # stage 1 of the paper curriculum to 95 % success: wall-clock, steps, episodes
       $UH bench learn --json > "$O/bench_learn.json" ;;
