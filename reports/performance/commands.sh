@@ -65,6 +65,16 @@ PYEOF
         "${PY:-python}" reports/performance/update_parts.py --json \
           > "$O/update-parts/$(git rev-parse --short HEAD)_run$i.json"
       done ;;
+    update-parts-late)  # the same, late in training: from the shipped config's 2-thread seed 0 on the last stage, torch's
+      # categorical and the log-softmax one (fastcat) in turns, RUNS times, into results/update-parts/COMMIT_late_*.json
+      mkdir -p "$O/update-parts"
+      for i in $(seq 1 "${RUNS:-3}"); do
+        for c in t2 t2_fastcat; do
+          "${PY:-python}" reports/performance/update_parts.py --config "curriculum/full_margin_fpa_${c}.toml" \
+            --init reports/full-curriculum/policies/margin_fpa_t2_s0.zip --stage stage2_step3 --json \
+            > "$O/update-parts/$(git rev-parse --short HEAD)_late_${c#t2_}_run$i.json"
+        done
+      done ;;
     learn)     # stage 1 of the paper curriculum to 95 % success: wall-clock, steps, episodes
       $UH bench learn --json > "$O/bench_learn.json" ;;
     evaluate)  # the whole `evaluate` command with the shipped policy: 100 trials x its 11 default cases, point mass

@@ -11,10 +11,17 @@ torch thread count (median of ``--reps`` rounds of ``--n`` calls each, milliseco
   without and with the RND predictor's loss on ``rnd_update_proportion`` of its rows;
 * ``predictor_ms``: the predictor's forward and backward pass alone on those rows, and
   ``gather_rows_ms`` the gathering of their inputs and target embeddings;
-* ``sil_update_ms``: the whole SIL update of an iteration (``sil_updates_per_iteration`` steps).
+* ``sil_update_ms``: the whole SIL update of an iteration (``sil_updates_per_iteration`` steps);
+* ``distribution_ms``: the action head and distribution of a minibatch alone (logits, ``log_prob``
+  and ``entropy``, forward and backward, from the actor's latent features).
+
+A fresh policy's logits are near zero; a trained one's are confident, and some kernels (the
+categorical's ``exp`` of very negative logits) cost more then. ``--init POLICY`` starts from a
+trained policy's actor-critic weights and ``--stage NAME`` draws the rollout from that stage
+(default: the first), so the timing is of a late-stage update.
 
 Fake gradients feed the step timings; parameters change, which does not matter for timing.
-Usage: ``python reports/performance/update_parts.py [--config FILE] [--json]``.
+Usage: ``python reports/performance/update_parts.py [--config FILE] [--init POLICY --stage NAME] [--json]``.
 """
 
 from __future__ import annotations
@@ -42,7 +49,7 @@ def _ms(f: Callable[[], object], n: int, reps: int) -> float:
     return statistics.median(rounds)
 
 
-def measure(config: str, n: int, reps: int) -> dict:
+def measure(config: str, n: int, reps: int, init: str | None = None, stage_name: str | None = None) -> dict:
     from harness.algos import build_model
     from harness.algos.ppo import set_compute_threads
     from harness.bench_train import _fill_sil_replay
@@ -54,10 +61,17 @@ def measure(config: str, n: int, reps: int) -> dict:
     cfg = load_train_config(config)
     a = cfg.algo
     set_compute_threads(a.torch_threads)
-    stage = cfg.curriculum.stages[0]
+    stages = {s.name: s for s in cfg.curriculum.stages}
+    if stage_name is not None and stage_name not in stages:
+        raise SystemExit(f"--stage {stage_name!r} is not a stage of {config}: one of {', '.join(stages)}")
+    stage = stages[stage_name] if stage_name else cfg.curriculum.stages[0]
     env_cfg = make_env_config(cfg.env, max_episode_steps=stage.max_episode_steps)
     venv = UAVGoalVecEnv(cfg.n_envs, mission=StageSampler(stage, cfg.curriculum.candidates), config=env_cfg, seed=0)
     model = build_model(venv, a, seed=0)
+    if init:
+        from harness.finetune import load_init_weights
+
+        load_init_weights(model, init)
     model.learn(total_timesteps=a.n_steps * cfg.n_envs)
     _fill_sil_replay(model)
     policy, buf, rnd = model.policy, model.rollout_buffer, model.policy.rnd
@@ -87,12 +101,22 @@ def measure(config: str, n: int, reps: int) -> dict:
         loss.backward()
         model._clip_and_step()
 
+    def distribution() -> None:
+        with th.no_grad():
+            latent = policy.mlp_extractor.forward_actor(policy.extract_features(data.observations))
+        dist = policy._get_action_dist_from_latent(latent.requires_grad_(True))  # the trainer's own path
+        (dist.log_prob(actions).mean() + dist.entropy().mean()).backward()
+
     def predictor() -> None:
         rnd.predictor_loss(*buf.rnd_rows(rows)).backward()
 
     fake_grads()
     out = {
         "config": config,
+        "init": init,
+        "stage": stage.name,
+        "fast_categorical": a.fast_categorical,
+        "fast_tanh": a.fast_tanh,
         "torch_threads": a.torch_threads,
         "n_envs": cfg.n_envs,
         "batch_size": a.batch_size,
@@ -107,6 +131,7 @@ def measure(config: str, n: int, reps: int) -> dict:
         "minibatch_ms": _ms(lambda: minibatch(False), n, reps),
         "minibatch_with_predictor_ms": _ms(lambda: minibatch(True), n, reps),
         "sil_update_ms": _ms(model._train_sil, max(2, n // 4), reps),
+        "distribution_ms": _ms(distribution, n * 5, reps),
     }
     venv.close()
     return out
@@ -115,13 +140,15 @@ def measure(config: str, n: int, reps: int) -> dict:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--config", default="curriculum/full_margin_fpa_t2.toml")
+    p.add_argument("--init", help="start from this trained policy's weights (a policy .zip or .pt)")
+    p.add_argument("--stage", help="draw the rollout from this stage of the config (default: its first)")
     p.add_argument("--n", type=int, default=20, help="calls per round (the cheap parts: 5-10x as many)")
     p.add_argument("--reps", type=int, default=5, help="rounds; the median is reported")
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
     args = p.parse_args()
     np.random.seed(0)
     th.manual_seed(0)
-    res = measure(args.config, args.n, args.reps)
+    res = measure(args.config, args.n, args.reps, args.init, args.stage)
     print(json.dumps(res, indent=1) if args.json else "\n".join(f"{k}: {v}" for k, v in res.items()))
 
 
