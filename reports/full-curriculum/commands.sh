@@ -40,6 +40,10 @@
 # every seed was trained from it: the cards' 4e82a01), S = 0 1 2:
 #   uav-harness train --config curriculum/polish_economy_15.toml --init reports/full-curriculum/policies/polish_wide_s2.zip \
 #     --run-dir runs/econ15_sS --seed S
+# and the shipped config at 2 threads with both fast forms (numpy tanh, log-softmax categorical; commit c0c6e9c, where
+# the config set `fast_numerics = true`, both forms, now `fast_tanh` and `fast_categorical`), one seed at a time on the
+# idle machine, in turns with full_margin_fpa_t2 (results/fastnum/: speed only, the policies not evaluated), S = 0 1 2:
+#   uav-harness bench learn --config curriculum/full_margin_fpa_t2_fastnum.toml --seed $S --out runs/fastnum_s$S --json
 # Usage: bash reports/full-curriculum/commands.sh [LABEL ...]   (default: every row below)
 set -euo pipefail
 OUT=reports/full-curriculum/results
