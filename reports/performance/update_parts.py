@@ -13,7 +13,9 @@ torch thread count (median of ``--reps`` rounds of ``--n`` calls each, milliseco
   ``gather_rows_ms`` the gathering of their inputs and target embeddings;
 * ``sil_update_ms``: the whole SIL update of an iteration (``sil_updates_per_iteration`` steps);
 * ``distribution_ms``: the action head and distribution of a minibatch alone (logits, ``log_prob``
-  and ``entropy``, forward and backward, from the actor's latent features).
+  and ``entropy``, forward and backward, from the actor's latent features);
+* ``tanh_torch_ms`` / ``tanh_numpy_ms``: one tanh layer's forward on a minibatch (the actor's first
+  pre-activations), by torch at the config's threads and by :class:`~harness.algos.numerics.FastTanh`.
 
 A fresh policy's logits are near zero; a trained one's are confident, and some kernels (the
 categorical's ``exp`` of very negative logits) cost more then. ``--init POLICY`` starts from a
@@ -51,6 +53,7 @@ def _ms(f: Callable[[], object], n: int, reps: int) -> float:
 
 def measure(config: str, n: int, reps: int, init: str | None = None, stage_name: str | None = None) -> dict:
     from harness.algos import build_model
+    from harness.algos.numerics import FastTanh
     from harness.algos.ppo import set_compute_threads
     from harness.bench_train import _fill_sil_replay
     from harness.curriculum import StageSampler
@@ -107,6 +110,10 @@ def measure(config: str, n: int, reps: int, init: str | None = None, stage_name:
         dist = policy._get_action_dist_from_latent(latent.requires_grad_(True))  # the trainer's own path
         (dist.log_prob(actions).mean() + dist.entropy().mean()).backward()
 
+    with th.no_grad():  # the actor's first hidden pre-activations of the minibatch
+        pre = policy.mlp_extractor.policy_net[0](policy.extract_features(data.observations))
+    fast_tanh = FastTanh()
+
     def predictor() -> None:
         rnd.predictor_loss(*buf.rnd_rows(rows)).backward()
 
@@ -132,6 +139,8 @@ def measure(config: str, n: int, reps: int, init: str | None = None, stage_name:
         "minibatch_with_predictor_ms": _ms(lambda: minibatch(True), n, reps),
         "sil_update_ms": _ms(model._train_sil, max(2, n // 4), reps),
         "distribution_ms": _ms(distribution, n * 5, reps),
+        "tanh_torch_ms": _ms(lambda: th.tanh(pre), n * 10, reps),
+        "tanh_numpy_ms": _ms(lambda: fast_tanh(pre), n * 10, reps),
     }
     venv.close()
     return out
