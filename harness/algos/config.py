@@ -71,7 +71,7 @@ class AlgoConfig:
     reward_scale: float = 0.05  #: factor on env rewards before the critic and SIL see them (+20 -> +1)
     # Faster CPU forms of two functions (``harness.algos.numerics``): the same functions within an ulp or two,
     # not bit-identical to torch's, so the same seed trains another run; off (torch's own) by default.
-    #: the action distribution normalised by log-softmax (torch's ``z - logsumexp(z)`` is slow for confident policies)
+    #: the action distribution normalised by log-softmax (torch's ``z - logsumexp(z)`` can be slow for confident ones)
     fast_categorical: bool = False
     #: the tanh activation's forward by numpy: one thread, so it pays only where numpy's tanh beats torch's at the
     #: thread count in use (README, Performance: slower at 2 threads on an AVX2 host)

@@ -7,16 +7,16 @@ bit-identical to torch's, so a config that turns one on trains different runs fr
 
 - :class:`FastTanh`: forward with ``numpy.tanh`` (within 1 ulp of torch's Sleef tanh), backward
   with torch's own ``tanh_backward`` on the saved output (``grad * (1 - y^2)``, as ``nn.Tanh``).
-  Whether it pays depends on the host: on one 2-core AMD EPYC host torch's tanh took ~2 ns an
-  element and numpy's ~0.3 ns, four tanh layers being a quarter of a 4,096-row PPO minibatch of
-  the 128x128 MLP; on an AVX2 host of the same family numpy's took ~3 ns against torch's ~5 ns
-  on one thread, and numpy's runs on one thread where torch's uses all of ``torch_threads``, so
-  at 2 threads it made training slower there (README, Performance).
+  numpy's kernel runs on one thread where torch's uses all of ``torch_threads``, so whether it
+  pays depends on the host and the thread count: on an AVX2 host at 2 threads it was slower
+  (``reports/performance/update_parts.py``: ``tanh_numpy_ms`` against ``tanh_torch_ms``) and made
+  training slower (README, Performance).
 - :class:`FastCategorical`: torch's ``Categorical(logits=z)`` normalises with
   ``z - logsumexp(z)``, whose ``exp`` of very negative numbers (``exp(x)`` for ``x < -87`` is
-  denormal or zero in float32) falls on a slow path, 30x slower: a confident policy's 27 logits
-  are mostly there, and then the distribution is ~15 % of a minibatch. ``log_softmax`` gives the
-  same normalised logits (within an ulp or two) on torch's fast fused kernel.
+  denormal or zero in float32) can fall on a slow path for a confident policy's logits.
+  ``log_softmax`` gives the same normalised logits (within an ulp or two) on torch's fused
+  kernel. Late in training on an AVX2 host the gain was within the run-to-run spread
+  (``update_parts.py --init``: ``distribution_ms``; README, Performance).
 
 Export (:func:`harness.algos.export.export_policy`) writes ``nn.Tanh`` in place of
 :class:`FastTanh`, so a shipped file stays plain SB3.
