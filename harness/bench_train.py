@@ -8,7 +8,8 @@ rollout and minibatch sizes):
 - ``plain_ppo_t1`` / ``plain_ppo_t2``: plain SB3 ``PPO`` on the project's batched
   ``UAVGoalVecEnv`` with the paper config's n_envs, n_steps, batch_size, n_epochs, gamma,
   GAE lambda, clip range, entropy / value coefficients and network (its activation module too:
-  ``FastTanh`` under ``algo.fast_tanh``; its action distribution stays SB3's), at 1 and 2
+  ``FastTanh`` under ``algo.fast_tanh``, ``RationalTanh`` under ``algo.rational_tanh``; its action
+  distribution stays SB3's), at 1 and 2
   torch threads;
 - ``harness_t1`` / ``harness_t2``: the trainer's algorithm (``build_model``: PPO + RND + SIL as
   configured) on the same env at 1 and 2 torch threads;
@@ -245,7 +246,8 @@ def bench_train(
     )
     from harness.algos.ppo import activation_class, set_compute_threads
 
-    # the trainer's activation module (FastTanh under fast_tanh): the same network, like with like
+    # the trainer's activation module (FastTanh / RationalTanh under fast_tanh / rational_tanh): the same
+    # network, like with like
     policy_kwargs = {"net_arch": list(a.net_arch), "activation_fn": activation_class(a)}
     res: dict[str, Any] = {
         "config": str(cfg_path.name),
@@ -259,6 +261,7 @@ def bench_train(
         "config_torch_threads": a.torch_threads,
         "fast_categorical": a.fast_categorical,
         "fast_tanh": a.fast_tanh,
+        "rational_tanh": a.rational_tanh,
         **host_facts(),
         "seconds_per_measurement": seconds,
     }

@@ -18,9 +18,9 @@ from torch.distributions import Categorical
 from toy_envs import GoalLineVecEnv
 
 from harness.algos import build_model, export_policy
-from harness.algos.numerics import FastCategorical, FastTanh
+from harness.algos.numerics import FastCategorical, FastTanh, RationalTanh
 from harness.algos.ppo import PPORNDSIL
-from harness.config import from_mapping
+from harness.config import ConfigError, from_mapping
 
 F32_EPS = float(np.finfo(np.float32).eps)
 
@@ -136,3 +136,59 @@ def test_fast_forms_saves_loads_and_exports_as_plain_sb3(tmp_path):
     assert type(shipped) is ActorCriticPolicy and shipped.activation_fn is nn.Tanh  # plain SB3, torch's tanh
     assert not any(isinstance(m, FastTanh) for m in shipped.modules())
     np.testing.assert_array_equal(shipped.predict(obs, deterministic=True)[0], expected)
+
+
+# ---- algo.rational_tanh: Eigen's rational tanh by a numba kernel ----
+
+
+def _ulps_from_exact(y: th.Tensor, x: th.Tensor) -> th.Tensor:
+    """Distance of float32 ``y`` from the float64 tanh of ``x``, in float32 ulps of the exact value."""
+    exact = th.tanh(x.double())
+    ulp = th.from_numpy(np.spacing(exact.abs().float().numpy())).double()
+    return (y.double() - exact).abs() / ulp
+
+
+def test_rational_tanh_is_tanh_within_five_ulp_with_torchs_gradient():
+    x = th.cat(
+        [
+            th.linspace(-12, 12, 240_000),
+            th.randn(60_000, generator=th.Generator().manual_seed(0)) * 3,
+            th.logspace(-30, 1, 3000),
+            -th.logspace(-30, 1, 3000),
+        ]
+    ).reshape(-1, 12)
+    x = x.t().requires_grad_(True)  # non-contiguous: the kernel must see the values in order
+    y = RationalTanh()(x)
+    ulps = _ulps_from_exact(y.detach(), x.detach())
+    assert ulps.max() <= 5.0 and ulps.mean() <= 1.0, (ulps.max().item(), ulps.mean().item())
+    assert y.abs().max() <= 1.0
+    th.testing.assert_close(RationalTanh()(-x.detach()), -y.detach(), rtol=0, atol=0)  # odd, exactly
+    grad = th.randn_like(y)
+    (g,) = th.autograd.grad(y, x, grad)
+    th.testing.assert_close(g, grad * (1 - y.detach() ** 2), rtol=0, atol=4 * F32_EPS)
+    special = RationalTanh()(th.tensor([float("nan"), float("inf"), -float("inf"), 0.0, -0.0]))
+    assert th.isnan(special[0]) and special[1:].tolist() == [1.0, -1.0, 0.0, 0.0] and th.signbit(special[4])
+    x64 = th.linspace(-5, 5, 101, dtype=th.float64)  # float64 (and any other device): torch's own tanh
+    assert th.equal(RationalTanh()(x64), th.tanh(x64))
+
+
+def test_rational_tanh_builds_trains_reproducibly_and_exports_as_plain_sb3(tmp_path):
+    obs = th.zeros(4, *GoalLineVecEnv(8).observation_space.shape)
+    policy = build_model(GoalLineVecEnv(8), tiny(rational_tanh=True), seed=0).policy
+    assert any(isinstance(m, RationalTanh) for m in policy.mlp_extractor.modules())
+    assert not any(isinstance(m, (FastTanh, nn.Tanh)) for m in policy.mlp_extractor.modules())
+    assert type(policy.get_distribution(obs).distribution) is Categorical
+    with pytest.raises(ConfigError, match="one tanh form at a time"):
+        tiny(rational_tanh=True, fast_tanh=True).validate()
+    a, b = train(tiny(rational_tanh=True), seed=3), train(tiny(rational_tanh=True), seed=3)
+    assert_same(policy_state(a), policy_state(b))
+    ref = train(tiny(), steps=16 * 8, seed=3)
+    near = train(tiny(rational_tanh=True), steps=16 * 8, seed=3)
+    for key, value in policy_state(ref).items():  # one iteration: within rounding of torch's numbers
+        th.testing.assert_close(policy_state(near)[key], value, rtol=1e-4, atol=1e-6, msg=key)
+    shipped = ActorCriticPolicy.load(str(export_policy(a, tmp_path / "policy.pt")), device="cpu")
+    assert shipped.activation_fn is nn.Tanh and not any(isinstance(m, RationalTanh) for m in shipped.modules())
+    obs_np = GoalLineVecEnv(8).reset()
+    np.testing.assert_array_equal(
+        shipped.predict(obs_np, deterministic=True)[0], a.predict(obs_np, deterministic=True)[0]
+    )

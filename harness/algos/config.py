@@ -76,6 +76,9 @@ class AlgoConfig:
     #: the tanh activation's forward by numpy: one thread, so it pays only where numpy's tanh beats torch's at the
     #: thread count in use (README, Performance: slower at 2 threads on an AVX2 host)
     fast_tanh: bool = False
+    #: the tanh activation's forward by a vectorised rational approximation (Eigen's float tanh, within 5 ulp) on
+    #: the calling thread; at most one of fast_tanh and rational_tanh
+    rational_tanh: bool = False
 
     # ---- Random network distillation ----
     rnd: bool = True  #: add the RND exploration bonus (second, intrinsic value head)
@@ -155,6 +158,12 @@ class AlgoConfig:
         ):
             need(getattr(self, name) >= 0, name, ">= 0", f"set {name} to 0 or a positive weight")
         need(self.sil_beta <= 1, "sil_beta", "in [0, 1]", "use e.g. 0.1")
+        need(
+            not (self.fast_tanh and self.rational_tanh),
+            "rational_tanh",
+            "false while fast_tanh = true (one tanh form at a time)",
+            "set fast_tanh = false or rational_tanh = false",
+        )
         need(0 < self.rnd_update_proportion <= 1, "rnd_update_proportion", "in (0, 1]", "use e.g. 0.25")
         need(
             0 <= self.rnd_update_epochs <= self.n_epochs,

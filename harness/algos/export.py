@@ -31,7 +31,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
-from harness.algos.numerics import FastTanh
+from harness.algos.numerics import FastTanh, RationalTanh
 from harness.atomic import atomic_path
 
 #: Constructor arguments only ActorCriticRNDPolicy knows; dropped when exporting.
@@ -52,7 +52,8 @@ def export_policy(model: BaseAlgorithm | ActorCriticPolicy, path: str | os.PathL
     """Atomically write ``model``'s actor-critic as a plain SB3 ``ActorCriticPolicy`` file; return the path."""
     policy = model.policy if isinstance(model, BaseAlgorithm) else model
     kwargs = {k: v for k, v in policy._get_constructor_parameters().items() if k not in _RND_KWARGS}
-    if kwargs.get("activation_fn") is FastTanh:  # the same function; torch's form keeps the file plain SB3
+    # the same function: torch's form keeps the file plain SB3
+    if kwargs.get("activation_fn") in (FastTanh, RationalTanh):
         kwargs["activation_fn"] = nn.Tanh
     state = {k: v for k, v in policy.state_dict().items() if not k.startswith(("rnd.", "value_net_int."))}
     with preserved_global_rng():

@@ -1,9 +1,10 @@
 """Faster CPU forms of the policy's tanh and its categorical distribution.
 
-``AlgoConfig.fast_categorical`` and ``AlgoConfig.fast_tanh`` turn them on, one each. Both compute
-the same functions as torch's own to within a unit or two in the last place; neither is
-bit-identical to torch's, so a config that turns one on trains different runs from the same seed
-(still reproducible run to run on one machine).
+``AlgoConfig.fast_categorical``, ``AlgoConfig.fast_tanh`` and ``AlgoConfig.rational_tanh`` turn
+them on, one each (at most one of the two tanh forms). They compute the same functions as torch's
+own to within a few units in the last place; none is bit-identical to torch's, so a config that
+turns one on trains different runs from the same seed (still reproducible run to run on one
+machine).
 
 - :class:`FastTanh`: forward with ``numpy.tanh`` (within 1 ulp of torch's Sleef tanh), backward
   with torch's own ``tanh_backward`` on the saved output (``grad * (1 - y^2)``, as ``nn.Tanh``).
@@ -11,6 +12,15 @@ bit-identical to torch's, so a config that turns one on trains different runs fr
   pays depends on the host and the thread count: on an AVX2 host at 2 threads it was slower
   (``reports/performance/update_parts.py``: ``tanh_numpy_ms`` against ``tanh_torch_ms``) and made
   training slower (README, Performance).
+- :class:`RationalTanh`: forward by a numba kernel of the clamped 13/6 rational approximation that
+  Eigen (and with it TensorFlow and XLA) uses for float tanh, backward as :class:`FastTanh`.
+  The kernel vectorises (AVX2: 8 lanes, fused multiply-adds, one exact division) where torch's
+  Sleef tanh costs several nanoseconds an element, and runs on the calling thread only: numba's
+  OpenMP runtime is not torch's (two thread pools in one process), so a parallel kernel between
+  torch's matrix products would compete with torch's spinning workers. Accuracy: at most 5 ulp
+  and a mean of 0.8 ulp from the float64 tanh in float32, against torch's 0.5 ulp
+  (``tests/test_numerics.py``); ``|tanh| <= 1`` and NaN propagates. float64 inputs and other
+  devices use torch's tanh.
 - :class:`FastCategorical`: torch's ``Categorical(logits=z)`` normalises with
   ``z - logsumexp(z)``, whose ``exp`` of very negative numbers (``exp(x)`` for ``x < -87`` is
   denormal or zero in float32) can fall on a slow path for a confident policy's logits.
@@ -19,13 +29,14 @@ bit-identical to torch's, so a config that turns one on trains different runs fr
   (``update_parts.py --init``: ``distribution_ms``; README, Performance).
 
 Export (:func:`harness.algos.export.export_policy`) writes ``nn.Tanh`` in place of
-:class:`FastTanh`, so a shipped file stays plain SB3.
+:class:`FastTanh` and :class:`RationalTanh`, so a shipped file stays plain SB3.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+import numba
 import numpy as np
 import torch as th
 import torch.nn.functional as F
@@ -58,6 +69,67 @@ class FastTanh(nn.Module):
 
     def forward(self, x: th.Tensor) -> th.Tensor:
         return _NumpyTanh.apply(x)
+
+
+# Eigen's ptanh_float (Eigen/src/Core/MathFunctionsImpl.h): tanh(x) = x p(x^2) / q(x^2) on
+# |x| <= 7.9988..., where the float32 result has reached +-1.
+_TANH_CLAMP = np.float32(7.99881172180175781)
+_P0, _P1, _P2, _P3, _P4, _P5, _P6 = (
+    np.float32(c)
+    for c in (
+        -2.76076847742355e-16,
+        2.00018790482477e-13,
+        -8.60467152213735e-11,
+        5.12229709037114e-08,
+        1.48572235717979e-05,
+        6.37261928875436e-04,
+        4.89352455891786e-03,
+    )
+)
+_Q0, _Q1, _Q2, _Q3 = (
+    np.float32(c) for c in (1.19825839466702e-06, 1.18534705686654e-04, 2.26843463243900e-03, 4.89352518554385e-03)
+)
+
+
+# fastmath "contract" only: fused multiply-adds, no reassociation, an exact division, NaN kept
+@numba.njit(cache=True, nogil=True, fastmath={"contract"}, error_model="numpy", boundscheck=False)
+def rational_tanh_kernel(x: np.ndarray, out: np.ndarray) -> None:
+    """``out[i] = tanh(x[i])`` for 1-D float32 arrays, by the clamped rational form (module docstring)."""
+    for i in range(x.size):
+        v = x[i]
+        v = _TANH_CLAMP if v > _TANH_CLAMP else v  # NaN compares false: it passes through
+        v = -_TANH_CLAMP if v < -_TANH_CLAMP else v
+        v2 = v * v
+        p = ((((((_P0 * v2 + _P1) * v2 + _P2) * v2 + _P3) * v2 + _P4) * v2 + _P5) * v2 + _P6) * v
+        q = ((_Q0 * v2 + _Q1) * v2 + _Q2) * v2 + _Q3
+        out[i] = p / q
+
+
+class _RationalTanh(th.autograd.Function):
+    """``tanh`` forward by :func:`rational_tanh_kernel` on CPU float32 tensors (torch's elsewhere), torch's backward."""
+
+    @staticmethod
+    def forward(ctx: Any, x: th.Tensor) -> th.Tensor:
+        if x.device.type == "cpu" and x.dtype == th.float32:
+            src = x.detach().contiguous()
+            y = th.empty_like(src)
+            rational_tanh_kernel(src.view(-1).numpy(), y.view(-1).numpy())
+        else:
+            y = th.tanh(x)
+        ctx.save_for_backward(y)
+        return y
+
+    @staticmethod
+    def backward(ctx: Any, grad: th.Tensor) -> th.Tensor:
+        (y,) = ctx.saved_tensors
+        return th.ops.aten.tanh_backward(grad, y)
+
+
+class RationalTanh(nn.Module):
+    """``nn.Tanh`` with a vectorised rational forward (see the module docstring); no parameters."""
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        return _RationalTanh.apply(x)
 
 
 class FastCategorical(Categorical):

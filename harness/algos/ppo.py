@@ -62,7 +62,7 @@ from torch.nn import functional as F
 from harness.algos.buffers import HarnessRolloutBuffer
 from harness.algos.config import AlgoConfig
 from harness.algos.flat_adam import FlatAdamStep
-from harness.algos.numerics import FastTanh
+from harness.algos.numerics import FastTanh, RationalTanh
 from harness.algos.policy import ActorCriticRNDPolicy
 from harness.algos.sil import SILReplay, sil_losses
 from harness.atomic import atomic_path
@@ -82,9 +82,12 @@ ACTIVATION_FNS: dict[str, type[nn.Module]] = {
 
 
 def activation_class(cfg: AlgoConfig) -> type[nn.Module]:
-    """The hidden layers' activation module of ``cfg``: :class:`FastTanh` for tanh under ``fast_tanh``."""
-    if cfg.fast_tanh and cfg.activation == "tanh":
+    """The hidden layers' activation module of ``cfg``: for tanh, :class:`FastTanh` under ``fast_tanh`` and
+    :class:`RationalTanh` under ``rational_tanh``."""
+    if cfg.activation == "tanh" and cfg.fast_tanh:
         return FastTanh
+    if cfg.activation == "tanh" and cfg.rational_tanh:
+        return RationalTanh
     return ACTIVATION_FNS[cfg.activation]
 
 

@@ -14,8 +14,9 @@ torch thread count (median of ``--reps`` rounds of ``--n`` calls each, milliseco
 * ``sil_update_ms``: the whole SIL update of an iteration (``sil_updates_per_iteration`` steps);
 * ``distribution_ms``: the action head and distribution of a minibatch alone (logits, ``log_prob``
   and ``entropy``, forward and backward, from the actor's latent features);
-* ``tanh_torch_ms`` / ``tanh_numpy_ms``: one tanh layer's forward on a minibatch (the actor's first
-  pre-activations), by torch at the config's threads and by :class:`~harness.algos.numerics.FastTanh`.
+* ``tanh_torch_ms`` / ``tanh_numpy_ms`` / ``tanh_rational_ms``: one tanh layer's forward on a minibatch
+  (the actor's first pre-activations), by torch at the config's threads, by
+  :class:`~harness.algos.numerics.FastTanh` and by :class:`~harness.algos.numerics.RationalTanh`.
 
 A fresh policy's logits are near zero; a trained one's are confident, and some kernels (the
 categorical's ``exp`` of very negative logits) cost more then. ``--init POLICY`` starts from a
@@ -53,7 +54,7 @@ def _ms(f: Callable[[], object], n: int, reps: int) -> float:
 
 def measure(config: str, n: int, reps: int, init: str | None = None, stage_name: str | None = None) -> dict:
     from harness.algos import build_model
-    from harness.algos.numerics import FastTanh
+    from harness.algos.numerics import FastTanh, RationalTanh
     from harness.algos.ppo import set_compute_threads
     from harness.bench_train import _fill_sil_replay
     from harness.curriculum import StageSampler
@@ -112,7 +113,7 @@ def measure(config: str, n: int, reps: int, init: str | None = None, stage_name:
 
     with th.no_grad():  # the actor's first hidden pre-activations of the minibatch
         pre = policy.mlp_extractor.policy_net[0](policy.extract_features(data.observations))
-    fast_tanh = FastTanh()
+    fast_tanh, rational_tanh = FastTanh(), RationalTanh()
 
     def predictor() -> None:
         rnd.predictor_loss(*buf.rnd_rows(rows)).backward()
@@ -124,6 +125,7 @@ def measure(config: str, n: int, reps: int, init: str | None = None, stage_name:
         "stage": stage.name,
         "fast_categorical": a.fast_categorical,
         "fast_tanh": a.fast_tanh,
+        "rational_tanh": a.rational_tanh,
         "torch_threads": a.torch_threads,
         "n_envs": cfg.n_envs,
         "batch_size": a.batch_size,
@@ -141,6 +143,7 @@ def measure(config: str, n: int, reps: int, init: str | None = None, stage_name:
         "distribution_ms": _ms(distribution, n * 5, reps),
         "tanh_torch_ms": _ms(lambda: th.tanh(pre), n * 10, reps),
         "tanh_numpy_ms": _ms(lambda: fast_tanh(pre), n * 10, reps),
+        "tanh_rational_ms": _ms(lambda: rational_tanh(pre), n * 10, reps),
     }
     venv.close()
     return out
