@@ -9,7 +9,7 @@ rollout and minibatch sizes):
   ``UAVGoalVecEnv`` with the paper config's n_envs, n_steps, batch_size, n_epochs, gamma,
   GAE lambda, clip range, entropy / value coefficients and network (its activation module too:
   ``FastTanh`` under ``algo.fast_tanh``, ``RationalTanh`` under ``algo.rational_tanh``; its action
-  distribution stays SB3's), at 1 and 2
+  distribution and its sampling stay SB3's), at 1 and 2
   torch threads;
 - ``harness_t1`` / ``harness_t2``: the trainer's algorithm (``build_model``: PPO + RND + SIL as
   configured) on the same env at 1 and 2 torch threads;
@@ -262,6 +262,7 @@ def bench_train(
         "fast_categorical": a.fast_categorical,
         "fast_tanh": a.fast_tanh,
         "rational_tanh": a.rational_tanh,
+        "inverse_cdf_sampling": a.inverse_cdf_sampling,
         **host_facts(),
         "seconds_per_measurement": seconds,
     }

@@ -1,6 +1,8 @@
-"""``algo.fast_tanh`` and ``algo.fast_categorical``: numpy's tanh and a log-softmax categorical, against torch's.
+"""The opt-in numerics of ``harness.algos.numerics`` against torch's: ``algo.fast_tanh`` (numpy's tanh),
+``algo.rational_tanh`` (Eigen's rational tanh), ``algo.fast_categorical`` (a log-softmax categorical) and
+``algo.inverse_cdf_sampling`` (the rollouts' actions by one uniform a row).
 
-They must compute the same functions (to an ulp or two), give the same gradients, train
+They must compute the same functions (to a few ulp), give the same gradients, train
 reproducibly, leave the default path untouched (torch's modules, torch's numbers) and ship as
 plain SB3 files.
 """
@@ -18,7 +20,7 @@ from torch.distributions import Categorical
 from toy_envs import GoalLineVecEnv
 
 from harness.algos import build_model, export_policy
-from harness.algos.numerics import FastCategorical, FastTanh, RationalTanh
+from harness.algos.numerics import FastCategorical, FastTanh, RationalTanh, sample_inverse_cdf
 from harness.algos.ppo import PPORNDSIL
 from harness.config import ConfigError, from_mapping
 
@@ -191,4 +193,47 @@ def test_rational_tanh_builds_trains_reproducibly_and_exports_as_plain_sb3(tmp_p
     obs_np = GoalLineVecEnv(8).reset()
     np.testing.assert_array_equal(
         shipped.predict(obs_np, deterministic=True)[0], a.predict(obs_np, deterministic=True)[0]
+    )
+
+
+# ---- algo.inverse_cdf_sampling: one uniform a row for the rollouts' actions ----
+
+
+def test_inverse_cdf_samples_follow_the_probabilities_and_never_draw_impossible_actions():
+    g = th.Generator().manual_seed(4)
+    logits = th.randn(48, 27, generator=g) * th.tensor([0.01, 3.0, 40.0]).repeat_interleave(16)[:, None]
+    logits[:8, :5] = -float("inf")  # impossible actions
+    probs = th.softmax(logits, -1)
+    th.manual_seed(5)
+    drawn = sample_inverse_cdf(probs.expand(6000, -1, -1))  # (6000, 48): 6000 draws of each row
+    assert drawn.shape == (6000, 48) and drawn.dtype == th.int64
+    freq = th.stack([(drawn == k).double().mean(0) for k in range(27)], -1)
+    assert (freq - probs.double()).abs().max() < 0.025, "samples do not follow the probabilities"
+    assert not bool((drawn[:, :8] < 5).any()), "an action of probability 0 was drawn"
+    th.manual_seed(5)
+    assert th.equal(sample_inverse_cdf(probs.expand(6000, -1, -1)), drawn)  # torch's generator: seeded, reproducible
+    with pytest.raises(ValueError, match="not finite"):
+        sample_inverse_cdf(th.tensor([[0.5, float("nan")], [0.5, 0.5]]))
+
+
+@pytest.mark.parametrize("rnd", [True, False])
+def test_inverse_cdf_sampling_trains_reproducibly_and_leaves_predict_and_export_as_sb3(rnd, tmp_path):
+    cfg = tiny(inverse_cdf_sampling=True, rnd=rnd)
+    a, b = train(cfg, seed=3), train(cfg, seed=3)
+    assert a.policy.inverse_cdf_sampling
+    assert_same(policy_state(a), policy_state(b))
+    assert not all(th.equal(v, policy_state(a)[k]) for k, v in policy_state(train(tiny(rnd=rnd), seed=3)).items())
+    obs = th.as_tensor(GoalLineVecEnv(8).reset())
+    with th.no_grad():
+        th.manual_seed(0)
+        actions, values, values_int, log_prob = a.policy.forward_rollout(obs)
+        th.manual_seed(0)
+        expected = sample_inverse_cdf(a.policy.get_distribution(obs).distribution.probs)
+        assert th.equal(actions, expected) and (values_int is not None) == rnd
+        th.testing.assert_close(log_prob, a.policy.get_distribution(obs).log_prob(actions))
+        th.testing.assert_close(values, a.policy.predict_values(obs))
+    shipped = ActorCriticPolicy.load(str(export_policy(a, tmp_path / "policy.pt")), device="cpu")
+    assert type(shipped) is ActorCriticPolicy  # the kwarg is the trainer's, not SB3's
+    np.testing.assert_array_equal(
+        shipped.predict(obs.numpy(), deterministic=True)[0], a.predict(obs.numpy(), deterministic=True)[0]
     )

@@ -79,6 +79,9 @@ class AlgoConfig:
     #: the tanh activation's forward by a vectorised rational approximation (Eigen's float tanh, within 5 ulp) on
     #: the calling thread; at most one of fast_tanh and rational_tanh
     rational_tanh: bool = False
+    #: training rollouts draw their (Discrete) actions by the inverse CDF of one uniform a row instead of torch's
+    #: multinomial (one exponential per action): the same distribution, another use of the random stream
+    inverse_cdf_sampling: bool = False
 
     # ---- Random network distillation ----
     rnd: bool = True  #: add the RND exploration bonus (second, intrinsic value head)

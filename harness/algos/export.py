@@ -35,7 +35,14 @@ from harness.algos.numerics import FastTanh, RationalTanh
 from harness.atomic import atomic_path
 
 #: Constructor arguments only ActorCriticRNDPolicy knows; dropped when exporting.
-_RND_KWARGS = ("rnd_net_arch", "rnd_output_dim", "rnd_learning_rate", "rnd_obs_clip", "fast_categorical")
+_RND_KWARGS = (
+    "rnd_net_arch",
+    "rnd_output_dim",
+    "rnd_learning_rate",
+    "rnd_obs_clip",
+    "fast_categorical",
+    "inverse_cdf_sampling",
+)
 
 
 @contextlib.contextmanager

@@ -28,6 +28,11 @@ machine).
   kernel. Late in training on an AVX2 host the gain was within the run-to-run spread
   (``update_parts.py --init``: ``distribution_ms``; README, Performance).
 
+:func:`sample_inverse_cdf` (``AlgoConfig.inverse_cdf_sampling``) draws the training rollouts'
+actions from the same categorical with one uniform number per row where torch's ``sample``
+(``multinomial``) draws one exponential per action and row: the same distribution, another use of
+the random stream, so other runs from the same seed as well.
+
 Export (:func:`harness.algos.export.export_policy`) writes ``nn.Tanh`` in place of
 :class:`FastTanh` and :class:`RationalTanh`, so a shipped file stays plain SB3.
 """
@@ -130,6 +135,24 @@ class RationalTanh(nn.Module):
 
     def forward(self, x: th.Tensor) -> th.Tensor:
         return _RationalTanh.apply(x)
+
+
+def sample_inverse_cdf(probs: th.Tensor) -> th.Tensor:
+    """One action per row of ``probs`` (shape (..., K)), by the inverse CDF of one uniform draw a row.
+
+    Action ``k`` is drawn when ``cdf[k-1] <= u * cdf[K-1] < cdf[k]`` for ``u`` uniform in [0, 1):
+    exactly the categorical distribution up to float32's resolution of ``u`` (2^-24), so one
+    random number a row where torch's ``multinomial`` takes K exponentials (``argmax(p / e)``,
+    the larger part of a 1,024-aircraft rollout step's inference on the CPU profiled). Uses
+    torch's global generator. Raises ``ValueError`` for non-finite probabilities, as
+    ``multinomial`` does, so a diverged policy still fails loudly.
+    """
+    cdf = probs.cumsum(-1)
+    total = cdf[..., -1:]
+    if not bool(th.isfinite(total).all()):
+        raise ValueError("the action probabilities are not finite (a diverged policy?); cannot sample actions")
+    u = th.rand(total.shape, dtype=probs.dtype, device=probs.device) * total
+    return (cdf <= u).sum(-1).clamp_(max=probs.shape[-1] - 1)
 
 
 class FastCategorical(Categorical):

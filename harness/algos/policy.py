@@ -32,7 +32,7 @@ from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 from torch.distributions import Distribution as TorchDistribution
 
-from harness.algos.numerics import FastCategorical
+from harness.algos.numerics import FastCategorical, sample_inverse_cdf
 from harness.algos.rnd import RND
 
 
@@ -45,6 +45,8 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
     :param rnd_obs_clip: clip of the normalised RND inputs.
     :param fast_categorical: categorical action distributions as
         :class:`~harness.algos.numerics.FastCategorical` (log-softmax normalisation).
+    :param inverse_cdf_sampling: :meth:`forward_rollout` draws ``Discrete`` actions by
+        :func:`~harness.algos.numerics.sample_inverse_cdf` (``predict`` keeps SB3's sampling).
     Other arguments: see ``ActorCriticPolicy``.
     """
 
@@ -59,9 +61,11 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
         rnd_learning_rate: float = 1e-4,
         rnd_obs_clip: float = 5.0,
         fast_categorical: bool = False,
+        inverse_cdf_sampling: bool = False,
         **kwargs: Any,
     ):
         self.fast_categorical = bool(fast_categorical)
+        self.inverse_cdf_sampling = bool(inverse_cdf_sampling)
         self.rnd_net_arch = tuple(rnd_net_arch) if rnd_net_arch is not None else None
         self.rnd_output_dim = rnd_output_dim
         self.rnd_learning_rate = rnd_learning_rate
@@ -138,6 +142,8 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
         )
         if self.fast_categorical:  # only then, as policy_kwargs_from_config
             data.update(fast_categorical=True)
+        if self.inverse_cdf_sampling:
+            data.update(inverse_cdf_sampling=True)
         return data
 
     def _latents(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
@@ -150,18 +156,24 @@ class ActorCriticRNDPolicy(ActorCriticPolicy):
     def forward_rollout(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor | None, th.Tensor]:
         """Sampled actions, extrinsic values, intrinsic values (None without RND), log-probs.
 
-        Without RND this is exactly ``forward`` (same random draws).
+        Without RND and ``inverse_cdf_sampling`` this is exactly ``forward`` (same random draws).
         """
-        if self.value_net_int is None:
+        inverse_cdf = self.inverse_cdf_sampling and isinstance(self.action_dist, CategoricalDistribution)
+        if self.value_net_int is None and not inverse_cdf:
             actions, values, log_prob = self.forward(obs)
             return actions, values, None, log_prob
         latent_pi, latent_vf = self._latents(obs)
         distribution = self._get_action_dist_from_latent(latent_pi)
-        actions = distribution.get_actions()
+        if inverse_cdf:
+            assert isinstance(distribution, CategoricalDistribution)  # as self.action_dist
+            actions = sample_inverse_cdf(distribution.distribution.probs)
+        else:
+            actions = distribution.get_actions()
         log_prob = distribution.log_prob(actions)
         # as SB3's forward: gymnasium types Space.shape as Optional; Discrete/MultiDiscrete have one
         actions = actions.reshape((-1, *self.action_space.shape))  # type: ignore[misc]
-        return actions, self.value_net(latent_vf), self.value_net_int(latent_vf), log_prob
+        values_int = self.value_net_int(latent_vf) if self.value_net_int is not None else None
+        return actions, self.value_net(latent_vf), values_int, log_prob
 
     def evaluate_actions_int(
         self, obs: th.Tensor, actions: th.Tensor

@@ -98,6 +98,8 @@ def policy_kwargs_from_config(cfg: AlgoConfig) -> dict[str, Any]:
     )
     if cfg.fast_categorical:  # only then: the kwargs of torch's numbers stay those of the files saved before it
         kwargs.update(fast_categorical=True)
+    if cfg.inverse_cdf_sampling:
+        kwargs.update(inverse_cdf_sampling=True)
     if cfg.rnd:
         kwargs.update(
             rnd_net_arch=tuple(cfg.rnd_net_arch),
