@@ -163,6 +163,7 @@ def test_rational_tanh_is_tanh_within_five_ulp_with_torchs_gradient():
     y = RationalTanh()(x)
     ulps = _ulps_from_exact(y.detach(), x.detach())
     assert ulps.max() <= 5.0 and ulps.mean() <= 1.0, (ulps.max().item(), ulps.mean().item())
+    assert _ulps_from_exact(th.tanh(x.detach()), x.detach()).max() <= 1.0  # torch's own, for comparison
     assert y.abs().max() <= 1.0
     th.testing.assert_close(RationalTanh()(-x.detach()), -y.detach(), rtol=0, atol=0)  # odd, exactly
     grad = th.randn_like(y)
@@ -220,7 +221,9 @@ def test_inverse_cdf_samples_follow_the_probabilities_and_never_draw_impossible_
 def test_inverse_cdf_sampling_trains_reproducibly_and_leaves_predict_and_export_as_sb3(rnd, tmp_path):
     cfg = tiny(inverse_cdf_sampling=True, rnd=rnd)
     a, b = train(cfg, seed=3), train(cfg, seed=3)
-    assert a.policy.inverse_cdf_sampling
+    assert a.policy.inverse_cdf_sampling and a.policy._get_constructor_parameters()["inverse_cdf_sampling"]
+    default = build_model(GoalLineVecEnv(8), tiny(rnd=rnd), seed=0).policy
+    assert "inverse_cdf_sampling" not in default._get_constructor_parameters()  # default files stay as they were
     assert_same(policy_state(a), policy_state(b))
     assert not all(th.equal(v, policy_state(a)[k]) for k, v in policy_state(train(tiny(rnd=rnd), seed=3)).items())
     obs = th.as_tensor(GoalLineVecEnv(8).reset())

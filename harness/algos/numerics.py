@@ -14,11 +14,13 @@ machine).
   training slower (README, Performance).
 - :class:`RationalTanh`: forward by a numba kernel of the clamped 13/6 rational approximation that
   Eigen (and with it TensorFlow and XLA) uses for float tanh, backward as :class:`FastTanh`.
-  The kernel vectorises (AVX2: 8 lanes, fused multiply-adds, one exact division) where torch's
-  Sleef tanh costs several nanoseconds an element, and runs on the calling thread only: numba's
-  OpenMP runtime is not torch's (two thread pools in one process), so a parallel kernel between
-  torch's matrix products would compete with torch's spinning workers. Accuracy: at most 5 ulp
-  and a mean of 0.8 ulp from the float64 tanh in float32, against torch's 0.5 ulp
+  Branch-free polynomials with fused multiply-adds and one exact division, so LLVM vectorises
+  the loop, where torch's Sleef tanh takes a few nanoseconds an element
+  (``reports/performance/update_parts.py``: ``tanh_rational_ms`` against ``tanh_torch_ms``). It
+  runs on the calling thread only: numba's OpenMP runtime is not torch's (two thread pools in one
+  process), so a parallel kernel between torch's matrix products would compete with torch's
+  spinning workers (a parallel form timed no faster in training). Accuracy: at most 5 ulp and a
+  mean under 1 ulp from the float64 tanh in float32, where torch's is within 1 ulp
   (``tests/test_numerics.py``); ``|tanh| <= 1`` and NaN propagates. float64 inputs and other
   devices use torch's tanh.
 - :class:`FastCategorical`: torch's ``Categorical(logits=z)`` normalises with
@@ -142,8 +144,9 @@ def sample_inverse_cdf(probs: th.Tensor) -> th.Tensor:
 
     Action ``k`` is drawn when ``cdf[k-1] <= u * cdf[K-1] < cdf[k]`` for ``u`` uniform in [0, 1):
     exactly the categorical distribution up to float32's resolution of ``u`` (2^-24), so one
-    random number a row where torch's ``multinomial`` takes K exponentials (``argmax(p / e)``,
-    the larger part of a 1,024-aircraft rollout step's inference on the CPU profiled). Uses
+    random number a row where torch's ``multinomial`` takes K exponentials (``argmax(p / e)``:
+    about a fifth of a 1,024-aircraft rollout step's policy inference on the AVX2 host of
+    ``bench train``'s profile, README, Performance). Uses
     torch's global generator. Raises ``ValueError`` for non-finite probabilities, as
     ``multinomial`` does, so a diverged policy still fails loudly.
     """

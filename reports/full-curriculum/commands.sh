@@ -48,6 +48,9 @@
 # a time on the idle machine, in turns with full_margin_fpa_t2 (results/rtanh/; its policies committed as
 # policies/margin_fpa_t2_rtanh_sN.zip and evaluated by the margin_fpa_t2_rtanh-sN rows), S = 2 0 1:
 #   uav-harness bench learn --config curriculum/full_margin_fpa_t2_rtanh.toml --seed $S --out runs/rtanh_s$S --json
+# and with inverse-CDF sampling in the rollouts (commit 6b7e261, from a `git archive` of it, one seed at a time on the
+# idle machine, not in turns; results/icdf/, policies/margin_fpa_t2_icdf_sN.zip, rows margin_fpa_t2_icdf-sN), S = 2 0 1:
+#   uav-harness bench learn --config curriculum/full_margin_fpa_t2_icdf.toml --seed $S --out runs/icdf_s$S --json
 # Usage: bash reports/full-curriculum/commands.sh [LABEL ...]   (default: every row below)
 set -euo pipefail
 OUT=reports/full-curriculum/results
@@ -74,7 +77,7 @@ seed_evals() {  # folder label policy: the three evaluations above of one seed's
 declare -A MARGIN_VARIANTS=([margin]=1a00854-margin [margin30]=1a00854-margin30 [margin_rnd1]=1e96ad0-margin-rnd1
   [margin_t2]=98abed3-margin-t2 [margin_fpa]=dbb2482-margin-fpa [margin_fast]=8d00924-margin-fast
   [margin_fpa_t2]=dd7515c-margin-fpa-t2 [margin_wide_t2]=940ed8d-margin-wide-t2
-  [margin_fpa_t2_rtanh]=db7b8ed-margin-fpa-t2-rtanh
+  [margin_fpa_t2_rtanh]=db7b8ed-margin-fpa-t2-rtanh [margin_fpa_t2_icdf]=6b7e261-margin-fpa-t2-icdf
   [margin_lean_t2]=0700b0a-margin-lean-t2 [polish_wide]=0866cf8-polish-wide
   [polish_economy]=7da669e-polish-economy [polish_economy_15]=8891d54-polish-economy-15
   [polish_economy_25]=8891d54-polish-economy-25)
@@ -100,7 +103,8 @@ row() {
       seed_evals "$OUT/variants/4193b6a-prepolish" "full-s$s:curriculum" "runs/polish_full_s$s/policies/stage2_step3.zip" ;;
     margin-s0|margin-s1|margin-s2|margin30-s0|margin30-s2|margin_rnd1-s0|margin_rnd1-s1|margin_t2-s0|margin_t2-s1|margin_t2-s2|margin_fpa-s0|margin_fpa-s1|margin_fpa-s2|margin_fast-s0|margin_fast-s1|margin_fast-s2\
     |margin_fpa_t2-s0|margin_fpa_t2-s1|margin_fpa_t2-s2|margin_wide_t2-s0|margin_wide_t2-s1|margin_wide_t2-s2\
-    |margin_fpa_t2_rtanh-s0|margin_fpa_t2_rtanh-s1|margin_fpa_t2_rtanh-s2\
+    |margin_fpa_t2_rtanh-s0|margin_fpa_t2_rtanh-s1|margin_fpa_t2_rtanh-s2|margin_fpa_t2_icdf-s0|margin_fpa_t2_icdf-s1\
+    |margin_fpa_t2_icdf-s2\
     |margin_lean_t2-s0|margin_lean_t2-s1|margin_lean_t2-s2|polish_wide-s0|polish_wide-s1|polish_wide-s2\
     |polish_economy-s0|polish_economy-s1|polish_economy-s2|polish_economy_15-s0|polish_economy_15-s1|polish_economy_15-s2\
     |polish_economy_25-s0|polish_economy_25-s1|polish_economy_25-s2)
