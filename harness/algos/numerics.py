@@ -41,7 +41,7 @@ Export (:func:`harness.algos.export.export_policy`) writes ``nn.Tanh`` in place 
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable
 
 import numba
 import numpy as np
@@ -51,31 +51,36 @@ from torch import nn
 from torch.distributions import Categorical, Distribution
 
 
-class _NumpyTanh(th.autograd.Function):
-    """``tanh`` forward by numpy on CPU float tensors (torch's elsewhere), backward by ``tanh_backward``."""
+class _KernelTanh(th.autograd.Function):
+    """``tanh`` forward by ``kernel(x, out)`` on 1-D arrays of CPU tensors of ``dtypes`` (torch's elsewhere),
+    backward by torch's ``tanh_backward`` on the saved output (``grad * (1 - y^2)``, as ``nn.Tanh``)."""
 
     @staticmethod
-    def forward(ctx: Any, x: th.Tensor) -> th.Tensor:
-        if x.device.type == "cpu" and x.dtype in (th.float32, th.float64):
+    def forward(ctx: Any, x: th.Tensor, kernel: Callable[[np.ndarray, np.ndarray], object], dtypes: tuple) -> th.Tensor:
+        if x.device.type == "cpu" and x.dtype in dtypes:
             src = x.detach().contiguous()
             y = th.empty_like(src)
-            np.tanh(src.numpy(), out=y.numpy())
+            kernel(src.view(-1).numpy(), y.view(-1).numpy())
         else:
             y = th.tanh(x)
         ctx.save_for_backward(y)
         return y
 
     @staticmethod
-    def backward(ctx: Any, grad: th.Tensor) -> th.Tensor:
+    def backward(ctx: Any, grad: th.Tensor) -> tuple[th.Tensor, None, None]:
         (y,) = ctx.saved_tensors
-        return th.ops.aten.tanh_backward(grad, y)
+        return th.ops.aten.tanh_backward(grad, y), None, None
+
+
+def _numpy_tanh(x: np.ndarray, out: np.ndarray) -> None:
+    np.tanh(x, out=out)
 
 
 class FastTanh(nn.Module):
     """``nn.Tanh`` with numpy's forward kernel (see the module docstring); no parameters."""
 
     def forward(self, x: th.Tensor) -> th.Tensor:
-        return _NumpyTanh.apply(x)
+        return _KernelTanh.apply(x, _numpy_tanh, (th.float32, th.float64))
 
 
 # Eigen's ptanh_float (Eigen/src/Core/MathFunctionsImpl.h): tanh(x) = x p(x^2) / q(x^2) on
@@ -112,31 +117,11 @@ def rational_tanh_kernel(x: np.ndarray, out: np.ndarray) -> None:
         out[i] = p / q
 
 
-class _RationalTanh(th.autograd.Function):
-    """``tanh`` forward by :func:`rational_tanh_kernel` on CPU float32 tensors (torch's elsewhere), torch's backward."""
-
-    @staticmethod
-    def forward(ctx: Any, x: th.Tensor) -> th.Tensor:
-        if x.device.type == "cpu" and x.dtype == th.float32:
-            src = x.detach().contiguous()
-            y = th.empty_like(src)
-            rational_tanh_kernel(src.view(-1).numpy(), y.view(-1).numpy())
-        else:
-            y = th.tanh(x)
-        ctx.save_for_backward(y)
-        return y
-
-    @staticmethod
-    def backward(ctx: Any, grad: th.Tensor) -> th.Tensor:
-        (y,) = ctx.saved_tensors
-        return th.ops.aten.tanh_backward(grad, y)
-
-
 class RationalTanh(nn.Module):
     """``nn.Tanh`` with a vectorised rational forward (see the module docstring); no parameters."""
 
     def forward(self, x: th.Tensor) -> th.Tensor:
-        return _RationalTanh.apply(x)
+        return _KernelTanh.apply(x, rational_tanh_kernel, (th.float32,))
 
 
 def sample_inverse_cdf(probs: th.Tensor) -> th.Tensor:
