@@ -9,8 +9,7 @@ rollout and minibatch sizes):
   ``UAVGoalVecEnv`` with the paper config's n_envs, n_steps, batch_size, n_epochs, gamma,
   GAE lambda, clip range, entropy / value coefficients and network (its activation module too:
   ``FastTanh`` under ``algo.fast_tanh``, ``RationalTanh`` under ``algo.rational_tanh``; its action
-  distribution and its sampling stay SB3's), at 1 and 2
-  torch threads;
+  distribution and its sampling stay SB3's), at 1 and 2 torch threads;
 - ``harness_t1`` / ``harness_t2``: the trainer's algorithm (``build_model``: PPO + RND + SIL as
   configured) on the same env at 1 and 2 torch threads;
 - with ``components`` (``bench train --components``), at the largest thread count N: the trainer

@@ -183,6 +183,9 @@ def test_rational_tanh_builds_trains_reproducibly_and_exports_as_plain_sb3(tmp_p
     assert type(policy.get_distribution(obs).distribution) is Categorical
     with pytest.raises(ConfigError, match="one tanh form at a time"):
         tiny(rational_tanh=True, fast_tanh=True).validate()
+    for name in ("rational_tanh", "fast_tanh"):  # a tanh form on another activation would be silently unused
+        with pytest.raises(ConfigError, match=f"algo.{name}=True .*unless activation = 'tanh'"):
+            tiny(activation="relu", **{name: True}).validate()
     a, b = train(tiny(rational_tanh=True), seed=3), train(tiny(rational_tanh=True), seed=3)
     assert_same(policy_state(a), policy_state(b))
     ref = train(tiny(), steps=16 * 8, seed=3)

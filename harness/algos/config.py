@@ -69,8 +69,8 @@ class AlgoConfig:
     net_arch: tuple[int, ...] = (128, 128)  #: hidden layer widths, used for both the policy and value MLPs
     activation: str = "tanh"  #: hidden activation of policy/value MLPs: one of ACTIVATIONS
     reward_scale: float = 0.05  #: factor on env rewards before the critic and SIL see them (+20 -> +1)
-    # Faster CPU forms of two functions (``harness.algos.numerics``): the same functions within an ulp or two,
-    # not bit-identical to torch's, so the same seed trains another run; off (torch's own) by default.
+    # Faster CPU forms (``harness.algos.numerics``): the same functions within a few ulp (the sampler: the same
+    # distribution), not bit-identical to torch's, so the same seed trains another run; off (torch's own) by default.
     #: the action distribution normalised by log-softmax (torch's ``z - logsumexp(z)`` can be slow for confident ones)
     fast_categorical: bool = False
     #: the tanh activation's forward by numpy: one thread, so it pays only where numpy's tanh beats torch's at the
@@ -161,6 +161,13 @@ class AlgoConfig:
         ):
             need(getattr(self, name) >= 0, name, ">= 0", f"set {name} to 0 or a positive weight")
         need(self.sil_beta <= 1, "sil_beta", "in [0, 1]", "use e.g. 0.1")
+        for name in ("fast_tanh", "rational_tanh"):
+            need(
+                not getattr(self, name) or self.activation == "tanh",
+                name,
+                f"false unless activation = 'tanh' (it is {self.activation!r})",
+                f"set {name} = false or activation = 'tanh'",
+            )
         need(
             not (self.fast_tanh and self.rational_tanh),
             "rational_tanh",

@@ -35,7 +35,7 @@ from harness.algos.numerics import FastTanh, RationalTanh
 from harness.atomic import atomic_path
 
 #: Constructor arguments only ActorCriticRNDPolicy knows; dropped when exporting.
-_RND_KWARGS = (
+_HARNESS_KWARGS = (
     "rnd_net_arch",
     "rnd_output_dim",
     "rnd_learning_rate",
@@ -58,7 +58,7 @@ def preserved_global_rng() -> Iterator[None]:
 def export_policy(model: BaseAlgorithm | ActorCriticPolicy, path: str | os.PathLike) -> pathlib.Path:
     """Atomically write ``model``'s actor-critic as a plain SB3 ``ActorCriticPolicy`` file; return the path."""
     policy = model.policy if isinstance(model, BaseAlgorithm) else model
-    kwargs = {k: v for k, v in policy._get_constructor_parameters().items() if k not in _RND_KWARGS}
+    kwargs = {k: v for k, v in policy._get_constructor_parameters().items() if k not in _HARNESS_KWARGS}
     # the same function: torch's form keeps the file plain SB3
     if kwargs.get("activation_fn") in (FastTanh, RationalTanh):
         kwargs["activation_fn"] = nn.Tanh
