@@ -51,6 +51,10 @@
 # and with inverse-CDF sampling in the rollouts (commit 6b7e261, from a `git archive` of it, one seed at a time on the
 # idle machine, not in turns; results/icdf/, policies/margin_fpa_t2_icdf_sN.zip, rows margin_fpa_t2_icdf-sN), S = 2 0 1:
 #   uav-harness bench learn --config curriculum/full_margin_fpa_t2_icdf.toml --seed $S --out runs/icdf_s$S --json
+# and five more seeds of the shipped config at 2 threads, then seeds 0-2 again, one at a time on the idle machine of the
+# 2026-12-24/25 night session (commit b2546bf, from a `git archive` of it; results/t2-seeds/, with a README; policies
+# committed as policies/margin_fpa_t2_sN.zip, rows margin_fpa_t2-s3 ... -s7, table: row t2-seeds), S = 3 4 5 6 7 0 1 2:
+#   uav-harness bench learn --config curriculum/full_margin_fpa_t2.toml --seed $S --out runs/fpa_t2_s$S --json
 # Usage: bash reports/full-curriculum/commands.sh [LABEL ...]   (default: every row below)
 set -euo pipefail
 OUT=reports/full-curriculum/results
@@ -110,6 +114,12 @@ row() {
     |polish_economy_25-s0|polish_economy_25-s1|polish_economy_25-s2)
       # the training-margin configs (curriculum/full_NAME.toml; policies committed as policies/NAME_sN.zip)
       n=${1%-s*}; seed_evals "$OUT/variants/${MARGIN_VARIANTS[$n]}" "$1:curriculum" "reports/full-curriculum/policies/${n}_s${1##*-s}.zip" ;;
+    margin_fpa_t2-s3|margin_fpa_t2-s4|margin_fpa_t2-s5|margin_fpa_t2-s6|margin_fpa_t2-s7)
+      # the shipped config's 2-thread seeds 3-7, trained at b2546bf (seeds 0-2 above: at dd7515c)
+      seed_evals "$OUT/variants/b2546bf-margin-fpa-t2" "$1:curriculum" "reports/full-curriculum/policies/margin_fpa_t2_s${1##*-s}.zip" ;;
+    t2-seeds)  # per run: wall-clock and steps to the end, the last gate met or not; per config: min / median / max
+      "${PY:-python}" reports/full-curriculum/learn_table.py "$OUT/t2-seeds" --csv "$OUT/t2-seeds/learn_table.csv" \
+        > "$OUT/t2-seeds/learn_table.md" ;;
     scripted) scen scripted scripted; hard scripted scripted ;;
     paper-full-s0) scen "$1:curriculum" runs/paper_full_s0/final_policy.zip
                    hard "$1:curriculum" runs/paper_full_s0/final_policy.zip ;;

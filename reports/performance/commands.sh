@@ -25,7 +25,8 @@ row() {
     components-t2)  # the shipped config at 2 threads against plain PPO, with the RND / SIL split (issue 12), 15 s each
       $UH bench train --config curriculum/full_margin_fpa_t2.toml --seconds 15 --components --json \
         > "$O/bench_train_components_t2_$(git rev-parse --short HEAD).json" ;;
-    components-t2-rtanh-runs|components-t2-icdf-runs)  # components-t2-runs and components-{rtanh,icdf}-runs in turns
+    components-t2-rtanh-runs|components-t2-icdf-runs|components-t2-fast-runs)  # components-t2-runs and
+      # components-{rtanh,icdf,fast}-runs in turns
       # (RUNS pairs, default 3): the host drifts over minutes, so a comparison of the two wants them interleaved
       local v=${1#components-t2-}; v=${v%-runs}
       mkdir -p "$O/components-t2" "$O/components-$v"
@@ -43,17 +44,17 @@ row() {
         $UH bench train --config curriculum/full_margin_fpa_t2.toml --seconds 15 --components --json \
           > "$O/components-t2/$(git rev-parse --short HEAD)_run$i.json"
       done ;;
-    components-fastnum-runs|components-fastcat-runs|components-rtanh-runs|components-icdf-runs)  # the same for
-      # curriculum/full_margin_fpa_t2_{fastnum,fastcat,rtanh,icdf}.toml (both fast forms / the log-softmax categorical
-      # only / the rational tanh / inverse-CDF sampling; plain PPO gets the tanh module of fastnum and rtanh too, and
-      # keeps SB3's categorical and sampling), into results/components-*/
+    components-fastnum-runs|components-fastcat-runs|components-rtanh-runs|components-icdf-runs|components-fast-runs)
+      # the same for curriculum/full_margin_fpa_t2_{fastnum,fastcat,rtanh,icdf,fast}.toml (both fast forms / the
+      # log-softmax categorical only / the rational tanh / inverse-CDF sampling / cheap RND and SIL; plain PPO gets the
+      # tanh module of fastnum and rtanh too, and keeps SB3's categorical and sampling), into results/components-*/
       local d=${1%-runs}; mkdir -p "$O/$d"
       for i in $(seq 1 "${RUNS:-3}"); do
         $UH bench train --config "curriculum/full_margin_fpa_t2_${d#components-}.toml" --seconds 15 --components --json \
           > "$O/$d/$(git rev-parse --short HEAD)_run$i.json"
       done ;;
     components-t2-summary|components-fastnum-summary|components-fastcat-summary|components-rtanh-summary\
-    |components-icdf-summary)  # per commit: the ratio of each
+    |components-icdf-summary|components-fast-summary)  # per commit: the ratio of each
       # run of components-*-runs and their median (contended runs, named *_contended.json, are listed but left out of the median)
       local d=${1%-summary}
       "${PY:-python}" - "$O/$d" <<'PYEOF'
