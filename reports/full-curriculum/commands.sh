@@ -55,6 +55,10 @@
 # 2026-12-24/25 night session (commit b2546bf, from a `git archive` of it; results/t2-seeds/, with a README; policies
 # committed as policies/margin_fpa_t2_sN.zip, rows margin_fpa_t2-s3 ... -s7, table: row t2-seeds), S = 3 4 5 6 7 0 1 2:
 #   uav-harness bench learn --config curriculum/full_margin_fpa_t2.toml --seed $S --out runs/fpa_t2_s$S --json
+# and that config with cheap RND and SIL (4 SIL steps, the predictor on 1/16 of each minibatch; commit 997a7b9, from a
+# clone of it), eight seeds one at a time on the same idle machine right after them (results/t2-fast-seeds/, with a
+# README; policies/margin_fpa_t2_fast_sN.zip, rows margin_fpa_t2_fast-sN, table: row t2-fast-seeds), S = 0 ... 7:
+#   uav-harness bench learn --config curriculum/full_margin_fpa_t2_fast.toml --seed $S --out runs/fast_t2_s$S --json
 # Usage: bash reports/full-curriculum/commands.sh [LABEL ...]   (default: every row below)
 set -euo pipefail
 OUT=reports/full-curriculum/results
@@ -82,6 +86,7 @@ declare -A MARGIN_VARIANTS=([margin]=1a00854-margin [margin30]=1a00854-margin30 
   [margin_t2]=98abed3-margin-t2 [margin_fpa]=dbb2482-margin-fpa [margin_fast]=8d00924-margin-fast
   [margin_fpa_t2]=dd7515c-margin-fpa-t2 [margin_wide_t2]=940ed8d-margin-wide-t2
   [margin_fpa_t2_rtanh]=db7b8ed-margin-fpa-t2-rtanh [margin_fpa_t2_icdf]=6b7e261-margin-fpa-t2-icdf
+  [margin_fpa_t2_fast]=997a7b9-margin-fpa-t2-fast
   [margin_lean_t2]=0700b0a-margin-lean-t2 [polish_wide]=0866cf8-polish-wide
   [polish_economy]=7da669e-polish-economy [polish_economy_15]=8891d54-polish-economy-15
   [polish_economy_25]=8891d54-polish-economy-25)
@@ -108,7 +113,7 @@ row() {
     margin-s0|margin-s1|margin-s2|margin30-s0|margin30-s2|margin_rnd1-s0|margin_rnd1-s1|margin_t2-s0|margin_t2-s1|margin_t2-s2|margin_fpa-s0|margin_fpa-s1|margin_fpa-s2|margin_fast-s0|margin_fast-s1|margin_fast-s2\
     |margin_fpa_t2-s0|margin_fpa_t2-s1|margin_fpa_t2-s2|margin_wide_t2-s0|margin_wide_t2-s1|margin_wide_t2-s2\
     |margin_fpa_t2_rtanh-s0|margin_fpa_t2_rtanh-s1|margin_fpa_t2_rtanh-s2|margin_fpa_t2_icdf-s0|margin_fpa_t2_icdf-s1\
-    |margin_fpa_t2_icdf-s2\
+    |margin_fpa_t2_icdf-s2|margin_fpa_t2_fast-s[0-7]\
     |margin_lean_t2-s0|margin_lean_t2-s1|margin_lean_t2-s2|polish_wide-s0|polish_wide-s1|polish_wide-s2\
     |polish_economy-s0|polish_economy-s1|polish_economy-s2|polish_economy_15-s0|polish_economy_15-s1|polish_economy_15-s2\
     |polish_economy_25-s0|polish_economy_25-s1|polish_economy_25-s2)
@@ -120,6 +125,9 @@ row() {
     t2-seeds)  # per run: wall-clock and steps to the end, the last gate met or not; per config: min / median / max
       "${PY:-python}" reports/full-curriculum/learn_table.py "$OUT/t2-seeds" --csv "$OUT/t2-seeds/learn_table.csv" \
         > "$OUT/t2-seeds/learn_table.md" ;;
+    t2-fast-seeds)  # the same for the cheap-RND-and-SIL seeds, beside the full-share seeds of t2-seeds
+      "${PY:-python}" reports/full-curriculum/learn_table.py "$OUT/t2-fast-seeds" "$OUT/t2-seeds" \
+        --csv "$OUT/t2-fast-seeds/learn_table.csv" > "$OUT/t2-fast-seeds/learn_table.md" ;;
     scripted) scen scripted scripted; hard scripted scripted ;;
     paper-full-s0) scen "$1:curriculum" runs/paper_full_s0/final_policy.zip
                    hard "$1:curriculum" runs/paper_full_s0/final_policy.zip ;;
