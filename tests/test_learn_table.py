@@ -33,7 +33,7 @@ def _bench_learn(path: Path, seed: int, wall: float, reached: bool, config: str 
         "wall_to_end_s": wall,
         "timesteps_to_end": int(wall * 1000),
         "promotions": promotions,
-        "steps_per_s": 1000.0,
+        "steps_per_s": wall * 10,
         "torch_threads_used": 2,
     }
     path.write_text(json.dumps(data))
@@ -58,6 +58,8 @@ def test_summary_counts_gates_and_spreads_by_outcome(tmp_path, learn_table):
     assert x["wall_to_end_met"] == "300 / 310 / 320 s"
     assert x["wall_to_end_missed"] == "400 / 400 / 400 s"
     assert x["max_wall_to_end_min"] == 6.7
+    assert x["met_last_gate_ci95"] == "30-95 %"  # Wilson 95 % for 3 of 4
+    assert x["median_steps_per_s"] == 3150  # of 3,000 / 4,000 / 3,200 / 3,100
     assert (y["config"], y["met_last_gate"], y["wall_to_end_met"]) == ("full_y", 0, "-")
 
 
@@ -78,5 +80,5 @@ def test_main_prints_both_tables_and_writes_csv(tmp_path, learn_table, capsys):
     assert learn_table.main([str(tmp_path), "--csv", str(out_csv)]) == 0
     printed = capsys.readouterr().out
     assert "| full_x | 0 | True | 300.0 |" in printed
-    assert "| full_x | 1 | 1 | 1 | 300 / 300 / 300 s |" in printed
+    assert "| full_x | 1 | 1 | 1 | 21-100 % | 300 / 300 / 300 s |" in printed
     assert out_csv.read_text().splitlines()[0].startswith("file,config,seed,reached")

@@ -6,8 +6,9 @@ gate met, the last one included), wall-clock and steps to the end (the last gate
 stage's episode cap where it was not met), the last stage's success over its rolling window at the
 end, the wall-clock of each promotion and the whole run's steps/s. Then one summary line per
 config: runs, distinct seeds (a seed run twice is the same training on the 3-DoF backend, so its
-steps repeat), how many runs met the last gate, and the wall-clock to the end as min / median / max
-over all runs, over those that met the gate and over those that did not.
+steps repeat), how many runs met the last gate with the Wilson 95 % interval of that share
+(``harness.stats``), the wall-clock to the end as min / median / max over all runs, over those that
+met the gate and over those that did not, and the median steps/s.
 
     python reports/full-curriculum/learn_table.py FILE_OR_DIR [...] [--csv OUT.csv]
 
@@ -21,6 +22,8 @@ import json
 import statistics
 import sys
 from pathlib import Path
+
+from harness.stats import wilson_interval
 
 
 def learn_files(paths: list[Path]) -> list[Path]:
@@ -72,16 +75,19 @@ def summary(rows: list[dict]) -> list[dict]:
     for config in sorted({r["config"] for r in rows}):
         mine = [r for r in rows if r["config"] == config]
         met = [r for r in mine if r["reached"]]
+        low, high = wilson_interval(len(met), len(mine))
         out.append(
             {
                 "config": config,
                 "runs": len(mine),
                 "seeds": len({r["seed"] for r in mine}),
                 "met_last_gate": len(met),
+                "met_last_gate_ci95": f"{100 * low:.0f}-{100 * high:.0f} %",
                 "wall_to_end_all": _spread([r["wall_to_end_s"] for r in mine]),
                 "wall_to_end_met": _spread([r["wall_to_end_s"] for r in met]),
                 "wall_to_end_missed": _spread([r["wall_to_end_s"] for r in mine if not r["reached"]]),
                 "max_wall_to_end_min": round(max(r["wall_to_end_s"] for r in mine) / 60, 1),
+                "median_steps_per_s": round(statistics.median(r["steps_per_s"] for r in mine)),
             }
         )
     return out
