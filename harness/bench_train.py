@@ -20,6 +20,14 @@ rollout and minibatch sizes):
   env step: ``implementation`` (off minus plain), ``rnd`` and ``sil`` (each minus off) and
   ``rnd_and_sil`` (the configured trainer minus off): what the method itself adds to a PPO step.
 
+``linear_macs_per_step`` (:mod:`harness.algos.cost`) counts the same parts in arithmetic, from the
+config: the multiply-accumulates of the linear layers per env step of plain PPO and of what RND
+and SIL add, and ``ceiling_vs_plain_ppo``, the trainer's speed over plain PPO's if every one cost
+the same time. With ``components``, ``component_ns_per_kmac`` divides the measured microseconds by
+those counts (``ppo``: the trainer with RND and SIL off; ``method``: ``rnd_and_sil``), and
+``ceiling_at_ppo_cost_per_mac`` is the ratio to plain PPO the trainer would reach if the method's
+MACs cost what PPO's do in ``harness_off``.
+
 ``tN`` is N threads for torch's intra-op pool and for numba's env kernels alike
 (:func:`harness.algos.ppo.set_compute_threads`), for plain PPO and the trainer.
 
@@ -217,6 +225,7 @@ def bench_train(
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from harness.algos import build_model
+    from harness.algos.cost import step_arithmetic_of_env
     from harness.curriculum import StageSampler
     from harness.envs import UAVGoalEnv
     from harness.envs.goal_env import make_env_config
@@ -298,6 +307,8 @@ def bench_train(
         model = build_model(venvs[-1], dataclasses.replace(a, torch_threads=top, rnd=rnd, sil=sil), seed=0)
         runs[f"harness_{part}_t{top}"] = _Measured(model, steps_per_iter, top, instrument(model))
     res.update(_round_robin(runs, seconds))
+    arithmetic = step_arithmetic_of_env(a, venvs[0], cfg.n_envs)
+    res["linear_macs_per_step"] = arithmetic.as_dict()
     if components:
         us = {name: 1e6 / res[name]["steps_per_s"] for name in runs}
         off = us[f"harness_off_t{top}"]
@@ -309,6 +320,19 @@ def bench_train(
             "rnd_and_sil": us[f"harness_t{top}"] - off,
             "plain_ppo": us[f"plain_ppo_t{top}"],
         }
+        # time per multiply-accumulate of PPO's own work (the trainer with RND and SIL off) and of what the
+        # method adds; with equal costs the trainer would run at ceiling_vs_plain_ppo of harness_off's speed
+        res["component_ns_per_kmac"] = {
+            "ppo": 1e6 * off / arithmetic.plain_ppo,
+            "method": 1e6 * res["component_us_per_step"]["rnd_and_sil"] / arithmetic.method
+            if arithmetic.method
+            else None,
+        }
+        res["ceiling_at_ppo_cost_per_mac"] = (
+            arithmetic.ceiling_vs_plain_ppo
+            * res[f"harness_off_t{top}"]["steps_per_s"]
+            / res[f"plain_ppo_t{top}"]["steps_per_s"]
+        )
     res["reference"].update(n_envs=plain_envs, what="PPO('MlpPolicy', DummyVecEnv([UAVGoalEnv]*16))")
     for venv in venvs:
         venv.close()
@@ -352,6 +376,19 @@ def format_bench_train(res: dict) -> str:
             f"us per env step at {res['component_threads']} threads against plain PPO's "
             f"{res['component_us_per_step']['plain_ppo']:.2f}: {parts}"
         )
+    if "linear_macs_per_step" in res:
+        macs = res["linear_macs_per_step"]
+        line = (
+            f"linear-layer MACs per env step: plain PPO {macs['plain_ppo']:,.0f}, RND and SIL add "
+            f"{macs['method']:,.0f}: ceiling {macs['ceiling_vs_plain_ppo']:.3f} of plain PPO at equal cost per MAC"
+        )
+        if "component_ns_per_kmac" in res and res["component_ns_per_kmac"]["method"] is not None:
+            ns = res["component_ns_per_kmac"]
+            line += (
+                f"; measured {ns['ppo']:.0f} ns per 1,000 MACs of PPO's work, {ns['method']:.0f} of the method's "
+                f"(at PPO's cost: {res['ceiling_at_ppo_cost_per_mac']:.3f})"
+            )
+        lines.append(line)
     lines.append(
         f"trainer / best plain PPO on the same env: {res['harness_vs_best_plain_ppo']:.3f}; "
         f"trainer / first-script reference: {res['speedup_vs_reference']:.2f}x"

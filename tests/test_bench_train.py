@@ -90,6 +90,15 @@ def test_bench_train_components_time_the_trainer_with_rnd_and_sil_switched_off_a
     assert parts["rnd_and_sil"] == pytest.approx(us["harness_t1"] - us["harness_off_t1"])
     assert parts["plain_ppo"] == pytest.approx(us["plain_ppo_t1"])
     assert "us per env step at 1 threads" in format_bench_train(res)
+    # the same parts in arithmetic (harness.algos.cost), and the measured time per multiply-accumulate
+    macs = res["linear_macs_per_step"]
+    assert macs["method"] > 0 and 0 < macs["ceiling_vs_plain_ppo"] < 1
+    assert res["component_ns_per_kmac"]["ppo"] == pytest.approx(1e6 * us["harness_off_t1"] / macs["plain_ppo"])
+    assert res["component_ns_per_kmac"]["method"] == pytest.approx(1e6 * parts["rnd_and_sil"] / macs["method"])
+    assert res["ceiling_at_ppo_cost_per_mac"] == pytest.approx(
+        macs["ceiling_vs_plain_ppo"] * us["plain_ppo_t1"] / us["harness_off_t1"]
+    )
+    assert "MACs per env step" in format_bench_train(res)
     assert "harness_off_t1" not in bench_train(seconds=0.05, plain_envs=2, threads=(1,), config=cfg)
 
 

@@ -73,6 +73,10 @@ for commit, rows in runs.items():
                       for n, x, c in rows))
 PYEOF
       ;;
+    arithmetic)  # every committed components run beside its arithmetic ceiling (arithmetic.py; no timing of its own)
+      "${PY:-python}" reports/performance/arithmetic.py "$O"/components-{t2,fast,rtanh,icdf,fastnum,fastcat} \
+        --csv "$O/arithmetic.csv" > "$O/arithmetic.md"
+      tail -n 8 "$O/arithmetic.md" ;;
     update-parts)  # direct timing of the parts of one trainer update (update_parts.py), RUNS times (default 3)
       mkdir -p "$O/update-parts"
       for i in $(seq 1 "${RUNS:-3}"); do
