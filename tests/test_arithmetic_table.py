@@ -62,6 +62,9 @@ def test_rows_set_the_measured_times_beside_the_macs(tmp_path, arithmetic):
     assert first["ppo_ns_per_kmac"] == pytest.approx(20_000.0)
     assert first["method_ns_per_kmac"] == pytest.approx(40_000.0) and first["method_cost_per_mac"] == pytest.approx(2.0)
     assert first["rnd_cost_per_mac"] == pytest.approx(1.0) and first["sil_cost_per_mac"] == pytest.approx(3.0)
+    # at 0.9 of plain PPO with off 1.25x plain: 1.25 / 0.9 = (1000 + 200 c) / 1000 -> c = (1.25 / 0.9 - 1) * 5
+    assert first["cost_per_mac_for_target"] == pytest.approx((1.25 / 0.9 - 1) * 5)
+    assert arithmetic.run_row("", folder / "abc_run1.json", target=1.25)["cost_per_mac_for_target"] == 0
     assert [r["contended"] for r in rows] == [False, False, True]
     table = arithmetic.markdown(rows)
     # the median row leaves the contended run out: ratios 0.8 and 0.9 -> 0.850; method cost 2.0 and 1.0 -> 1.50

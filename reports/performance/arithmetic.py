@@ -15,7 +15,10 @@ sets them beside the measured times:
   (``harness_off``) and of the method's (``component_us_per_step["rnd_and_sil"]``), and their quotient
   ``method_cost_per_mac``; ``rnd_cost_per_mac`` and ``sil_cost_per_mac`` the same for RND alone and
   SIL alone (``component_us_per_step["rnd"]`` over the intrinsic head's, bonus's and predictor's MACs;
-  ``["sil"]`` over SIL's), where the measurements of one arm less another are noisier.
+  ``["sil"]`` over SIL's), where the measurements of one arm less another are noisier;
+- ``cost_per_mac_for_target``: the method's cost per MAC, relative to PPO's, at which the trainer would
+  run at ``--target`` (default 0.9) of plain PPO, ``off_vs_plain`` as measured:
+  ``(off_vs_plain / target - 1) * plain_ppo / method``.
 
 One summary line per folder (or per config, for files named one by one) gives the medians.
 No simulation and no timing of its own: everything comes from the JSON files and the configs.
@@ -78,7 +81,7 @@ def run_files(paths: list[Path]) -> list[tuple[str, Path]]:
     return out
 
 
-def run_row(group: str, path: Path) -> dict:
+def run_row(group: str, path: Path, target: float = 0.9) -> dict:
     """The figures of the module docstring for one ``bench train --components --json`` file."""
     try:
         d = json.loads(path.read_text())
@@ -108,6 +111,9 @@ def run_row(group: str, path: Path) -> dict:
         "method_cost_per_mac": method_ns / ppo_ns,
         "rnd_cost_per_mac": 1e6 * us["rnd"] / rnd_macs / ppo_ns if rnd_macs else float("nan"),
         "sil_cost_per_mac": 1e6 * us["sil"] / macs["sil"] / ppo_ns if macs["sil"] else float("nan"),
+        "cost_per_mac_for_target": (off / plain / target - 1) * macs["plain_ppo"] / macs["method"]
+        if macs["method"]
+        else float("nan"),
     }
 
 
@@ -121,6 +127,7 @@ FIGURES = (
     "method_cost_per_mac",
     "rnd_cost_per_mac",
     "sil_cost_per_mac",
+    "cost_per_mac_for_target",
 )
 
 
@@ -128,7 +135,7 @@ def markdown(rows: list[dict]) -> str:
     """Per-run rows, then one median row per group (contended runs left out of the medians)."""
     cols = ["group", "file", *FIGURES]
     fmt = {"ppo_ns_per_kmac": "{:.0f}", "method_ns_per_kmac": "{:.0f}"}
-    fmt.update({c: "{:.2f}" for c in FIGURES if c.endswith("_cost_per_mac")})
+    fmt.update({c: "{:.2f}" for c in FIGURES if "cost_per_mac" in c})
 
     def cell(row: dict, col: str) -> str:
         v = row[col]
@@ -151,8 +158,11 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("paths", nargs="+", type=Path, help="bench train --components JSON files or folders of them")
     p.add_argument("--csv", type=Path, help="also write the per-run rows here")
+    p.add_argument("--target", type=float, default=0.9, help="the ratio to plain PPO aimed at (default 0.9)")
     args = p.parse_args(argv)
-    rows = [run_row(group, f) for group, f in run_files(args.paths)]
+    if not 0 < args.target <= 2:
+        raise SystemExit(f"arithmetic.py: error: --target {args.target} is not allowed: give a ratio in (0, 2]")
+    rows = [run_row(group, f, args.target) for group, f in run_files(args.paths)]
     if not rows:
         raise SystemExit("arithmetic.py: error: no *_run*.json files found; pass bench train --components outputs")
     print(markdown(rows))
