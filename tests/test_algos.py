@@ -224,6 +224,37 @@ def test_replay_judges_positivity_on_env_reward_not_bootstrap_and_caps_long_epis
     np.testing.assert_allclose(np.sort(replay.returns[:3]), [0.25, 0.5, 1.0])
 
 
+def test_replay_gather_and_running_sum_are_numpys_copy_and_cumsum():
+    """The bookkeeping's row gather is boolean-mask indexing's copy, and the draw's running sum is np.cumsum."""
+    from harness.algos.sil import _gather_rows, _running_sum
+
+    rng = np.random.default_rng(3)
+    for dtype, width, n_first, n_second in ((np.float32, 6, 50, 70), (np.int64, 1, 0, 9), (np.float32, 4, 9, 0)):
+        first = rng.normal(size=(n_first, width)).astype(dtype)
+        second = rng.normal(size=(n_second, width)).astype(dtype)
+        idx = rng.integers(0, n_first + n_second, size=40)
+        expected = np.empty((40, width), dtype)
+        old = idx < n_first
+        expected[old], expected[~old] = first[idx[old]], second[idx[~old] - n_first]
+        out = np.empty_like(expected)
+        _gather_rows(idx, first, second, out)
+        np.testing.assert_array_equal(out, expected)
+    for n in (0, 1, 7, 100_003):
+        x = rng.random(n) ** 0.6 * 10.0 ** rng.integers(-6, 3, size=n)
+        out = np.empty_like(x)
+        _running_sum(x, out)
+        assert np.array_equal(out, np.cumsum(x))  # the same additions in the same order: every bit
+    # observations of more than one axis go through the gather as flat rows
+    replay = SILReplay(100, (2, 3), 1, 2, 0.5, alpha=0.6)
+    obs = rng.normal(size=(4, 2, 2, 3)).astype(np.float32)
+    rewards = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]], np.float32)
+    dones = np.array([[0, 0], [1, 0], [0, 0], [0, 1]], bool)
+    replay.add_rollout(obs[:2], np.zeros((2, 2, 1), np.int64), rewards[:2], rewards[:2] > 0, dones[:2])
+    replay.add_rollout(obs[2:], np.zeros((2, 2, 1), np.int64), rewards[2:], rewards[2:] > 0, dones[2:])
+    # env 0: steps 0-1 stored in the first rollout; env 1: steps 0-3, two of them pending across the boundary
+    np.testing.assert_array_equal(replay.observations[:6], np.concatenate([obs[:2, 0], obs[:, 1]]))
+
+
 def test_priorities_sampling_and_importance_weights():
     replay = _replay(n_envs=1)
     replay.add_rollout(*_rollout([[0.0, 0.0, 0.0, 1.0]], [[0, 0, 0, 1]]))
