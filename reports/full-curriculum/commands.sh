@@ -93,11 +93,7 @@ declare -A MARGIN_VARIANTS=([margin]=1a00854-margin [margin30]=1a00854-margin30 
 
 retrain() {  # config init seed run policy card: train `run` (unless it is there) and compare its tensors with `policy`
   [ -f "$4/final_policy.zip" ] || $UH train --config "$1" --init "$2" --run-dir "$4" --seed "$3" --no-progress
-  "${PY:-python}" -c 'import sys, torch
-a, b = (torch.load(p, map_location="cpu", weights_only=False)["state_dict"] for p in sys.argv[1:])
-same = a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
-print(("every tensor equal" if same else "tensors DIFFER") + f": the {len(a)} tensors of {sys.argv[1]} and {sys.argv[2]}")
-sys.exit(0 if same else 1)' "$4/final_policy.zip" "$5"
+  "${PY:-python}" reports/same_tensors.py "$4/final_policy.zip" "$5"
   cp "$4/final_policy.card.json" "$6"
 }
 

@@ -73,6 +73,22 @@ for commit, rows in runs.items():
                       for n, x, c in rows))
 PYEOF
       ;;
+    t2-s0-identity)  # the shipped config at 2 threads, seed 0, trained again at this commit: its wall-clock to the end
+      # (results/bench_learn_t2_s0_COMMIT.json) and its tensors against the committed policy (a speed-up that changes
+      # no bit leaves them equal)
+      local c; c=$(git rev-parse --short HEAD)
+      rm -rf "runs/identity_t2_s0_$c"
+      $UH bench learn --config curriculum/full_margin_fpa_t2.toml --seed 0 --out "runs/identity_t2_s0_$c" --json \
+        > "$O/bench_learn_t2_s0_$c.json"
+      "${PY:-python}" reports/same_tensors.py "runs/identity_t2_s0_$c/final_policy.zip" \
+        reports/full-curriculum/policies/margin_fpa_t2_s0.zip ;;
+    update-parts-store)  # update_parts.py from the shipped config's 2-thread seed 0 on the last stage (its sil_store_ms:
+      # the SIL bookkeeping of a rollout with ~98k pending rows), RUNS times, into results/update-parts/COMMIT_store_runK.json
+      mkdir -p "$O/update-parts"
+      for i in $(seq 1 "${RUNS:-2}"); do
+        "${PY:-python}" reports/performance/update_parts.py --init reports/full-curriculum/policies/margin_fpa_t2_s0.zip \
+          --stage stage2_step3 --json > "$O/update-parts/$(git rev-parse --short HEAD)_store_run$i.json"
+      done ;;
     arithmetic)  # every committed components run beside its arithmetic ceiling (arithmetic.py; no timing of its own)
       "${PY:-python}" reports/performance/arithmetic.py "$O"/components-{t2,fast,rtanh,icdf,fastnum,fastcat} \
         --csv "$O/arithmetic.csv" > "$O/arithmetic.md"

@@ -12,6 +12,10 @@ torch thread count (median of ``--reps`` rounds of ``--n`` calls each, milliseco
 * ``predictor_ms``: the predictor's forward and backward pass alone on those rows, and
   ``gather_rows_ms`` the gathering of their inputs and target embeddings;
 * ``sil_update_ms``: the whole SIL update of an iteration (``sil_updates_per_iteration`` steps);
+* ``sil_store_ms``: the SIL bookkeeping of one rollout (``SILReplay.add_rollout``: finished positive
+  episodes stored, unfinished ones kept pending), on the fourth rollout of the run, whose envs hold
+  the unfinished episodes of three rollouts before it (``sil_pending_rows``), each call on a copy of
+  the replay as it was before that rollout;
 * ``distribution_ms``: the action head and distribution of a minibatch alone (logits, ``log_prob``
   and ``entropy``, forward and backward, from the actor's latent features);
 * ``tanh_torch_ms`` / ``tanh_numpy_ms`` / ``tanh_rational_ms``: one tanh layer's forward on a minibatch
@@ -30,6 +34,7 @@ Usage: ``python reports/performance/update_parts.py [--config FILE] [--init POLI
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import statistics
 import time
@@ -76,7 +81,21 @@ def measure(config: str, n: int, reps: int, init: str | None = None, stage_name:
         from harness.finetune import load_init_weights
 
         load_init_weights(model, init)
-    model.learn(total_timesteps=a.n_steps * cfg.n_envs)
+    replay = model.sil_buffer
+    assert replay is not None, f"{config} trains without SIL: there is no replay to time"
+    stored: list = []  # (replay before the call, the call's arguments) of the last rollout
+    add_rollout = replay.add_rollout
+
+    def capture(*args: np.ndarray) -> dict[str, int]:
+        snapshot = copy.deepcopy(replay)
+        snapshot.__dict__.pop("add_rollout", None)  # the copy's own method, not this wrapper
+        stored[:] = [snapshot, [np.array(x, copy=True) for x in args]]
+        return add_rollout(*args)
+
+    replay.add_rollout = capture  # type: ignore[method-assign, assignment]
+    model.learn(total_timesteps=4 * a.n_steps * cfg.n_envs)  # four rollouts: episodes pending across them
+    replay.add_rollout = add_rollout  # type: ignore[method-assign]
+    before, store_args = stored
     _fill_sil_replay(model)
     policy, buf, rnd = model.policy, model.rollout_buffer, model.policy.rnd
     assert rnd is not None, f"{config} trains without RND: there is no predictor to time"
@@ -115,6 +134,16 @@ def measure(config: str, n: int, reps: int, init: str | None = None, stage_name:
         pre = policy.mlp_extractor.policy_net[0](policy.extract_features(data.observations))
     fast_tanh, rational_tanh = FastTanh(), RationalTanh()
 
+    def sil_store() -> None:
+        fresh = copy.deepcopy(before)
+        t0 = time.perf_counter()
+        fresh.add_rollout(*store_args)
+        store_s.append(time.perf_counter() - t0)
+
+    store_s: list[float] = []
+    for _ in range(reps * max(2, n // 4)):
+        sil_store()
+
     def predictor() -> None:
         rnd.predictor_loss(*buf.rnd_rows(rows)).backward()
 
@@ -140,6 +169,8 @@ def measure(config: str, n: int, reps: int, init: str | None = None, stage_name:
         "minibatch_ms": _ms(lambda: minibatch(False), n, reps),
         "minibatch_with_predictor_ms": _ms(lambda: minibatch(True), n, reps),
         "sil_update_ms": _ms(model._train_sil, max(2, n // 4), reps),
+        "sil_store_ms": statistics.median(store_s) * 1e3,  # the call alone, each on a fresh copy
+        "sil_pending_rows": int(before.pending_counts.sum()),
         "distribution_ms": _ms(distribution, n * 5, reps),
         "tanh_torch_ms": _ms(lambda: th.tanh(pre), n * 10, reps),
         "tanh_numpy_ms": _ms(lambda: fast_tanh(pre), n * 10, reps),
