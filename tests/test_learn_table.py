@@ -2,22 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[1] / "reports" / "full-curriculum" / "learn_table.py"
+from tests.report_scripts import load_report_script
 
 
 @pytest.fixture(scope="module")
 def learn_table():
-    spec = importlib.util.spec_from_file_location("learn_table", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_report_script("full-curriculum/learn_table.py")
 
 
 def _bench_learn(path: Path, seed: int, wall: float, reached: bool, config: str = "full_x") -> Path:

@@ -2,21 +2,14 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 import torch
 
-SCRIPT = Path(__file__).resolve().parents[1] / "reports" / "same_tensors.py"
+from tests.report_scripts import load_report_script
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("same_tensors", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_report_script("same_tensors.py")
 
 
 def test_equal_only_when_every_tensor_is_bit_for_bit_equal(tmp_path, capsys):
