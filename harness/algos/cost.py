@@ -9,8 +9,8 @@ of training, ``in_features * out_features`` per layer and row:
   gradient, and the input gradient of every layer but a network's first, whose input is the
   observation and needs none);
 - ``plain_ppo``: the rollout's forward pass of actor and critic (one row a step) and
-  ``n_epochs`` forward and backward passes of both over every row (SB3's ``PPO``, which
-  :class:`~harness.algos.ppo.PPORNDSIL` runs unchanged beneath RND and SIL);
+  ``n_epochs`` forward and backward passes of both over every row (the same work in SB3's ``PPO``
+  and in :class:`~harness.algos.ppo.PPORNDSIL` with RND and SIL off);
 - ``intrinsic_value_head``: RND's second value head on the critic's latent, in the rollout and in
   every PPO epoch;
 - ``rnd_bonus``: the target's and the predictor's forward pass over the rollout's next
