@@ -43,7 +43,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--components",
         action="store_true",
         help="train: also time the trainer with RND and SIL off, RND only and SIL only (at 2 threads), "
-        "and print what each adds per env step",
+        "and print what each adds per env step and per 1,000 multiply-accumulates of its arithmetic",
     )
     p.add_argument("--seed", type=SEED, default=None, help="learn: training seed (default 0)")
     p.add_argument("--out", default=None, metavar="RUN_DIR", help="learn: keep the run in this new folder")
