@@ -328,11 +328,7 @@ def bench_train(
             if arithmetic.method
             else None,
         }
-        res["ceiling_at_ppo_cost_per_mac"] = (
-            arithmetic.ceiling_vs_plain_ppo
-            * res[f"harness_off_t{top}"]["steps_per_s"]
-            / res[f"plain_ppo_t{top}"]["steps_per_s"]
-        )
+        res["ceiling_at_ppo_cost_per_mac"] = arithmetic.ceiling_vs_plain_ppo * us[f"plain_ppo_t{top}"] / off
     res["reference"].update(n_envs=plain_envs, what="PPO('MlpPolicy', DummyVecEnv([UAVGoalEnv]*16))")
     for venv in venvs:
         venv.close()

@@ -100,7 +100,7 @@ def step_arithmetic(cfg: AlgoConfig, obs_dim: int, n_logits: int, n_envs: int) -
     critic = _layer_sizes(obs_dim, hidden, 1)
     actor_critic_fb = _forward_backward(actor) + _forward_backward(critic)
     plain = _forward(actor) + _forward(critic) + cfg.n_epochs * actor_critic_fb
-    head = bool(cfg.rnd) * (hidden[-1] if hidden else obs_dim) * (1 + 3 * cfg.n_epochs)
+    head = bool(cfg.rnd) * hidden[-1] * (1 + 3 * cfg.n_epochs)  # net_arch is never empty (AlgoConfig.validate)
     rnd_net = _layer_sizes(obs_dim, tuple(cfg.rnd_net_arch), cfg.rnd_output_dim)
     bonus = bool(cfg.rnd) * 2 * _forward(rnd_net)
     predictor_epochs = cfg.rnd_update_epochs or cfg.n_epochs

@@ -46,22 +46,14 @@ from harness.config import REPO_ROOT
 def _arithmetic(config_name: str) -> dict[str, float]:
     """``step_arithmetic`` of ``curriculum/CONFIG_NAME`` with the spaces of its env (one env is built to read them)."""
     from harness.algos.cost import step_arithmetic_of_env
-    from harness.curriculum import StageSampler
-    from harness.envs.goal_env import make_env_config
-    from harness.envs.vec_env import UAVGoalVecEnv
+    from harness.envs import UAVGoalEnv
     from harness.train import load_train_config
 
     path = REPO_ROOT / "curriculum" / config_name
     if not path.is_file():
         raise SystemExit(f"arithmetic.py: error: the config {config_name!r} of a JSON file is not in curriculum/")
     cfg = load_train_config(path)
-    stage = cfg.curriculum.stages[0]
-    env = UAVGoalVecEnv(
-        1,
-        mission=StageSampler(stage, cfg.curriculum.candidates),
-        config=make_env_config(cfg.env, max_episode_steps=stage.max_episode_steps),
-        seed=0,
-    )
+    env = UAVGoalEnv(config=cfg.env)  # the observation and action spaces come from the env config alone
     try:
         return step_arithmetic_of_env(cfg.algo, env, cfg.n_envs).as_dict()
     finally:

@@ -2,7 +2,7 @@
 
 ``bench train --components`` says what RND and SIL add per env step; this says where inside the
 update it goes. It builds the trainer of a config (default ``curriculum/full_margin_fpa_t2.toml``),
-runs one iteration to fill its rollout buffer, fills the SIL replay, then times at the config's
+runs four iterations (the last fills its rollout buffer), fills the SIL replay, then times at the config's
 torch thread count (median of ``--reps`` rounds of ``--n`` calls each, milliseconds):
 
 * ``clip_and_step_ms``: the trainer's flat clip-and-Adam step; ``torch_clip_and_step_ms``: torch's
